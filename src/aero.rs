@@ -1,0 +1,532 @@
+//! The aerodynamic model: the buildup of MODEL.md section 3 with the mirrors, the blending of
+//! section 4, and the transfer of moments to the CG.
+//!
+//!     C = C_static(a, b) + dC_de(a, b, de) + dC_aR(a, b, daR) + dC_aL(a, b, daL) + dC_dr(a, b, dr)
+//!       + dC_p(a, p^osc) + dC_q(a, q^osc) + dC_r(a, r^osc) + dC_rot(a, b, Omega^ss)
+//!
+//! The controls are fixed during a run, and the static and control tables share one
+//! (alpha, beta) grid, so [`AeroModel`] folds the first line into a single (alpha, beta) table
+//! for the configuration: exact, since multilinear interpolation is linear in each axis, and it
+//! turns five lookups (two of them mirrored) into one. The direct sum is kept as the reference
+//! and tested against the folded table.
+
+use serde::{Deserialize, Serialize};
+
+use crate::airframe::Airframe;
+use crate::blending::{self, Flow, Method, Split};
+use crate::database::{Database, Mirror, TermTable};
+use crate::error::{Error, Result};
+use crate::table::{Axis, Bounds, Cell, GridTable};
+
+/// Airspeeds below this (ft/s) are held at it when nondimensionalizing rates, so a body at
+/// rest gives finite (zero) nondimensional rates instead of a division by zero.
+pub const MIN_AIRSPEED_FPS: f64 = 1.0;
+
+/// Control deflections, degrees: rudder +TEL (trailing edge left), ailerons and elevator +TED.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Controls {
+    pub rudder: f64,
+    pub aileron_left: f64,
+    pub aileron_right: f64,
+    pub elevator: f64,
+}
+
+/// Modelling options. Defaults: HY-KAL, traditional lookup, rotary data as measured,
+/// linear extrapolation, forced-oscillation tables as given.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AeroOptions {
+    /// How the body rates are split between rotary and forced-oscillation data.
+    pub method: Method,
+    /// Thesis 6.1: look the oscillation tables up at the full body rate and subtract the
+    /// lookup at the steady part, instead of looking them up at the oscillatory part.
+    pub new_lookup: bool,
+    /// Thesis 6.3: replace the rotary table by the mean of itself and its mirror image.
+    pub symmetric_rotary: bool,
+    /// Clamp every table input (angles, deflections, rates) to the table's breakpoint range
+    /// instead of extrapolating linearly.
+    pub clamp: bool,
+    /// Force the oscillation tables through zero at zero rate, as the thesis did (this public
+    /// database's tables are not exactly zero there).
+    pub osc_through_zero: bool,
+}
+
+impl Default for AeroOptions {
+    fn default() -> Self {
+        AeroOptions {
+            method: Method::Hykal,
+            new_lookup: false,
+            symmetric_rotary: false,
+            clamp: false,
+            osc_through_zero: false,
+        }
+    }
+}
+
+impl AeroOptions {
+    pub fn bounds(&self) -> Bounds {
+        if self.clamp {
+            Bounds::Clamp
+        } else {
+            Bounds::Extrapolate
+        }
+    }
+}
+
+/// The aerodynamic state a lookup needs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AeroState {
+    pub flow: Flow,
+    pub beta_deg: f64,
+    /// Body rates, rad/s.
+    pub p: f64,
+    pub q: f64,
+    pub r: f64,
+    /// Airspeed, ft/s.
+    pub v: f64,
+}
+
+impl AeroState {
+    /// From angles in degrees, rates in rad/s and airspeed in ft/s.
+    pub fn from_angles(alpha_deg: f64, beta_deg: f64, p: f64, q: f64, r: f64, v: f64) -> Self {
+        AeroState {
+            flow: Flow::from_angles_deg(alpha_deg, beta_deg),
+            beta_deg,
+            p,
+            q,
+            r,
+            v,
+        }
+    }
+
+    /// From the air-relative velocity in body axes (ft/s) and body rates (rad/s). Uses the
+    /// velocity components for the direction cosines, so no trigonometry beyond alpha, beta.
+    #[inline]
+    pub fn from_body_velocity(uvw: [f64; 3], pqr: [f64; 3]) -> Self {
+        let [u, v, w] = uvw;
+        let speed = (u * u + v * v + w * w).sqrt();
+        let inv = if speed > 0.0 { 1.0 / speed } else { 0.0 };
+        let sb = (v * inv).clamp(-1.0, 1.0);
+        let uw = (u * u + w * w).sqrt();
+        let (ca, sa) = if uw > 0.0 {
+            (u / uw, w / uw)
+        } else {
+            (1.0, 0.0)
+        };
+        AeroState {
+            flow: Flow {
+                alpha_deg: w.atan2(u).to_degrees(),
+                ca,
+                sa,
+                cb: uw * inv,
+                sb,
+            },
+            beta_deg: sb.asin().to_degrees(),
+            p: pqr[0],
+            q: pqr[1],
+            r: pqr[2],
+            v: speed,
+        }
+    }
+}
+
+/// The model's answer at one state.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AeroOutput {
+    /// (CX, CY, CZ, Cl, Cm, Cn) with moments about the CG.
+    pub coeffs: [f64; 6],
+    /// The blending split, nondimensional: Omega^ss = Omega_ss b/(2V), p^osc = p_osc b/(2V),
+    /// q^osc = q_osc cbar/(2V), r^osc = r_osc b/(2V).
+    pub omega_ss_hat: f64,
+    pub p_osc_hat: f64,
+    pub q_osc_hat: f64,
+    pub r_osc_hat: f64,
+    pub kalviste_case: Option<u8>,
+}
+
+/// How the static and control terms are evaluated.
+#[derive(Debug, Clone)]
+enum StaticControl {
+    /// One (alpha, beta) table holding the sum for this configuration.
+    Folded(GridTable),
+    /// The five lookups, as written in the buildup (when the grids do not allow folding).
+    Direct(Box<DirectTerms>),
+}
+
+#[derive(Debug, Clone)]
+struct DirectTerms {
+    static_: TermTable,
+    elevator: TermTable,
+    aileron_right: TermTable,
+    rudder: TermTable,
+    aileron_left: Mirror,
+    rudder_positive: Mirror,
+    controls: Controls,
+}
+
+impl DirectTerms {
+    /// The sum of the static and control terms at (alpha, beta), directly from the tables.
+    fn eval(&self, alpha: f64, beta: f64, bounds: Bounds, acc: &mut [f64; 6]) {
+        let c = &self.controls;
+        self.static_.add_into(&[alpha, beta], bounds, 1.0, acc);
+        self.elevator
+            .add_into(&[alpha, beta, c.elevator], bounds, 1.0, acc);
+        self.aileron_right
+            .add_into(&[alpha, beta, c.aileron_right], bounds, 1.0, acc);
+        add_mirrored(
+            &self.aileron_right,
+            &self.aileron_left,
+            [alpha, beta, c.aileron_left],
+            bounds,
+            acc,
+        );
+        if c.rudder <= 0.0 {
+            self.rudder
+                .add_into(&[alpha, beta, c.rudder], bounds, 1.0, acc);
+        } else {
+            add_mirrored(
+                &self.rudder,
+                &self.rudder_positive,
+                [alpha, beta, c.rudder],
+                bounds,
+                acc,
+            );
+        }
+    }
+}
+
+/// Adds S . T(mirrored inputs) into `acc`.
+fn add_mirrored(t: &TermTable, m: &Mirror, x: [f64; 3], bounds: Bounds, acc: &mut [f64; 6]) {
+    let v = t.eval6(&m.map_inputs(x), bounds);
+    for k in 0..6 {
+        acc[k] += m.signs[k] * v[k];
+    }
+}
+
+/// The aerodynamic model of one configuration: database, options, controls and airframe.
+#[derive(Debug, Clone)]
+pub struct AeroModel {
+    pub options: AeroOptions,
+    pub controls: Controls,
+    bounds: Bounds,
+    /// Span and chord of the airframe, ft (nondimensional rates, CG transfer).
+    b_ft: f64,
+    cbar_ft: f64,
+    /// CG offset from the moment reference, body axes, ft.
+    cg_offset_ft: [f64; 3],
+    base: StaticControl,
+    roll: TermTable,
+    pitch: TermTable,
+    yaw: TermTable,
+    rotary: TermTable,
+}
+
+impl AeroModel {
+    /// Builds the model; folds the static and control tables when their grids allow it.
+    pub fn new(
+        db: &Database,
+        options: AeroOptions,
+        controls: Controls,
+        airframe: &Airframe,
+    ) -> Result<AeroModel> {
+        Self::build(db, options, controls, airframe, true)
+    }
+
+    /// As [`AeroModel::new`] but always summing the static and control lookups directly: the
+    /// reference the folded table is tested against.
+    pub fn new_direct(
+        db: &Database,
+        options: AeroOptions,
+        controls: Controls,
+        airframe: &Airframe,
+    ) -> Result<AeroModel> {
+        Self::build(db, options, controls, airframe, false)
+    }
+
+    fn build(
+        db: &Database,
+        options: AeroOptions,
+        controls: Controls,
+        airframe: &Airframe,
+        fold: bool,
+    ) -> Result<AeroModel> {
+        for (name, v) in [
+            ("rudder", controls.rudder),
+            ("aileron_left", controls.aileron_left),
+            ("aileron_right", controls.aileron_right),
+            ("elevator", controls.elevator),
+        ] {
+            if !v.is_finite() {
+                return Err(Error::Invalid(format!(
+                    "control `{name}` is not finite ({v})"
+                )));
+            }
+        }
+        let bounds = options.bounds();
+        let direct = DirectTerms {
+            static_: db.static_.clone(),
+            elevator: db.elevator.clone(),
+            aileron_right: db.aileron_right.clone(),
+            rudder: db.rudder.clone(),
+            aileron_left: db.aileron_left.clone(),
+            rudder_positive: db.rudder_positive.clone(),
+            controls,
+        };
+        let base = match fold
+            .then(|| fold_static_controls(&direct, bounds))
+            .flatten()
+        {
+            Some(t) => StaticControl::Folded(t),
+            None => StaticControl::Direct(Box::new(direct)),
+        };
+        let mut roll = db.roll_osc.clone();
+        let mut pitch = db.pitch_osc.clone();
+        let mut yaw = db.yaw_osc.clone();
+        if options.osc_through_zero {
+            for t in [&mut roll, &mut pitch, &mut yaw] {
+                force_through_zero(&mut t.table);
+            }
+        }
+        let mut rotary = db.rotary.clone();
+        if options.symmetric_rotary {
+            symmetrize_rotary(&mut rotary, &db.aileron_left.signs);
+        }
+        Ok(AeroModel {
+            options,
+            controls,
+            bounds,
+            b_ft: airframe.geometry.b_ft,
+            cbar_ft: airframe.geometry.cbar_ft,
+            cg_offset_ft: airframe.cg.offset_ft(
+                db.manifest.reference.moment_reference_pct_mac,
+                airframe.geometry.cbar_ft,
+            ),
+            base,
+            roll,
+            pitch,
+            yaw,
+            rotary,
+        })
+    }
+
+    /// True when the static and control terms were folded into one table.
+    pub fn is_folded(&self) -> bool {
+        matches!(self.base, StaticControl::Folded(_))
+    }
+
+    /// Evaluates the model: coefficients about the CG and the blending split.
+    #[inline]
+    pub fn eval(&self, s: &AeroState) -> AeroOutput {
+        let bounds = self.bounds;
+        let alpha = s.flow.alpha_deg;
+        let beta = s.beta_deg;
+        let mut c = [0.0f64; 6];
+
+        // Static and control terms.
+        match &self.base {
+            StaticControl::Folded(t) => {
+                let cells = [
+                    t.axes[0].locate(alpha, bounds),
+                    t.axes[1].locate(beta, bounds),
+                ];
+                interp_add::<2>(t, &cells, &[0, 1, 2, 3, 4, 5], &mut c);
+            }
+            StaticControl::Direct(d) => d.eval(alpha, beta, bounds, &mut c),
+        }
+
+        // Blending: split the body rates, then nondimensionalize.
+        let split: Split = blending::split(self.options.method, (s.p, s.q, s.r), &s.flow);
+        let v = s.v.max(MIN_AIRSPEED_FPS);
+        let kb = self.b_ft / (2.0 * v);
+        let kc = self.cbar_ft / (2.0 * v);
+        let omega_hat = split.omega_ss * kb;
+        let osc = [split.p_osc * kb, split.q_osc * kc, split.r_osc * kb];
+
+        // Forced-oscillation terms.
+        let full = [s.p * kb, s.q * kc, s.r * kb];
+        for (i, t) in [&self.roll, &self.pitch, &self.yaw].into_iter().enumerate() {
+            let ca = t.table.axes[0].locate(alpha, bounds);
+            let at = |x: f64| [ca, t.table.axes[1].locate(x, bounds)];
+            if self.options.new_lookup {
+                // At the full rate, minus at its steady part (full - oscillatory).
+                interp_add_scaled::<2>(&t.table, &at(full[i]), &t.slots, 1.0, &mut c);
+                interp_add_scaled::<2>(&t.table, &at(full[i] - osc[i]), &t.slots, -1.0, &mut c);
+            } else {
+                interp_add::<2>(&t.table, &at(osc[i]), &t.slots, &mut c);
+            }
+        }
+
+        // Rotary term.
+        let rt = &self.rotary.table;
+        let cells = [
+            rt.axes[0].locate(alpha, bounds),
+            rt.axes[1].locate(omega_hat, bounds),
+            rt.axes[2].locate(beta, bounds),
+        ];
+        interp_add::<3>(rt, &cells, &self.rotary.slots, &mut c);
+
+        // Moments about the CG: M_cg = M_ref - dr x F, in coefficient form.
+        let d = self.cg_offset_ft;
+        let f = [c[0], c[1], c[2]];
+        let cross = [
+            d[1] * f[2] - d[2] * f[1],
+            d[2] * f[0] - d[0] * f[2],
+            d[0] * f[1] - d[1] * f[0],
+        ];
+        c[3] -= cross[0] / self.b_ft;
+        c[4] -= cross[1] / self.cbar_ft;
+        c[5] -= cross[2] / self.b_ft;
+
+        AeroOutput {
+            coeffs: c,
+            omega_ss_hat: omega_hat,
+            p_osc_hat: osc[0],
+            q_osc_hat: osc[1],
+            r_osc_hat: osc[2],
+            kalviste_case: match self.options.method {
+                Method::Hykal | Method::Kal2d | Method::Exrr => split.kalviste_case,
+                _ => None,
+            },
+        }
+    }
+}
+
+/// Multilinear interpolation over N axes from located cells, added into `acc` at `slots`.
+/// The same weighted corner sum as [`GridTable::interpolate_cells`], without allocation.
+#[inline]
+fn interp_add<const N: usize>(
+    t: &GridTable,
+    cells: &[Cell; N],
+    slots: &[usize],
+    acc: &mut [f64; 6],
+) {
+    interp_add_scaled::<N>(t, cells, slots, 1.0, acc)
+}
+
+#[inline]
+fn interp_add_scaled<const N: usize>(
+    t: &GridTable,
+    cells: &[Cell; N],
+    slots: &[usize],
+    scale: f64,
+    acc: &mut [f64; 6],
+) {
+    let k = t.n_out();
+    let strides = t.strides();
+    let mut base = 0;
+    for d in 0..N {
+        base += cells[d].index * strides[d];
+    }
+    for corner in 0..(1usize << N) {
+        let mut w = scale;
+        let mut flat = base;
+        for d in 0..N {
+            if corner >> d & 1 == 1 {
+                w *= cells[d].frac;
+                flat += strides[d];
+            } else {
+                w *= 1.0 - cells[d].frac;
+            }
+        }
+        let node = &t.values[flat * k..flat * k + k];
+        for (j, &slot) in slots.iter().enumerate() {
+            acc[slot] += w * node[j];
+        }
+    }
+}
+
+/// Folds the static and control terms into one (alpha, beta) table, or `None` when the tables
+/// do not share the static grid with a symmetric beta axis (then folding would not be exact).
+fn fold_static_controls(d: &DirectTerms, bounds: Bounds) -> Option<GridTable> {
+    let grid = &d.static_.table.axes;
+    let same_grid = |t: &TermTable| t.table.axes[0] == grid[0] && t.table.axes[1] == grid[1];
+    let beta = &grid[1].breakpoints;
+    let symmetric = beta.iter().zip(beta.iter().rev()).all(|(a, b)| *a == -*b);
+    if !(same_grid(&d.elevator) && same_grid(&d.aileron_right) && same_grid(&d.rudder) && symmetric)
+    {
+        return None;
+    }
+    let mut values = Vec::with_capacity(grid[0].len() * grid[1].len() * 6);
+    for &a in &grid[0].breakpoints {
+        for &b in &grid[1].breakpoints {
+            let mut acc = [0.0; 6];
+            d.eval(a, b, bounds, &mut acc);
+            values.extend_from_slice(&acc);
+        }
+    }
+    let axes: Vec<Axis> = grid.clone();
+    GridTable::new(
+        "static+controls",
+        d.static_.table.source.clone(),
+        axes,
+        crate::database::COEFFS
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+        values,
+    )
+    .ok()
+}
+
+/// Subtracts the zero-rate value at each alpha: T(a, x) - T(a, 0).
+fn force_through_zero(t: &mut GridTable) {
+    let orig = t.clone();
+    let bp_alpha = orig.axes[0].breakpoints.clone();
+    t.for_each_node_mut(|idx, vals| {
+        let zero = orig.eval(&[bp_alpha[idx[0]], 0.0], Bounds::Extrapolate);
+        for (v, z) in vals.iter_mut().zip(zero) {
+            *v -= z;
+        }
+    });
+}
+
+/// Replaces the rotary table T(a, Omega, b) by (T + S T(a, -Omega, -b)) / 2 with S the mirror
+/// signs: CX, CZ, Cm even and CY, Cl, Cn odd under (Omega, beta) -> (-Omega, -beta).
+fn symmetrize_rotary(t: &mut TermTable, signs: &[f64; 6]) {
+    let orig = t.table.clone();
+    let slots = t.slots.clone();
+    let axes = orig.axes.clone();
+    t.table.for_each_node_mut(|idx, vals| {
+        let x = [
+            axes[0].breakpoints[idx[0]],
+            -axes[1].breakpoints[idx[1]],
+            -axes[2].breakpoints[idx[2]],
+        ];
+        let mirror = orig.eval(&x, Bounds::Extrapolate);
+        for (k, v) in vals.iter_mut().enumerate() {
+            *v = 0.5 * (*v + signs[slots[k]] * mirror[k]);
+        }
+    });
+}
+
+/// Control deflections outside the range the tables cover (mirrors included), as messages.
+pub fn controls_outside_tables(db: &Database, c: &Controls) -> Vec<String> {
+    let range = |t: &TermTable| {
+        let a = t
+            .table
+            .axes
+            .last()
+            .expect("control tables have a deflection axis");
+        (a.min(), a.max())
+    };
+    let (e0, e1) = range(&db.elevator);
+    let (a0, a1) = range(&db.aileron_right);
+    let (r0, r1) = range(&db.rudder);
+    // The rudder mirror covers -r where the table covers r.
+    let (r0, r1) = (r0.min(-r1), r1.max(-r0));
+    let mut out = Vec::new();
+    for (name, v, lo, hi) in [
+        ("elevator", c.elevator, e0, e1),
+        ("aileron_left", c.aileron_left, a0, a1),
+        ("aileron_right", c.aileron_right, a0, a1),
+        ("rudder", c.rudder, r0, r1),
+    ] {
+        if v < lo || v > hi {
+            out.push(format!(
+                "control `{name}` = {v} deg is outside the table range [{lo}, {hi}] deg"
+            ));
+        }
+    }
+    out
+}

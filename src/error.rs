@@ -1,0 +1,92 @@
+//! Errors for bad input: each names the file, the line (or row) and the field it is about,
+//! and prints on one line, so a user can go straight to the offending cell.
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// Where in an input file a problem was found.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Location {
+    pub file: PathBuf,
+    /// 1-based line number in the file, when known.
+    pub line: Option<usize>,
+    /// Column, key or table field the problem is about, when known.
+    pub field: Option<String>,
+}
+
+impl fmt::Display for Location {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(f, "{}", self.file.display())?;
+        if let Some(line) = self.line {
+            write!(f, ":{line}")?;
+        }
+        if let Some(field) = &self.field {
+            write!(f, ": field `{field}`")?;
+        }
+        Ok(())
+    }
+}
+
+/// Everything that can go wrong in spinx's library code.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// Malformed or inconsistent input data (CSV, TOML, MAT), located precisely.
+    #[error("{location}: {message}")]
+    Input { location: Location, message: String },
+    /// An I/O failure on a named file.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// A request that makes no sense (unknown method, control outside a table in strict mode).
+    #[error("{0}")]
+    Invalid(String),
+    /// No aerodynamic database could be found.
+    #[error("{0}")]
+    DatabaseNotFound(String),
+}
+
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    /// An input error at `file`, optionally at a line and a field.
+    pub fn input(
+        file: impl AsRef<Path>,
+        line: Option<usize>,
+        field: Option<&str>,
+        message: impl Into<String>,
+    ) -> Self {
+        Error::Input {
+            location: Location {
+                file: file.as_ref().to_path_buf(),
+                line,
+                field: field.map(str::to_owned),
+            },
+            message: message.into(),
+        }
+    }
+
+    pub fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.as_ref().to_path_buf(),
+            source,
+        }
+    }
+}
+
+/// Turns a TOML parse error into a one-line [`Error::Input`] naming the line and the key.
+pub fn toml_error(file: &Path, text: &str, err: &toml::de::Error) -> Error {
+    let line = err
+        .span()
+        .map(|span| text[..span.start.min(text.len())].matches('\n').count() + 1);
+    // toml's message is one line; the multi-line Display adds a source excerpt we drop.
+    let message = err.message().trim().replace('\n', " ");
+    let field = err
+        .span()
+        .and_then(|span| text.get(span.clone()))
+        .map(|s| s.trim().trim_matches('"').to_owned())
+        .filter(|s| !s.is_empty() && s.len() < 60 && !s.contains('\n'));
+    Error::input(file, line, field.as_deref(), message)
+}

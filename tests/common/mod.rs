@@ -1,0 +1,38 @@
+//! Shared test helpers: the GTM database from `../shared/gtm-t2`.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use spinx::database::Database;
+
+/// Where the tests expect the real GTM database.
+pub fn gtm_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/gtm-t2")
+}
+
+/// The GTM database, loaded once per test binary. `None` (with a message) when it is absent;
+/// under `CI=true` its absence fails the test instead of letting it pass silently.
+pub fn gtm() -> Option<&'static Database> {
+    static DB: OnceLock<Option<Database>> = OnceLock::new();
+    DB.get_or_init(|| {
+        let dir = gtm_dir();
+        if !dir.join("tables").is_dir() {
+            let msg = format!("GTM database not found at {}: test skipped", dir.display());
+            if std::env::var("CI").as_deref() == Ok("true") {
+                panic!("{msg} (not allowed under CI=true)");
+            }
+            eprintln!("SKIPPED: {msg}");
+            return None;
+        }
+        Some(Database::load(&dir).expect("the shipped GTM database loads"))
+    })
+    .as_ref()
+}
+
+/// Path of a file in `../shared/reference`.
+pub fn reference_file(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/reference")
+        .join(name)
+}
