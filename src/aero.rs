@@ -1,8 +1,10 @@
 //! The aerodynamic model: the buildup of MODEL.md section 3 with the mirrors, the blending of
 //! section 4, and the transfer of moments to the CG.
 //!
-//!     C = C_static(a, b) + dC_de(a, b, de) + dC_aR(a, b, daR) + dC_aL(a, b, daL) + dC_dr(a, b, dr)
-//!       + dC_p(a, p^osc) + dC_q(a, q^osc) + dC_r(a, r^osc) + dC_rot(a, b, Omega^ss)
+//! ```text
+//! C = C_static(a, b) + dC_de(a, b, de) + dC_aR(a, b, daR) + dC_aL(a, b, daL) + dC_dr(a, b, dr)
+//!   + dC_p(a, p^osc) + dC_q(a, q^osc) + dC_r(a, r^osc) + dC_rot(a, b, Omega^ss)
+//! ```
 //!
 //! The controls are fixed during a run, and the static and control tables share one
 //! (alpha, beta) grid, so [`AeroModel`] folds the first line into a single (alpha, beta) table

@@ -7,7 +7,7 @@ use std::str::FromStr;
 
 /// A blending method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "lowercase")]
+#[serde(rename_all = "lowercase", try_from = "String")]
 pub enum Method {
     /// Direct Resolution: the rate vector projected on the velocity vector is the steady part.
     Dir,
@@ -60,6 +60,13 @@ impl Method {
 impl fmt::Display for Method {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(self.name())
+    }
+}
+
+impl TryFrom<String> for Method {
+    type Error = String;
+    fn try_from(s: String) -> Result<Self, Self::Error> {
+        s.parse()
     }
 }
 
@@ -223,22 +230,29 @@ mod tests {
 
     #[test]
     fn hykal_case_selection_at_its_boundaries() {
-        // alpha = 45 deg, beta = 0: tan(alpha) = 1, so |r/p| = 1 is the 1/2 boundary.
-        let f = flow(45.0, 0.0);
+        // cos alpha = 0.6, sin alpha = 0.8 (alpha = 53.13 deg), beta = 0: tan(alpha) = 4/3,
+        // and p = 3, r = 4 lies exactly on the case 1/2 boundary in floating point too.
+        let f = Flow {
+            alpha_deg: 0.8f64.atan2(0.6).to_degrees(),
+            ca: 0.6,
+            sa: 0.8,
+            cb: 1.0,
+            sb: 0.0,
+        };
         let case = |p, r| split(Method::Hykal, (p, 0.0, r), &f).kalviste_case;
-        assert_eq!(case(1.0, 1.2), Some(1)); // |r/p| > tan(alpha)
-        assert_eq!(case(1.0, 0.8), Some(2)); // |r/p| < tan(alpha)
-        assert_eq!(case(1.0, 1.0), Some(2)); // on the boundary both qualify: case 2 wins
-        assert_eq!(case(-1.0, -1.2), Some(1));
+        assert_eq!(case(3.0, 4.1), Some(1)); // |r/p| > tan(alpha)
+        assert_eq!(case(3.0, 3.9), Some(2)); // |r/p| < tan(alpha)
+        assert_eq!(case(3.0, 4.0), Some(2)); // on the boundary both qualify: case 2 wins
+        assert_eq!(case(-3.0, -4.1), Some(1));
         assert_eq!(case(1.0, -1.0), Some(3)); // opposite signs
         assert_eq!(case(0.0, 1.0), Some(3)); // p = 0
         assert_eq!(case(1.0, 0.0), Some(3)); // r = 0
-        let s1 = split(Method::Hykal, (1.0, 0.3, 1.2), &f);
+        let s1 = split(Method::Hykal, (3.0, 0.3, 4.1), &f);
         assert_eq!(s1.p_osc, 0.0);
-        assert!((s1.omega_ss - 1.0 / f.ca).abs() < 1e-14);
-        let s2 = split(Method::Hykal, (1.0, 0.3, 0.8), &f);
+        assert!((s1.omega_ss - 3.0 / f.ca).abs() < 1e-14);
+        let s2 = split(Method::Hykal, (3.0, 0.3, 3.9), &f);
         assert_eq!(s2.r_osc, 0.0);
-        assert!((s2.omega_ss - 0.8 / f.sa).abs() < 1e-14);
+        assert!((s2.omega_ss - 3.9 / f.sa).abs() < 1e-14);
     }
 
     #[test]

@@ -1,13 +1,23 @@
 //! spinx: six-degree-of-freedom spin simulation of the NASA Generic Transport Model from its
 //! wind-tunnel aerodynamic database. The data path, one module per step:
 //!
-//!     CSV tables -> table, database -> aero (blending) -> dynamics -> spin -> scenario/cli
+//! ```text
+//! CSV tables -> table, database -> aero (blending) -> dynamics -> spin -> scenario/cli
+//! ```
 //!
 //! The physics is specified in `../shared/MODEL.md`; section numbers in comments refer to it.
 
 pub mod aero;
 pub mod airframe;
+pub mod bench;
 pub mod blending;
 pub mod database;
+pub mod dynamics;
 pub mod error;
+pub mod gtm_import;
+pub mod initial;
+pub mod output;
+pub mod scenario;
+pub mod sim;
+pub mod spin;
 pub mod table;

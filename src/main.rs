@@ -1,1 +1,400 @@
-fn main() {}
+//! The `spinx` command line: parse, call the library, print.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand};
+use rayon::prelude::*;
+
+use spinx::aero::{self, AeroModel, AeroOptions, AeroState, Controls};
+use spinx::airframe::{Cg, Preset};
+use spinx::blending::Method;
+use spinx::database::{self, Database};
+use spinx::scenario::Scenario;
+use spinx::sim::{self, RunSpec};
+use spinx::spin::SpinCharacteristics;
+
+#[derive(Parser)]
+#[command(
+    name = "spinx",
+    version,
+    about = "Six-degree-of-freedom spin explorer for the NASA Generic Transport Model"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Evaluate the aerodynamic model at one state and print one JSON object.
+    #[command(allow_negative_numbers = true)]
+    Coeffs(CoeffsArgs),
+    /// Simulate the runs of one or more scenario files and print their spin characteristics.
+    Run(RunArgs),
+    /// Convert NASA's T2_polynomial_aerodatabase.mat into spinx's CSV database layout.
+    ImportGtm {
+        /// The MAT file from the GTM DesignSim package.
+        mat: PathBuf,
+        /// Output directory (gets tables/*.csv and spinx-db.toml).
+        outdir: PathBuf,
+    },
+    /// Measure RK4 steps per second: one trajectory on one core, and an ensemble on all cores.
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct DbArg {
+    /// Database directory (else $SPINX_DB, ../shared/gtm-t2, ./data/gtm-t2).
+    #[arg(long, value_name = "DIR")]
+    db: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct CoeffsArgs {
+    #[command(flatten)]
+    db: DbArg,
+    /// Angle of attack, deg.
+    #[arg(long)]
+    alpha: f64,
+    /// Sideslip, deg.
+    #[arg(long)]
+    beta: f64,
+    /// Body roll rate, deg/s.
+    #[arg(long)]
+    p: f64,
+    /// Body pitch rate, deg/s.
+    #[arg(long)]
+    q: f64,
+    /// Body yaw rate, deg/s.
+    #[arg(long)]
+    r: f64,
+    /// Airspeed, ft/s.
+    #[arg(long)]
+    v: f64,
+    /// Rudder, deg (+TEL).
+    #[arg(long, default_value_t = 0.0)]
+    rudder: f64,
+    /// Left aileron, deg (+TED).
+    #[arg(long, default_value_t = 0.0)]
+    aileron_left: f64,
+    /// Right aileron, deg (+TED).
+    #[arg(long, default_value_t = 0.0)]
+    aileron_right: f64,
+    /// Elevator, deg (+TED).
+    #[arg(long, default_value_t = 0.0)]
+    elevator: f64,
+    /// Free-spin model preset for CG and geometry: target, m1s9, m2s2, m2s4 (default target:
+    /// CG at the 25% MAC reference).
+    #[arg(long, conflicts_with = "cg")]
+    model: Option<Preset>,
+    /// CG as X,Y,Z in percent MAC (with the free-spin model's geometry).
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_cg)]
+    cg: Option<Cg>,
+    #[command(flatten)]
+    aero: AeroArgs,
+    /// Refuse controls outside the tables' range instead of warning.
+    #[arg(long)]
+    strict: bool,
+}
+
+#[derive(Args)]
+struct AeroArgs {
+    /// Blending method: dir, hykal, kal2d, exrr, foo, rbo.
+    #[arg(long)]
+    method: Method,
+    /// Thesis 6.1 lookup of the forced-oscillation tables.
+    #[arg(long)]
+    new_lookup: bool,
+    /// Thesis 6.3 symmetric rotary data.
+    #[arg(long)]
+    symmetric_rotary: bool,
+    /// Clamp table inputs to the breakpoint range instead of extrapolating.
+    #[arg(long)]
+    clamp: bool,
+    /// Force the forced-oscillation tables through zero at zero rate.
+    #[arg(long)]
+    osc_through_zero: bool,
+}
+
+impl AeroArgs {
+    fn options(&self) -> AeroOptions {
+        AeroOptions {
+            method: self.method,
+            new_lookup: self.new_lookup,
+            symmetric_rotary: self.symmetric_rotary,
+            clamp: self.clamp,
+            osc_through_zero: self.osc_through_zero,
+        }
+    }
+}
+
+#[derive(Args)]
+struct RunArgs {
+    /// Scenario files (TOML).
+    #[arg(required = true)]
+    scenarios: Vec<PathBuf>,
+    #[command(flatten)]
+    db: DbArg,
+    /// One JSON object per run instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Write each run's time history as CSV into this directory.
+    #[arg(long, value_name = "DIR")]
+    history: Option<PathBuf>,
+    /// Record every N-th step in the time history (1 = 150 Hz).
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    history_every: usize,
+    /// Refuse controls outside the tables' range instead of warning.
+    #[arg(long)]
+    strict: bool,
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    #[command(flatten)]
+    db: DbArg,
+    /// Simulated seconds per trajectory.
+    #[arg(long, default_value_t = 60.0)]
+    seconds: f64,
+    /// Trajectories in the ensemble (spread over all cores).
+    #[arg(long, default_value_t = 64)]
+    ensemble: usize,
+    /// Blending method of the benchmarked model.
+    #[arg(long, default_value = "hykal")]
+    method: Method,
+}
+
+fn parse_cg(s: &str) -> Result<Cg, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|e| format!("`{s}`: {e} (expected X,Y,Z in percent MAC)"))?;
+    match v[..] {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Cg { x, y, z }),
+        _ => Err(format!("`{s}`: expected three finite numbers X,Y,Z")),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Coeffs(a) => coeffs(a),
+        Command::Run(a) => run(a),
+        Command::ImportGtm { mat, outdir } => import(&mat, &outdir),
+        Command::Bench(a) => bench(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {}", format!("{e:#}").replace('\n', " "));
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn load_db(explicit: Option<&Path>) -> Result<Database> {
+    let dir = database::locate(explicit)?;
+    Ok(Database::load(&dir)?)
+}
+
+/// Warn about (or, with `strict`, refuse) controls outside the tables.
+fn check_controls(db: &Database, c: &Controls, strict: bool, what: &str) -> Result<()> {
+    let msgs = aero::controls_outside_tables(db, c);
+    if msgs.is_empty() {
+        return Ok(());
+    }
+    if strict {
+        bail!("{what}: {} (refused under --strict)", msgs.join("; "));
+    }
+    for m in msgs {
+        eprintln!("warning: {what}: {m}; the table is extrapolated");
+    }
+    Ok(())
+}
+
+fn coeffs(a: CoeffsArgs) -> Result<()> {
+    for (name, v) in [
+        ("alpha", a.alpha),
+        ("beta", a.beta),
+        ("p", a.p),
+        ("q", a.q),
+        ("r", a.r),
+        ("v", a.v),
+    ] {
+        if !v.is_finite() {
+            bail!("--{name}: must be finite, got {v}");
+        }
+    }
+    if a.v <= 0.0 {
+        bail!("--v: airspeed must be positive, got {}", a.v);
+    }
+    let db = load_db(a.db.db.as_deref())?;
+    let mut airframe = a.model.unwrap_or(Preset::Target).airframe();
+    if let Some(cg) = a.cg {
+        airframe.cg = cg;
+    }
+    let controls = Controls {
+        rudder: a.rudder,
+        aileron_left: a.aileron_left,
+        aileron_right: a.aileron_right,
+        elevator: a.elevator,
+    };
+    check_controls(&db, &controls, a.strict, "controls")?;
+    let model = AeroModel::new_direct(&db, a.aero.options(), controls, &airframe)?;
+    let out = model.eval(&AeroState::from_angles(
+        a.alpha,
+        a.beta,
+        a.p.to_radians(),
+        a.q.to_radians(),
+        a.r.to_radians(),
+        a.v,
+    ));
+    let c = out.coeffs;
+    let json = serde_json::json!({
+        "CX": c[0], "CY": c[1], "CZ": c[2], "Cl": c[3], "Cm": c[4], "Cn": c[5],
+        "omega_ss_hat": out.omega_ss_hat,
+        "p_osc_hat": out.p_osc_hat,
+        "q_osc_hat": out.q_osc_hat,
+        "r_osc_hat": out.r_osc_hat,
+        "kalviste_case": out.kalviste_case,
+    });
+    if c.iter().any(|v| !v.is_finite()) {
+        bail!("the model gave a non-finite coefficient at this state");
+    }
+    println!("{json}");
+    Ok(())
+}
+
+fn run(a: RunArgs) -> Result<()> {
+    let mut scenarios = Vec::new();
+    for path in &a.scenarios {
+        scenarios.push(Scenario::load(path)?);
+    }
+    // One database per distinct directory (normally just one).
+    let mut dbs: Vec<(PathBuf, Database)> = Vec::new();
+    let mut jobs: Vec<(usize, RunSpec)> = Vec::new();
+    for sc in &scenarios {
+        let explicit = a.db.db.as_deref().or(sc.db.as_deref());
+        let dir = database::locate(explicit)
+            .with_context(|| format!("scenario {}", sc.path.display()))?;
+        let idx = match dbs.iter().position(|(d, _)| *d == dir) {
+            Some(i) => i,
+            None => {
+                dbs.push((dir.clone(), Database::load(&dir)?));
+                dbs.len() - 1
+            }
+        };
+        for spec in &sc.runs {
+            check_controls(&dbs[idx].1, &spec.controls, a.strict, &spec.name)?;
+            jobs.push((idx, spec.clone()));
+        }
+    }
+    let record = if a.history.is_some() {
+        a.history_every.max(1)
+    } else {
+        0
+    };
+    let results: Vec<Result<(RunSpec, sim::RunResult)>> = jobs
+        .into_par_iter()
+        .map(|(idx, spec)| {
+            let model = AeroModel::new(&dbs[idx].1, spec.aero, spec.controls, &spec.airframe)?;
+            let result = sim::simulate(&model, &spec, record);
+            Ok((spec, result))
+        })
+        .collect();
+    let mut rows = Vec::new();
+    for r in results {
+        let (spec, result) = r?;
+        if let Some(dir) = &a.history {
+            let file = dir.join(format!("{}.csv", spec.name.replace('/', "_")));
+            spinx::output::write_atomic(&file, |w| {
+                let mut csv = csv::Writer::from_writer(w);
+                for row in &result.history {
+                    csv.serialize(row)?;
+                }
+                csv.flush()
+            })?;
+        }
+        rows.push((spec, result.characteristics));
+    }
+    if a.json {
+        for (spec, c) in &rows {
+            let mut obj = serde_json::to_value(c)?;
+            obj["name"] = serde_json::Value::String(spec.name.clone());
+            obj["method"] = serde_json::Value::String(spec.aero.method.name().into());
+            println!("{obj}");
+        }
+    } else {
+        print_table(&rows);
+    }
+    Ok(())
+}
+
+fn fmt_opt(v: Option<f64>, prec: usize) -> String {
+    v.map_or_else(|| "-".to_owned(), |x| format!("{x:.prec$}"))
+}
+
+fn print_table(rows: &[(RunSpec, SpinCharacteristics)]) {
+    println!(
+        "{:<22} {:<7} {:<21} {:<5} {:>7} {:>6} {:>7} {:>6} {:>7} {:>6} {:>7} {:>6} {:>6} {:>5}",
+        "run",
+        "method",
+        "mode",
+        "dir",
+        "alpha",
+        "rms",
+        "beta",
+        "rms",
+        "Om^",
+        "rms",
+        "s/turn",
+        "rms",
+        "V fps",
+        "rms"
+    );
+    for (spec, c) in rows {
+        let dir = match c.direction {
+            Some(spinx::spin::Direction::Left) => "left",
+            Some(spinx::spin::Direction::Right) => "right",
+            None => "-",
+        };
+        println!(
+            "{:<22} {:<7} {:<21} {:<5} {:>7} {:>6} {:>7} {:>6} {:>7} {:>6} {:>7} {:>6} {:>6} {:>5}",
+            spec.name,
+            spec.aero.method.label(),
+            c.mode.name(),
+            dir,
+            fmt_opt(c.mean_alpha_deg, 1),
+            fmt_opt(c.rms_alpha_deg, 2),
+            fmt_opt(c.mean_beta_deg, 1),
+            fmt_opt(c.rms_beta_deg, 2),
+            fmt_opt(c.mean_spin_rate_hat, 3),
+            fmt_opt(c.rms_spin_rate_hat, 3),
+            fmt_opt(c.mean_sec_per_turn, 2),
+            fmt_opt(c.rms_sec_per_turn, 2),
+            fmt_opt(c.mean_v_fps, 1),
+            fmt_opt(c.rms_v_fps, 1),
+        );
+    }
+}
+
+fn import(mat: &Path, outdir: &Path) -> Result<()> {
+    let written = spinx::gtm_import::import(mat, outdir)?;
+    for w in written {
+        println!("wrote {w}");
+    }
+    Ok(())
+}
+
+fn bench(a: BenchArgs) -> Result<()> {
+    if !a.seconds.is_finite() || a.seconds <= 0.0 || a.ensemble == 0 {
+        bail!("--seconds and --ensemble must be positive");
+    }
+    let db = load_db(a.db.db.as_deref())?;
+    let report = spinx::bench::run(&db, a.method, a.seconds, a.ensemble)?;
+    println!("{report}");
+    Ok(())
+}

@@ -47,7 +47,10 @@ impl Axis {
                 breakpoints.len()
             )));
         }
-        if let Some(w) = breakpoints.windows(2).find(|w| w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater)) {
+        if let Some(w) = breakpoints
+            .windows(2)
+            .find(|w| w[1].partial_cmp(&w[0]) != Some(std::cmp::Ordering::Greater))
+        {
             return Err(Error::Invalid(format!(
                 "axis `{name}`: breakpoints must increase strictly ({} then {})",
                 w[0], w[1]

@@ -1,0 +1,163 @@
+//! `spinx bench`: RK4 steps per second with the full model, one trajectory on one core and an
+//! ensemble over all cores, measured in the same run.
+
+use std::fmt;
+use std::time::Instant;
+
+use rayon::prelude::*;
+
+use crate::aero::{AeroModel, AeroOptions, Controls};
+use crate::airframe::Preset;
+use crate::blending::Method;
+use crate::database::Database;
+use crate::error::Result;
+use crate::initial::InitialCondition;
+use crate::sim::{RunSpec, simulate};
+
+/// The benchmark's figures.
+#[derive(Debug, Clone)]
+pub struct BenchReport {
+    pub method: Method,
+    pub seconds: f64,
+    pub steps_per_trajectory: usize,
+    /// One trajectory, one core: best of several repeats.
+    pub single_steps_per_s: f64,
+    /// Ensemble over all cores.
+    pub ensemble: usize,
+    pub threads: usize,
+    pub ensemble_steps_per_s: f64,
+    /// Model evaluations per second on one core (four per RK4 step).
+    pub evals_per_s: f64,
+}
+
+impl fmt::Display for BenchReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let us = 1e6 / self.single_steps_per_s;
+        writeln!(
+            f,
+            "model: {} blending, all tables; RK4 dt = 1/150 s; {} s trajectories ({} steps)",
+            self.method.label(),
+            self.seconds,
+            self.steps_per_trajectory
+        )?;
+        writeln!(
+            f,
+            "one trajectory, one core : {:>12.0} RK4 steps/s  ({us:.3} us/step, {:.2} ms per 60 s trajectory)",
+            self.single_steps_per_s,
+            us * 9000.0 / 1000.0
+        )?;
+        writeln!(
+            f,
+            "model evaluation         : {:>12.0} evals/s     ({:.1} ns/eval)",
+            self.evals_per_s,
+            1e9 / self.evals_per_s
+        )?;
+        writeln!(
+            f,
+            "ensemble of {:<5} on {:>2} threads: {:>12.0} RK4 steps/s  ({:.0} steps/s per core, {:.2}x one core)",
+            self.ensemble,
+            self.threads,
+            self.ensemble_steps_per_s,
+            self.ensemble_steps_per_s / self.threads as f64,
+            self.ensemble_steps_per_s / self.single_steps_per_s
+        )?;
+        write!(
+            f,
+            "reference: JSBSim 1.3.3, same airplane, DIR, AB4: ~7.4 us of one core per step; \
+             this is {:.1}x that per simulated second",
+            7.4 / us
+        )
+    }
+}
+
+fn spec(seconds: f64, method: Method, alpha0: f64) -> RunSpec {
+    let mut s = RunSpec::new(
+        "bench",
+        Preset::M2s2.airframe(),
+        Controls {
+            rudder: 30.0,
+            aileron_left: 0.0,
+            aileron_right: 0.0,
+            elevator: 0.0,
+        },
+        AeroOptions {
+            method,
+            ..AeroOptions::default()
+        },
+        InitialCondition::Launch {
+            alpha_deg: alpha0,
+            beta_deg: 0.0,
+            v_fps: 60.0,
+            spin_rate_deg_s: -250.0,
+            heading_deg: 0.0,
+        },
+    );
+    s.duration_s = seconds;
+    s.window_s = seconds / 2.0;
+    s
+}
+
+pub fn run(db: &Database, method: Method, seconds: f64, ensemble: usize) -> Result<BenchReport> {
+    let base = spec(seconds, method, 50.0);
+    let model = AeroModel::new(db, base.aero, base.controls, &base.airframe)?;
+    let steps = base.steps();
+    // Warm up, then best of five.
+    simulate(&model, &base, 0);
+    let mut best = f64::INFINITY;
+    for _ in 0..5 {
+        let t0 = Instant::now();
+        let r = simulate(&model, &base, 0);
+        std::hint::black_box(&r);
+        best = best.min(t0.elapsed().as_secs_f64() / r.steps.max(1) as f64);
+    }
+
+    // Model evaluation alone, over states from the trajectory.
+    let states: Vec<_> = simulate(&model, &base, 10)
+        .history
+        .iter()
+        .map(|h| {
+            crate::aero::AeroState::from_angles(
+                h.alpha_deg,
+                h.beta_deg,
+                h.p_deg_s.to_radians(),
+                h.q_deg_s.to_radians(),
+                h.r_deg_s.to_radians(),
+                h.airspeed_fps,
+            )
+        })
+        .collect();
+    let reps = (200_000 / states.len().max(1)).max(1);
+    let t0 = Instant::now();
+    let mut sink = 0.0;
+    for _ in 0..reps {
+        for s in &states {
+            sink += model.eval(std::hint::black_box(s)).coeffs[4];
+        }
+    }
+    std::hint::black_box(sink);
+    let evals_per_s = (reps * states.len()) as f64 / t0.elapsed().as_secs_f64();
+
+    // Ensemble: different launch angles of attack, all cores.
+    let specs: Vec<RunSpec> = (0..ensemble)
+        .map(|i| {
+            spec(
+                seconds,
+                method,
+                40.0 + 20.0 * i as f64 / ensemble.max(1) as f64,
+            )
+        })
+        .collect();
+    let t0 = Instant::now();
+    let total: usize = specs.par_iter().map(|s| simulate(&model, s, 0).steps).sum();
+    let ensemble_steps_per_s = total as f64 / t0.elapsed().as_secs_f64();
+    Ok(BenchReport {
+        method,
+        seconds,
+        steps_per_trajectory: steps,
+        single_steps_per_s: 1.0 / best,
+        ensemble,
+        threads: rayon::current_num_threads(),
+        ensemble_steps_per_s,
+        evals_per_s,
+    })
+}

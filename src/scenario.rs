@@ -1,0 +1,417 @@
+//! Scenario files (TOML): one configuration, or a short list of cases that override a base.
+//!
+//! ```toml
+//! name = "b29r11"
+//! [airframe]             # preset: target | m1s9 | m2s2 | m2s4; any value overridable
+//! preset = "m2s2"
+//! [cg]                   # percent MAC (defaults from the preset)
+//! x = 15.02
+//! [controls]             # degrees: rudder +TEL, ailerons and elevator +TED
+//! rudder = 30.0
+//! aileron_left = 0.0
+//! aileron_right = 0.0
+//! elevator = 0.0
+//! [aero]
+//! method = "hykal"       # dir | hykal | kal2d | exrr | foo | rbo
+//! [initial]              # launch (free-spin) or entry (level flight, pro-spin controls)
+//! type = "launch"
+//! alpha_deg = 50.0
+//! v_fps = 60.0
+//! spin_rate_deg_s = -250.0
+//! [run]
+//! duration_s = 60.0
+//! window_s = 30.0
+//! [[case]]               # optional: each case overrides any of the sections above
+//! name = "dir"
+//! aero = { method = "dir" }
+//! ```
+//! Unknown keys are errors; a missing required field is an error naming it.
+
+use std::path::{Path, PathBuf};
+
+use serde::Deserialize;
+
+use crate::aero::{AeroOptions, Controls};
+use crate::airframe::RHO_SLUG_FT3;
+use crate::airframe::{Airframe, Cg, Geometry, MassProperties, Preset};
+use crate::blending::Method;
+use crate::dynamics::DT_THESIS;
+use crate::error::{Error, Result, toml_error};
+use crate::initial::InitialCondition;
+use crate::sim::RunSpec;
+use crate::spin::ModeThresholds;
+
+/// Field-by-field "this, else that" for the partial sections.
+macro_rules! partial {
+    ($(#[$m:meta])* $name:ident { $($(#[$fm:meta])* $field:ident : $ty:ty),* $(,)? }) => {
+        $(#[$m])*
+        #[derive(Debug, Clone, Default, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        pub struct $name { $($(#[$fm])* pub $field: Option<$ty>),* }
+        impl $name {
+            fn or(self, base: &Self) -> Self {
+                $name { $($field: self.$field.or_else(|| base.$field.clone())),* }
+            }
+        }
+    };
+}
+
+partial!(
+    /// `[airframe]`: a preset and overrides (lb, slug ft^2, ft^2, ft).
+    AirframeSection {
+        preset: Preset,
+        weight_lb: f64,
+        ixx: f64,
+        iyy: f64,
+        izz: f64,
+        ixz: f64,
+        s_ft2: f64,
+        b_ft: f64,
+        cbar_ft: f64,
+    }
+);
+partial!(
+    /// `[cg]`: percent MAC.
+    CgSection { x: f64, y: f64, z: f64 }
+);
+partial!(
+    /// `[controls]`: degrees.
+    ControlsSection {
+        rudder: f64,
+        aileron_left: f64,
+        aileron_right: f64,
+        elevator: f64,
+    }
+);
+partial!(
+    /// `[aero]`: blending method and options.
+    AeroSection {
+        method: Method,
+        new_lookup: bool,
+        symmetric_rotary: bool,
+        clamp: bool,
+        osc_through_zero: bool,
+    }
+);
+partial!(
+    /// `[initial]`: `type = "launch"` or `"entry"` and its values.
+    InitialSection {
+        #[serde(rename = "type")]
+        kind: String,
+        alpha_deg: f64,
+        beta_deg: f64,
+        v_fps: f64,
+        spin_rate_deg_s: f64,
+        heading_deg: f64,
+    }
+);
+partial!(
+    /// `[run]`: durations (s) and air density (slug/ft^3).
+    RunSection {
+        duration_s: f64,
+        window_s: f64,
+        dt_s: f64,
+        rho_slug_ft3: f64,
+    }
+);
+
+/// A `[[case]]` entry: a name and overrides of any section.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CaseSection {
+    pub name: Option<String>,
+    #[serde(default)]
+    pub airframe: AirframeSection,
+    #[serde(default)]
+    pub cg: CgSection,
+    #[serde(default)]
+    pub controls: ControlsSection,
+    #[serde(default)]
+    pub aero: AeroSection,
+    #[serde(default)]
+    pub initial: InitialSection,
+    #[serde(default)]
+    pub run: RunSection,
+    pub modes: Option<ModeThresholds>,
+}
+
+/// The whole file.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    pub name: Option<String>,
+    pub description: Option<String>,
+    /// Database directory, relative to the scenario file.
+    pub db: Option<PathBuf>,
+    #[serde(flatten)]
+    pub base: BaseSections,
+    #[serde(default)]
+    pub case: Vec<CaseSection>,
+}
+
+/// The sections of the base configuration.
+#[derive(Debug, Clone, Default, Deserialize)]
+pub struct BaseSections {
+    #[serde(default)]
+    pub airframe: AirframeSection,
+    #[serde(default)]
+    pub cg: CgSection,
+    #[serde(default)]
+    pub controls: ControlsSection,
+    #[serde(default)]
+    pub aero: AeroSection,
+    #[serde(default)]
+    pub initial: InitialSection,
+    #[serde(default)]
+    pub run: RunSection,
+    pub modes: Option<ModeThresholds>,
+}
+
+/// A loaded scenario: where it came from, its database (if it names one) and its runs.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub path: PathBuf,
+    pub name: String,
+    pub db: Option<PathBuf>,
+    pub runs: Vec<RunSpec>,
+}
+
+impl Scenario {
+    pub fn load(path: &Path) -> Result<Scenario> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        Self::parse(path, &text)
+    }
+
+    /// Parses scenario `text`; `path` names it in messages and anchors a relative `db`.
+    pub fn parse(path: &Path, text: &str) -> Result<Scenario> {
+        // `flatten` would swallow unknown top-level keys, so check them first.
+        let table: toml::Table = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
+        const TOP: [&str; 11] = [
+            "name",
+            "description",
+            "db",
+            "airframe",
+            "cg",
+            "controls",
+            "aero",
+            "initial",
+            "run",
+            "modes",
+            "case",
+        ];
+        if let Some(k) = table.keys().find(|k| !TOP.contains(&k.as_str())) {
+            let line = find_key_line(text, k);
+            return Err(Error::input(
+                path,
+                line,
+                Some(k),
+                format!("unknown key, expected one of: {}", TOP.join(", ")),
+            ));
+        }
+        let file: ScenarioFile = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
+        let name = file.name.clone().unwrap_or_else(|| {
+            path.file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_else(|| "run".into())
+        });
+        let db = file
+            .db
+            .as_ref()
+            .map(|d| path.parent().unwrap_or(Path::new(".")).join(d));
+        let cases = if file.case.is_empty() {
+            vec![CaseSection::default()]
+        } else {
+            file.case.clone()
+        };
+        let mut runs = Vec::with_capacity(cases.len());
+        for (i, case) in cases.into_iter().enumerate() {
+            let case_name = match &case.name {
+                Some(n) => format!("{name}/{n}"),
+                None if file.case.len() > 1 => format!("{name}/{}", i + 1),
+                None => name.clone(),
+            };
+            let where_ = if file.case.is_empty() {
+                String::new()
+            } else {
+                format!(" (case {})", i + 1)
+            };
+            let run = resolve(&file.base, case, case_name, path, &where_)?;
+            runs.push(run);
+        }
+        Ok(Scenario {
+            path: path.to_path_buf(),
+            name,
+            db,
+            runs,
+        })
+    }
+}
+
+/// The 1-based line where `key` is first defined, for messages.
+fn find_key_line(text: &str, key: &str) -> Option<usize> {
+    text.lines()
+        .position(|l| {
+            let l = l.trim_start().trim_start_matches('[');
+            l.starts_with(key) && l[key.len()..].trim_start().starts_with(['=', ']', '.'])
+        })
+        .map(|i| i + 1)
+}
+
+fn resolve(
+    base: &BaseSections,
+    case: CaseSection,
+    name: String,
+    path: &Path,
+    where_: &str,
+) -> Result<RunSpec> {
+    let missing = |field: &str| {
+        Error::input(
+            path,
+            None,
+            Some(field),
+            format!("missing required field{where_}"),
+        )
+    };
+    let a = case.airframe.or(&base.airframe);
+    let preset = a.preset.ok_or_else(|| missing("airframe.preset"))?;
+    let p = preset.airframe();
+    let cg = case.cg.or(&base.cg);
+    let airframe = Airframe {
+        geometry: Geometry {
+            s_ft2: a.s_ft2.unwrap_or(p.geometry.s_ft2),
+            b_ft: a.b_ft.unwrap_or(p.geometry.b_ft),
+            cbar_ft: a.cbar_ft.unwrap_or(p.geometry.cbar_ft),
+        },
+        mass: MassProperties {
+            weight_lb: a.weight_lb.unwrap_or(p.mass.weight_lb),
+            ixx: a.ixx.unwrap_or(p.mass.ixx),
+            iyy: a.iyy.unwrap_or(p.mass.iyy),
+            izz: a.izz.unwrap_or(p.mass.izz),
+            ixz: a.ixz.unwrap_or(p.mass.ixz),
+        },
+        cg: Cg {
+            x: cg.x.unwrap_or(p.cg.x),
+            y: cg.y.unwrap_or(p.cg.y),
+            z: cg.z.unwrap_or(p.cg.z),
+        },
+    };
+    let c = case.controls.or(&base.controls);
+    let controls = Controls {
+        rudder: c.rudder.ok_or_else(|| missing("controls.rudder"))?,
+        aileron_left: c
+            .aileron_left
+            .ok_or_else(|| missing("controls.aileron_left"))?,
+        aileron_right: c
+            .aileron_right
+            .ok_or_else(|| missing("controls.aileron_right"))?,
+        elevator: c.elevator.ok_or_else(|| missing("controls.elevator"))?,
+    };
+    let ae = case.aero.or(&base.aero);
+    let aero = AeroOptions {
+        method: ae.method.ok_or_else(|| missing("aero.method"))?,
+        new_lookup: ae.new_lookup.unwrap_or(false),
+        symmetric_rotary: ae.symmetric_rotary.unwrap_or(false),
+        clamp: ae.clamp.unwrap_or(false),
+        osc_through_zero: ae.osc_through_zero.unwrap_or(false),
+    };
+    let ic = case.initial.or(&base.initial);
+    let kind = ic.kind.clone().ok_or_else(|| missing("initial.type"))?;
+    let initial = match kind.as_str() {
+        "launch" => InitialCondition::Launch {
+            alpha_deg: ic.alpha_deg.ok_or_else(|| missing("initial.alpha_deg"))?,
+            beta_deg: ic.beta_deg.unwrap_or(0.0),
+            v_fps: ic.v_fps.ok_or_else(|| missing("initial.v_fps"))?,
+            spin_rate_deg_s: ic
+                .spin_rate_deg_s
+                .ok_or_else(|| missing("initial.spin_rate_deg_s"))?,
+            heading_deg: ic.heading_deg.unwrap_or(0.0),
+        },
+        "entry" => {
+            if ic.spin_rate_deg_s.is_some() || ic.beta_deg.is_some() {
+                return Err(Error::input(
+                    path,
+                    None,
+                    Some("initial"),
+                    format!(
+                        "an entry starts wings level without rotation: remove beta_deg and spin_rate_deg_s{where_}"
+                    ),
+                ));
+            }
+            InitialCondition::Entry {
+                alpha_deg: ic.alpha_deg.ok_or_else(|| missing("initial.alpha_deg"))?,
+                v_fps: ic.v_fps.ok_or_else(|| missing("initial.v_fps"))?,
+                heading_deg: ic.heading_deg.unwrap_or(0.0),
+            }
+        }
+        other => {
+            return Err(Error::input(
+                path,
+                None,
+                Some("initial.type"),
+                format!("`{other}`: expected \"launch\" or \"entry\"{where_}"),
+            ));
+        }
+    };
+    let r = case.run.or(&base.run);
+    let duration_s = r.duration_s.ok_or_else(|| missing("run.duration_s"))?;
+    let window_s = r.window_s.ok_or_else(|| missing("run.window_s"))?;
+    let dt_s = r.dt_s.unwrap_or(DT_THESIS);
+    let check = |field: &str, ok: bool, what: &str| -> Result<()> {
+        if ok {
+            Ok(())
+        } else {
+            Err(Error::input(
+                path,
+                None,
+                Some(field),
+                format!("{what}{where_}"),
+            ))
+        }
+    };
+    check(
+        "run.duration_s",
+        duration_s > 0.0 && duration_s.is_finite(),
+        "must be positive",
+    )?;
+    check(
+        "run.dt_s",
+        dt_s > 0.0 && dt_s <= duration_s,
+        "must be positive and at most duration_s",
+    )?;
+    check(
+        "run.window_s",
+        window_s > 0.0 && window_s <= duration_s,
+        "must be positive and at most duration_s",
+    )?;
+    let rho = r.rho_slug_ft3.unwrap_or(RHO_SLUG_FT3);
+    check("run.rho_slug_ft3", rho > 0.0, "must be positive")?;
+    let m = &airframe.mass;
+    for (field, v) in [
+        ("airframe.weight_lb", m.weight_lb),
+        ("airframe.ixx", m.ixx),
+        ("airframe.iyy", m.iyy),
+        ("airframe.izz", m.izz),
+        ("airframe.s_ft2", airframe.geometry.s_ft2),
+        ("airframe.b_ft", airframe.geometry.b_ft),
+        ("airframe.cbar_ft", airframe.geometry.cbar_ft),
+    ] {
+        check(field, v > 0.0 && v.is_finite(), "must be positive")?;
+    }
+    check(
+        "airframe.ixz",
+        m.ixz * m.ixz < m.ixx * m.izz,
+        "Ixz^2 must be below Ixx Izz (inertia tensor positive definite)",
+    )?;
+    Ok(RunSpec {
+        name,
+        airframe,
+        controls,
+        aero,
+        initial,
+        duration_s,
+        window_s,
+        dt_s,
+        rho_slug_ft3: rho,
+        thresholds: case.modes.or(base.modes).unwrap_or_default(),
+    })
+}

@@ -1,0 +1,171 @@
+//! The CPU reference path: integrate one run, collect the window statistics and (optionally)
+//! a time history.
+
+use serde::Serialize;
+
+use crate::aero::{AeroModel, AeroOptions, Controls};
+use crate::airframe::{Airframe, RHO_SLUG_FT3};
+use crate::dynamics::{AeroLoads, DT_THESIS, RigidBody, State, norm3, rk4_step};
+use crate::initial::InitialCondition;
+use crate::spin::{ModeThresholds, Sample, SpinAccumulator, SpinCharacteristics};
+
+/// Everything that defines one run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct RunSpec {
+    pub name: String,
+    pub airframe: Airframe,
+    pub controls: Controls,
+    pub aero: AeroOptions,
+    pub initial: InitialCondition,
+    /// Simulated time, s.
+    pub duration_s: f64,
+    /// Statistics over the last `window_s` seconds.
+    pub window_s: f64,
+    /// RK4 step, s (default 1/150).
+    pub dt_s: f64,
+    /// Air density, slug/ft^3.
+    pub rho_slug_ft3: f64,
+    pub thresholds: ModeThresholds,
+}
+
+impl RunSpec {
+    /// A run with the thesis' step, sea-level density and default thresholds.
+    pub fn new(
+        name: impl Into<String>,
+        airframe: Airframe,
+        controls: Controls,
+        aero: AeroOptions,
+        initial: InitialCondition,
+    ) -> Self {
+        RunSpec {
+            name: name.into(),
+            airframe,
+            controls,
+            aero,
+            initial,
+            duration_s: 60.0,
+            window_s: 30.0,
+            dt_s: DT_THESIS,
+            rho_slug_ft3: RHO_SLUG_FT3,
+            thresholds: ModeThresholds::default(),
+        }
+    }
+
+    /// Number of RK4 steps.
+    pub fn steps(&self) -> usize {
+        (self.duration_s / self.dt_s).round() as usize
+    }
+}
+
+/// One row of a time history.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct HistoryRow {
+    pub t_s: f64,
+    pub x_ft: f64,
+    pub y_ft: f64,
+    pub z_ft: f64,
+    pub u_fps: f64,
+    pub v_fps: f64,
+    pub w_fps: f64,
+    pub phi_deg: f64,
+    pub theta_deg: f64,
+    pub psi_deg: f64,
+    pub p_deg_s: f64,
+    pub q_deg_s: f64,
+    pub r_deg_s: f64,
+    pub alpha_deg: f64,
+    pub beta_deg: f64,
+    pub airspeed_fps: f64,
+    pub spin_rate_hat: f64,
+}
+
+impl HistoryRow {
+    pub fn of(t: f64, s: &State, b_ft: f64) -> Self {
+        let a = s.aero_state();
+        let e = s.euler();
+        HistoryRow {
+            t_s: t,
+            x_ft: s.pos[0],
+            y_ft: s.pos[1],
+            z_ft: s.pos[2],
+            u_fps: s.vel[0],
+            v_fps: s.vel[1],
+            w_fps: s.vel[2],
+            phi_deg: e[0].to_degrees(),
+            theta_deg: e[1].to_degrees(),
+            psi_deg: e[2].to_degrees(),
+            p_deg_s: s.omega[0].to_degrees(),
+            q_deg_s: s.omega[1].to_degrees(),
+            r_deg_s: s.omega[2].to_degrees(),
+            alpha_deg: a.flow.alpha_deg,
+            beta_deg: a.beta_deg,
+            airspeed_fps: a.v,
+            spin_rate_hat: spin_rate_hat(s, b_ft),
+        }
+    }
+}
+
+/// Omega b / (2V) with Omega = |omega|.
+pub fn spin_rate_hat(s: &State, b_ft: f64) -> f64 {
+    let v = s.speed().max(crate::aero::MIN_AIRSPEED_FPS);
+    norm3(s.omega) * b_ft / (2.0 * v)
+}
+
+/// The outcome of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunResult {
+    pub characteristics: SpinCharacteristics,
+    pub final_state: State,
+    /// Steps actually taken (fewer than asked when the run diverged).
+    pub steps: usize,
+    pub history: Vec<HistoryRow>,
+}
+
+/// Integrates `spec` with the aerodynamic `model` (built for the same controls and airframe).
+/// `history_every`: record every n-th step (and the initial state); 0 records nothing.
+pub fn simulate(model: &AeroModel, spec: &RunSpec, history_every: usize) -> RunResult {
+    let body = RigidBody::from_airframe(&spec.airframe);
+    let loads = AeroLoads::new(model, &spec.airframe, spec.rho_slug_ft3);
+    let b = spec.airframe.geometry.b_ft;
+    let th = &spec.thresholds;
+    let n = spec.steps();
+    let window_start = ((spec.duration_s - spec.window_s).max(0.0) / spec.dt_s).round() as usize;
+    let mut acc = SpinAccumulator::new();
+    let mut s = spec.initial.state();
+    let mut history = Vec::new();
+    if history_every > 0 {
+        history.push(HistoryRow::of(0.0, &s, b));
+    }
+    for i in 1..=n {
+        s = rk4_step(&body, &loads, &s, spec.dt_s);
+        let t = i as f64 * spec.dt_s;
+        if !s.is_finite() || s.speed() > th.max_speed_fps || norm3(s.omega) > th.max_rate_rad_s {
+            return RunResult {
+                characteristics: SpinCharacteristics::divergent(),
+                final_state: s,
+                steps: i,
+                history,
+            };
+        }
+        if history_every > 0 && i % history_every == 0 {
+            history.push(HistoryRow::of(t, &s, b));
+        }
+        if i >= window_start {
+            let a = s.aero_state();
+            acc.push(Sample {
+                t,
+                alpha_deg: a.flow.alpha_deg,
+                beta_deg: a.beta_deg,
+                spin_rate_hat: spin_rate_hat(&s, b),
+                v_fps: a.v,
+                vertical_rate: s.vertical_rate(),
+            });
+        }
+    }
+    RunResult {
+        characteristics: acc.finish(th),
+        final_state: s,
+        steps: n,
+        history,
+    }
+}
