@@ -38,14 +38,9 @@ fn free_fall_is_a_parabola() {
         2.0 + v_earth[1] * t,
         -100.0 + v_earth[2] * t + 0.5 * G_FTPS2 * t * t,
     ];
-    for i in 0..3 {
+    for (i, (got, want)) in s.pos.iter().zip(want).enumerate() {
         // RK4 integrates a quadratic exactly: only rounding remains.
-        assert!(
-            (s.pos[i] - want[i]).abs() < 1e-9,
-            "axis {i}: {} vs {}",
-            s.pos[i],
-            want[i]
-        );
+        assert!((got - want).abs() < 1e-9, "axis {i}: {got} vs {want}");
     }
     let ve = to_earth(&s, s.vel);
     assert!((ve[2] - (v_earth[2] + G_FTPS2 * t)).abs() < 1e-10);

@@ -95,6 +95,9 @@ impl Raw {
     }
 }
 
+/// (alpha, beta, p, q, r deg/s, V, rudder, aileron L, aileron R, elevator)
+type State = (f64, f64, f64, f64, f64, f64, f64, f64, f64, f64);
+
 const NAMES: [&str; 6] = ["CX", "CY", "CZ", "Cl", "Cm", "Cn"];
 const S: [f64; 6] = [1.0, -1.0, 1.0, -1.0, 1.0, -1.0];
 
@@ -120,7 +123,7 @@ fn buildup_matches_interpolation_of_the_raw_rows() {
     let airframe = Preset::M2s2.airframe();
     let (b, c) = (airframe.geometry.b_ft, airframe.geometry.cbar_ft);
     // (alpha, beta, p, q, r deg/s, V, rudder, aileron L, aileron R, elevator)
-    let states: [(f64, f64, f64, f64, f64, f64, f64, f64, f64, f64); 4] = [
+    let states: [State; 4] = [
         (
             37.0, -7.0, 50.0, -10.0, -120.0, 62.0, 30.0, -20.0, 15.0, -12.0,
         ),
