@@ -18,7 +18,7 @@ use crate::airframe::Airframe;
 use crate::blending::{self, Flow, Method, Split};
 use crate::database::{Database, Mirror, TermTable};
 use crate::error::{Error, Result};
-use crate::table::{Axis, Bounds, Cell, GridTable};
+use crate::table::{Axis, AxisUnion, Bounds, Cell, GridTable};
 
 /// Airspeeds below this (ft/s) are held at it when nondimensionalizing rates, so a body at
 /// rest gives finite (zero) nondimensional rates instead of a division by zero.
@@ -218,10 +218,17 @@ pub struct AeroModel {
     /// CG offset from the moment reference, body axes, ft.
     cg_offset_ft: [f64; 3],
     base: StaticControl,
-    roll: TermTable,
-    pitch: TermTable,
-    yaw: TermTable,
-    rotary: TermTable,
+    /// The oscillation and rotary tables, widened to all six outputs (zeros where a table has
+    /// none) so every lookup is the same fixed-size loop.
+    roll: GridTable,
+    pitch: GridTable,
+    yaw: GridTable,
+    rotary: GridTable,
+    /// Alpha located once for the static, roll, pitch, yaw and rotary tables; beta once for
+    /// the static and rotary tables.
+    alpha_axes: AxisUnion<5>,
+    beta_axes: AxisUnion<2>,
+    static_grid: [Axis; 2],
 }
 
 impl AeroModel {
@@ -304,11 +311,23 @@ impl AeroModel {
                 db.manifest.reference.moment_reference_pct_mac,
                 airframe.geometry.cbar_ft,
             ),
+            alpha_axes: AxisUnion::new([
+                &db.static_.table.axes[0],
+                &roll.table.axes[0],
+                &pitch.table.axes[0],
+                &yaw.table.axes[0],
+                &rotary.table.axes[0],
+            ])?,
+            beta_axes: AxisUnion::new([&db.static_.table.axes[1], &rotary.table.axes[2]])?,
+            static_grid: [
+                db.static_.table.axes[0].clone(),
+                db.static_.table.axes[1].clone(),
+            ],
             base,
-            roll,
-            pitch,
-            yaw,
-            rotary,
+            roll: widen6(&roll),
+            pitch: widen6(&pitch),
+            yaw: widen6(&yaw),
+            rotary: widen6(&rotary),
         })
     }
 
@@ -324,16 +343,24 @@ impl AeroModel {
         let alpha = s.flow.alpha_deg;
         let beta = s.beta_deg;
         let mut c = [0.0f64; 6];
+        let [a_static, a_roll, a_pitch, a_yaw, a_rot] = self.alpha_axes.locate(
+            alpha,
+            bounds,
+            [
+                &self.static_grid[0],
+                &self.roll.axes[0],
+                &self.pitch.axes[0],
+                &self.yaw.axes[0],
+                &self.rotary.axes[0],
+            ],
+        );
+        let [b_static, b_rot] =
+            self.beta_axes
+                .locate(beta, bounds, [&self.static_grid[1], &self.rotary.axes[2]]);
 
         // Static and control terms.
         match &self.base {
-            StaticControl::Folded(t) => {
-                let cells = [
-                    t.axes[0].locate(alpha, bounds),
-                    t.axes[1].locate(beta, bounds),
-                ];
-                interp_add::<2>(t, &cells, &[0, 1, 2, 3, 4, 5], &mut c);
-            }
+            StaticControl::Folded(t) => interp6::<2>(t, &[a_static, b_static], 1.0, &mut c),
             StaticControl::Direct(d) => d.eval(alpha, beta, bounds, &mut c),
         }
 
@@ -347,26 +374,26 @@ impl AeroModel {
 
         // Forced-oscillation terms.
         let full = [s.p * kb, s.q * kc, s.r * kb];
-        for (i, t) in [&self.roll, &self.pitch, &self.yaw].into_iter().enumerate() {
-            let ca = t.table.axes[0].locate(alpha, bounds);
-            let at = |x: f64| [ca, t.table.axes[1].locate(x, bounds)];
+        let osc_tables = [
+            (&self.roll, a_roll),
+            (&self.pitch, a_pitch),
+            (&self.yaw, a_yaw),
+        ];
+        for (i, (t, ca)) in osc_tables.into_iter().enumerate() {
+            let at = |x: f64| [ca, t.axes[1].locate(x, bounds)];
             if self.options.new_lookup {
                 // At the full rate, minus at its steady part (full - oscillatory).
-                interp_add_scaled::<2>(&t.table, &at(full[i]), &t.slots, 1.0, &mut c);
-                interp_add_scaled::<2>(&t.table, &at(full[i] - osc[i]), &t.slots, -1.0, &mut c);
+                interp6::<2>(t, &at(full[i]), 1.0, &mut c);
+                interp6::<2>(t, &at(full[i] - osc[i]), -1.0, &mut c);
             } else {
-                interp_add::<2>(&t.table, &at(osc[i]), &t.slots, &mut c);
+                interp6::<2>(t, &at(osc[i]), 1.0, &mut c);
             }
         }
 
         // Rotary term.
-        let rt = &self.rotary.table;
-        let cells = [
-            rt.axes[0].locate(alpha, bounds),
-            rt.axes[1].locate(omega_hat, bounds),
-            rt.axes[2].locate(beta, bounds),
-        ];
-        interp_add::<3>(rt, &cells, &self.rotary.slots, &mut c);
+        let rt = &self.rotary;
+        let cells = [a_rot, rt.axes[1].locate(omega_hat, bounds), b_rot];
+        interp6::<3>(rt, &cells, 1.0, &mut c);
 
         // Moments about the CG: M_cg = M_ref - dr x F, in coefficient form.
         let d = self.cg_offset_ft;
@@ -394,27 +421,12 @@ impl AeroModel {
     }
 }
 
-/// Multilinear interpolation over N axes from located cells, added into `acc` at `slots`.
-/// The same weighted corner sum as [`GridTable::interpolate_cells`], without allocation.
+/// Multilinear interpolation of a six-output table over N axes from located cells, scaled
+/// and added into `acc`: the weighted corner sum of [`GridTable::interpolate_cells`] with the
+/// sizes fixed at compile time and no allocation (the hot loop of the simulation).
 #[inline]
-fn interp_add<const N: usize>(
-    t: &GridTable,
-    cells: &[Cell; N],
-    slots: &[usize],
-    acc: &mut [f64; 6],
-) {
-    interp_add_scaled::<N>(t, cells, slots, 1.0, acc)
-}
-
-#[inline]
-fn interp_add_scaled<const N: usize>(
-    t: &GridTable,
-    cells: &[Cell; N],
-    slots: &[usize],
-    scale: f64,
-    acc: &mut [f64; 6],
-) {
-    let k = t.n_out();
+fn interp6<const N: usize>(t: &GridTable, cells: &[Cell; N], scale: f64, acc: &mut [f64; 6]) {
+    debug_assert_eq!(t.n_out(), 6);
     let strides = t.strides();
     let mut base = 0;
     for d in 0..N {
@@ -431,11 +443,36 @@ fn interp_add_scaled<const N: usize>(
                 w *= 1.0 - cells[d].frac;
             }
         }
-        let node = &t.values[flat * k..flat * k + k];
-        for (j, &slot) in slots.iter().enumerate() {
-            acc[slot] += w * node[j];
+        let node: &[f64; 6] = t.values[flat * 6..flat * 6 + 6]
+            .try_into()
+            .expect("six outputs per node");
+        for k in 0..6 {
+            acc[k] += w * node[k];
         }
     }
+}
+
+/// The table with all six outputs (CX..Cn), zeros where the term has none.
+fn widen6(t: &TermTable) -> GridTable {
+    let k = t.table.n_out();
+    let nodes = t.table.values.len() / k;
+    let mut values = vec![0.0; nodes * 6];
+    for n in 0..nodes {
+        for (j, &slot) in t.slots.iter().enumerate() {
+            values[n * 6 + slot] = t.table.values[n * k + j];
+        }
+    }
+    GridTable::new(
+        t.table.name.clone(),
+        t.table.source.clone(),
+        t.table.axes.clone(),
+        crate::database::COEFFS
+            .iter()
+            .map(|s| s.to_string())
+            .collect(),
+        values,
+    )
+    .expect("same grid, six outputs")
 }
 
 /// Folds the static and control terms into one (alpha, beta) table, or `None` when the tables

@@ -101,10 +101,10 @@ pub fn run(db: &Database, method: Method, seconds: f64, ensemble: usize) -> Resu
     let base = spec(seconds, method, 50.0);
     let model = AeroModel::new(db, base.aero, base.controls, &base.airframe)?;
     let steps = base.steps();
-    // Warm up, then best of five.
+    // Warm up, then best of ten (the machine is shared: the minimum is the least disturbed).
     simulate(&model, &base, 0);
     let mut best = f64::INFINITY;
-    for _ in 0..5 {
+    for _ in 0..10 {
         let t0 = Instant::now();
         let r = simulate(&model, &base, 0);
         std::hint::black_box(&r);

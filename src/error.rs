@@ -76,17 +76,34 @@ impl Error {
     }
 }
 
-/// Turns a TOML parse error into a one-line [`Error::Input`] naming the line and the key.
+/// Turns a TOML parse error into a one-line [`Error::Input`] naming the line and the key
+/// (as `table.key`, from the nearest table header above it).
 pub fn toml_error(file: &Path, text: &str, err: &toml::de::Error) -> Error {
     let line = err
         .span()
         .map(|span| text[..span.start.min(text.len())].matches('\n').count() + 1);
     // toml's message is one line; the multi-line Display adds a source excerpt we drop.
     let message = err.message().trim().replace('\n', " ");
-    let field = err
-        .span()
-        .and_then(|span| text.get(span.clone()))
-        .map(|s| s.trim().trim_matches('"').to_owned())
-        .filter(|s| !s.is_empty() && s.len() < 60 && !s.contains('\n'));
+    let field = line.and_then(|l| toml_key_at(text, l));
     Error::input(file, line, field.as_deref(), message)
+}
+
+/// The dotted key defined on 1-based line `line`, if that line is a `key = value` line.
+fn toml_key_at(text: &str, line: usize) -> Option<String> {
+    let lines: Vec<&str> = text.lines().collect();
+    let this = lines.get(line.checked_sub(1)?)?.trim();
+    let (key, _) = this.split_once('=')?;
+    let key = key.trim().trim_matches('"');
+    if key.is_empty() || key.starts_with('[') || key.contains(' ') {
+        return None;
+    }
+    let header = lines[..line - 1].iter().rev().find_map(|l| {
+        let l = l.trim();
+        l.starts_with('[')
+            .then(|| l.trim_matches(|c| c == '[' || c == ']').trim().to_owned())
+    });
+    Some(match header {
+        Some(h) if !h.is_empty() => format!("{h}.{key}"),
+        _ => key.to_owned(),
+    })
 }

@@ -129,7 +129,21 @@ pub fn read_mat(mat: &Path) -> Result<Vec<GridTable>> {
             std::io::Error::new(std::io::ErrorKind::NotFound, "no such file"),
         ));
     }
-    let file = matrw::load_matfile(path_str)
+    // The parser is third-party code reading untrusted bytes (it unwraps on a truncated
+    // stream): contain a panic as an error, without the panic message on stderr.
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    let loaded = std::panic::catch_unwind(|| matrw::load_matfile(path_str));
+    std::panic::set_hook(hook);
+    let loaded = loaded.map_err(|_| {
+        Error::input(
+            mat,
+            None,
+            None,
+            "not a readable MAT file (the MAT parser failed)",
+        )
+    })?;
+    let file = loaded
         .map_err(|e| Error::input(mat, None, None, format!("not a readable MAT file: {e}")))?;
     let mut tables = Vec::new();
     for ex in EXPORTS {

@@ -135,7 +135,7 @@ pub struct CaseSection {
     pub modes: Option<ModeThresholds>,
 }
 
-/// The whole file.
+/// The whole file: the base configuration's sections, and optional cases.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScenarioFile {
@@ -143,15 +143,6 @@ pub struct ScenarioFile {
     pub description: Option<String>,
     /// Database directory, relative to the scenario file.
     pub db: Option<PathBuf>,
-    #[serde(flatten)]
-    pub base: BaseSections,
-    #[serde(default)]
-    pub case: Vec<CaseSection>,
-}
-
-/// The sections of the base configuration.
-#[derive(Debug, Clone, Default, Deserialize)]
-pub struct BaseSections {
     #[serde(default)]
     pub airframe: AirframeSection,
     #[serde(default)]
@@ -165,6 +156,24 @@ pub struct BaseSections {
     #[serde(default)]
     pub run: RunSection,
     pub modes: Option<ModeThresholds>,
+    #[serde(default)]
+    pub case: Vec<CaseSection>,
+}
+
+impl ScenarioFile {
+    /// The base configuration, as a case without a name.
+    fn base(&self) -> CaseSection {
+        CaseSection {
+            name: None,
+            airframe: self.airframe.clone(),
+            cg: self.cg.clone(),
+            controls: self.controls.clone(),
+            aero: self.aero.clone(),
+            initial: self.initial.clone(),
+            run: self.run.clone(),
+            modes: self.modes,
+        }
+    }
 }
 
 /// A loaded scenario: where it came from, its database (if it names one) and its runs.
@@ -184,30 +193,6 @@ impl Scenario {
 
     /// Parses scenario `text`; `path` names it in messages and anchors a relative `db`.
     pub fn parse(path: &Path, text: &str) -> Result<Scenario> {
-        // `flatten` would swallow unknown top-level keys, so check them first.
-        let table: toml::Table = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
-        const TOP: [&str; 11] = [
-            "name",
-            "description",
-            "db",
-            "airframe",
-            "cg",
-            "controls",
-            "aero",
-            "initial",
-            "run",
-            "modes",
-            "case",
-        ];
-        if let Some(k) = table.keys().find(|k| !TOP.contains(&k.as_str())) {
-            let line = find_key_line(text, k);
-            return Err(Error::input(
-                path,
-                line,
-                Some(k),
-                format!("unknown key, expected one of: {}", TOP.join(", ")),
-            ));
-        }
         let file: ScenarioFile = toml::from_str(text).map_err(|e| toml_error(path, text, &e))?;
         let name = file.name.clone().unwrap_or_else(|| {
             path.file_stem()
@@ -223,6 +208,7 @@ impl Scenario {
         } else {
             file.case.clone()
         };
+        let base = file.base();
         let mut runs = Vec::with_capacity(cases.len());
         for (i, case) in cases.into_iter().enumerate() {
             let case_name = match &case.name {
@@ -235,7 +221,7 @@ impl Scenario {
             } else {
                 format!(" (case {})", i + 1)
             };
-            let run = resolve(&file.base, case, case_name, path, &where_)?;
+            let run = resolve(&base, case, case_name, path, &where_)?;
             runs.push(run);
         }
         Ok(Scenario {
@@ -247,18 +233,8 @@ impl Scenario {
     }
 }
 
-/// The 1-based line where `key` is first defined, for messages.
-fn find_key_line(text: &str, key: &str) -> Option<usize> {
-    text.lines()
-        .position(|l| {
-            let l = l.trim_start().trim_start_matches('[');
-            l.starts_with(key) && l[key.len()..].trim_start().starts_with(['=', ']', '.'])
-        })
-        .map(|i| i + 1)
-}
-
 fn resolve(
-    base: &BaseSections,
+    base: &CaseSection,
     case: CaseSection,
     name: String,
     path: &Path,

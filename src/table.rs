@@ -28,7 +28,14 @@ pub enum Bounds {
 pub struct Axis {
     pub name: String,
     pub breakpoints: Vec<f64>,
+    /// Cell search accelerator: `guess[k]` is the cell holding `x0 + k h`, with `h` at most the
+    /// smallest breakpoint spacing, so a lookup starts at most a step or two from its cell.
+    guess: Vec<u16>,
+    inv_h: f64,
 }
+
+/// The accelerator is skipped (plain binary search) for axes that would need more entries.
+const MAX_GUESS_ENTRIES: usize = 4096;
 
 /// Position of an input on an axis: the lower node of the cell used and the fraction across it.
 /// The fraction lies in [0, 1] inside the table and outside it when extrapolating.
@@ -56,7 +63,35 @@ impl Axis {
                 w[0], w[1]
             )));
         }
-        Ok(Axis { name, breakpoints })
+        let n = breakpoints.len();
+        let min_gap = breakpoints
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .fold(f64::INFINITY, f64::min);
+        let range = breakpoints[n - 1] - breakpoints[0];
+        let entries = (range / min_gap).ceil() + 1.0;
+        let (guess, inv_h) = if entries <= MAX_GUESS_ENTRIES as f64 && n <= u16::MAX as usize {
+            let h = min_gap;
+            let guess = (0..entries as usize)
+                .map(|k| Self::binary_cell(&breakpoints, breakpoints[0] + k as f64 * h) as u16)
+                .collect();
+            (guess, 1.0 / h)
+        } else {
+            (Vec::new(), 0.0)
+        };
+        Ok(Axis {
+            name,
+            breakpoints,
+            guess,
+            inv_h,
+        })
+    }
+
+    /// The cell index by binary search: breakpoints <= x among the interior ones.
+    #[cold]
+    #[inline(never)]
+    fn binary_cell(bp: &[f64], x: f64) -> usize {
+        bp[1..bp.len() - 1].partition_point(|&b| b <= x)
     }
 
     pub fn len(&self) -> usize {
@@ -86,14 +121,84 @@ impl Axis {
             // f64::clamp would keep NaN as NaN, as wanted.
             Bounds::Clamp => x.clamp(bp[0], bp[n - 1]),
         };
-        // Number of breakpoints <= x, minus one, kept within the n-1 cells.
-        let upper = bp[1..n - 1].partition_point(|&b| b <= x);
-        let index = upper;
-        let (x0, x1) = (bp[index], bp[index + 1]);
+        // The cell: the number of interior breakpoints <= x (edge cells extrapolate).
+        let index = if self.guess.is_empty() {
+            Self::binary_cell(bp, x)
+        } else if x.is_nan() || x <= bp[0] {
+            0 // below the table, at its first breakpoint, or NaN
+        } else {
+            let k = (((x - bp[0]) * self.inv_h) as usize).min(self.guess.len() - 1);
+            let mut i = self.guess[k] as usize;
+            // The guess is exact up to rounding of k: settle it by comparison.
+            while i > 0 && x < bp[i] {
+                i -= 1;
+            }
+            while i + 2 < n && x >= bp[i + 1] {
+                i += 1;
+            }
+            i
+        };
+        // A division, not a multiply by a stored inverse: it keeps the result exact at nodes.
         Cell {
             index,
-            frac: (x - x0) / (x1 - x0),
+            frac: (x - bp[index]) / (bp[index + 1] - bp[index]),
         }
+    }
+}
+
+/// Several axes over the same variable (alpha in five tables, say) located with one search:
+/// the cell of the union of their breakpoints determines each member's cell, so one search
+/// and a table read per member replace a search per member. Results are identical to
+/// [`Axis::locate`] on each member.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AxisUnion<const M: usize> {
+    union: Axis,
+    /// `cells[u][m]`: member m's cell for inputs in union cell u.
+    cells: Vec<[u16; M]>,
+}
+
+impl<const M: usize> AxisUnion<M> {
+    pub fn new(members: [&Axis; M]) -> Result<Self> {
+        let mut bps: Vec<f64> = members
+            .iter()
+            .flat_map(|a| a.breakpoints.iter().copied())
+            .collect();
+        bps.sort_by(f64::total_cmp);
+        bps.dedup();
+        let union = Axis::new("union", bps)?;
+        let n = union.len();
+        let cells = (0..n - 1)
+            .map(|u| {
+                members.map(|a| Axis::binary_cell(&a.breakpoints, union.breakpoints[u]) as u16)
+            })
+            .collect();
+        Ok(AxisUnion { union, cells })
+    }
+
+    /// The cell of `x` on each member (which must be the axes given to [`AxisUnion::new`]).
+    #[inline]
+    pub fn locate(&self, x: f64, bounds: Bounds, members: [&Axis; M]) -> [Cell; M] {
+        // Extrapolate here: the union's cell only selects the members' cells.
+        let u = self.union.locate(x, Bounds::Extrapolate).index;
+        let row = &self.cells[u];
+        let mut out = [Cell {
+            index: 0,
+            frac: 0.0,
+        }; M];
+        for m in 0..M {
+            let a = members[m];
+            let i = row[m] as usize;
+            let bp = &a.breakpoints;
+            let xm = match bounds {
+                Bounds::Extrapolate => x,
+                Bounds::Clamp => x.clamp(bp[0], bp[bp.len() - 1]),
+            };
+            out[m] = Cell {
+                index: i,
+                frac: (xm - bp[i]) / (bp[i + 1] - bp[i]),
+            };
+        }
+        out
     }
 }
 
@@ -432,10 +537,10 @@ impl GridTable {
                     format!("axis needs at least two breakpoints, found {}", bps.len()),
                 ));
             }
-            axes.push(Axis {
-                name: aname.clone(),
-                breakpoints: bps,
-            });
+            axes.push(
+                Axis::new(aname.clone(), bps)
+                    .map_err(|e| Error::input(path, None, Some(aname), e.to_string()))?,
+            );
         }
         let nodes: usize = axes.iter().map(Axis::len).product();
         if rows.len() != nodes {
@@ -539,6 +644,42 @@ mod tests {
         let clamped = a.locate(5.0, Bounds::Clamp);
         assert_eq!((clamped.index, clamped.frac), (1, 1.0));
         assert!(a.locate(f64::NAN, Bounds::Extrapolate).frac.is_nan());
+    }
+
+    #[test]
+    fn accelerated_search_equals_binary_search() {
+        let a = axis("x", &[-5.0, 0.0, 2.0, 4.0, 6.0, 8.0, 9.0, 10.0, 11.0, 85.0]);
+        assert!(!a.guess.is_empty());
+        let mut x = -20.0;
+        while x < 100.0 {
+            let want = Axis::binary_cell(&a.breakpoints, x);
+            assert_eq!(a.locate(x, Bounds::Extrapolate).index, want, "x = {x}");
+            x += 0.0137;
+        }
+        for &b in &a.breakpoints {
+            for x in [b, b.next_down(), b.next_up()] {
+                let want = Axis::binary_cell(&a.breakpoints, x);
+                assert_eq!(a.locate(x, Bounds::Extrapolate).index, want, "x = {x}");
+            }
+        }
+    }
+
+    #[test]
+    fn union_search_equals_separate_searches() {
+        let a = axis("a", &[-5.0, 0.0, 2.0, 4.0, 10.0, 85.0]);
+        let b = axis("b", &[-30.0, -10.0, 0.0, 3.0, 50.0]);
+        let c = axis("c", &[0.0, 45.0, 90.0]);
+        let u = AxisUnion::new([&a, &b, &c]).unwrap();
+        for bounds in [Bounds::Extrapolate, Bounds::Clamp] {
+            let mut x = -40.0;
+            while x < 100.0 {
+                let got = u.locate(x, bounds, [&a, &b, &c]);
+                for (m, ax) in [&a, &b, &c].into_iter().enumerate() {
+                    assert_eq!(got[m], ax.locate(x, bounds), "x = {x}, member {m}");
+                }
+                x += 0.25;
+            }
+        }
     }
 
     #[test]

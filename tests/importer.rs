@@ -60,4 +60,18 @@ fn a_missing_or_bad_mat_file_is_a_clear_error() {
     std::fs::write(&bad, b"MATLAB 5.0 MAT-file, but not really").unwrap();
     let err = gtm_import::import(&bad, dir.path()).unwrap_err();
     assert!(err.to_string().contains("bad.mat"), "{err}");
+    // A truncated compressed file (the parser itself would panic on it).
+    let Some(_) = common::gtm() else { return };
+    let full = std::fs::read(common::gtm_dir().join("T2_polynomial_aerodatabase.mat")).unwrap();
+    let cut = dir.path().join("cut.mat");
+    std::fs::write(&cut, &full[..3000]).unwrap();
+    let err = gtm_import::import(&cut, &dir.path().join("out")).unwrap_err();
+    assert!(
+        err.to_string().contains("cut.mat") && err.to_string().contains("MAT"),
+        "{err}"
+    );
+    assert!(
+        !dir.path().join("out/tables/static.csv").exists(),
+        "no partial output"
+    );
 }

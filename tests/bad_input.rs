@@ -1,0 +1,245 @@
+//! Bad input gets a one-line error naming the file, the line or row and the field, and a
+//! non-zero exit from the CLI; never a panic.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use spinx::database::Database;
+use spinx::scenario::Scenario;
+use spinx::table::GridTable;
+
+fn load(text: &str) -> String {
+    let axes = ["alpha_deg".to_string(), "beta_deg".to_string()];
+    let outs = ["CX".to_string(), "Cm".to_string()];
+    GridTable::from_csv_str("t", Path::new("dir/static.csv"), text, &axes, &outs)
+        .expect_err("bad CSV must be refused")
+        .to_string()
+}
+
+const GOOD: &str = "alpha_deg,beta_deg,CX,Cm\n0,-5,1,2\n0,5,3,4\n10,-5,5,6\n10,5,7,8\n";
+
+fn assert_names(msg: &str, parts: &[&str]) {
+    let msg = msg.trim();
+    assert!(!msg.contains('\n'), "one line: {msg}");
+    for p in parts {
+        assert!(msg.contains(p), "`{msg}` should name `{p}`");
+    }
+}
+
+#[test]
+fn the_good_table_loads() {
+    let axes = ["alpha_deg".to_string(), "beta_deg".to_string()];
+    let outs = ["CX".to_string(), "Cm".to_string()];
+    let t = GridTable::from_csv_str("t", Path::new("x"), GOOD, &axes, &outs).unwrap();
+    assert_eq!(t.values, vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0]);
+}
+
+#[test]
+fn malformed_csv_is_refused_with_file_line_and_field() {
+    let m = load(&GOOD.replace("CX,Cm", "CX,Cq"));
+    assert_names(&m, &["dir/static.csv:1", "`Cm`", "missing column"]);
+    let m = load(&GOOD.replace("10,5,7,8", "10,5,seven,8"));
+    assert_names(&m, &["dir/static.csv:5", "`CX`", "not a number"]);
+    let m = load(&GOOD.replace("10,5,7,8", "10,5,7"));
+    assert_names(&m, &["dir/static.csv:5", "fields"]);
+    let m = load(&GOOD.replace("10,5,7,8\n", ""));
+    assert_names(
+        &m,
+        &[
+            "dir/static.csv",
+            "incomplete or ragged grid",
+            "3 rows",
+            "need 4",
+        ],
+    );
+    let m = load(
+        &GOOD
+            .replace("0,5,3,4\n10,-5", "0,5,3,4\n-10,-5")
+            .replace("10,5", "-10,5"),
+    );
+    assert_names(&m, &["dir/static.csv:4", "`alpha_deg`", "not increasing"]);
+    let m = load(&GOOD.replace("0,5,3,4", "0,-5,3,4"));
+    assert_names(&m, &["dir/static.csv", "grid"]);
+    let m = load(
+        &GOOD
+            .replace("0,5,3,4", "0,-5,3,4")
+            .replace("10,5,7,8", "10,5,7,8\n10,6,7,8"),
+    );
+    assert_names(&m, &["dir/static.csv"]);
+    let m = load(&GOOD.replace("0,5,3,4", "0,5,NaN,4"));
+    assert_names(&m, &["dir/static.csv:3", "`CX`", "non-finite"]);
+    let m = load(&GOOD.replace("10,-5,5,6", "10,-5,inf,6"));
+    assert_names(&m, &["dir/static.csv:4", "`CX`", "non-finite"]);
+    let m = load("alpha_deg,beta_deg,CX,Cm\n");
+    assert_names(&m, &["dir/static.csv", "no data rows"]);
+}
+
+/// A copy of the GTM database in a temporary directory, to corrupt.
+fn gtm_copy() -> Option<tempfile::TempDir> {
+    common::gtm()?;
+    let dir = tempfile::tempdir().unwrap();
+    let tables = dir.path().join("tables");
+    std::fs::create_dir(&tables).unwrap();
+    for e in std::fs::read_dir(common::gtm_dir().join("tables")).unwrap() {
+        let p = e.unwrap().path();
+        std::fs::copy(&p, tables.join(p.file_name().unwrap())).unwrap();
+    }
+    Some(dir)
+}
+
+#[test]
+fn a_manifest_naming_a_missing_file_is_refused() {
+    let Some(dir) = gtm_copy() else { return };
+    let manifest =
+        spinx::database::BUILTIN_MANIFEST.replace("tables/yaw_osc.csv", "tables/yaw.csv");
+    std::fs::write(dir.path().join("spinx-db.toml"), manifest).unwrap();
+    let m = Database::load(dir.path()).unwrap_err().to_string();
+    assert_names(
+        &m,
+        &[
+            "spinx-db.toml",
+            "`terms.yaw_osc.file`",
+            "yaw.csv",
+            "does not exist",
+        ],
+    );
+    let manifest =
+        spinx::database::BUILTIN_MANIFEST.replace("[terms.rotary]", "[terms.rotary]\ncolour = 1");
+    std::fs::write(dir.path().join("spinx-db.toml"), manifest).unwrap();
+    let m = Database::load(dir.path()).unwrap_err().to_string();
+    assert_names(&m, &["spinx-db.toml:", "colour"]);
+}
+
+fn spinx(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_spinx"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+fn coeffs_args<'a>(db: &'a str, extra: &[&'a str]) -> Vec<&'a str> {
+    let mut v = vec![
+        "coeffs", "--db", db, "--alpha", "45", "--beta", "-5", "--p", "10", "--q", "0", "--r",
+        "-100", "--v", "60", "--method", "hykal",
+    ];
+    v.extend_from_slice(extra);
+    v
+}
+
+#[test]
+fn the_cli_reports_a_corrupt_table_in_one_line() {
+    let Some(dir) = gtm_copy() else { return };
+    let f = dir.path().join("tables/static.csv");
+    let text = std::fs::read_to_string(&f).unwrap();
+    let mut lines: Vec<String> = text.lines().map(String::from).collect();
+    lines[7] = lines[7].replacen(',', ",x", 2);
+    std::fs::write(&f, lines.join("\n")).unwrap();
+    let db = dir.path().to_str().unwrap();
+    let (code, _, err) = spinx(&coeffs_args(db, &[]));
+    assert_eq!(code, 1, "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert_names(&err, &["static.csv:8", "beta_deg", "not a number"]);
+}
+
+#[test]
+fn unknown_method_and_out_of_range_controls() {
+    let Some(_) = common::gtm() else { return };
+    let db = common::gtm_dir();
+    let db = db.to_str().unwrap();
+    let mut args = coeffs_args(db, &[]);
+    let m = args.iter().position(|a| *a == "hykal").unwrap();
+    args[m] = "kalman";
+    let (code, _, err) = spinx(&args);
+    assert_ne!(code, 0);
+    assert!(err.contains("kalman") && err.contains("--method"), "{err}");
+    // 35 deg of right aileron: the table ends at 30. A warning, or a refusal under --strict.
+    let (code, out, err) = spinx(&coeffs_args(db, &["--aileron-right", "35"]));
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("warning") && err.contains("aileron_right"),
+        "{err}"
+    );
+    assert!(out.contains("\"Cl\""));
+    let (code, out, err) = spinx(&coeffs_args(db, &["--aileron-right", "35", "--strict"]));
+    assert_eq!(code, 1);
+    assert!(out.is_empty());
+    assert_names(&err, &["aileron_right", "35", "--strict"]);
+}
+
+#[test]
+fn the_database_not_found_message_says_where_to_get_it() {
+    let (code, _, err) = spinx(&coeffs_args("/nonexistent/gtm", &[]));
+    assert_eq!(code, 1);
+    assert_names(&err, &["/nonexistent/gtm", "GTM DesignSim", "import-gtm"]);
+}
+
+const SCENARIO: &str = r#"name = "t"
+[airframe]
+preset = "m2s2"
+[controls]
+rudder = 30.0
+aileron_left = 0.0
+aileron_right = 0.0
+elevator = 0.0
+[aero]
+method = "hykal"
+[initial]
+type = "launch"
+alpha_deg = 50.0
+v_fps = 60.0
+spin_rate_deg_s = -250.0
+[run]
+duration_s = 10.0
+window_s = 5.0
+"#;
+
+fn scenario_err(text: &str) -> String {
+    Scenario::parse(&PathBuf::from("sc/t.toml"), text)
+        .expect_err("bad scenario must be refused")
+        .to_string()
+}
+
+#[test]
+fn bad_scenarios_are_refused_with_line_and_field() {
+    assert!(Scenario::parse(Path::new("t.toml"), SCENARIO).is_ok());
+    let m = scenario_err(&SCENARIO.replace("elevator = 0.0", "elevator = 0.0\nflaps = 5.0"));
+    assert_names(&m, &["sc/t.toml:9", "flaps"]);
+    let m = scenario_err(&SCENARIO.replace("name = \"t\"", "name = \"t\"\ncolour = 2"));
+    assert_names(&m, &["sc/t.toml:2", "colour", "unknown field"]);
+    let m = scenario_err(&SCENARIO.replace("aileron_right = 0.0\n", ""));
+    assert_names(&m, &["sc/t.toml", "`controls.aileron_right`", "missing"]);
+    let m = scenario_err(&SCENARIO.replace("method = \"hykal\"", "method = \"kalman\""));
+    assert_names(&m, &["sc/t.toml:10", "kalman", "unknown blending method"]);
+    let m = scenario_err(&SCENARIO.replace("duration_s = 10.0", "duration_s = \"long\""));
+    assert_names(&m, &["sc/t.toml:17"]);
+    let m = scenario_err(&SCENARIO.replace("window_s = 5.0", "window_s = 50.0"));
+    assert_names(&m, &["`run.window_s`", "at most duration_s"]);
+    let m = scenario_err(&SCENARIO.replace("type = \"launch\"", "type = \"drop\""));
+    assert_names(&m, &["`initial.type`", "drop"]);
+    let m = scenario_err(&SCENARIO.replace("preset = \"m2s2\"", "preset = \"m9\""));
+    assert_names(&m, &["sc/t.toml:3", "m9"]);
+    let m = scenario_err(&format!(
+        "{SCENARIO}[[case]]\nname = \"x\"\n[case.aero]\nmethod = \"foo\"\nlookup = true\n"
+    ));
+    assert_names(&m, &["sc/t.toml:23", "lookup"]);
+}
+
+#[test]
+fn the_cli_refuses_a_bad_scenario_without_panicking() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("bad.toml");
+    std::fs::write(&p, SCENARIO.replace("v_fps = 60.0\n", "")).unwrap();
+    let (code, out, err) = spinx(&["run", p.to_str().unwrap()]);
+    assert_eq!(code, 1, "{err}");
+    assert!(out.is_empty());
+    assert_eq!(err.trim().lines().count(), 1, "{err}");
+    assert_names(&err, &["bad.toml", "`initial.v_fps`", "missing"]);
+}
