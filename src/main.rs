@@ -318,17 +318,26 @@ fn run(a: RunArgs) -> Result<()> {
                 csv.flush()
             })?;
         }
-        rows.push((spec, result.characteristics));
+        rows.push((spec, result.characteristics, result.divergence));
     }
     if a.json {
-        for (spec, c) in &rows {
+        for (spec, c, why) in &rows {
             let mut obj = serde_json::to_value(c)?;
             obj["name"] = serde_json::Value::String(spec.name.clone());
             obj["method"] = serde_json::Value::String(spec.aero.method.name().into());
+            if let Some(why) = why {
+                obj["divergence"] = serde_json::Value::String(why.clone());
+            }
             println!("{obj}");
         }
     } else {
-        print_table(&rows);
+        let table: Vec<_> = rows.iter().map(|(s, c, _)| (s.clone(), *c)).collect();
+        print_table(&table);
+        for (spec, _, why) in &rows {
+            if let Some(why) = why {
+                println!("{}: divergent: {why}", spec.name);
+            }
+        }
     }
     Ok(())
 }

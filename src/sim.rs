@@ -119,6 +119,8 @@ pub struct RunResult {
     /// Steps actually taken (fewer than asked when the run diverged).
     pub steps: usize,
     pub history: Vec<HistoryRow>,
+    /// Why the run was stopped as divergent, with the time.
+    pub divergence: Option<String>,
 }
 
 /// Integrates `spec` with the aerodynamic `model` (built for the same controls and airframe).
@@ -139,12 +141,30 @@ pub fn simulate(model: &AeroModel, spec: &RunSpec, history_every: usize) -> RunR
     for i in 1..=n {
         s = rk4_step(&body, &loads, &s, spec.dt_s);
         let t = i as f64 * spec.dt_s;
-        if !s.is_finite() || s.speed() > th.max_speed_fps || norm3(s.omega) > th.max_rate_rad_s {
+        let reason = if !s.is_finite() {
+            Some("a state became non-finite".to_owned())
+        } else if s.speed() > th.max_speed_fps {
+            Some(format!(
+                "airspeed {:.0} ft/s exceeds {} ft/s",
+                s.speed(),
+                th.max_speed_fps
+            ))
+        } else if norm3(s.omega) > th.max_rate_rad_s {
+            Some(format!(
+                "angular rate {:.0} rad/s exceeds {} rad/s",
+                norm3(s.omega),
+                th.max_rate_rad_s
+            ))
+        } else {
+            None
+        };
+        if let Some(reason) = reason {
             return RunResult {
                 characteristics: SpinCharacteristics::divergent(),
                 final_state: s,
                 steps: i,
                 history,
+                divergence: Some(format!("{reason} at t = {t:.2} s")),
             };
         }
         if history_every > 0 && i % history_every == 0 {
@@ -167,5 +187,6 @@ pub fn simulate(model: &AeroModel, spec: &RunSpec, history_every: usize) -> RunR
         final_state: s,
         steps: n,
         history,
+        divergence: None,
     }
 }

@@ -1,0 +1,121 @@
+//! The two commands the issue fixes, end to end through the binary.
+
+mod common;
+
+use std::process::Command;
+
+fn spinx(args: &[&str]) -> (i32, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_spinx"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    (
+        out.status.code().unwrap_or(-1),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn coeffs_prints_one_json_object_with_the_documented_fields() {
+    let Some(_) = common::gtm() else { return };
+    let db = common::gtm_dir();
+    let (code, out, err) = spinx(&[
+        "coeffs",
+        "--db",
+        db.to_str().unwrap(),
+        "--alpha",
+        "45",
+        "--beta",
+        "-5",
+        "--p",
+        "-120",
+        "--q",
+        "10",
+        "--r",
+        "-200",
+        "--v",
+        "60",
+        "--rudder",
+        "30",
+        "--model",
+        "m2s2",
+        "--method",
+        "hykal",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert_eq!(out.trim().lines().count(), 1);
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    for k in [
+        "CX",
+        "CY",
+        "CZ",
+        "Cl",
+        "Cm",
+        "Cn",
+        "omega_ss_hat",
+        "p_osc_hat",
+        "q_osc_hat",
+        "r_osc_hat",
+    ] {
+        assert!(v[k].as_f64().is_some_and(f64::is_finite), "{k} in {out}");
+    }
+    // p, r same sign, |r/p| > tan(45 deg): HY-KAL case 1, no oscillatory roll rate.
+    assert_eq!(v["kalviste_case"], 1);
+    assert_eq!(v["p_osc_hat"], 0.0);
+    // DIR has no Kalviste case.
+    let (_, out, _) = spinx(&[
+        "coeffs", "--alpha", "45", "--beta", "0", "--p", "0", "--q", "0", "--r", "0", "--v", "60",
+        "--method", "dir", "--cg", "15,0,-5",
+    ]);
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert!(v["kalviste_case"].is_null());
+}
+
+#[test]
+fn run_prints_the_spin_characteristics_as_json() {
+    let Some(_) = common::gtm() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let sc = dir.path().join("short.toml");
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/b29r11.toml"),
+    )
+    .unwrap()
+    .replace("duration_s = 60.0", "duration_s = 12.0")
+    .replace("window_s = 30.0", "window_s = 6.0");
+    std::fs::write(&sc, text).unwrap();
+    let hist = dir.path().join("hist");
+    let (code, out, err) = spinx(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--json",
+        "--history",
+        hist.to_str().unwrap(),
+        "--history-every",
+        "15",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    for k in [
+        "mean_alpha_deg",
+        "rms_alpha_deg",
+        "mean_beta_deg",
+        "rms_beta_deg",
+        "mean_spin_rate_hat",
+        "rms_spin_rate_hat",
+        "mean_sec_per_turn",
+        "rms_sec_per_turn",
+        "mean_v_fps",
+        "rms_v_fps",
+    ] {
+        assert!(v[k].as_f64().is_some_and(f64::is_finite), "{k} in {out}");
+    }
+    // Rudder trailing edge left (Cn < 0) with a left launch: a spin to the left.
+    assert_eq!(v["direction"], "left");
+    assert!(v["mode"].is_string());
+    // History: 12 s at 150 Hz, every 15th step, plus the initial state.
+    let h = std::fs::read_to_string(hist.join("b29r11.csv")).unwrap();
+    assert_eq!(h.lines().count(), 1 + 121);
+    assert!(h.starts_with("t_s,x_ft,y_ft,z_ft,"));
+}
