@@ -12,6 +12,8 @@
 //! turns five lookups (two of them mirrored) into one. The direct sum is kept as the reference
 //! and tested against the folded table.
 
+use std::borrow::Cow;
+
 use serde::{Deserialize, Serialize};
 
 use crate::airframe::Airframe;
@@ -156,6 +158,7 @@ enum StaticControl {
     Direct(Box<DirectTerms>),
 }
 
+/// The static and control tables of a database, owned (the unfolded model keeps them).
 #[derive(Debug, Clone)]
 struct DirectTerms {
     static_: TermTable,
@@ -168,7 +171,45 @@ struct DirectTerms {
 }
 
 impl DirectTerms {
-    /// The sum of the static and control terms at (alpha, beta), directly from the tables.
+    fn view(&self) -> StaticControlSum<'_> {
+        StaticControlSum {
+            static_: &self.static_,
+            elevator: &self.elevator,
+            aileron_right: &self.aileron_right,
+            rudder: &self.rudder,
+            aileron_left: &self.aileron_left,
+            rudder_positive: &self.rudder_positive,
+            controls: self.controls,
+        }
+    }
+}
+
+/// The static and control terms of the buildup, summed directly from the tables.
+struct StaticControlSum<'a> {
+    static_: &'a TermTable,
+    elevator: &'a TermTable,
+    aileron_right: &'a TermTable,
+    rudder: &'a TermTable,
+    aileron_left: &'a Mirror,
+    rudder_positive: &'a Mirror,
+    controls: Controls,
+}
+
+impl<'a> StaticControlSum<'a> {
+    fn of(db: &'a Database, controls: Controls) -> Self {
+        StaticControlSum {
+            static_: &db.static_,
+            elevator: &db.elevator,
+            aileron_right: &db.aileron_right,
+            rudder: &db.rudder,
+            aileron_left: &db.aileron_left,
+            rudder_positive: &db.rudder_positive,
+            controls,
+        }
+    }
+
+    /// C_static + dC_de + dC_aR + dC_aL (mirrored) + dC_dr (mirrored when positive) at
+    /// (alpha, beta), added into `acc`.
     fn eval(&self, alpha: f64, beta: f64, bounds: Bounds, acc: &mut [f64; 6]) {
         let c = &self.controls;
         self.static_.add_into(&[alpha, beta], bounds, 1.0, acc);
@@ -177,8 +218,8 @@ impl DirectTerms {
         self.aileron_right
             .add_into(&[alpha, beta, c.aileron_right], bounds, 1.0, acc);
         add_mirrored(
-            &self.aileron_right,
-            &self.aileron_left,
+            self.aileron_right,
+            self.aileron_left,
             [alpha, beta, c.aileron_left],
             bounds,
             acc,
@@ -188,8 +229,8 @@ impl DirectTerms {
                 .add_into(&[alpha, beta, c.rudder], bounds, 1.0, acc);
         } else {
             add_mirrored(
-                &self.rudder,
-                &self.rudder_positive,
+                self.rudder,
+                self.rudder_positive,
                 [alpha, beta, c.rudder],
                 bounds,
                 acc,
@@ -273,34 +314,42 @@ impl AeroModel {
             }
         }
         let bounds = options.bounds();
-        let direct = DirectTerms {
-            static_: db.static_.clone(),
-            elevator: db.elevator.clone(),
-            aileron_right: db.aileron_right.clone(),
-            rudder: db.rudder.clone(),
-            aileron_left: db.aileron_left.clone(),
-            rudder_positive: db.rudder_positive.clone(),
-            controls,
-        };
-        let base = match fold
-            .then(|| fold_static_controls(&direct, bounds))
-            .flatten()
-        {
+        let sum = StaticControlSum::of(db, controls);
+        let base = match fold.then(|| fold_static_controls(&sum, bounds)).flatten() {
             Some(t) => StaticControl::Folded(t),
-            None => StaticControl::Direct(Box::new(direct)),
+            None => StaticControl::Direct(Box::new(DirectTerms {
+                static_: db.static_.clone(),
+                elevator: db.elevator.clone(),
+                aileron_right: db.aileron_right.clone(),
+                rudder: db.rudder.clone(),
+                aileron_left: db.aileron_left.clone(),
+                rudder_positive: db.rudder_positive.clone(),
+                controls,
+            })),
         };
-        let mut roll = db.roll_osc.clone();
-        let mut pitch = db.pitch_osc.clone();
-        let mut yaw = db.yaw_osc.clone();
-        if options.osc_through_zero {
-            for t in [&mut roll, &mut pitch, &mut yaw] {
+        // Copies only where an option rewrites a table.
+        let through_zero = options.osc_through_zero;
+        fn osc(t: &TermTable, through_zero: bool) -> Cow<'_, TermTable> {
+            if through_zero {
+                let mut t = t.clone();
                 force_through_zero(&mut t.table);
+                Cow::Owned(t)
+            } else {
+                Cow::Borrowed(t)
             }
         }
-        let mut rotary = db.rotary.clone();
-        if options.symmetric_rotary {
-            symmetrize_rotary(&mut rotary, &db.aileron_left.signs);
-        }
+        let (roll, pitch, yaw) = (
+            osc(&db.roll_osc, through_zero),
+            osc(&db.pitch_osc, through_zero),
+            osc(&db.yaw_osc, through_zero),
+        );
+        let rotary = if options.symmetric_rotary {
+            let mut t = db.rotary.clone();
+            symmetrize_rotary(&mut t, &db.aileron_left.signs);
+            Cow::Owned(t)
+        } else {
+            Cow::Borrowed(&db.rotary)
+        };
         Ok(AeroModel {
             options,
             controls,
@@ -361,7 +410,7 @@ impl AeroModel {
         // Static and control terms.
         match &self.base {
             StaticControl::Folded(t) => interp6::<2>(t, &[a_static, b_static], 1.0, &mut c),
-            StaticControl::Direct(d) => d.eval(alpha, beta, bounds, &mut c),
+            StaticControl::Direct(d) => d.view().eval(alpha, beta, bounds, &mut c),
         }
 
         // Blending: split the body rates, then nondimensionalize.
@@ -477,13 +526,12 @@ fn widen6(t: &TermTable) -> GridTable {
 
 /// Folds the static and control terms into one (alpha, beta) table, or `None` when the tables
 /// do not share the static grid with a symmetric beta axis (then folding would not be exact).
-fn fold_static_controls(d: &DirectTerms, bounds: Bounds) -> Option<GridTable> {
+fn fold_static_controls(d: &StaticControlSum, bounds: Bounds) -> Option<GridTable> {
     let grid = &d.static_.table.axes;
     let same_grid = |t: &TermTable| t.table.axes[0] == grid[0] && t.table.axes[1] == grid[1];
     let beta = &grid[1].breakpoints;
     let symmetric = beta.iter().zip(beta.iter().rev()).all(|(a, b)| *a == -*b);
-    if !(same_grid(&d.elevator) && same_grid(&d.aileron_right) && same_grid(&d.rudder) && symmetric)
-    {
+    if !(same_grid(d.elevator) && same_grid(d.aileron_right) && same_grid(d.rudder) && symmetric) {
         return None;
     }
     let mut values = Vec::with_capacity(grid[0].len() * grid[1].len() * 6);

@@ -135,7 +135,9 @@ pub struct CaseSection {
     pub modes: Option<ModeThresholds>,
 }
 
-/// The whole file: the base configuration's sections, and optional cases.
+/// The whole file: the base configuration's sections, and optional cases. The sections are
+/// listed here and in [`CaseSection`] rather than shared through `#[serde(flatten)]`, which
+/// would lose the line numbers of errors.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ScenarioFile {

@@ -3,8 +3,9 @@
 
 mod common;
 
+use common::spinx;
+
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 use spinx::database::Database;
 use spinx::scenario::Scenario;
@@ -110,19 +111,6 @@ fn a_manifest_naming_a_missing_file_is_refused() {
     std::fs::write(dir.path().join("spinx-db.toml"), manifest).unwrap();
     let m = Database::load(dir.path()).unwrap_err().to_string();
     assert_names(&m, &["spinx-db.toml:", "colour"]);
-}
-
-fn spinx(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_spinx"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
 }
 
 fn coeffs_args<'a>(db: &'a str, extra: &[&'a str]) -> Vec<&'a str> {

@@ -2,20 +2,7 @@
 
 mod common;
 
-use std::process::Command;
-
-fn spinx(args: &[&str]) -> (i32, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_spinx"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    (
-        out.status.code().unwrap_or(-1),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+use common::spinx;
 
 #[test]
 fn coeffs_prints_one_json_object_with_the_documented_fields() {
