@@ -28,6 +28,8 @@ pub struct BenchReport {
     pub ensemble_steps_per_s: f64,
     /// Model evaluations per second on one core (four per RK4 step).
     pub evals_per_s: f64,
+    /// Building the model of one configuration (folding its control tables), s.
+    pub build_s: f64,
 }
 
 impl fmt::Display for BenchReport {
@@ -60,6 +62,11 @@ impl fmt::Display for BenchReport {
             self.ensemble_steps_per_s,
             self.ensemble_steps_per_s / self.threads as f64,
             self.ensemble_steps_per_s / self.single_steps_per_s
+        )?;
+        writeln!(
+            f,
+            "model build (fold)       : {:>12.1} us per configuration",
+            self.build_s * 1e6
         )?;
         write!(
             f,
@@ -99,6 +106,17 @@ fn spec(seconds: f64, method: Method, alpha0: f64) -> RunSpec {
 
 pub fn run(db: &Database, method: Method, seconds: f64, ensemble: usize) -> Result<BenchReport> {
     let base = spec(seconds, method, 50.0);
+    let t0 = Instant::now();
+    let builds = 20;
+    for _ in 0..builds {
+        std::hint::black_box(AeroModel::new(
+            db,
+            base.aero,
+            base.controls,
+            &base.airframe,
+        )?);
+    }
+    let build_s = t0.elapsed().as_secs_f64() / builds as f64;
     let model = AeroModel::new(db, base.aero, base.controls, &base.airframe)?;
     let steps = base.steps();
     // Warm up, then best of ten (the machine is shared: the minimum is the least disturbed).
@@ -159,5 +177,6 @@ pub fn run(db: &Database, method: Method, seconds: f64, ensemble: usize) -> Resu
         threads: rayon::current_num_threads(),
         ensemble_steps_per_s,
         evals_per_s,
+        build_s,
     })
 }

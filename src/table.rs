@@ -304,8 +304,21 @@ impl GridTable {
             "table `{}`: wrong input count",
             self.name
         );
-        let cells = self.locate(x, bounds);
-        self.interpolate_cells(&cells, out);
+        const STACK: usize = 8;
+        if x.len() <= STACK {
+            // No allocation for the usual few axes.
+            let mut cells = [Cell {
+                index: 0,
+                frac: 0.0,
+            }; STACK];
+            for (c, (a, &xi)) in cells.iter_mut().zip(self.axes.iter().zip(x)) {
+                *c = a.locate(xi, bounds);
+            }
+            self.interpolate_cells(&cells[..x.len()], out);
+        } else {
+            let cells = self.locate(x, bounds);
+            self.interpolate_cells(&cells, out);
+        }
     }
 
     /// Multilinear interpolation from located cells: the weighted sum over the 2^N corners.
