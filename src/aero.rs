@@ -502,7 +502,7 @@ fn interp6<const N: usize>(t: &GridTable, cells: &[Cell; N], scale: f64, acc: &m
 }
 
 /// The table with all six outputs (CX..Cn), zeros where the term has none.
-fn widen6(t: &TermTable) -> GridTable {
+pub(crate) fn widen6(t: &TermTable) -> GridTable {
     let k = t.table.n_out();
     let nodes = t.table.values.len() / k;
     let mut values = vec![0.0; nodes * 6];
@@ -557,7 +557,7 @@ fn fold_static_controls(d: &StaticControlSum, bounds: Bounds) -> Option<GridTabl
 }
 
 /// Subtracts the zero-rate value at each alpha: T(a, x) - T(a, 0).
-fn force_through_zero(t: &mut GridTable) {
+pub(crate) fn force_through_zero(t: &mut GridTable) {
     let orig = t.clone();
     let bp_alpha = orig.axes[0].breakpoints.clone();
     t.for_each_node_mut(|idx, vals| {
@@ -570,7 +570,7 @@ fn force_through_zero(t: &mut GridTable) {
 
 /// Replaces the rotary table T(a, Omega, b) by (T + S T(a, -Omega, -b)) / 2 with S the mirror
 /// signs: CX, CZ, Cm even and CY, Cl, Cn odd under (Omega, beta) -> (-Omega, -beta).
-fn symmetrize_rotary(t: &mut TermTable, signs: &[f64; 6]) {
+pub(crate) fn symmetrize_rotary(t: &mut TermTable, signs: &[f64; 6]) {
     let orig = t.table.clone();
     let slots = t.slots.clone();
     let axes = orig.axes.clone();

@@ -14,6 +14,7 @@ pub mod blending;
 pub mod database;
 pub mod dynamics;
 pub mod error;
+pub mod gpu;
 pub mod gtm_import;
 pub mod initial;
 pub mod output;

@@ -155,6 +155,28 @@ pub struct Sample {
     pub vertical_rate: f64,
 }
 
+/// The accumulator's contents as plain numbers: what the GPU kernel keeps per trajectory
+/// (shaders/spin.wgsl), turned back into a [`SpinAccumulator`] so both paths share `finish`.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RawAccumulator {
+    pub n: f64,
+    /// (mean, sum of squared deviations) of alpha, beta, spin rate and speed.
+    pub alpha: (f64, f64),
+    pub beta: (f64, f64),
+    pub rate: (f64, f64),
+    pub speed: (f64, f64),
+    pub heading: f64,
+    pub first_t: f64,
+    pub last_t: f64,
+    pub last_vertical_rate: f64,
+    pub n_pos: f64,
+    pub n_neg: f64,
+    pub last_crossing: f64,
+    pub next_turn: f64,
+    /// (count, mean, sum of squared deviations) of the complete turns' durations.
+    pub turns: (f64, f64, f64),
+}
+
 /// Accumulates samples of the statistics window.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SpinAccumulator {
@@ -180,6 +202,37 @@ impl SpinAccumulator {
         SpinAccumulator {
             next_turn: 1.0,
             ..Default::default()
+        }
+    }
+
+    /// Rebuilds an accumulator from its raw contents.
+    pub fn from_raw(r: &RawAccumulator) -> Self {
+        let run = |n: f64, (mean, m2): (f64, f64)| Running {
+            n: n as u64,
+            mean,
+            m2,
+        };
+        let n = r.n;
+        SpinAccumulator {
+            alpha: run(n, r.alpha),
+            beta: run(n, r.beta),
+            rate: run(n, r.rate),
+            speed: run(n, r.speed),
+            heading: r.heading,
+            first_t: (n > 0.0).then_some(r.first_t),
+            last: (n > 0.0).then_some(Sample {
+                t: r.last_t,
+                alpha_deg: 0.0,
+                beta_deg: 0.0,
+                spin_rate_hat: 0.0,
+                v_fps: 0.0,
+                vertical_rate: r.last_vertical_rate,
+            }),
+            n_pos: r.n_pos as u64,
+            n_neg: r.n_neg as u64,
+            last_crossing: (n > 0.0).then_some(r.last_crossing),
+            next_turn: r.next_turn,
+            turn_durations: run(r.turns.0, (r.turns.1, r.turns.2)),
         }
     }
 

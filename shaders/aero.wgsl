@@ -1,0 +1,107 @@
+// The aerodynamic buildup: the twin of src/aero.rs (AeroModel::eval) in f32. On the GPU the
+// static and control terms are summed directly (each trajectory has its own controls), which
+// the CPU folds into one table; the two are equal (tested on the CPU, and here via verify).
+
+struct Config {
+    rudder: f32,
+    aileron_left: f32,
+    aileron_right: f32,
+    elevator: f32,
+    method: u32,
+    flags: u32,
+    b: f32,
+    cbar: f32,
+    cg: vec3<f32>,
+}
+
+struct AeroOut {
+    c: C6,
+    omega_hat: f32,
+    osc_hat: vec3<f32>,
+    kcase: u32,
+}
+
+fn load_config(i: u32) -> Config {
+    return Config(
+        param(P_RUDDER, i),
+        param(P_AILERON_LEFT, i),
+        param(P_AILERON_RIGHT, i),
+        param(P_ELEVATOR, i),
+        u32(param(P_METHOD, i)),
+        u32(param(P_FLAGS, i)),
+        param(P_B, i),
+        param(P_CBAR, i),
+        vec3<f32>(param(P_CG_X, i), param(P_CG_Y, i), param(P_CG_Z, i)),
+    );
+}
+
+// C_static + dC_de + dC_aR + S dC_aR(-beta) + dC_dr (mirrored for positive rudder). The
+// control tables share the static table's alpha/beta grid (checked when packing).
+fn static_and_controls(cfg: Config, ca: Cell, cb: Cell, cnb: Cell, clamp_on: bool) -> C6 {
+    let ts = descs[T_STATIC];
+    let te = descs[T_ELEVATOR];
+    let tai = descs[T_AILERON];
+    let tr = descs[T_RUDDER];
+    var acc = lookup2(ts, ca, cb);
+    acc = c6_add(acc, lookup3(te, ca, cb, locate(te.a2, cfg.elevator, clamp_on)));
+    acc = c6_add(acc, lookup3(tai, ca, cb, locate(tai.a2, cfg.aileron_right, clamp_on)));
+    acc = c6_add(acc, c6_mirror(lookup3(tai, ca, cnb, locate(tai.a2, cfg.aileron_left, clamp_on))));
+    if (cfg.rudder <= 0.0) {
+        acc = c6_add(acc, lookup3(tr, ca, cb, locate(tr.a2, cfg.rudder, clamp_on)));
+    } else {
+        acc = c6_add(acc, c6_mirror(lookup3(tr, ca, cnb, locate(tr.a2, -cfg.rudder, clamp_on))));
+    }
+    return acc;
+}
+
+// One forced-oscillation term: at the oscillatory rate, or with the new lookup at the full
+// rate minus at its steady part (full - oscillatory).
+fn osc_term(t: Table, alpha: f32, full: f32, osc: f32, new_lookup: bool, clamp_on: bool) -> C6 {
+    let ca = locate(t.a0, alpha, clamp_on);
+    if (new_lookup) {
+        let hi = lookup2(t, ca, locate(t.a1, full, clamp_on));
+        let lo = lookup2(t, ca, locate(t.a1, full - osc, clamp_on));
+        return c6_axpy(hi, -1.0, lo);
+    }
+    return lookup2(t, ca, locate(t.a1, osc, clamp_on));
+}
+
+// The model at angles (deg) with direction cosines, body rates w (rad/s) and airspeed v.
+fn aero_eval(cfg: Config, alpha: f32, beta: f32, ca_: f32, sa_: f32, cb_: f32, sb_: f32, w: vec3<f32>, v: f32) -> AeroOut {
+    let clamp_on = (cfg.flags & F_CLAMP) != 0u;
+    let new_lookup = (cfg.flags & F_NEW_LOOKUP) != 0u;
+    let zero = (cfg.flags & F_OSC_THROUGH_ZERO) != 0u;
+    let ts = descs[T_STATIC];
+    let cell_a = locate(ts.a0, alpha, clamp_on);
+    let cell_b = locate(ts.a1, beta, clamp_on);
+    let cell_nb = locate(ts.a1, -beta, clamp_on);
+    var c = static_and_controls(cfg, cell_a, cell_b, cell_nb, clamp_on);
+
+    let s = split_rates(cfg.method, w, alpha, ca_, sa_, cb_, sb_);
+    let vv = max(v, MIN_AIRSPEED_FPS);
+    let kb = cfg.b / (2.0 * vv);
+    let kc = cfg.cbar / (2.0 * vv);
+    let omega_hat = s.omega * kb;
+    let osc = vec3<f32>(s.osc.x * kb, s.osc.y * kc, s.osc.z * kb);
+    let full = vec3<f32>(w.x * kb, w.y * kc, w.z * kb);
+
+    let tp = descs[select(T_ROLL, T_ROLL_ZERO, zero)];
+    let tq = descs[select(T_PITCH, T_PITCH_ZERO, zero)];
+    let tr = descs[select(T_YAW, T_YAW_ZERO, zero)];
+    c = c6_add(c, osc_term(tp, alpha, full.x, osc.x, new_lookup, clamp_on));
+    c = c6_add(c, osc_term(tq, alpha, full.y, osc.y, new_lookup, clamp_on));
+    c = c6_add(c, osc_term(tr, alpha, full.z, osc.z, new_lookup, clamp_on));
+
+    let trot = descs[select(T_ROTARY, T_ROTARY_SYM, (cfg.flags & F_SYMMETRIC_ROTARY) != 0u)];
+    c = c6_add(c, lookup3(
+        trot,
+        locate(trot.a0, alpha, clamp_on),
+        locate(trot.a1, omega_hat, clamp_on),
+        locate(trot.a2, beta, clamp_on),
+    ));
+
+    // Moments about the CG: M_cg = M_ref - dr x F, in coefficient form.
+    let x = cross(cfg.cg, c.f);
+    c.m = c.m - vec3<f32>(x.x / cfg.b, x.y / cfg.cbar, x.z / cfg.b);
+    return AeroOut(c, omega_hat, osc, s.kcase);
+}

@@ -1,0 +1,377 @@
+//! Packing for the GPU: the database's tables into three storage buffers (values and
+//! breakpoints, cell-search guesses, descriptors), and runs into structure-of-arrays
+//! parameter and state buffers. The index constants mirror `shaders/common.wgsl`.
+
+use bytemuck::{Pod, Zeroable};
+
+use crate::aero::{force_through_zero, symmetrize_rotary, widen6};
+use crate::database::{Database, TermTable};
+use crate::dynamics::State;
+use crate::sim::RunSpec;
+use crate::table::GridTable;
+
+/// `Axis` of common.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq)]
+pub struct AxisDesc {
+    pub bp_off: u32,
+    pub n: u32,
+    pub guess_off: u32,
+    pub n_guess: u32,
+    pub x0: f32,
+    pub inv_h: f32,
+    pub lo: f32,
+    pub hi: f32,
+}
+
+/// `Table` of common.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq)]
+pub struct TableDesc {
+    pub axes: [AxisDesc; 3],
+    pub values_off: u32,
+    pub strides: [u32; 3],
+}
+
+/// `Dispatch` of common.wgsl.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable)]
+pub struct DispatchDesc {
+    pub n: u32,
+    pub step_begin: u32,
+    pub step_count: u32,
+    pub pad: u32,
+}
+
+/// Table order (T_* in common.wgsl).
+pub const TABLE_NAMES: [&str; 12] = [
+    "static",
+    "elevator",
+    "aileron_right",
+    "rudder",
+    "roll_osc",
+    "pitch_osc",
+    "yaw_osc",
+    "rotary",
+    "roll_osc (through zero)",
+    "pitch_osc (through zero)",
+    "yaw_osc (through zero)",
+    "rotary (symmetric)",
+];
+
+// Parameters (P_* in common.wgsl).
+pub const P_RUDDER: usize = 0;
+pub const P_AILERON_LEFT: usize = 1;
+pub const P_AILERON_RIGHT: usize = 2;
+pub const P_ELEVATOR: usize = 3;
+pub const P_METHOD: usize = 4;
+pub const P_FLAGS: usize = 5;
+pub const P_MASS: usize = 6;
+pub const P_IXX: usize = 7;
+pub const P_IYY: usize = 8;
+pub const P_IZZ: usize = 9;
+pub const P_IXZ: usize = 10;
+pub const P_HALF_RHO_S: usize = 11;
+pub const P_B: usize = 12;
+pub const P_CBAR: usize = 13;
+pub const P_CG_X: usize = 14;
+pub const P_DT: usize = 17;
+pub const P_WINDOW_START: usize = 18;
+pub const P_TOTAL_STEPS: usize = 19;
+pub const P_MAX_SPEED: usize = 20;
+pub const P_MAX_RATE: usize = 21;
+pub const P_COUNT: usize = 22;
+
+pub const F_NEW_LOOKUP: u32 = 1;
+pub const F_CLAMP: u32 = 2;
+pub const F_OSC_THROUGH_ZERO: u32 = 4;
+pub const F_SYMMETRIC_ROTARY: u32 = 8;
+
+// State and statistics (S_* in common.wgsl).
+pub const S_POS: usize = 0;
+pub const S_VEL: usize = 3;
+pub const S_QUAT: usize = 6;
+pub const S_OMEGA: usize = 10;
+pub const S_N: usize = 13;
+pub const S_ALPHA: usize = 14;
+pub const S_BETA: usize = 16;
+pub const S_RATE: usize = 18;
+pub const S_SPEED: usize = 20;
+pub const S_HEADING: usize = 22;
+pub const S_FIRST_T: usize = 23;
+pub const S_LAST_T: usize = 24;
+pub const S_LAST_VRATE: usize = 25;
+pub const S_N_POS: usize = 26;
+pub const S_N_NEG: usize = 27;
+pub const S_LAST_CROSSING: usize = 28;
+pub const S_NEXT_TURN: usize = 29;
+pub const S_TURNS: usize = 30;
+pub const S_STATUS: usize = 33;
+pub const S_STOP_STEP: usize = 34;
+pub const S_COUNT: usize = 35;
+
+// Coefficient kernel (X_*, Y_* in common.wgsl).
+pub const X_ALPHA: usize = 0;
+pub const X_V: usize = 5;
+pub const Y_COEFFS: usize = 6;
+pub const Y_OMEGA_HAT: usize = 12;
+pub const Y_OSC_HAT: usize = 13;
+pub const Y_CASE: usize = 16;
+pub const XY_COUNT: usize = 17;
+
+/// Every constant above as (WGSL name, value), to check against the shader source.
+pub const SHARED_CONSTANTS: &[(&str, usize)] = &[
+    ("P_RUDDER", P_RUDDER),
+    ("P_AILERON_LEFT", P_AILERON_LEFT),
+    ("P_AILERON_RIGHT", P_AILERON_RIGHT),
+    ("P_ELEVATOR", P_ELEVATOR),
+    ("P_METHOD", P_METHOD),
+    ("P_FLAGS", P_FLAGS),
+    ("P_MASS", P_MASS),
+    ("P_IXX", P_IXX),
+    ("P_IYY", P_IYY),
+    ("P_IZZ", P_IZZ),
+    ("P_IXZ", P_IXZ),
+    ("P_HALF_RHO_S", P_HALF_RHO_S),
+    ("P_B", P_B),
+    ("P_CBAR", P_CBAR),
+    ("P_CG_X", P_CG_X),
+    ("P_DT", P_DT),
+    ("P_WINDOW_START", P_WINDOW_START),
+    ("P_TOTAL_STEPS", P_TOTAL_STEPS),
+    ("P_MAX_SPEED", P_MAX_SPEED),
+    ("P_MAX_RATE", P_MAX_RATE),
+    ("P_COUNT", P_COUNT),
+    ("F_NEW_LOOKUP", F_NEW_LOOKUP as usize),
+    ("F_CLAMP", F_CLAMP as usize),
+    ("F_OSC_THROUGH_ZERO", F_OSC_THROUGH_ZERO as usize),
+    ("F_SYMMETRIC_ROTARY", F_SYMMETRIC_ROTARY as usize),
+    ("S_POS", S_POS),
+    ("S_VEL", S_VEL),
+    ("S_QUAT", S_QUAT),
+    ("S_OMEGA", S_OMEGA),
+    ("S_N", S_N),
+    ("S_ALPHA", S_ALPHA),
+    ("S_BETA", S_BETA),
+    ("S_RATE", S_RATE),
+    ("S_SPEED", S_SPEED),
+    ("S_HEADING", S_HEADING),
+    ("S_FIRST_T", S_FIRST_T),
+    ("S_LAST_T", S_LAST_T),
+    ("S_LAST_VRATE", S_LAST_VRATE),
+    ("S_N_POS", S_N_POS),
+    ("S_N_NEG", S_N_NEG),
+    ("S_LAST_CROSSING", S_LAST_CROSSING),
+    ("S_NEXT_TURN", S_NEXT_TURN),
+    ("S_TURNS", S_TURNS),
+    ("S_STATUS", S_STATUS),
+    ("S_STOP_STEP", S_STOP_STEP),
+    ("S_COUNT", S_COUNT),
+    ("X_ALPHA", X_ALPHA),
+    ("X_V", X_V),
+    ("Y_COEFFS", Y_COEFFS),
+    ("Y_OMEGA_HAT", Y_OMEGA_HAT),
+    ("Y_OSC_HAT", Y_OSC_HAT),
+    ("Y_CASE", Y_CASE),
+    ("XY_COUNT", XY_COUNT),
+    ("T_STATIC", 0),
+    ("T_ROTARY_SYM", 11),
+];
+
+/// The database as the three table buffers.
+#[derive(Debug, Clone)]
+pub struct PackedTables {
+    pub values: Vec<f32>,
+    pub guesses: Vec<u32>,
+    pub descs: Vec<TableDesc>,
+}
+
+/// Largest cell-search guess table per axis.
+const MAX_GUESSES: usize = 1 << 16;
+
+impl PackedTables {
+    /// Packs every table the kernel reads, widened to six outputs. Fails (with the reason) when
+    /// the database does not fit the kernel's assumptions, so the caller can use the CPU path.
+    pub fn new(db: &Database) -> Result<PackedTables, String> {
+        let grid = &db.static_.table.axes;
+        for t in [&db.elevator, &db.aileron_right, &db.rudder] {
+            if t.table.axes[0] != grid[0] || t.table.axes[1] != grid[1] {
+                return Err(format!(
+                    "the GPU kernel needs the control tables on the static table's alpha/beta \
+                     grid; `{}` has another",
+                    t.table.name
+                ));
+            }
+        }
+        let zero = |t: &TermTable| {
+            let mut t = t.clone();
+            force_through_zero(&mut t.table);
+            t
+        };
+        let mut sym = db.rotary.clone();
+        symmetrize_rotary(&mut sym, &db.aileron_left.signs);
+        let tables: [TermTable; 12] = [
+            db.static_.clone(),
+            db.elevator.clone(),
+            db.aileron_right.clone(),
+            db.rudder.clone(),
+            db.roll_osc.clone(),
+            db.pitch_osc.clone(),
+            db.yaw_osc.clone(),
+            db.rotary.clone(),
+            zero(&db.roll_osc),
+            zero(&db.pitch_osc),
+            zero(&db.yaw_osc),
+            sym,
+        ];
+        let mut p = PackedTables {
+            values: Vec::new(),
+            guesses: Vec::new(),
+            descs: Vec::new(),
+        };
+        for t in &tables {
+            let wide = widen6(t);
+            let desc = p.push_table(&wide)?;
+            p.descs.push(desc);
+        }
+        Ok(p)
+    }
+
+    fn push_table(&mut self, t: &GridTable) -> Result<TableDesc, String> {
+        if t.ndim() > 3 {
+            return Err(format!("table `{}` has more than three axes", t.name));
+        }
+        let mut desc = TableDesc::zeroed();
+        for (d, axis) in t.axes.iter().enumerate() {
+            let bp: Vec<f32> = axis.breakpoints.iter().map(|&b| b as f32).collect();
+            let min_gap = bp
+                .windows(2)
+                .map(|w| w[1] - w[0])
+                .fold(f32::INFINITY, f32::min);
+            if min_gap.is_nan() || min_gap <= 0.0 {
+                return Err(format!(
+                    "table `{}` axis `{}`: breakpoints collide in f32",
+                    t.name, axis.name
+                ));
+            }
+            let range = bp[bp.len() - 1] - bp[0];
+            let n_guess = (range / min_gap).ceil() as usize + 1;
+            if n_guess > MAX_GUESSES {
+                return Err(format!(
+                    "table `{}` axis `{}`: breakpoints too unevenly spaced for the GPU search",
+                    t.name, axis.name
+                ));
+            }
+            let guess_off = self.guesses.len();
+            for k in 0..n_guess {
+                let x = bp[0] + k as f32 * min_gap;
+                // Cells as the CPU search finds them: interior breakpoints <= x.
+                let cell = bp[1..bp.len() - 1].partition_point(|&b| b <= x);
+                self.guesses.push(cell as u32);
+            }
+            desc.axes[d] = AxisDesc {
+                bp_off: self.values.len() as u32,
+                n: bp.len() as u32,
+                guess_off: guess_off as u32,
+                n_guess: n_guess as u32,
+                x0: bp[0],
+                inv_h: 1.0 / min_gap,
+                lo: bp[0],
+                hi: bp[bp.len() - 1],
+            };
+            self.values.extend_from_slice(&bp);
+            desc.strides[d] = t.strides()[d] as u32;
+        }
+        desc.values_off = self.values.len() as u32;
+        self.values.extend(t.values.iter().map(|&v| v as f32));
+        Ok(desc)
+    }
+}
+
+/// The method index the kernel switches on (M_* in common.wgsl).
+pub fn method_index(m: crate::blending::Method) -> u32 {
+    use crate::blending::Method::*;
+    match m {
+        Dir => 0,
+        Hykal => 1,
+        Kal2d => 2,
+        Exrr => 3,
+        Foo => 4,
+        Rbo => 5,
+    }
+}
+
+/// Structure-of-arrays parameters of `specs`: `out[k * n + i]` is parameter k of run i.
+pub fn pack_params(specs: &[RunSpec], moment_ref_pct: f64) -> Vec<f32> {
+    let n = specs.len();
+    let mut out = vec![0.0f32; P_COUNT * n];
+    for (i, s) in specs.iter().enumerate() {
+        let mut set = |k: usize, v: f64| out[k * n + i] = v as f32;
+        let a = &s.airframe;
+        set(P_RUDDER, s.controls.rudder);
+        set(P_AILERON_LEFT, s.controls.aileron_left);
+        set(P_AILERON_RIGHT, s.controls.aileron_right);
+        set(P_ELEVATOR, s.controls.elevator);
+        set(P_METHOD, method_index(s.aero.method) as f64);
+        let o = &s.aero;
+        let flag = |on: bool, bit: u32| if on { bit } else { 0 };
+        let flags = flag(o.new_lookup, F_NEW_LOOKUP)
+            | flag(o.clamp, F_CLAMP)
+            | flag(o.osc_through_zero, F_OSC_THROUGH_ZERO)
+            | flag(o.symmetric_rotary, F_SYMMETRIC_ROTARY);
+        set(P_FLAGS, flags as f64);
+        set(P_MASS, a.mass.mass_slug());
+        set(P_IXX, a.mass.ixx);
+        set(P_IYY, a.mass.iyy);
+        set(P_IZZ, a.mass.izz);
+        set(P_IXZ, a.mass.ixz);
+        set(P_HALF_RHO_S, 0.5 * s.rho_slug_ft3 * a.geometry.s_ft2);
+        set(P_B, a.geometry.b_ft);
+        set(P_CBAR, a.geometry.cbar_ft);
+        let d = a.cg.offset_ft(moment_ref_pct, a.geometry.cbar_ft);
+        for (j, v) in d.iter().enumerate() {
+            set(P_CG_X + j, *v);
+        }
+        set(P_DT, s.dt_s);
+        set(P_WINDOW_START, window_start_step(s) as f64);
+        set(P_TOTAL_STEPS, s.steps() as f64);
+        set(P_MAX_SPEED, s.thresholds.max_speed_fps);
+        set(P_MAX_RATE, s.thresholds.max_rate_rad_s);
+    }
+    out
+}
+
+/// First step whose sample enters the statistics (as in `sim::simulate`).
+pub fn window_start_step(s: &RunSpec) -> usize {
+    ((s.duration_s - s.window_s).max(0.0) / s.dt_s).round() as usize
+}
+
+/// Structure-of-arrays initial state and empty statistics.
+pub fn pack_initial_state(specs: &[RunSpec]) -> Vec<f32> {
+    let n = specs.len();
+    let mut out = vec![0.0f32; S_COUNT * n];
+    for (i, s) in specs.iter().enumerate() {
+        let st = s.initial.state();
+        for (k, v) in st.to_array().iter().enumerate() {
+            out[k * n + i] = *v as f32;
+        }
+        out[S_NEXT_TURN * n + i] = 1.0;
+    }
+    out
+}
+
+/// Run i's values out of a structure-of-arrays buffer of `count` components.
+pub fn column(buf: &[f32], n: usize, i: usize, k: usize) -> f64 {
+    buf[k * n + i] as f64
+}
+
+/// The 13-state vector of run i.
+pub fn state_of(buf: &[f32], n: usize, i: usize) -> State {
+    let g = |k: usize| column(buf, n, i, k);
+    State {
+        pos: [g(S_POS), g(S_POS + 1), g(S_POS + 2)],
+        vel: [g(S_VEL), g(S_VEL + 1), g(S_VEL + 2)],
+        quat: [g(S_QUAT), g(S_QUAT + 1), g(S_QUAT + 2), g(S_QUAT + 3)],
+        omega: [g(S_OMEGA), g(S_OMEGA + 1), g(S_OMEGA + 2)],
+    }
+}

@@ -1,0 +1,106 @@
+//! The GPU path against the CPU reference, in the same test run, on whatever adapter is
+//! present (CI: Mesa's lavapipe). Where there is none the tests say they were skipped; under
+//! `CI=true` a missing adapter fails.
+
+mod common;
+
+use spinx::aero::{AeroModel, AeroOptions, Controls};
+use spinx::airframe::Preset;
+use spinx::blending::Method;
+use spinx::gpu::{self, GpuContext, GpuTables};
+use spinx::initial::InitialCondition;
+use spinx::sim::{RunSpec, simulate};
+use std::sync::OnceLock;
+
+fn gpu() -> Option<(&'static GpuContext, &'static GpuTables)> {
+    static T: OnceLock<Option<GpuTables>> = OnceLock::new();
+    let db = common::gtm()?;
+    let ctx = match gpu::context() {
+        Ok(c) => c,
+        Err(e) => {
+            if std::env::var("CI").as_deref() == Ok("true") {
+                panic!("no GPU adapter under CI=true: {e}");
+            }
+            eprintln!("SKIPPED: no GPU adapter: {e}");
+            return None;
+        }
+    };
+    let tables = T
+        .get_or_init(|| Some(ctx.upload(db).expect("tables upload")))
+        .as_ref()?;
+    eprintln!("GPU tests on {}", ctx.adapter.describe());
+    Some((ctx, tables))
+}
+
+#[test]
+fn wgsl_constants_match_the_rust_packing() {
+    let src = gpu::shader_source();
+    for (name, value) in gpu::pack::SHARED_CONSTANTS {
+        let decl = format!("const {name}: u32 = {value}u;");
+        assert!(
+            src.contains(&decl),
+            "shaders/common.wgsl should declare `{decl}`"
+        );
+    }
+    let layout = std::mem::size_of::<gpu::pack::TableDesc>();
+    assert_eq!(layout, 3 * 32 + 16, "Table descriptor layout");
+}
+
+#[test]
+fn the_context_opens() {
+    let Some((ctx, _)) = gpu() else { return };
+    assert!(ctx.max_batch() > 1000);
+}
+
+fn spec(method: Method, rudder: f64, ail: f64, seconds: f64) -> RunSpec {
+    let mut s = RunSpec::new(
+        "t",
+        Preset::M2s2.airframe(),
+        Controls {
+            rudder,
+            aileron_left: -ail,
+            aileron_right: ail,
+            elevator: 0.0,
+        },
+        AeroOptions {
+            method,
+            ..AeroOptions::default()
+        },
+        InitialCondition::Launch {
+            alpha_deg: 50.0,
+            beta_deg: 0.0,
+            v_fps: 60.0,
+            spin_rate_deg_s: -250.0 * rudder.signum(),
+            heading_deg: 0.0,
+        },
+    );
+    s.duration_s = seconds;
+    s.window_s = seconds / 2.0;
+    s
+}
+
+#[test]
+fn short_horizon_states_agree() {
+    let Some((ctx, tables)) = gpu() else { return };
+    let db = common::gtm().unwrap();
+    let specs: Vec<RunSpec> = Method::ALL
+        .iter()
+        .map(|&m| spec(m, 30.0, 0.0, 1.0))
+        .collect();
+    let g = ctx.simulate(tables, &specs, 150).unwrap();
+    for (s, gr) in specs.iter().zip(&g) {
+        let model = AeroModel::new(db, s.aero, s.controls, &s.airframe).unwrap();
+        let c = simulate(&model, s, 0);
+        let (a, b) = (c.final_state.to_array(), gr.final_state.to_array());
+        let err = a
+            .iter()
+            .zip(&b)
+            .map(|(x, y)| (x - y).abs() / x.abs().max(1.0))
+            .fold(0.0, f64::max);
+        eprintln!(
+            "{}: max relative state error after 1 s {err:.2e}",
+            s.aero.method
+        );
+        assert!(err < 1e-3, "{}: {a:?} vs {b:?}", s.aero.method);
+    }
+}
