@@ -180,3 +180,53 @@ pub fn run(db: &Database, method: Method, seconds: f64, ensemble: usize) -> Resu
         build_s,
     })
 }
+
+/// `spinx bench --gpu`: RK4 steps per second on the GPU and on the CPU (all cores) for
+/// ensembles of each size, measured in the same run, and their ratio.
+pub fn gpu_table(db: &Database, method: Method, seconds: f64, sizes: &[usize]) -> Result<String> {
+    use std::fmt::Write as _;
+    let ctx = crate::gpu::context()?;
+    let t0 = Instant::now();
+    let tables = ctx.upload(db)?;
+    let upload_s = t0.elapsed().as_secs_f64();
+    let spd = crate::gpu::DEFAULT_STEPS_PER_DISPATCH;
+    // Warm up: the first dispatch compiles the kernel (and Mesa caches it on disk).
+    let t0 = Instant::now();
+    ctx.simulate(&tables, &[spec(0.1, method, 50.0)], spd)?;
+    let warm_s = t0.elapsed().as_secs_f64();
+    let mut out = String::new();
+    let _ = writeln!(out, "GPU: {}", ctx.adapter.describe());
+    let _ = writeln!(
+        out,
+        "CPU: {} threads; model {}; {seconds} s trajectories at 1/150 s; workgroup size {}; \
+         {spd} steps per dispatch",
+        rayon::current_num_threads(),
+        method.label(),
+        crate::gpu::workgroup_size()
+    );
+    let _ = writeln!(
+        out,
+        "(table upload {:.1} ms; first dispatch incl. kernel compile {:.2} s, not counted)",
+        upload_s * 1e3,
+        warm_s
+    );
+    let _ = writeln!(
+        out,
+        "{:>8} {:>16} {:>16} {:>10}",
+        "runs", "GPU steps/s", "CPU steps/s", "GPU/CPU"
+    );
+    for &n in sizes {
+        let specs: Vec<RunSpec> = (0..n)
+            .map(|i| spec(seconds, method, 40.0 + 20.0 * i as f64 / n.max(1) as f64))
+            .collect();
+        let steps: usize = specs.iter().map(RunSpec::steps).sum();
+        let t0 = Instant::now();
+        ctx.simulate(&tables, &specs, spd)?;
+        let gpu = steps as f64 / t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
+        crate::backend::simulate_cpu(db, &specs, 0)?;
+        let cpu = steps as f64 / t0.elapsed().as_secs_f64();
+        let _ = writeln!(out, "{n:>8} {gpu:>16.0} {cpu:>16.0} {:>10.2}", gpu / cpu);
+    }
+    Ok(out.trim_end().to_owned())
+}

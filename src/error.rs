@@ -46,6 +46,9 @@ pub enum Error {
     /// No aerodynamic database could be found.
     #[error("{0}")]
     DatabaseNotFound(String),
+    /// The GPU path failed (no adapter, compile failure, lost device).
+    #[error(transparent)]
+    Gpu(#[from] crate::gpu::GpuError),
 }
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;

@@ -22,3 +22,5 @@ pub mod scenario;
 pub mod sim;
 pub mod spin;
 pub mod table;
+pub mod backend;
+pub mod verify;

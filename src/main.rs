@@ -5,9 +5,10 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
-use rayon::prelude::*;
 
 use spinx::aero::{self, AeroModel, AeroOptions, AeroState, Controls};
+use spinx::backend::{self, Backend, BackendChoice};
+use spinx::verify::{Tolerances, VerifySize};
 use spinx::airframe::{Cg, Preset};
 use spinx::blending::Method;
 use spinx::database::{self, Database};
@@ -40,8 +41,42 @@ enum Command {
         /// Output directory (gets tables/*.csv and spinx-db.toml).
         outdir: PathBuf,
     },
-    /// Measure RK4 steps per second: one trajectory on one core, and an ensemble on all cores.
+    /// Measure RK4 steps per second: one trajectory on one core, and an ensemble on all cores;
+    /// with --gpu, the GPU against the CPU over ensembles of 1 to 65536 trajectories.
     Bench(BenchArgs),
+    /// List the GPU adapters wgpu sees.
+    Devices,
+    /// Run the same work on the GPU and on the CPU and report how well they agree.
+    Verify(VerifyArgs),
+}
+
+#[derive(Args)]
+struct BackendArg {
+    /// Where to simulate: auto (hardware GPU, else software adapter, else CPU), gpu or cpu.
+    /// Default: $SPINX_BACKEND, else auto.
+    #[arg(long, value_name = "auto|gpu|cpu")]
+    backend: Option<BackendChoice>,
+    /// RK4 steps per GPU dispatch.
+    #[arg(long, default_value_t = spinx::gpu::DEFAULT_STEPS_PER_DISPATCH, value_name = "N")]
+    steps_per_dispatch: u32,
+}
+
+#[derive(Args)]
+struct VerifyArgs {
+    #[command(flatten)]
+    db: DbArg,
+    /// Random states for the coefficient check.
+    #[arg(long, default_value_t = VerifySize::default().points)]
+    points: usize,
+    /// Trajectories for the short-horizon and full-run checks.
+    #[arg(long, default_value_t = VerifySize::default().runs)]
+    runs: usize,
+    /// Length of the full runs, s.
+    #[arg(long, default_value_t = VerifySize::default().run_s)]
+    seconds: f64,
+    /// Seed of the random states and runs.
+    #[arg(long, default_value_t = VerifySize::default().seed)]
+    seed: u64,
 }
 
 #[derive(Args)]
@@ -149,6 +184,8 @@ struct RunArgs {
     /// Refuse controls outside the tables' range instead of warning.
     #[arg(long)]
     strict: bool,
+    #[command(flatten)]
+    backend: BackendArg,
 }
 
 #[derive(Args)]
@@ -164,6 +201,16 @@ struct BenchArgs {
     /// Blending method of the benchmarked model.
     #[arg(long, default_value = "hykal")]
     method: Method,
+    /// Compare the GPU with the CPU over ensembles of these sizes (simulated seconds from
+    /// --gpu-seconds).
+    #[arg(long)]
+    gpu: bool,
+    /// Ensemble sizes for --gpu.
+    #[arg(long, value_delimiter = ',', default_value = "1,256,4096,65536")]
+    sizes: Vec<usize>,
+    /// Simulated seconds per trajectory for --gpu.
+    #[arg(long, default_value_t = 2.0)]
+    gpu_seconds: f64,
 }
 
 fn parse_cg(s: &str) -> Result<Cg, String> {
@@ -185,6 +232,8 @@ fn main() -> ExitCode {
         Command::Run(a) => run(a),
         Command::ImportGtm { mat, outdir } => import(&mat, &outdir),
         Command::Bench(a) => bench(a),
+        Command::Devices => devices(),
+        Command::Verify(a) => verify(a),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -297,13 +346,42 @@ fn run(a: RunArgs) -> Result<()> {
     } else {
         0
     };
+    let choice = BackendChoice::resolve_request(a.backend.backend)?;
+    let (chosen, line) = if record > 0 && choice != BackendChoice::Gpu {
+        (
+            Backend::Cpu,
+            "backend: cpu (time histories are recorded on the CPU path)".to_owned(),
+        )
+    } else if record > 0 {
+        bail!("--history needs the CPU path; drop --backend gpu");
+    } else {
+        backend::select(choice)?
+    };
+    eprintln!("{line}");
+    // Group runs by database: each group goes to the backend in one call.
+    let mut results: Vec<Option<sim::RunResult>> = vec![None; jobs.len()];
+    for (idx, (_, db)) in dbs.iter().enumerate() {
+        let (positions, specs): (Vec<usize>, Vec<RunSpec>) = jobs
+            .iter()
+            .enumerate()
+            .filter(|(_, (d, _))| *d == idx)
+            .map(|(p, (_, s))| (p, s.clone()))
+            .unzip();
+        let out = if record > 0 {
+            backend::simulate_cpu(db, &specs, record)?
+        } else {
+            backend::simulate(&chosen, db, &specs, a.backend.steps_per_dispatch, &mut |m| {
+                eprintln!("warning: {m}")
+            })?
+        };
+        for (p, r) in positions.into_iter().zip(out) {
+            results[p] = Some(r);
+        }
+    }
     let results: Vec<Result<(RunSpec, sim::RunResult)>> = jobs
-        .into_par_iter()
-        .map(|(idx, spec)| {
-            let model = AeroModel::new(&dbs[idx].1, spec.aero, spec.controls, &spec.airframe)?;
-            let result = sim::simulate(&model, &spec, record);
-            Ok((spec, result))
-        })
+        .into_iter()
+        .zip(results)
+        .map(|((_, spec), r)| Ok((spec, r.expect("every job simulated"))))
         .collect();
     let mut rows = Vec::new();
     for r in results {
@@ -403,7 +481,49 @@ fn bench(a: BenchArgs) -> Result<()> {
         bail!("--seconds and --ensemble must be positive");
     }
     let db = load_db(a.db.db.as_deref())?;
+    if a.gpu {
+        let table = spinx::bench::gpu_table(&db, a.method, a.gpu_seconds, &a.sizes)?;
+        println!("{table}");
+        return Ok(());
+    }
     let report = spinx::bench::run(&db, a.method, a.seconds, a.ensemble)?;
     println!("{report}");
+    Ok(())
+}
+
+fn devices() -> Result<()> {
+    let all = spinx::gpu::adapters();
+    if all.is_empty() {
+        println!(
+            "no Vulkan adapters (install a GPU driver, or Mesa's lavapipe: apt-get install \
+             mesa-vulkan-drivers); the CPU path does the work"
+        );
+    }
+    for a in &all {
+        println!("{}", a.describe());
+    }
+    match spinx::gpu::context() {
+        Ok(c) => println!("auto picks: {}", c.adapter.describe()),
+        Err(e) => println!("auto picks: cpu ({e})"),
+    }
+    Ok(())
+}
+
+fn verify(a: VerifyArgs) -> Result<()> {
+    let db = load_db(a.db.db.as_deref())?;
+    let ctx = spinx::gpu::context()?;
+    let tables = ctx.upload(&db)?;
+    let size = VerifySize {
+        points: a.points.max(1),
+        runs: a.runs.max(1),
+        run_s: a.seconds,
+        seed: a.seed,
+        ..VerifySize::default()
+    };
+    let report = spinx::verify::verify(ctx, &tables, &db, &size, Tolerances::default())??;
+    println!("{}", report.table());
+    if !report.passed() {
+        bail!("GPU and CPU disagree beyond the stated tolerances");
+    }
     Ok(())
 }

@@ -18,8 +18,21 @@ use crate::sim::{RunResult, RunSpec};
 use crate::spin::{RawAccumulator, SpinAccumulator, SpinCharacteristics};
 use pack::*;
 
-/// Invocations per workgroup (the `WORKGROUP_SIZE` of the kernels).
-pub const WORKGROUP_SIZE: u32 = 64;
+/// Invocations per workgroup by default (the `WORKGROUP_SIZE` of the kernels); override with
+/// `$SPINX_WORKGROUP_SIZE` (a power of two, 1 to 1024) to measure others.
+pub const DEFAULT_WORKGROUP_SIZE: u32 = 64;
+
+/// The workgroup size in force for this process.
+pub fn workgroup_size() -> u32 {
+    static WG: OnceLock<u32> = OnceLock::new();
+    *WG.get_or_init(|| {
+        std::env::var("SPINX_WORKGROUP_SIZE")
+            .ok()
+            .and_then(|v| v.parse::<u32>().ok())
+            .filter(|v| v.is_power_of_two() && *v <= 1024)
+            .unwrap_or(DEFAULT_WORKGROUP_SIZE)
+    })
+}
 
 /// RK4 steps per dispatch by default: one simulated second. Far below lavapipe's silent limit
 /// of 65535 loop iterations per invocation per dispatch (the kernel loops once per step), and
@@ -38,7 +51,7 @@ pub fn shader_source() -> String {
         include_str!("../../shaders/kernels.wgsl"),
     ]
     .join("\n")
-    .replace("WORKGROUP_SIZE", &WORKGROUP_SIZE.to_string())
+    .replace("WORKGROUP_SIZE", &workgroup_size().to_string())
 }
 
 /// What went wrong on the GPU path: the caller falls back to the CPU with this message.
@@ -292,7 +305,7 @@ impl GpuContext {
             .min(self.limits.max_buffer_size) as usize;
         let per = S_COUNT.max(P_COUNT).max(XY_COUNT) * 4;
         let by_groups =
-            self.limits.max_compute_workgroups_per_dimension as usize * WORKGROUP_SIZE as usize;
+            self.limits.max_compute_workgroups_per_dimension as usize * workgroup_size() as usize;
         (binding / per).min(by_groups).max(1)
     }
 
@@ -335,7 +348,7 @@ impl GpuContext {
                 })
             })
             .collect();
-        let groups = (n as u32).div_ceil(WORKGROUP_SIZE);
+        let groups = (n as u32).div_ceil(workgroup_size());
         for u in &uniforms {
             let bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
                 label: Some("spinx"),

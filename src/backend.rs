@@ -1,0 +1,137 @@
+//! Which backend simulates: the GPU kernels or the CPU reference. Both take the same runs and
+//! give the same `RunResult`s; results of one call never mix the two.
+
+use std::fmt;
+use std::str::FromStr;
+
+use rayon::prelude::*;
+
+use crate::aero::AeroModel;
+use crate::database::Database;
+use crate::error::{Error, Result};
+use crate::gpu::{self, GpuContext};
+use crate::sim::{self, RunResult, RunSpec};
+
+/// What the user asked for (`--backend`, else `$SPINX_BACKEND`, else auto).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum BackendChoice {
+    /// A hardware GPU if there is one, else a software adapter (lavapipe), else the CPU.
+    #[default]
+    Auto,
+    Gpu,
+    Cpu,
+}
+
+impl FromStr for BackendChoice {
+    type Err = String;
+    fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+        match s.to_ascii_lowercase().as_str() {
+            "auto" => Ok(BackendChoice::Auto),
+            "gpu" => Ok(BackendChoice::Gpu),
+            "cpu" => Ok(BackendChoice::Cpu),
+            _ => Err(format!("unknown backend `{s}` (expected auto, gpu or cpu)")),
+        }
+    }
+}
+
+impl BackendChoice {
+    /// `explicit` if given, else `$SPINX_BACKEND`, else auto.
+    pub fn resolve_request(explicit: Option<BackendChoice>) -> Result<BackendChoice> {
+        if let Some(c) = explicit {
+            return Ok(c);
+        }
+        match std::env::var("SPINX_BACKEND") {
+            Ok(v) if !v.is_empty() => v
+                .parse()
+                .map_err(|e| Error::Invalid(format!("SPINX_BACKEND: {e}"))),
+            _ => Ok(BackendChoice::Auto),
+        }
+    }
+}
+
+/// The backend chosen, and why, in one line.
+pub enum Backend {
+    Cpu,
+    Gpu(&'static GpuContext),
+}
+
+impl fmt::Debug for Backend {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Backend::Cpu => write!(f, "Cpu"),
+            Backend::Gpu(c) => write!(f, "Gpu({})", c.adapter.name),
+        }
+    }
+}
+
+/// Chooses the backend; the string is the one-line explanation to show the user.
+pub fn select(choice: BackendChoice) -> Result<(Backend, String)> {
+    let threads = rayon::current_num_threads();
+    match choice {
+        BackendChoice::Cpu => Ok((
+            Backend::Cpu,
+            format!("backend: cpu ({threads} threads), as requested"),
+        )),
+        BackendChoice::Gpu => match gpu::context() {
+            Ok(c) => Ok((
+                Backend::Gpu(c),
+                format!("backend: gpu on {}, as requested", c.adapter.describe()),
+            )),
+            Err(e) => Err(Error::Invalid(format!("--backend gpu: {e}"))),
+        },
+        BackendChoice::Auto => match gpu::context() {
+            Ok(c) if c.adapter.is_hardware() => Ok((
+                Backend::Gpu(c),
+                format!("backend: gpu on {}", c.adapter.describe()),
+            )),
+            Ok(c) => Ok((
+                Backend::Gpu(c),
+                format!(
+                    "backend: gpu on {}: no hardware GPU found, using the software adapter",
+                    c.adapter.describe()
+                ),
+            )),
+            Err(e) => Ok((
+                Backend::Cpu,
+                format!("backend: cpu ({threads} threads): {e}"),
+            )),
+        },
+    }
+}
+
+/// Simulates every run on the CPU reference path, in parallel.
+pub fn simulate_cpu(db: &Database, specs: &[RunSpec], history_every: usize) -> Result<Vec<RunResult>> {
+    specs
+        .par_iter()
+        .map(|s| {
+            let model = AeroModel::new(db, s.aero, s.controls, &s.airframe)?;
+            Ok(sim::simulate(&model, s, history_every))
+        })
+        .collect()
+}
+
+/// Simulates `specs` on `backend`. A GPU failure (shader compile, lost device, a database the
+/// kernel cannot take) reruns everything on the CPU, after `notice` reports why.
+pub fn simulate(
+    backend: &Backend,
+    db: &Database,
+    specs: &[RunSpec],
+    steps_per_dispatch: u32,
+    notice: &mut dyn FnMut(&str),
+) -> Result<Vec<RunResult>> {
+    match backend {
+        Backend::Cpu => simulate_cpu(db, specs, 0),
+        Backend::Gpu(ctx) => {
+            let attempt = ctx
+                .upload(db)
+                .and_then(|t| ctx.simulate(&t, specs, steps_per_dispatch));
+            match attempt {
+                Ok(r) => Ok(r),
+                Err(e) => {
+                    notice(&format!("{e}; running all {} runs on the CPU instead", specs.len()));
+                    simulate_cpu(db, specs, 0)
+                }
+            }
+        }
+    }
+}
