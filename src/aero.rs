@@ -13,6 +13,7 @@
 //! and tested against the folded table.
 
 use std::borrow::Cow;
+use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
@@ -261,10 +262,10 @@ pub struct AeroModel {
     base: StaticControl,
     /// The oscillation and rotary tables, widened to all six outputs (zeros where a table has
     /// none) so every lookup is the same fixed-size loop.
-    roll: GridTable,
-    pitch: GridTable,
-    yaw: GridTable,
-    rotary: GridTable,
+    roll: Arc<GridTable>,
+    pitch: Arc<GridTable>,
+    yaw: Arc<GridTable>,
+    rotary: Arc<GridTable>,
     /// Alpha located once for the static, roll, pitch, yaw and rotary tables; beta once for
     /// the static and rotary tables.
     alpha_axes: AxisUnion<5>,
@@ -331,9 +332,9 @@ impl AeroModel {
         let through_zero = options.osc_through_zero;
         fn osc(t: &TermTable, through_zero: bool) -> Cow<'_, TermTable> {
             if through_zero {
-                let mut t = t.clone();
-                force_through_zero(&mut t.table);
-                Cow::Owned(t)
+                let mut table = t.table.clone();
+                force_through_zero(&mut table);
+                Cow::Owned(TermTable::new(table, t.slots.clone()))
             } else {
                 Cow::Borrowed(t)
             }
@@ -346,7 +347,7 @@ impl AeroModel {
         let rotary = if options.symmetric_rotary {
             let mut t = db.rotary.clone();
             symmetrize_rotary(&mut t, &db.aileron_left.signs);
-            Cow::Owned(t)
+            Cow::Owned(TermTable::new(t.table, t.slots))
         } else {
             Cow::Borrowed(&db.rotary)
         };
@@ -373,10 +374,10 @@ impl AeroModel {
                 db.static_.table.axes[1].clone(),
             ],
             base,
-            roll: widen6(&roll),
-            pitch: widen6(&pitch),
-            yaw: widen6(&yaw),
-            rotary: widen6(&rotary),
+            roll: roll.wide.clone(),
+            pitch: pitch.wide.clone(),
+            yaw: yaw.wide.clone(),
+            rotary: rotary.wide.clone(),
         })
     }
 
@@ -501,52 +502,67 @@ fn interp6<const N: usize>(t: &GridTable, cells: &[Cell; N], scale: f64, acc: &m
     }
 }
 
-/// The table with all six outputs (CX..Cn), zeros where the term has none.
-pub(crate) fn widen6(t: &TermTable) -> GridTable {
-    let k = t.table.n_out();
-    let nodes = t.table.values.len() / k;
-    let mut values = vec![0.0; nodes * 6];
-    for n in 0..nodes {
-        for (j, &slot) in t.slots.iter().enumerate() {
-            values[n * 6 + slot] = t.table.values[n * k + j];
-        }
-    }
-    GridTable::new(
-        t.table.name.clone(),
-        t.table.source.clone(),
-        t.table.axes.clone(),
-        crate::database::COEFFS
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
-        values,
-    )
-    .expect("same grid, six outputs")
-}
-
 /// Folds the static and control terms into one (alpha, beta) table, or `None` when the tables
 /// do not share the static grid with a symmetric beta axis (then folding would not be exact).
+/// Node by node: each control table is interpolated along its deflection axis at the fixed
+/// deflection (the mirrored ones at the mirrored node, -beta_j = beta_(n-1-j)) and added to
+/// the static node. This equals the direct sum evaluated at the nodes, which is what
+/// `tests/model.rs` checks, at a small fraction of its cost.
 fn fold_static_controls(d: &StaticControlSum, bounds: Bounds) -> Option<GridTable> {
     let grid = &d.static_.table.axes;
-    let same_grid = |t: &TermTable| t.table.axes[0] == grid[0] && t.table.axes[1] == grid[1];
+    let same_grid = |t: &TermTable| {
+        t.table.ndim() == 3 && t.table.axes[0] == grid[0] && t.table.axes[1] == grid[1]
+    };
     let beta = &grid[1].breakpoints;
     let symmetric = beta.iter().zip(beta.iter().rev()).all(|(a, b)| *a == -*b);
-    if !(same_grid(d.elevator) && same_grid(d.aileron_right) && same_grid(d.rudder) && symmetric) {
+    let mirrors_ok = [d.aileron_left, d.rudder_positive]
+        .iter()
+        .all(|m| m.negate.contains(&1) && m.negate.iter().all(|&a| a == 1 || a == 2));
+    if !(same_grid(d.elevator)
+        && same_grid(d.aileron_right)
+        && same_grid(d.rudder)
+        && symmetric
+        && mirrors_ok)
+    {
         return None;
     }
-    let mut values = Vec::with_capacity(grid[0].len() * grid[1].len() * 6);
-    for &a in &grid[0].breakpoints {
-        for &b in &grid[1].breakpoints {
-            let mut acc = [0.0; 6];
-            d.eval(a, b, bounds, &mut acc);
-            values.extend_from_slice(&acc);
+    let (na, nb) = (grid[0].len(), grid[1].len());
+    let mut values = d.static_.wide.values.clone();
+    // Adds T(alpha_i, beta_j, x) (mirrored: S T(alpha_i, -beta_j, +-x)) at every node.
+    let mut add = |t: &TermTable, x: f64, mirror: Option<&Mirror>| {
+        let w = &t.wide;
+        let x = match mirror {
+            Some(m) if m.negate.contains(&2) => -x,
+            _ => x,
+        };
+        let c = w.axes[2].locate(x, bounds);
+        let s = w.strides();
+        let signs = mirror.map_or([1.0; 6], |m| m.signs);
+        for i in 0..na {
+            for j in 0..nb {
+                let jj = if mirror.is_some() { nb - 1 - j } else { j };
+                let lo = (i * s[0] + jj * s[1] + c.index * s[2]) * 6;
+                let hi = lo + s[2] * 6;
+                for k in 0..6 {
+                    let (a, b) = (w.values[lo + k], w.values[hi + k]);
+                    values[(i * nb + j) * 6 + k] += signs[k] * ((1.0 - c.frac) * a + c.frac * b);
+                }
+            }
         }
+    };
+    let c = &d.controls;
+    add(d.elevator, c.elevator, None);
+    add(d.aileron_right, c.aileron_right, None);
+    add(d.aileron_right, c.aileron_left, Some(d.aileron_left));
+    if c.rudder <= 0.0 {
+        add(d.rudder, c.rudder, None);
+    } else {
+        add(d.rudder, c.rudder, Some(d.rudder_positive));
     }
-    let axes: Vec<Axis> = grid.clone();
     GridTable::new(
         "static+controls",
         d.static_.table.source.clone(),
-        axes,
+        grid.clone(),
         crate::database::COEFFS
             .iter()
             .map(|s| s.to_string())

@@ -100,7 +100,11 @@ pub fn select(choice: BackendChoice) -> Result<(Backend, String)> {
 }
 
 /// Simulates every run on the CPU reference path, in parallel.
-pub fn simulate_cpu(db: &Database, specs: &[RunSpec], history_every: usize) -> Result<Vec<RunResult>> {
+pub fn simulate_cpu(
+    db: &Database,
+    specs: &[RunSpec],
+    history_every: usize,
+) -> Result<Vec<RunResult>> {
     specs
         .par_iter()
         .map(|s| {
@@ -128,7 +132,10 @@ pub fn simulate(
             match attempt {
                 Ok(r) => Ok(r),
                 Err(e) => {
-                    notice(&format!("{e}; running all {} runs on the CPU instead", specs.len()));
+                    notice(&format!(
+                        "{e}; running all {} runs on the CPU instead",
+                        specs.len()
+                    ));
                     simulate_cpu(db, specs, 0)
                 }
             }

@@ -3,6 +3,7 @@
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 use serde::Deserialize;
 
@@ -125,9 +126,17 @@ pub struct TermTable {
     pub table: GridTable,
     /// `slots[k]` is the 6-vector index of output `k`.
     pub slots: Vec<usize>,
+    /// The same table with all six outputs (zeros where it has none), shared by every model
+    /// built from this database: the hot loop's lookups have a fixed size.
+    pub wide: Arc<GridTable>,
 }
 
 impl TermTable {
+    pub fn new(table: GridTable, slots: Vec<usize>) -> TermTable {
+        let wide = Arc::new(widen6(&table, &slots));
+        TermTable { table, slots, wide }
+    }
+
     /// Interpolates and adds `scale` times the result into the 6-vector `acc`.
     #[inline]
     pub fn add_into(&self, x: &[f64], bounds: Bounds, scale: f64, acc: &mut [f64; 6]) {
@@ -144,6 +153,26 @@ impl TermTable {
         self.add_into(x, bounds, 1.0, &mut acc);
         acc
     }
+}
+
+/// `t` with all six outputs (CX..Cn), zeros where `slots` has none.
+fn widen6(t: &GridTable, slots: &[usize]) -> GridTable {
+    let k = t.n_out();
+    let nodes = t.values.len() / k;
+    let mut values = vec![0.0; nodes * 6];
+    for n in 0..nodes {
+        for (j, &slot) in slots.iter().enumerate() {
+            values[n * 6 + slot] = t.values[n * k + j];
+        }
+    }
+    GridTable::new(
+        t.name.clone(),
+        t.source.clone(),
+        t.axes.clone(),
+        COEFFS.iter().map(|s| s.to_string()).collect(),
+        values,
+    )
+    .expect("same grid, six outputs, finite values")
 }
 
 /// A mirror rule resolved to axis indices.
@@ -341,5 +370,5 @@ fn load_term(
             ),
         ));
     }
-    Ok(TermTable { table, slots })
+    Ok(TermTable::new(table, slots))
 }

@@ -9,6 +9,7 @@
 
 pub mod aero;
 pub mod airframe;
+pub mod backend;
 pub mod bench;
 pub mod blending;
 pub mod database;
@@ -22,5 +23,4 @@ pub mod scenario;
 pub mod sim;
 pub mod spin;
 pub mod table;
-pub mod backend;
 pub mod verify;

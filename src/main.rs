@@ -7,14 +7,14 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand};
 
 use spinx::aero::{self, AeroModel, AeroOptions, AeroState, Controls};
-use spinx::backend::{self, Backend, BackendChoice};
-use spinx::verify::{Tolerances, VerifySize};
 use spinx::airframe::{Cg, Preset};
+use spinx::backend::{self, Backend, BackendChoice};
 use spinx::blending::Method;
 use spinx::database::{self, Database};
 use spinx::scenario::Scenario;
 use spinx::sim::{self, RunSpec};
 use spinx::spin::SpinCharacteristics;
+use spinx::verify::{Tolerances, VerifySize};
 
 #[derive(Parser)]
 #[command(
@@ -370,9 +370,13 @@ fn run(a: RunArgs) -> Result<()> {
         let out = if record > 0 {
             backend::simulate_cpu(db, &specs, record)?
         } else {
-            backend::simulate(&chosen, db, &specs, a.backend.steps_per_dispatch, &mut |m| {
-                eprintln!("warning: {m}")
-            })?
+            backend::simulate(
+                &chosen,
+                db,
+                &specs,
+                a.backend.steps_per_dispatch,
+                &mut |m| eprintln!("warning: {m}"),
+            )?
         };
         for (p, r) in positions.into_iter().zip(out) {
             results[p] = Some(r);

@@ -190,7 +190,11 @@ impl VerifyReport {
             "(a) model at {} random states (all methods and options), GPU f32 vs CPU f64, same Kalviste case:",
             self.points
         );
-        let _ = writeln!(s, "    {:<13} {:>11} {:>11} {:>9}", "output", "max |err|", "p99 |err|", "limit");
+        let _ = writeln!(
+            s,
+            "    {:<13} {:>11} {:>11} {:>9}",
+            "output", "max |err|", "p99 |err|", "limit"
+        );
         for a in &self.coefficients {
             let _ = writeln!(
                 s,
@@ -212,7 +216,11 @@ impl VerifyReport {
         let _ = writeln!(
             s,
             "(b) state after {} s, {} runs: max relative difference {:.2e} (median {:.2e}, limit {:.0e})",
-            self.horizon_s, self.horizon_runs, self.state_max_rel, self.state_median_rel, t.state_rel
+            self.horizon_s,
+            self.horizon_runs,
+            self.state_max_rel,
+            self.state_median_rel,
+            t.state_rel
         );
         let _ = writeln!(
             s,
@@ -292,11 +300,17 @@ pub fn verify(
         let model = AeroModel::new(db, options, controls, &preset.airframe())?;
         let out = model.eval(&AeroState::from_angles(x[0], x[1], x[2], x[3], x[4], x[5]));
         cpu.push(out);
-        let spec = RunSpec::new("point", preset.airframe(), controls, options, InitialCondition::Entry {
-            alpha_deg: 0.0,
-            v_fps: 1.0,
-            heading_deg: 0.0,
-        });
+        let spec = RunSpec::new(
+            "point",
+            preset.airframe(),
+            controls,
+            options,
+            InitialCondition::Entry {
+                alpha_deg: 0.0,
+                v_fps: 1.0,
+                heading_deg: 0.0,
+            },
+        );
         points.push((spec, x));
     }
     let gpu = match ctx.coefficients(tables, &points) {
@@ -304,7 +318,16 @@ pub fn verify(
         Err(e) => return Ok(Err(e)),
     };
     const NAMES: [&str; 10] = [
-        "CX", "CY", "CZ", "Cl", "Cm", "Cn", "omega_ss_hat", "p_osc_hat", "q_osc_hat", "r_osc_hat",
+        "CX",
+        "CY",
+        "CZ",
+        "Cl",
+        "Cm",
+        "Cn",
+        "omega_ss_hat",
+        "p_osc_hat",
+        "q_osc_hat",
+        "r_osc_hat",
     ];
     let mut errs: Vec<Vec<f64>> = vec![Vec::new(); 10];
     let mut case_mismatches = 0;
@@ -316,8 +339,16 @@ pub fn verify(
             continue;
         }
         let want = [
-            c.coeffs[0], c.coeffs[1], c.coeffs[2], c.coeffs[3], c.coeffs[4], c.coeffs[5],
-            c.omega_ss_hat, c.p_osc_hat, c.q_osc_hat, c.r_osc_hat,
+            c.coeffs[0],
+            c.coeffs[1],
+            c.coeffs[2],
+            c.coeffs[3],
+            c.coeffs[4],
+            c.coeffs[5],
+            c.omega_ss_hat,
+            c.p_osc_hat,
+            c.q_osc_hat,
+            c.r_osc_hat,
         ];
         for k in 0..10 {
             errs[k].push((g[k] - want[k]).abs());
@@ -330,7 +361,11 @@ pub fn verify(
             let (_, _, max) = quantiles(e.clone());
             let mut s = e;
             s.sort_by(f64::total_cmp);
-            let p99 = if s.is_empty() { 0.0 } else { s[((s.len() - 1) as f64 * 0.99) as usize] };
+            let p99 = if s.is_empty() {
+                0.0
+            } else {
+                s[((s.len() - 1) as f64 * 0.99) as usize]
+            };
             Agreement {
                 name: NAMES[k],
                 max_abs: max,
@@ -398,20 +433,28 @@ pub fn verify(
     let mut failures = Vec::new();
     for a in &coefficients {
         if a.max_abs.is_nan() || a.max_abs > a.limit {
-            failures.push(format!("{} differs by {:.2e} (limit {:.0e})", a.name, a.max_abs, a.limit));
+            failures.push(format!(
+                "{} differs by {:.2e} (limit {:.0e})",
+                a.name, a.max_abs, a.limit
+            ));
         }
     }
     if case_mismatches as f64 > tol.case_mismatch_fraction * size.points as f64 {
         failures.push(format!("Kalviste case differs at {case_mismatches} states"));
     }
     if state_max_rel.is_nan() || state_max_rel > tol.state_rel {
-        failures.push(format!("short-horizon state differs by {state_max_rel:.2e}"));
+        failures.push(format!(
+            "short-horizon state differs by {state_max_rel:.2e}"
+        ));
     }
     if (modes_agree as f64) < tol.mode_agreement * full.len() as f64 {
         failures.push(format!("modes agree in only {modes_agree}/{}", full.len()));
     }
     if d_mean_alpha.0 > tol.mean_alpha_median_deg {
-        failures.push(format!("median mean-alpha difference {:.3} deg", d_mean_alpha.0));
+        failures.push(format!(
+            "median mean-alpha difference {:.3} deg",
+            d_mean_alpha.0
+        ));
     }
     if d_spin_rate.0 > tol.spin_rate_median {
         failures.push(format!("median spin-rate difference {:.4}", d_spin_rate.0));

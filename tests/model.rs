@@ -365,13 +365,15 @@ fn new_lookup_equals_traditional_when_tables_are_linear_in_rate() {
         let alphas = orig.axes[0].breakpoints.clone();
         let xmax = orig.axes[1].max();
         let rates = orig.axes[1].breakpoints.clone();
-        t.table.for_each_node_mut(|idx, vals| {
+        let mut table = orig.clone();
+        table.for_each_node_mut(|idx, vals| {
             let hi = orig.eval(&[alphas[idx[0]], xmax], Bounds::Extrapolate);
             let lo = orig.eval(&[alphas[idx[0]], 0.0], Bounds::Extrapolate);
             for (k, v) in vals.iter_mut().enumerate() {
                 *v = (hi[k] - lo[k]) / xmax * rates[idx[1]];
             }
         });
+        *t = spinx::database::TermTable::new(table, t.slots.clone());
     }
     let af = Preset::M1s9.airframe();
     for method in Method::ALL {

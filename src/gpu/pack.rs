@@ -4,7 +4,7 @@
 
 use bytemuck::{Pod, Zeroable};
 
-use crate::aero::{force_through_zero, symmetrize_rotary, widen6};
+use crate::aero::{force_through_zero, symmetrize_rotary};
 use crate::database::{Database, TermTable};
 use crate::dynamics::State;
 use crate::sim::RunSpec;
@@ -204,12 +204,13 @@ impl PackedTables {
             }
         }
         let zero = |t: &TermTable| {
-            let mut t = t.clone();
-            force_through_zero(&mut t.table);
-            t
+            let mut table = t.table.clone();
+            force_through_zero(&mut table);
+            TermTable::new(table, t.slots.clone())
         };
         let mut sym = db.rotary.clone();
         symmetrize_rotary(&mut sym, &db.aileron_left.signs);
+        let sym = TermTable::new(sym.table, sym.slots);
         let tables: [TermTable; 12] = [
             db.static_.clone(),
             db.elevator.clone(),
@@ -230,8 +231,7 @@ impl PackedTables {
             descs: Vec::new(),
         };
         for t in &tables {
-            let wide = widen6(t);
-            let desc = p.push_table(&wide)?;
+            let desc = p.push_table(&t.wide)?;
             p.descs.push(desc);
         }
         Ok(p)
