@@ -104,3 +104,92 @@ fn short_horizon_states_agree() {
         assert!(err < 1e-3, "{}: {a:?} vs {b:?}", s.aero.method);
     }
 }
+
+#[test]
+fn verify_passes_on_a_small_ensemble() {
+    let Some((ctx, tables)) = gpu() else { return };
+    let db = common::gtm().unwrap();
+    let size = spinx::verify::VerifySize {
+        points: 600,
+        runs: 16,
+        run_s: 20.0,
+        ..Default::default()
+    };
+    let report = spinx::verify::verify(ctx, tables, db, &size, Default::default())
+        .unwrap()
+        .unwrap();
+    eprintln!("{}", report.table());
+    assert!(report.passed(), "{}", report.table());
+}
+
+#[test]
+fn one_long_dispatch_equals_many_short_ones() {
+    let Some((ctx, tables)) = gpu() else { return };
+    // 4 s = 600 steps: one dispatch of 600 steps against 86 dispatches of 7.
+    let specs = vec![
+        spec(Method::Hykal, 30.0, 0.0, 4.0),
+        spec(Method::Dir, -30.0, 20.0, 4.0),
+    ];
+    let long = ctx.simulate(tables, &specs, 600).unwrap();
+    let short = ctx.simulate(tables, &specs, 7).unwrap();
+    for (a, b) in long.iter().zip(&short) {
+        assert_eq!(a.final_state, b.final_state);
+        assert_eq!(a.characteristics, b.characteristics);
+    }
+    // And the long dispatch really ran all its steps (lavapipe truncates long loops silently).
+    let db = common::gtm().unwrap();
+    let model = AeroModel::new(db, specs[0].aero, specs[0].controls, &specs[0].airframe).unwrap();
+    let cpu = simulate(&model, &specs[0], 0);
+    let dz = (cpu.final_state.pos[2] - long[0].final_state.pos[2]).abs();
+    assert!(
+        dz < 0.05 * cpu.final_state.pos[2].abs(),
+        "fell {} vs {}",
+        long[0].final_state.pos[2],
+        cpu.final_state.pos[2]
+    );
+}
+
+#[test]
+fn a_database_the_kernel_cannot_take_falls_back_to_the_cpu() {
+    let Some((ctx, _)) = gpu() else { return };
+    let db = common::gtm().unwrap();
+    // Move the elevator table's alpha grid off the static grid: the kernel refuses it.
+    let mut bad = db.clone();
+    let t = &bad.elevator.table;
+    let mut axes = t.axes.clone();
+    axes[0] = spinx::table::Axis::new(
+        "alpha_deg",
+        axes[0].breakpoints.iter().map(|a| a + 0.5).collect(),
+    )
+    .unwrap();
+    let moved = spinx::table::GridTable::new(
+        t.name.clone(),
+        t.source.clone(),
+        axes,
+        t.outputs.clone(),
+        t.values.clone(),
+    )
+    .unwrap();
+    bad.elevator = spinx::database::TermTable::new(moved, bad.elevator.slots.clone());
+    let specs = vec![spec(Method::Hykal, 30.0, 0.0, 2.0)];
+    let mut notices = Vec::new();
+    let out = spinx::backend::simulate(
+        &spinx::backend::Backend::Gpu(ctx),
+        &bad,
+        &specs,
+        150,
+        &mut |m| notices.push(m.to_owned()),
+    )
+    .unwrap();
+    assert_eq!(notices.len(), 1, "{notices:?}");
+    assert!(
+        notices[0].contains("GPU") && notices[0].contains("CPU"),
+        "{}",
+        notices[0]
+    );
+    let cpu = spinx::backend::simulate_cpu(&bad, &specs, 0).unwrap();
+    assert_eq!(
+        out[0].final_state, cpu[0].final_state,
+        "all runs redone on the CPU"
+    );
+}

@@ -39,6 +39,10 @@ pub fn workgroup_size() -> u32 {
 /// short enough for any display watchdog.
 pub const DEFAULT_STEPS_PER_DISPATCH: u32 = 150;
 
+/// The most RK4 steps one dispatch may take: the kernel loops five times per step (the step
+/// and its four stages), so 2000 steps stay at 10000 iterations, well inside lavapipe's limit.
+pub const MAX_STEPS_PER_DISPATCH: u32 = 2000;
+
 /// The kernel source: the stages joined in dependency order.
 pub fn shader_source() -> String {
     [
@@ -412,7 +416,8 @@ impl GpuContext {
     ) -> Result<Vec<RunResult>, GpuError> {
         let mut out = Vec::with_capacity(specs.len());
         for batch in specs.chunks(self.max_batch()) {
-            out.extend(self.simulate_batch(tables, batch, steps_per_dispatch.max(1))?);
+            let spd = steps_per_dispatch.clamp(1, MAX_STEPS_PER_DISPATCH);
+            out.extend(self.simulate_batch(tables, batch, spd)?);
         }
         Ok(out)
     }
