@@ -44,6 +44,18 @@ enum Command {
     /// Measure RK4 steps per second: one trajectory on one core, and an ensemble on all cores;
     /// with --gpu, the GPU against the CPU over ensembles of 1 to 65536 trajectories.
     Bench(BenchArgs),
+    /// Run a sweep: a scenario's cases times grids and Monte Carlo samples over its inputs;
+    /// writes one CSV row per run and a JSON summary.
+    Sweep(SweepArgs),
+    /// Join the output directories of a sweep's shards into one.
+    Merge {
+        /// Shard output directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where to write the merged results.csv and summary.json.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// List the GPU adapters wgpu sees.
     Devices,
     /// Run the same work on the GPU and on the CPU and report how well they agree.
@@ -59,6 +71,28 @@ struct BackendArg {
     /// RK4 steps per GPU dispatch.
     #[arg(long, default_value_t = spinx::gpu::DEFAULT_STEPS_PER_DISPATCH, value_name = "N")]
     steps_per_dispatch: u32,
+}
+
+#[derive(Args)]
+struct SweepArgs {
+    /// The sweep scenario (TOML with a [sweep] section).
+    scenario: PathBuf,
+    #[command(flatten)]
+    db: DbArg,
+    /// Output directory (default out/NAME).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Run only the deterministic slice K of N (batches b with b mod N = K - 1).
+    #[arg(long, value_name = "K/N")]
+    shard: Option<spinx::results::Shard>,
+    /// Continue an interrupted sweep in --out, skipping finished batches.
+    #[arg(long)]
+    resume: bool,
+    /// Refuse controls outside the tables' range instead of warning.
+    #[arg(long)]
+    strict: bool,
+    #[command(flatten)]
+    backend: BackendArg,
 }
 
 #[derive(Args)]
@@ -232,6 +266,8 @@ fn main() -> ExitCode {
         Command::Run(a) => run(a),
         Command::ImportGtm { mat, outdir } => import(&mat, &outdir),
         Command::Bench(a) => bench(a),
+        Command::Sweep(a) => sweep(a),
+        Command::Merge { dirs, out } => merge(&dirs, &out),
         Command::Devices => devices(),
         Command::Verify(a) => verify(a),
     };
@@ -320,7 +356,14 @@ fn coeffs(a: CoeffsArgs) -> Result<()> {
 fn run(a: RunArgs) -> Result<()> {
     let mut scenarios = Vec::new();
     for path in &a.scenarios {
-        scenarios.push(Scenario::load(path)?);
+        let sc = Scenario::load(path)?;
+        if sc.sweep.is_some() {
+            bail!(
+                "{}: this scenario is a sweep (it has a [sweep] section): use `spinx sweep`",
+                path.display()
+            );
+        }
+        scenarios.push(sc);
     }
     // One database per distinct directory (normally just one).
     let mut dbs: Vec<(PathBuf, Database)> = Vec::new();
@@ -492,6 +535,77 @@ fn bench(a: BenchArgs) -> Result<()> {
     }
     let report = spinx::bench::run(&db, a.method, a.seconds, a.ensemble)?;
     println!("{report}");
+    Ok(())
+}
+
+fn sweep(a: SweepArgs) -> Result<()> {
+    use std::io::IsTerminal;
+    let sc = Scenario::load(&a.scenario)?;
+    let Some(spec) = &sc.sweep else {
+        bail!(
+            "{}: no [sweep] section (use `spinx run` for a plain scenario)",
+            a.scenario.display()
+        );
+    };
+    let plan = spinx::sweep::plan(&a.scenario, spec, sc.runs.clone())?;
+    let explicit = a.db.db.as_deref().or(sc.db.as_deref());
+    let db = load_db(explicit)?;
+    for case in &plan.cases {
+        check_controls(&db, &case.controls, a.strict, &case.name)?;
+    }
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
+    let (chosen, line) = backend::select(BackendChoice::resolve_request(a.backend.backend)?)?;
+    let progress = std::io::stderr().is_terminal();
+    if progress {
+        eprintln!("{line}");
+        eprintln!(
+            "sweep {}: {} runs in {} batches of {}{}",
+            sc.name,
+            plan.len(),
+            plan.batches(),
+            plan.batch,
+            a.shard
+                .map_or(String::new(), |s| format!(", shard {}/{}", s.k, s.n))
+        );
+    }
+    let job = spinx::results::SweepJob {
+        plan: &plan,
+        db: &db,
+        backend: &chosen,
+        steps_per_dispatch: a.backend.steps_per_dispatch,
+        out: &out,
+        scenario_path: &a.scenario,
+        scenario_text: &sc.text,
+        shard: a.shard,
+        resume: a.resume,
+        progress,
+    };
+    let summary = spinx::results::run_sweep(&job, &mut |m| eprintln!("warning: {m}"))?;
+    print_summary(&summary, &out);
+    Ok(())
+}
+
+fn print_summary(s: &spinx::results::Summary, out: &Path) {
+    println!("{} runs -> {}", s.runs, out.join("results.csv").display());
+    for (mode, m) in &s.modes {
+        let g = |k: &str| m.mean.get(k).map_or("-".to_owned(), |v| format!("{v:.2}"));
+        println!(
+            "  {mode:<21} {:>6} ({:>5.1}%)  mean alpha {:>6} deg  spin rate {:>5}  s/turn {:>5}",
+            m.count,
+            100.0 * m.fraction,
+            g("mean_alpha_deg"),
+            g("mean_spin_rate_hat"),
+            g("mean_sec_per_turn"),
+        );
+    }
+}
+
+fn merge(dirs: &[PathBuf], out: &Path) -> Result<()> {
+    let summary = spinx::results::merge(dirs, out)?;
+    print_summary(&summary, out);
     Ok(())
 }
 

@@ -160,6 +160,8 @@ pub struct ScenarioFile {
     pub modes: Option<ModeThresholds>,
     #[serde(default)]
     pub case: Vec<CaseSection>,
+    /// Makes the file a sweep (`spinx sweep`): grids and distributions over the cases.
+    pub sweep: Option<crate::sweep::SweepSpec>,
 }
 
 impl ScenarioFile {
@@ -185,6 +187,10 @@ pub struct Scenario {
     pub name: String,
     pub db: Option<PathBuf>,
     pub runs: Vec<RunSpec>,
+    /// The `[sweep]` section, if the file is a sweep.
+    pub sweep: Option<crate::sweep::SweepSpec>,
+    /// The file's text (a sweep's outputs record its hash, so a resume can check it).
+    pub text: String,
 }
 
 impl Scenario {
@@ -231,6 +237,8 @@ impl Scenario {
             name,
             db,
             runs,
+            sweep: file.sweep.clone(),
+            text: text.to_owned(),
         })
     }
 }

@@ -1,0 +1,594 @@
+//! Sweeps: a scenario (its base and cases) times a grid over any inputs times Monte Carlo
+//! samples, expanded into runs deterministically, so a sweep is reproducible bit for bit on
+//! one backend and can be split into shards and resumed batch by batch.
+//!
+//! ```toml
+//! [sweep]
+//! seed = 7          # Monte Carlo seed (default 1)
+//! samples = 4       # Monte Carlo samples per grid point (default 1)
+//! batch = 256       # runs per batch: the unit of resume and sharding (default 256)
+//! [[sweep.axis]]    # a grid: start/stop/step (inclusive), or a list of values
+//! key = "controls.aileron_with_spin"
+//! start = 0.0
+//! stop = 20.0
+//! step = 1.0
+//! [[sweep.axis]]    # a distribution: uniform (min, max) or normal (mean, sd, min, max)
+//! key = "initial.alpha_deg"
+//! distribution = "uniform"
+//! min = 40.0
+//! max = 60.0
+//! ```
+//! Grid axes vary slowest first in the order given, after the scenario's cases; each grid
+//! point is sampled `samples` times.
+
+use serde::{Deserialize, Serialize};
+
+use crate::blending::Method;
+use crate::error::{Error, Result};
+use crate::initial::InitialCondition;
+use crate::sim::RunSpec;
+
+/// `[sweep]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepSpec {
+    pub seed: Option<u64>,
+    pub samples: Option<usize>,
+    pub batch: Option<usize>,
+    #[serde(default)]
+    pub axis: Vec<AxisSpec>,
+}
+
+/// One `[[sweep.axis]]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxisSpec {
+    pub key: String,
+    pub start: Option<f64>,
+    pub stop: Option<f64>,
+    pub step: Option<f64>,
+    pub values: Option<Vec<AxisValue>>,
+    pub distribution: Option<String>,
+    pub min: Option<f64>,
+    pub max: Option<f64>,
+    pub mean: Option<f64>,
+    pub sd: Option<f64>,
+}
+
+/// A value an axis can take.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum AxisValue {
+    Bool(bool),
+    Num(f64),
+    Text(String),
+}
+
+impl std::fmt::Display for AxisValue {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            AxisValue::Bool(b) => write!(f, "{b}"),
+            AxisValue::Num(x) => write!(f, "{x}"),
+            AxisValue::Text(s) => f.write_str(s),
+        }
+    }
+}
+
+/// The inputs a sweep axis may set, with what each means.
+pub const AXIS_KEYS: &[(&str, &str)] = &[
+    ("controls.rudder", "deg, +TEL"),
+    ("controls.aileron_left", "deg, +TED"),
+    ("controls.aileron_right", "deg, +TED"),
+    ("controls.elevator", "deg, +TED"),
+    (
+        "controls.aileron_with_spin",
+        "deg: both ailerons deflected with the spin the rudder commands (stick into the spin)",
+    ),
+    ("cg.x", "percent MAC"),
+    ("cg.y", "percent MAC"),
+    ("cg.z", "percent MAC, down"),
+    ("airframe.mass_scale", "factor on the preset weight"),
+    ("airframe.inertia_scale", "factor on all inertias"),
+    ("airframe.ixz", "slug ft^2"),
+    ("aero.method", "dir | hykal | kal2d | exrr | foo | rbo"),
+    ("aero.new_lookup", "bool"),
+    ("aero.symmetric_rotary", "bool"),
+    ("aero.clamp", "bool"),
+    ("aero.osc_through_zero", "bool"),
+    ("initial.type", "launch | entry"),
+    ("initial.alpha_deg", "deg"),
+    ("initial.beta_deg", "deg (launch)"),
+    ("initial.v_fps", "ft/s"),
+    (
+        "initial.spin_rate_deg_s",
+        "deg/s about the vertical, + right (launch)",
+    ),
+    ("initial.heading_deg", "deg"),
+];
+
+/// An axis resolved: grid values, or a distribution sampled per run.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Axis {
+    Grid {
+        key: String,
+        values: Vec<AxisValue>,
+    },
+    Uniform {
+        key: String,
+        min: f64,
+        max: f64,
+    },
+    Normal {
+        key: String,
+        mean: f64,
+        sd: f64,
+        min: f64,
+        max: f64,
+    },
+}
+
+impl Axis {
+    pub fn key(&self) -> &str {
+        match self {
+            Axis::Grid { key, .. } | Axis::Uniform { key, .. } | Axis::Normal { key, .. } => key,
+        }
+    }
+}
+
+/// One run of the sweep: its index, its case, the axis values it got and the run itself.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SweepRun {
+    pub index: usize,
+    pub case: String,
+    pub values: Vec<AxisValue>,
+    pub spec: RunSpec,
+}
+
+/// A sweep: the cases it starts from and the axes over them.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    pub cases: Vec<RunSpec>,
+    pub axes: Vec<Axis>,
+    pub samples: usize,
+    pub seed: u64,
+    pub batch: usize,
+}
+
+/// Resolves `[sweep]`; `file` names the scenario in messages.
+pub fn plan(file: &std::path::Path, spec: &SweepSpec, cases: Vec<RunSpec>) -> Result<Plan> {
+    let bad = |i: usize, field: &str, msg: String| {
+        Error::input(file, None, Some(&format!("sweep.axis[{i}].{field}")), msg)
+    };
+    let mut axes = Vec::new();
+    for (i, a) in spec.axis.iter().enumerate() {
+        if !AXIS_KEYS.iter().any(|(k, _)| *k == a.key) {
+            return Err(bad(
+                i,
+                "key",
+                format!(
+                    "unknown axis `{}` (known: {})",
+                    a.key,
+                    AXIS_KEYS.iter().map(|k| k.0).collect::<Vec<_>>().join(", ")
+                ),
+            ));
+        }
+        if axes.iter().any(|x: &Axis| x.key() == a.key) {
+            return Err(bad(i, "key", format!("axis `{}` given twice", a.key)));
+        }
+        let grid = a.start.is_some() || a.stop.is_some() || a.step.is_some();
+        let kinds = [grid, a.values.is_some(), a.distribution.is_some()];
+        if kinds.iter().filter(|k| **k).count() != 1 {
+            return Err(bad(
+                i,
+                "key",
+                format!(
+                    "axis `{}` needs exactly one of start/stop/step, values, or distribution",
+                    a.key
+                ),
+            ));
+        }
+        let axis = if grid {
+            let (Some(start), Some(stop), Some(step)) = (a.start, a.stop, a.step) else {
+                return Err(bad(i, "step", "a grid needs start, stop and step".into()));
+            };
+            if !(start.is_finite() && stop.is_finite() && step.is_finite()) || step == 0.0 {
+                return Err(bad(
+                    i,
+                    "step",
+                    format!("step must be finite and non-zero, is {step}"),
+                ));
+            }
+            if (stop - start) * step < 0.0 {
+                return Err(bad(
+                    i,
+                    "step",
+                    format!("step {step} has the wrong sign to go from {start} to {stop}"),
+                ));
+            }
+            let n = ((stop - start) / step + 1e-9).floor() as usize + 1;
+            if n > 1_000_000 {
+                return Err(bad(i, "step", format!("{n} grid points: too many")));
+            }
+            Axis::Grid {
+                key: a.key.clone(),
+                values: (0..n)
+                    .map(|k| AxisValue::Num(start + k as f64 * step))
+                    .collect(),
+            }
+        } else if let Some(values) = &a.values {
+            if values.is_empty() {
+                return Err(bad(i, "values", "empty list".into()));
+            }
+            Axis::Grid {
+                key: a.key.clone(),
+                values: values.clone(),
+            }
+        } else {
+            let d = a.distribution.as_deref().unwrap_or_default();
+            let (Some(min), Some(max)) = (a.min, a.max) else {
+                return Err(bad(
+                    i,
+                    "distribution",
+                    format!("a `{d}` distribution needs bounds: min and max"),
+                ));
+            };
+            if !(min.is_finite() && max.is_finite() && min < max) {
+                return Err(bad(
+                    i,
+                    "min",
+                    format!("bounds must be finite with min < max ({min}, {max})"),
+                ));
+            }
+            match d {
+                "uniform" => Axis::Uniform {
+                    key: a.key.clone(),
+                    min,
+                    max,
+                },
+                "normal" => {
+                    let (Some(mean), Some(sd)) = (a.mean, a.sd) else {
+                        return Err(bad(
+                            i,
+                            "distribution",
+                            "a normal distribution needs mean and sd".into(),
+                        ));
+                    };
+                    if !(sd > 0.0 && sd.is_finite() && mean.is_finite()) {
+                        return Err(bad(i, "sd", format!("sd must be positive, is {sd}")));
+                    }
+                    Axis::Normal {
+                        key: a.key.clone(),
+                        mean,
+                        sd,
+                        min,
+                        max,
+                    }
+                }
+                other => {
+                    return Err(bad(
+                        i,
+                        "distribution",
+                        format!("`{other}`: expected \"uniform\" or \"normal\""),
+                    ));
+                }
+            }
+        };
+        axes.push(axis);
+    }
+    let samples = spec.samples.unwrap_or(1);
+    if samples == 0 {
+        return Err(Error::input(
+            file,
+            None,
+            Some("sweep.samples"),
+            "must be at least 1",
+        ));
+    }
+    if samples > 1 && !axes.iter().any(|a| !matches!(a, Axis::Grid { .. })) {
+        return Err(Error::input(
+            file,
+            None,
+            Some("sweep.samples"),
+            "more than one sample needs a distribution axis (the samples would be identical)",
+        ));
+    }
+    let batch = spec.batch.unwrap_or(256);
+    if batch == 0 {
+        return Err(Error::input(
+            file,
+            None,
+            Some("sweep.batch"),
+            "must be at least 1",
+        ));
+    }
+    let p = Plan {
+        cases,
+        axes,
+        samples,
+        seed: spec.seed.unwrap_or(1),
+        batch,
+    };
+    // Every value must apply to every case: try them all once.
+    for case in &p.cases {
+        for (i, a) in p.axes.iter().enumerate() {
+            let probes = match a {
+                Axis::Grid { values, .. } => values.clone(),
+                Axis::Uniform { min, .. } | Axis::Normal { min, .. } => vec![AxisValue::Num(*min)],
+            };
+            for v in probes {
+                let mut s = case.clone();
+                apply(&mut s, a.key(), &v).map_err(|m| bad(i, "key", m))?;
+            }
+        }
+    }
+    Ok(p)
+}
+
+impl Plan {
+    fn grid_points(&self) -> usize {
+        self.axes
+            .iter()
+            .map(|a| match a {
+                Axis::Grid { values, .. } => values.len(),
+                _ => 1,
+            })
+            .product()
+    }
+
+    /// Number of runs: cases x grid points x samples.
+    pub fn len(&self) -> usize {
+        self.cases.len() * self.grid_points() * self.samples
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    pub fn batches(&self) -> usize {
+        self.len().div_ceil(self.batch)
+    }
+
+    /// Run `index` (0-based): which case, grid point and sample, and its random draws. The
+    /// draws depend only on (seed, index, axis), so any subset expands to the same runs.
+    pub fn run(&self, index: usize) -> SweepRun {
+        let per_case = self.grid_points() * self.samples;
+        let case = &self.cases[index / per_case];
+        let mut rest = (index % per_case) / self.samples;
+        let mut spec = case.clone();
+        let mut values = vec![AxisValue::Num(0.0); self.axes.len()];
+        // Grid axes: last fastest.
+        for (k, a) in self.axes.iter().enumerate().rev() {
+            if let Axis::Grid { values: vs, .. } = a {
+                values[k] = vs[rest % vs.len()].clone();
+                rest /= vs.len();
+            }
+        }
+        for (k, a) in self.axes.iter().enumerate() {
+            let mut rng = SplitMix::new(self.seed, index as u64, k as u64);
+            match a {
+                Axis::Grid { .. } => {}
+                Axis::Uniform { min, max, .. } => {
+                    values[k] = AxisValue::Num(min + (max - min) * rng.unit());
+                }
+                Axis::Normal {
+                    mean, sd, min, max, ..
+                } => {
+                    // Truncated normal by rejection; the bounds are part of the distribution.
+                    let mut x = f64::NAN;
+                    for _ in 0..1000 {
+                        let y = mean + sd * rng.standard_normal();
+                        if (*min..=*max).contains(&y) {
+                            x = y;
+                            break;
+                        }
+                    }
+                    values[k] = AxisValue::Num(if x.is_nan() {
+                        mean.clamp(*min, *max)
+                    } else {
+                        x
+                    });
+                }
+            }
+            apply(&mut spec, a.key(), &values[k]).expect("every axis value was checked in plan()");
+        }
+        spec.name = format!("{}#{index}", case.name);
+        SweepRun {
+            index,
+            case: case.name.clone(),
+            values,
+            spec,
+        }
+    }
+
+    /// The runs of batch `b`.
+    pub fn batch_runs(&self, b: usize) -> Vec<SweepRun> {
+        let lo = b * self.batch;
+        let hi = ((b + 1) * self.batch).min(self.len());
+        (lo..hi).map(|i| self.run(i)).collect()
+    }
+}
+
+/// A small counter-based generator: SplitMix64 seeded from (seed, run, axis).
+struct SplitMix(u64);
+
+impl SplitMix {
+    fn new(seed: u64, run: u64, axis: u64) -> Self {
+        let mut s = SplitMix(seed ^ 0x9e37_79b9_7f4a_7c15);
+        s.0 ^= s
+            .next()
+            .wrapping_add(run.wrapping_mul(0xbf58_476d_1ce4_e5b9));
+        s.0 ^= s
+            .next()
+            .wrapping_add(axis.wrapping_mul(0x94d0_49bb_1331_11eb));
+        s
+    }
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+    /// Uniform on [0, 1).
+    fn unit(&mut self) -> f64 {
+        (self.next() >> 11) as f64 / (1u64 << 53) as f64
+    }
+    /// Box-Muller.
+    fn standard_normal(&mut self) -> f64 {
+        let u1 = 1.0 - self.unit(); // (0, 1]
+        let u2 = self.unit();
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+fn num(key: &str, v: &AxisValue) -> std::result::Result<f64, String> {
+    match v {
+        AxisValue::Num(x) if x.is_finite() => Ok(*x),
+        _ => Err(format!("`{key}` takes a number, got `{v}`")),
+    }
+}
+
+fn flag(key: &str, v: &AxisValue) -> std::result::Result<bool, String> {
+    match v {
+        AxisValue::Bool(b) => Ok(*b),
+        _ => Err(format!("`{key}` takes true or false, got `{v}`")),
+    }
+}
+
+/// Sets input `key` of `s` to `v`.
+pub fn apply(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(), String> {
+    let c = &mut s.controls;
+    match key {
+        "controls.rudder" => c.rudder = num(key, v)?,
+        "controls.aileron_left" => c.aileron_left = num(key, v)?,
+        "controls.aileron_right" => c.aileron_right = num(key, v)?,
+        "controls.elevator" => c.elevator = num(key, v)?,
+        "controls.aileron_with_spin" => {
+            // Rudder +TEL commands a spin to the left; ailerons with a left spin are left up,
+            // right down (stick left), and the mirror for a right spin.
+            let a = num(key, v)?;
+            if c.rudder == 0.0 {
+                return Err("`controls.aileron_with_spin` needs a non-zero rudder to tell the spin direction".into());
+            }
+            let left_spin = c.rudder > 0.0;
+            c.aileron_left = if left_spin { -a } else { a };
+            c.aileron_right = if left_spin { a } else { -a };
+        }
+        "cg.x" => s.airframe.cg.x = num(key, v)?,
+        "cg.y" => s.airframe.cg.y = num(key, v)?,
+        "cg.z" => s.airframe.cg.z = num(key, v)?,
+        "airframe.mass_scale" => {
+            let k = num(key, v)?;
+            if k <= 0.0 {
+                return Err(format!("`{key}` must be positive, got {k}"));
+            }
+            s.airframe.mass.weight_lb *= k;
+        }
+        "airframe.inertia_scale" => {
+            let k = num(key, v)?;
+            if k <= 0.0 {
+                return Err(format!("`{key}` must be positive, got {k}"));
+            }
+            let m = &mut s.airframe.mass;
+            m.ixx *= k;
+            m.iyy *= k;
+            m.izz *= k;
+            m.ixz *= k;
+        }
+        "airframe.ixz" => {
+            let x = num(key, v)?;
+            let m = &s.airframe.mass;
+            if x * x >= m.ixx * m.izz {
+                return Err(format!("`{key}` = {x}: Ixz^2 must be below Ixx Izz"));
+            }
+            s.airframe.mass.ixz = x;
+        }
+        "aero.method" => {
+            s.aero.method = match v {
+                AxisValue::Text(t) => t.parse::<Method>()?,
+                _ => return Err(format!("`{key}` takes a method name, got `{v}`")),
+            }
+        }
+        "aero.new_lookup" => s.aero.new_lookup = flag(key, v)?,
+        "aero.symmetric_rotary" => s.aero.symmetric_rotary = flag(key, v)?,
+        "aero.clamp" => s.aero.clamp = flag(key, v)?,
+        "aero.osc_through_zero" => s.aero.osc_through_zero = flag(key, v)?,
+        "initial.type" => {
+            let (alpha, v0, heading) = match s.initial {
+                InitialCondition::Launch {
+                    alpha_deg,
+                    v_fps,
+                    heading_deg,
+                    ..
+                }
+                | InitialCondition::Entry {
+                    alpha_deg,
+                    v_fps,
+                    heading_deg,
+                } => (alpha_deg, v_fps, heading_deg),
+            };
+            s.initial = match v {
+                AxisValue::Text(t) if t == "entry" => InitialCondition::Entry {
+                    alpha_deg: alpha,
+                    v_fps: v0,
+                    heading_deg: heading,
+                },
+                AxisValue::Text(t) if t == "launch" => match s.initial {
+                    l @ InitialCondition::Launch { .. } => l,
+                    _ => {
+                        return Err(
+                            "`initial.type = launch` needs a launch base (for its spin rate)"
+                                .into(),
+                        );
+                    }
+                },
+                _ => return Err(format!("`{key}` takes \"launch\" or \"entry\", got `{v}`")),
+            };
+        }
+        "initial.alpha_deg" | "initial.v_fps" | "initial.heading_deg" => {
+            let x = num(key, v)?;
+            let (InitialCondition::Launch {
+                alpha_deg,
+                v_fps,
+                heading_deg,
+                ..
+            }
+            | InitialCondition::Entry {
+                alpha_deg,
+                v_fps,
+                heading_deg,
+            }) = &mut s.initial;
+            match key {
+                "initial.alpha_deg" => *alpha_deg = x,
+                "initial.v_fps" => {
+                    if x <= 0.0 {
+                        return Err(format!("`{key}` must be positive, got {x}"));
+                    }
+                    *v_fps = x
+                }
+                _ => *heading_deg = x,
+            }
+        }
+        "initial.beta_deg" | "initial.spin_rate_deg_s" => {
+            let x = num(key, v)?;
+            match &mut s.initial {
+                InitialCondition::Launch {
+                    beta_deg,
+                    spin_rate_deg_s,
+                    ..
+                } => {
+                    if key == "initial.beta_deg" {
+                        *beta_deg = x
+                    } else {
+                        *spin_rate_deg_s = x
+                    }
+                }
+                InitialCondition::Entry { .. } => {
+                    return Err(format!("`{key}` applies to a launch, not an entry"));
+                }
+            }
+        }
+        other => return Err(format!("unknown axis `{other}`")),
+    }
+    Ok(())
+}
