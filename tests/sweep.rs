@@ -1,0 +1,260 @@
+//! Sweeps: expansion (counts, bounds, seeds), shards, resume, bad input.
+
+mod common;
+
+use std::path::Path;
+
+use spinx::backend::Backend;
+use spinx::results::{self, Shard, SweepJob};
+use spinx::scenario::Scenario;
+use spinx::sweep::{self, AxisValue, Plan};
+
+const BASE: &str = r#"name = "t"
+[airframe]
+preset = "m2s2"
+[controls]
+rudder = 30.0
+aileron_left = 0.0
+aileron_right = 0.0
+elevator = 0.0
+[aero]
+method = "hykal"
+[initial]
+type = "launch"
+alpha_deg = 50.0
+v_fps = 60.0
+spin_rate_deg_s = -250.0
+[run]
+duration_s = 3.0
+window_s = 2.0
+[[case]]
+name = "a"
+[[case]]
+name = "b"
+controls = { rudder = -30.0, aileron_left = 0.0, aileron_right = 0.0, elevator = 0.0 }
+"#;
+
+const SWEEP: &str = r#"
+[sweep]
+seed = 11
+samples = 3
+batch = 7
+[[sweep.axis]]
+key = "controls.aileron_with_spin"
+start = 0.0
+stop = 10.0
+step = 5.0
+[[sweep.axis]]
+key = "aero.method"
+values = ["dir", "hykal"]
+[[sweep.axis]]
+key = "initial.alpha_deg"
+distribution = "uniform"
+min = 40.0
+max = 60.0
+[[sweep.axis]]
+key = "initial.v_fps"
+distribution = "normal"
+mean = 60.0
+sd = 10.0
+min = 55.0
+max = 62.0
+"#;
+
+fn plan_of(text: &str) -> Result<Plan, String> {
+    let path = Path::new("sw/t.toml");
+    let sc = Scenario::parse(path, text).map_err(|e| e.to_string())?;
+    sweep::plan(path, sc.sweep.as_ref().expect("a sweep"), sc.runs).map_err(|e| e.to_string())
+}
+
+#[test]
+fn grids_times_samples_times_cases() {
+    let p = plan_of(&format!("{BASE}{SWEEP}")).unwrap();
+    // 2 cases x 3 aileron x 2 methods x 3 samples.
+    assert_eq!(p.len(), 36);
+    assert_eq!(p.batches(), 6);
+    let runs: Vec<_> = (0..p.len()).map(|i| p.run(i)).collect();
+    // Last grid axis fastest, samples innermost, cases outermost.
+    assert_eq!(runs[0].values[0], AxisValue::Num(0.0));
+    assert_eq!(runs[0].values[1], AxisValue::Text("dir".into()));
+    assert_eq!(runs[3].values[1], AxisValue::Text("hykal".into()));
+    assert_eq!(runs[6].values[0], AxisValue::Num(5.0));
+    assert_eq!(runs[18].case, "t/b");
+    for r in &runs {
+        let AxisValue::Num(a) = r.values[2] else {
+            panic!()
+        };
+        assert!((40.0..60.0).contains(&a));
+        let AxisValue::Num(v) = r.values[3] else {
+            panic!()
+        };
+        assert!(
+            (55.0..=62.0).contains(&v),
+            "truncated normal within its bounds: {v}"
+        );
+        // With-spin aileron: left spin (rudder +30) is left up, right down; and the mirror.
+        let c = r.spec.controls;
+        let AxisValue::Num(w) = r.values[0] else {
+            panic!()
+        };
+        if c.rudder > 0.0 {
+            assert_eq!((c.aileron_left, c.aileron_right), (-w, w));
+        } else {
+            assert_eq!((c.aileron_left, c.aileron_right), (w, -w));
+        }
+    }
+    // Samples of one grid point differ; the same seed gives the same draws, another seed not.
+    assert_ne!(runs[0].values[2], runs[1].values[2]);
+    let again = plan_of(&format!("{BASE}{SWEEP}")).unwrap();
+    assert_eq!(again.run(17), runs[17]);
+    let other = plan_of(&format!(
+        "{BASE}{}",
+        SWEEP.replace("seed = 11", "seed = 12")
+    ))
+    .unwrap();
+    assert_ne!(other.run(17).values[2], runs[17].values[2]);
+    // Uniform draws cover their range.
+    let big = plan_of(&format!(
+        "{BASE}{}",
+        SWEEP.replace("samples = 3", "samples = 400")
+    ))
+    .unwrap();
+    let mean: f64 = (0..big.len())
+        .map(|i| match big.run(i).values[2] {
+            AxisValue::Num(x) => x,
+            _ => 0.0,
+        })
+        .sum::<f64>()
+        / big.len() as f64;
+    assert!((mean - 50.0).abs() < 0.5, "uniform mean {mean}");
+}
+
+#[test]
+fn bad_sweeps_are_refused_clearly() {
+    let bad =
+        |from: &str, to: &str| plan_of(&format!("{BASE}{}", SWEEP.replace(from, to))).unwrap_err();
+    let e = bad("controls.aileron_with_spin", "controls.flap");
+    assert!(
+        e.contains("sweep.axis[0].key") && e.contains("unknown axis `controls.flap`"),
+        "{e}"
+    );
+    let e = bad("step = 5.0", "step = -5.0");
+    assert!(
+        e.contains("sweep.axis[0].step") && e.contains("wrong sign"),
+        "{e}"
+    );
+    let e = bad("step = 5.0", "step = 0.0");
+    assert!(e.contains("non-zero"), "{e}");
+    let e = bad("values = [\"dir\", \"hykal\"]", "values = []");
+    assert!(
+        e.contains("sweep.axis[1].values") && e.contains("empty"),
+        "{e}"
+    );
+    let e = bad(
+        "values = [\"dir\", \"hykal\"]",
+        "values = [\"dir\", \"kalman\"]",
+    );
+    assert!(e.contains("kalman"), "{e}");
+    let e = bad("min = 55.0\nmax = 62.0\n", "");
+    assert!(
+        e.contains("sweep.axis[3].distribution") && e.contains("bounds"),
+        "{e}"
+    );
+    let e = bad("distribution = \"uniform\"", "distribution = \"poisson\"");
+    assert!(e.contains("poisson"), "{e}");
+    let e = bad("samples = 3", "samples = 0");
+    assert!(e.contains("sweep.samples"), "{e}");
+    let e = plan_of(&format!(
+        "{BASE}{}",
+        SWEEP.replace(
+            "[[sweep.axis]]\nkey = \"initial.alpha_deg\"",
+            "[[sweep.axis]]\nkey = \"initial.alpha_deg\"\nstep = 1.0"
+        )
+    ))
+    .unwrap_err();
+    assert!(e.contains("exactly one of"), "{e}");
+    let e = plan_of(&format!(
+        "{BASE}{}",
+        SWEEP.replace("seed = 11", "seed = 11\nrepeat = 2")
+    ))
+    .unwrap_err();
+    assert!(e.contains("sw/t.toml:") && e.contains("repeat"), "{e}");
+}
+
+fn job<'a>(
+    p: &'a Plan,
+    db: &'a spinx::database::Database,
+    out: &'a Path,
+    shard: Option<Shard>,
+    resume: bool,
+    text: &'a str,
+) -> SweepJob<'a> {
+    SweepJob {
+        plan: p,
+        db,
+        backend: &Backend::Cpu,
+        steps_per_dispatch: 150,
+        out,
+        scenario_path: Path::new("sw/t.toml"),
+        scenario_text: text,
+        shard,
+        resume,
+        progress: false,
+    }
+}
+
+#[test]
+fn shards_merge_to_the_whole_and_resume_finishes_the_same_file() {
+    let Some(db) = common::gtm() else { return };
+    let text = format!("{BASE}{SWEEP}");
+    let p = plan_of(&text).unwrap();
+    let tmp = tempfile::tempdir().unwrap();
+    let whole = tmp.path().join("whole");
+    results::run_sweep(&job(&p, db, &whole, None, false, &text), &mut |_| {}).unwrap();
+    let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
+    assert_eq!(read(&whole, "results.csv").lines().count(), 1 + p.len());
+
+    // Three shards, merged.
+    let dirs: Vec<_> = (1..=3)
+        .map(|k| tmp.path().join(format!("shard{k}")))
+        .collect();
+    for (k, d) in dirs.iter().enumerate() {
+        let s = Shard { k: k + 1, n: 3 };
+        results::run_sweep(&job(&p, db, d, Some(s), false, &text), &mut |_| {}).unwrap();
+    }
+    let merged = tmp.path().join("merged");
+    results::merge(&dirs, &merged).unwrap();
+    assert_eq!(read(&merged, "results.csv"), read(&whole, "results.csv"));
+    assert_eq!(read(&merged, "summary.json"), read(&whole, "summary.json"));
+    // A missing shard is named.
+    let e = results::merge(&dirs[..2], &tmp.path().join("m2"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("batches missing"), "{e}");
+
+    // An interrupted sweep: delete two finished batches and the outputs, then resume.
+    let partial = tmp.path().join("partial");
+    results::run_sweep(&job(&p, db, &partial, None, false, &text), &mut |_| {}).unwrap();
+    for f in [
+        "batches/b000001.csv",
+        "batches/b000004.csv",
+        "results.csv",
+        "summary.json",
+    ] {
+        std::fs::remove_file(partial.join(f)).unwrap();
+    }
+    // Without --resume the directory is refused, with it the same file comes out.
+    let e = results::run_sweep(&job(&p, db, &partial, None, false, &text), &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("--resume"), "{e}");
+    results::run_sweep(&job(&p, db, &partial, None, true, &text), &mut |_| {}).unwrap();
+    assert_eq!(read(&partial, "results.csv"), read(&whole, "results.csv"));
+    // Resuming a changed sweep is refused.
+    let changed = text.replace("seed = 11", "seed = 13");
+    let p2 = plan_of(&changed).unwrap();
+    let e = results::run_sweep(&job(&p2, db, &partial, None, true, &changed), &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("different sweep"), "{e}");
+}
