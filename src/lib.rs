@@ -19,6 +19,7 @@ pub mod gpu;
 pub mod gtm_import;
 pub mod initial;
 pub mod output;
+pub mod plot;
 pub mod results;
 pub mod scenario;
 pub mod sim;

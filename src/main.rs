@@ -56,6 +56,8 @@ enum Command {
         #[arg(long)]
         out: PathBuf,
     },
+    /// Draw a PNG map of sweep results: spin modes (or one characteristic) over two inputs.
+    Map(MapArgs),
     /// List the GPU adapters wgpu sees.
     Devices,
     /// Run the same work on the GPU and on the CPU and report how well they agree.
@@ -93,6 +95,40 @@ struct SweepArgs {
     strict: bool,
     #[command(flatten)]
     backend: BackendArg,
+}
+
+#[derive(Args)]
+struct MapArgs {
+    /// A sweep's results.csv.
+    results: PathBuf,
+    /// Column for the horizontal axis (an input, e.g. controls.aileron_with_spin or rudder).
+    #[arg(long)]
+    x: String,
+    /// Column for the vertical axis.
+    #[arg(long)]
+    y: String,
+    /// `mode`, or a numeric column such as mean_alpha_deg (mean per cell).
+    #[arg(long, default_value = "mode")]
+    color: String,
+    /// Keep only rows where COLUMN equals VALUE (repeatable).
+    #[arg(long, value_name = "COLUMN=VALUE", value_parser = parse_filter)]
+    filter: Vec<(String, String)>,
+    /// Bins per axis for an axis with many distinct values (Monte Carlo).
+    #[arg(long, default_value_t = 16)]
+    bins: usize,
+    /// Title (default: what is mapped over what).
+    #[arg(long)]
+    title: Option<String>,
+    /// Output PNG (default: beside RESULTS, named after the axes).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+fn parse_filter(s: &str) -> Result<(String, String), String> {
+    s.split_once('=')
+        .map(|(k, v)| (k.trim().to_owned(), v.trim().to_owned()))
+        .filter(|(k, _)| !k.is_empty())
+        .ok_or_else(|| format!("`{s}`: expected COLUMN=VALUE"))
 }
 
 #[derive(Args)]
@@ -268,6 +304,7 @@ fn main() -> ExitCode {
         Command::Bench(a) => bench(a),
         Command::Sweep(a) => sweep(a),
         Command::Merge { dirs, out } => merge(&dirs, &out),
+        Command::Map(a) => map(a),
         Command::Devices => devices(),
         Command::Verify(a) => verify(a),
     };
@@ -606,6 +643,28 @@ fn print_summary(s: &spinx::results::Summary, out: &Path) {
 fn merge(dirs: &[PathBuf], out: &Path) -> Result<()> {
     let summary = spinx::results::merge(dirs, out)?;
     print_summary(&summary, out);
+    Ok(())
+}
+
+fn map(a: MapArgs) -> Result<()> {
+    if a.bins == 0 {
+        bail!("--bins must be at least 1");
+    }
+    let out = a.out.clone().unwrap_or_else(|| {
+        let stem = format!("{}-{}-{}.png", a.color, a.x, a.y).replace(['/', ' '], "_");
+        a.results.with_file_name(stem)
+    });
+    let spec = spinx::plot::MapSpec {
+        x: a.x,
+        y: a.y,
+        color: a.color,
+        filters: a.filter,
+        bins: a.bins,
+        max_levels: 64,
+        title: a.title,
+    };
+    let summary = spinx::plot::draw_map(&a.results, &spec, &out)?;
+    println!("wrote {} ({summary})", out.display());
     Ok(())
 }
 

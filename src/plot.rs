@@ -1,0 +1,439 @@
+//! Maps of sweep results (PNG): spin modes, or one characteristic, over two swept inputs.
+//! Where several runs fall in one cell (Monte Carlo over launches) a mode map splits the cell
+//! into strips as wide as each mode's share.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::spin::Mode;
+
+/// Axis and colour labels with units, for the columns sweeps write.
+pub fn label(column: &str) -> String {
+    let known: &[(&str, &str)] = &[
+        ("controls.aileron_with_spin", "with-spin aileron, deg"),
+        ("rudder", "rudder (+TEL), deg"),
+        ("controls.rudder", "rudder (+TEL), deg"),
+        ("aileron_left", "left aileron (+TED), deg"),
+        ("aileron_right", "right aileron (+TED), deg"),
+        ("elevator", "elevator (+TED), deg"),
+        ("controls.elevator", "elevator (+TED), deg"),
+        ("cg_x", "CG, % MAC"),
+        ("cg.x", "CG, % MAC"),
+        ("cg_z", "CG z (down), % MAC"),
+        ("alpha0_deg", "launch angle of attack, deg"),
+        ("initial.alpha_deg", "launch angle of attack, deg"),
+        ("spin_rate0_deg_s", "launch spin rate (+ right), deg/s"),
+        (
+            "initial.spin_rate_deg_s",
+            "launch spin rate (+ right), deg/s",
+        ),
+        ("v0_fps", "launch airspeed, ft/s"),
+        ("initial.v_fps", "launch airspeed, ft/s"),
+        ("mean_alpha_deg", "mean angle of attack, deg"),
+        ("rms_alpha_deg", "RMS angle of attack, deg"),
+        ("mean_beta_deg", "mean sideslip, deg"),
+        ("rms_beta_deg", "RMS sideslip, deg"),
+        ("mean_spin_rate_hat", "mean spin rate Omega b/2V"),
+        ("rms_spin_rate_hat", "RMS spin rate Omega b/2V"),
+        ("mean_sec_per_turn", "mean seconds per turn"),
+        ("rms_sec_per_turn", "RMS seconds per turn"),
+        ("mean_v_fps", "mean airspeed, ft/s"),
+        ("rms_v_fps", "RMS airspeed, ft/s"),
+    ];
+    known
+        .iter()
+        .find(|(k, _)| *k == column)
+        .map_or_else(|| column.to_owned(), |(_, l)| l.to_string())
+}
+
+/// The colour of each mode on a map.
+pub fn mode_color(m: Mode) -> RGBColor {
+    match m {
+        Mode::None => RGBColor(200, 200, 200),
+        Mode::SteepNonoscillatory => RGBColor(31, 119, 180),
+        Mode::Oscillatory => RGBColor(255, 127, 14),
+        Mode::Flat => RGBColor(148, 103, 189),
+        Mode::Erratic => RGBColor(214, 39, 40),
+        Mode::Divergent => RGBColor(30, 30, 30),
+    }
+}
+
+/// What a map shows.
+#[derive(Debug, Clone)]
+pub struct MapSpec {
+    pub x: String,
+    pub y: String,
+    /// `mode`, or a numeric column (its mean per cell).
+    pub color: String,
+    /// Keep rows whose column equals the value (as text, or as a number).
+    pub filters: Vec<(String, String)>,
+    /// Bins per axis when an axis has more distinct values than `max_levels`.
+    pub bins: usize,
+    pub max_levels: usize,
+    pub title: Option<String>,
+}
+
+/// The font, registered once from a system TTF file (`$SPINX_FONT`, else DejaVu or
+/// Liberation in the usual places).
+fn ensure_font() -> Result<()> {
+    use std::sync::OnceLock;
+    static FONT: OnceLock<std::result::Result<(), String>> = OnceLock::new();
+    FONT.get_or_init(|| {
+        let mut candidates: Vec<PathBuf> = std::env::var_os("SPINX_FONT")
+            .map(PathBuf::from)
+            .into_iter()
+            .collect();
+        for p in [
+            "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+            "/usr/share/fonts/TTF/DejaVuSans.ttf",
+            "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+            "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+            "/usr/share/fonts/liberation-sans/LiberationSans-Regular.ttf",
+            "/Library/Fonts/Arial.ttf",
+            "/System/Library/Fonts/Supplemental/Arial.ttf",
+        ] {
+            candidates.push(PathBuf::from(p));
+        }
+        for p in candidates {
+            if let Ok(bytes) = std::fs::read(&p) {
+                // The plotting library keeps fonts for the whole process.
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
+                    return Ok(());
+                }
+            }
+        }
+        Err(
+            "no TrueType font found for the plot labels: set SPINX_FONT to a .ttf file, or \
+             install one (Debian: apt-get install fonts-dejavu-core)"
+                .to_owned(),
+        )
+    })
+    .clone()
+    .map_err(Error::Invalid)
+}
+
+/// Cell boundaries for the distinct values of an axis, or equal bins.
+struct Cells {
+    /// (lo, hi) of each cell.
+    edges: Vec<(f64, f64)>,
+    /// Cell centre values, when the axis is a grid.
+    levels: Option<Vec<f64>>,
+}
+
+impl Cells {
+    fn new(values: &[f64], bins: usize, max_levels: usize) -> Cells {
+        let mut u: Vec<f64> = values.to_vec();
+        u.sort_by(f64::total_cmp);
+        u.dedup();
+        if u.len() <= max_levels {
+            let n = u.len();
+            let gap = |i: usize| -> f64 {
+                if n == 1 {
+                    1.0
+                } else if i + 1 < n {
+                    u[i + 1] - u[i]
+                } else {
+                    u[i] - u[i - 1]
+                }
+            };
+            let edges = (0..n)
+                .map(|i| {
+                    let lo = if i == 0 {
+                        u[0] - gap(0) / 2.0
+                    } else {
+                        (u[i - 1] + u[i]) / 2.0
+                    };
+                    let hi = if i + 1 == n {
+                        u[i] + gap(i) / 2.0
+                    } else {
+                        (u[i] + u[i + 1]) / 2.0
+                    };
+                    (lo, hi)
+                })
+                .collect();
+            Cells {
+                edges,
+                levels: Some(u),
+            }
+        } else {
+            let (lo, hi) = (u[0], u[u.len() - 1]);
+            let w = (hi - lo) / bins as f64;
+            Cells {
+                edges: (0..bins)
+                    .map(|i| (lo + i as f64 * w, lo + (i + 1) as f64 * w))
+                    .collect(),
+                levels: None,
+            }
+        }
+    }
+
+    fn index(&self, x: f64) -> usize {
+        match &self.levels {
+            Some(l) => l.iter().position(|v| *v == x).unwrap_or(0),
+            None => {
+                let (lo, hi) = (self.edges[0].0, self.edges[self.edges.len() - 1].1);
+                let n = self.edges.len();
+                (((x - lo) / (hi - lo) * n as f64) as usize).min(n - 1)
+            }
+        }
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        self.edges[0].0..self.edges[self.edges.len() - 1].1
+    }
+}
+
+/// Reads a results CSV and draws the map into `out` (PNG, written atomically).
+pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
+    let mut reader = csv::Reader::from_path(results)
+        .map_err(|e| Error::input(results, None, None, e.to_string()))?;
+    let header = reader
+        .headers()
+        .map_err(|e| Error::input(results, Some(1), None, e.to_string()))?
+        .clone();
+    let col = |name: &str| {
+        header.iter().position(|h| h == name).ok_or_else(|| {
+            Error::input(
+                results,
+                Some(1),
+                Some(name),
+                format!(
+                    "no such column (have: {})",
+                    header.iter().collect::<Vec<_>>().join(", ")
+                ),
+            )
+        })
+    };
+    let (cx, cy) = (col(&spec.x)?, col(&spec.y)?);
+    let ccolor = if spec.color == "mode" {
+        col("mode")?
+    } else {
+        col(&spec.color)?
+    };
+    let filters: Vec<(usize, String)> = spec
+        .filters
+        .iter()
+        .map(|(k, v)| Ok((col(k)?, v.clone())))
+        .collect::<Result<_>>()?;
+    let mut pts: Vec<(f64, f64, String)> = Vec::new();
+    for (i, rec) in reader.records().enumerate() {
+        let rec = rec.map_err(|e| Error::input(results, Some(i + 2), None, e.to_string()))?;
+        let keep = filters.iter().all(|(c, v)| {
+            let cell = &rec[*c];
+            cell == v || matches!((cell.parse::<f64>(), v.parse::<f64>()), (Ok(a), Ok(b)) if a == b)
+        });
+        if !keep {
+            continue;
+        }
+        let parse = |c: usize, name: &str| -> Result<f64> {
+            rec[c].parse::<f64>().map_err(|_| {
+                Error::input(
+                    results,
+                    Some(i + 2),
+                    Some(name),
+                    format!("not a number: {:?}", &rec[c]),
+                )
+            })
+        };
+        pts.push((
+            parse(cx, &spec.x)?,
+            parse(cy, &spec.y)?,
+            rec[ccolor].to_owned(),
+        ));
+    }
+    if pts.is_empty() {
+        return Err(Error::Invalid(format!(
+            "{}: no rows to map{}",
+            results.display(),
+            if filters.is_empty() {
+                ""
+            } else {
+                " after the filters"
+            }
+        )));
+    }
+    let xs = Cells::new(
+        &pts.iter().map(|p| p.0).collect::<Vec<_>>(),
+        spec.bins,
+        spec.max_levels,
+    );
+    let ys = Cells::new(
+        &pts.iter().map(|p| p.1).collect::<Vec<_>>(),
+        spec.bins,
+        spec.max_levels,
+    );
+    ensure_font()?;
+
+    let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("");
+    if !ext.eq_ignore_ascii_case("png") {
+        return Err(Error::Invalid(format!(
+            "{}: maps are written as .png",
+            out.display()
+        )));
+    }
+    let dir = out
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let tmp = dir.join(format!(".map-{}.tmp.png", std::process::id()));
+    let title = spec.title.clone().unwrap_or_else(|| {
+        let what = if spec.color == "mode" {
+            "spin mode".to_owned()
+        } else {
+            label(&spec.color)
+        };
+        format!("{what} over {} and {}", spec.x, spec.y)
+    });
+    let summary = render(&tmp, &title, spec, &xs, &ys, &pts).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::Invalid(format!("{}: drawing failed: {e}", out.display()))
+    })?;
+    std::fs::rename(&tmp, out).map_err(|e| Error::io(out, e))?;
+    Ok(summary)
+}
+
+type DrawResult<T> = std::result::Result<T, Box<dyn std::error::Error>>;
+
+fn render(
+    path: &Path,
+    title: &str,
+    spec: &MapSpec,
+    xs: &Cells,
+    ys: &Cells,
+    pts: &[(f64, f64, String)],
+) -> DrawResult<String> {
+    let root = BitMapBackend::new(path, (1000, 720)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let (plot, legend) = root.split_horizontally(800);
+    let mut chart = ChartBuilder::on(&plot)
+        .caption(title, ("sans-serif", 20))
+        .margin(12)
+        .x_label_area_size(48)
+        .y_label_area_size(64)
+        .build_cartesian_2d(xs.range(), ys.range())?;
+    chart
+        .configure_mesh()
+        .disable_mesh()
+        .x_desc(label(&spec.x))
+        .y_desc(label(&spec.y))
+        .label_style(("sans-serif", 14))
+        .axis_desc_style(("sans-serif", 16))
+        .draw()?;
+    // Group the runs by cell.
+    let mut cells: BTreeMap<(usize, usize), Vec<&str>> = BTreeMap::new();
+    for (x, y, c) in pts {
+        cells
+            .entry((xs.index(*x), ys.index(*y)))
+            .or_default()
+            .push(c);
+    }
+    let summary;
+    if spec.color == "mode" {
+        let mut totals: BTreeMap<Mode, usize> = BTreeMap::new();
+        for ((i, j), labels) in &cells {
+            let (x0, x1) = xs.edges[*i];
+            let (y0, y1) = ys.edges[*j];
+            let n = labels.len() as f64;
+            let mut left = x0;
+            for m in Mode::ALL {
+                let k = labels.iter().filter(|l| **l == m.name()).count();
+                if k == 0 {
+                    continue;
+                }
+                *totals.entry(m).or_default() += k;
+                let right = left + (x1 - x0) * k as f64 / n;
+                chart.draw_series(std::iter::once(Rectangle::new(
+                    [(left, y0), (right, y1)],
+                    mode_color(m).filled(),
+                )))?;
+                left = right;
+            }
+        }
+        // Legend: the modes present, with their counts.
+        let mut yy = 80;
+        legend.draw(&Text::new("mode (runs)", (10, 50), ("sans-serif", 16)))?;
+        for (m, k) in &totals {
+            legend.draw(&Rectangle::new(
+                [(10, yy), (34, yy + 18)],
+                mode_color(*m).filled(),
+            ))?;
+            legend.draw(&Text::new(
+                format!("{} ({k})", m.name()),
+                (42, yy + 2),
+                ("sans-serif", 14),
+            ))?;
+            yy += 28;
+        }
+        if cells.values().any(|v| v.len() > 1) {
+            legend.draw(&Text::new(
+                "strips: share of",
+                (10, yy + 16),
+                ("sans-serif", 13),
+            ))?;
+            legend.draw(&Text::new(
+                "runs in the cell",
+                (10, yy + 32),
+                ("sans-serif", 13),
+            ))?;
+        }
+        summary = totals
+            .iter()
+            .map(|(m, k)| format!("{} {k}", m.name()))
+            .collect::<Vec<_>>()
+            .join(", ");
+    } else {
+        let means: BTreeMap<(usize, usize), f64> = cells
+            .iter()
+            .filter_map(|(k, v)| {
+                let vals: Vec<f64> = v.iter().filter_map(|s| s.parse().ok()).collect();
+                (!vals.is_empty()).then(|| (*k, vals.iter().sum::<f64>() / vals.len() as f64))
+            })
+            .collect();
+        let lo = means.values().copied().fold(f64::INFINITY, f64::min);
+        let hi = means.values().copied().fold(f64::NEG_INFINITY, f64::max);
+        let span = if hi > lo { hi - lo } else { 1.0 };
+        let color = |v: f64| ViridisRGB::get_color_normalized(v, lo, lo + span);
+        for ((i, j), v) in &means {
+            let (x0, x1) = xs.edges[*i];
+            let (y0, y1) = ys.edges[*j];
+            chart.draw_series(std::iter::once(Rectangle::new(
+                [(x0, y0), (x1, y1)],
+                color(*v).filled(),
+            )))?;
+        }
+        // Colour bar.
+        legend.draw(&Text::new(label(&spec.color), (10, 50), ("sans-serif", 13)))?;
+        let (top, bottom) = (90, 600);
+        for k in 0..100 {
+            let v = lo + span * (1.0 - k as f64 / 100.0);
+            let y = top + (bottom - top) * k / 100;
+            legend.draw(&Rectangle::new(
+                [(20, y), (50, y + (bottom - top) / 100 + 1)],
+                color(v).filled(),
+            ))?;
+        }
+        legend.draw(&Text::new(
+            format!("{hi:.3}"),
+            (58, top),
+            ("sans-serif", 14),
+        ))?;
+        legend.draw(&Text::new(
+            format!("{lo:.3}"),
+            (58, bottom - 10),
+            ("sans-serif", 14),
+        ))?;
+        legend.draw(&Text::new(
+            "blank: no value",
+            (10, bottom + 30),
+            ("sans-serif", 13),
+        ))?;
+        summary = format!("{} from {lo:.3} to {hi:.3}", spec.color);
+    }
+    root.present()?;
+    Ok(summary)
+}
