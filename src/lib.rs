@@ -20,6 +20,7 @@ pub mod gtm_import;
 pub mod initial;
 pub mod output;
 pub mod plot;
+pub mod reproduce;
 pub mod results;
 pub mod scenario;
 pub mod sim;

@@ -58,6 +58,9 @@ enum Command {
     },
     /// Draw a PNG map of sweep results: spin modes (or one characteristic) over two inputs.
     Map(MapArgs),
+    /// Regenerate results/: the shipped sweeps (thesis runs, aileron sensitivity, maps) and
+    /// their summaries.
+    Reproduce(ReproduceArgs),
     /// List the GPU adapters wgpu sees.
     Devices,
     /// Run the same work on the GPU and on the CPU and report how well they agree.
@@ -129,6 +132,20 @@ fn parse_filter(s: &str) -> Result<(String, String), String> {
         .map(|(k, v)| (k.trim().to_owned(), v.trim().to_owned()))
         .filter(|(k, _)| !k.is_empty())
         .ok_or_else(|| format!("`{s}`: expected COLUMN=VALUE"))
+}
+
+#[derive(Args)]
+struct ReproduceArgs {
+    #[command(flatten)]
+    db: DbArg,
+    /// Where the sweep scenarios are.
+    #[arg(long, default_value = "scenarios")]
+    scenarios: PathBuf,
+    /// Where to write the results.
+    #[arg(long, default_value = "results")]
+    out: PathBuf,
+    #[command(flatten)]
+    backend: BackendArg,
 }
 
 #[derive(Args)]
@@ -305,6 +322,7 @@ fn main() -> ExitCode {
         Command::Sweep(a) => sweep(a),
         Command::Merge { dirs, out } => merge(&dirs, &out),
         Command::Map(a) => map(a),
+        Command::Reproduce(a) => reproduce(a),
         Command::Devices => devices(),
         Command::Verify(a) => verify(a),
     };
@@ -665,6 +683,25 @@ fn map(a: MapArgs) -> Result<()> {
     };
     let summary = spinx::plot::draw_map(&a.results, &spec, &out)?;
     println!("wrote {} ({summary})", out.display());
+    Ok(())
+}
+
+fn reproduce(a: ReproduceArgs) -> Result<()> {
+    let db = load_db(a.db.db.as_deref())?;
+    let (chosen, line) = backend::select(BackendChoice::resolve_request(a.backend.backend)?)?;
+    eprintln!("{line}");
+    let written = spinx::reproduce::reproduce(
+        &a.scenarios,
+        &a.out,
+        &db,
+        &chosen,
+        a.backend.steps_per_dispatch,
+        None,
+        &mut |m| eprintln!("{m}"),
+    )?;
+    for w in written {
+        println!("wrote {}", w.display());
+    }
     Ok(())
 }
 

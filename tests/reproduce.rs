@@ -1,0 +1,55 @@
+//! The shipped sweep scenarios run end to end on a reduced size (CI); `spinx reproduce` runs
+//! them in full.
+
+mod common;
+
+use spinx::backend::Backend;
+use spinx::reproduce::{Reduced, reproduce};
+
+#[test]
+fn the_shipped_sweeps_run_on_a_reduced_size() {
+    let Some(db) = common::gtm() else { return };
+    let out = tempfile::tempdir().unwrap();
+    let scenarios = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let reduced = Reduced {
+        duration_s: 4.0,
+        max_runs: 6,
+    };
+    let written = reproduce(
+        &scenarios,
+        out.path(),
+        db,
+        &Backend::Cpu,
+        150,
+        Some(reduced),
+        &mut |_| {},
+    )
+    .expect("reduced reproduce runs");
+    for product in [
+        "thesis-runs",
+        "aileron-sensitivity",
+        "map-rudder-aileron",
+        "map-elevator-cg",
+        "basin-b29r11",
+    ] {
+        let csv = std::fs::read_to_string(out.path().join(product).join("results.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 1 + 6, "{product}");
+        assert!(out.path().join(product).join("summary.json").is_file());
+    }
+    for md in ["thesis-runs/summary.md", "aileron-sensitivity/summary.md"] {
+        let text = std::fs::read_to_string(out.path().join(md)).unwrap();
+        assert!(text.starts_with("# "), "{md}");
+    }
+    assert!(
+        written
+            .iter()
+            .any(|p| p.extension().is_some_and(|e| e == "png"))
+    );
+    // No work directories are left behind.
+    let hidden: Vec<_> = std::fs::read_dir(out.path())
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with('.'))
+        .collect();
+    assert!(hidden.is_empty());
+}
