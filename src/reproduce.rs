@@ -111,7 +111,7 @@ fn products() -> Vec<(&'static str, Vec<MapJob>)> {
             ],
         ),
         (
-            "basin-b29r11",
+            "map-basin-b29r11",
             vec![map(
                 "basin.png",
                 "initial.alpha_deg",

@@ -30,7 +30,7 @@ fn the_shipped_sweeps_run_on_a_reduced_size() {
         "aileron-sensitivity",
         "map-rudder-aileron",
         "map-elevator-cg",
-        "basin-b29r11",
+        "map-basin-b29r11",
     ] {
         let csv = std::fs::read_to_string(out.path().join(product).join("results.csv")).unwrap();
         assert_eq!(csv.lines().count(), 1 + 6, "{product}");
