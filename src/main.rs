@@ -61,6 +61,10 @@ enum Command {
     /// Regenerate results/: the shipped sweeps (thesis runs, aileron sensitivity, maps) and
     /// their summaries.
     Reproduce(ReproduceArgs),
+    /// Make a measured free-spin run (measured.csv, run.toml) from a simulated scenario.
+    Synth(SynthArgs),
+    /// Reduce a measured run to states and total aerodynamic coefficients (thesis Appendix A).
+    Reduce(ReduceArgs),
     /// List the GPU adapters wgpu sees.
     Devices,
     /// Run the same work on the GPU and on the CPU and report how well they agree.
@@ -146,6 +150,46 @@ struct ReproduceArgs {
     out: PathBuf,
     #[command(flatten)]
     backend: BackendArg,
+}
+
+#[derive(Args)]
+struct SynthArgs {
+    /// A scenario with one run.
+    scenario: PathBuf,
+    /// The run directory to write.
+    out_dir: PathBuf,
+    #[command(flatten)]
+    db: DbArg,
+    /// Photogrammetry position noise (1 sigma), ft.
+    #[arg(long, default_value_t = 0.005)]
+    position_noise_ft: f64,
+    /// Photogrammetry angle noise (1 sigma), deg.
+    #[arg(long, default_value_t = 0.3)]
+    angle_noise_deg: f64,
+    /// Pitot noise (1 sigma) on the tunnel-speed record, ft/s.
+    #[arg(long, default_value_t = 1.0)]
+    pitot_noise_fps: f64,
+    /// Seconds between pitot updates (the record is held in between).
+    #[arg(long, default_value_t = 1.0)]
+    pitot_period_s: f64,
+    /// No measurement noise at all.
+    #[arg(long)]
+    noise_free: bool,
+    /// Noise seed.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+}
+
+#[derive(Args)]
+struct ReduceArgs {
+    /// A run directory (measured.csv, run.toml).
+    run_dir: PathBuf,
+    /// Fourier low-pass cutoff, Hz.
+    #[arg(long, default_value_t = spinx::measure::ReduceOptions::default().cutoff_hz)]
+    cutoff_hz: f64,
+    /// Output CSV (default RUN_DIR/reduced.csv).
+    #[arg(long)]
+    out: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -323,6 +367,8 @@ fn main() -> ExitCode {
         Command::Merge { dirs, out } => merge(&dirs, &out),
         Command::Map(a) => map(a),
         Command::Reproduce(a) => reproduce(a),
+        Command::Synth(a) => synth(a),
+        Command::Reduce(a) => reduce(a),
         Command::Devices => devices(),
         Command::Verify(a) => verify(a),
     };
@@ -702,6 +748,68 @@ fn reproduce(a: ReproduceArgs) -> Result<()> {
     for w in written {
         println!("wrote {}", w.display());
     }
+    Ok(())
+}
+
+fn synth(a: SynthArgs) -> Result<()> {
+    let sc = Scenario::load(&a.scenario)?;
+    if sc.runs.len() != 1 || sc.sweep.is_some() {
+        bail!(
+            "{}: synth takes a scenario with exactly one run (it has {}{})",
+            a.scenario.display(),
+            sc.runs.len(),
+            if sc.sweep.is_some() {
+                " and a sweep"
+            } else {
+                ""
+            }
+        );
+    }
+    let db = load_db(a.db.db.as_deref().or(sc.db.as_deref()))?;
+    let opts = if a.noise_free {
+        spinx::measure::SynthOptions {
+            seed: a.seed,
+            ..Default::default()
+        }
+    } else {
+        spinx::measure::SynthOptions {
+            position_noise_ft: a.position_noise_ft,
+            angle_noise_deg: a.angle_noise_deg,
+            pitot_noise_fps: a.pitot_noise_fps,
+            pitot_period_s: a.pitot_period_s,
+            seed: a.seed,
+            ..Default::default()
+        }
+    };
+    let (info, m, _) = spinx::measure::synthesize(&db, &sc.runs[0], &opts)?;
+    spinx::measure::write_run(&a.out_dir, &info, &m)?;
+    println!(
+        "wrote {} ({} samples at {} Hz) and {}",
+        a.out_dir.join("measured.csv").display(),
+        m.t.len(),
+        info.sample_rate_hz,
+        a.out_dir.join("run.toml").display()
+    );
+    Ok(())
+}
+
+fn reduce(a: ReduceArgs) -> Result<()> {
+    let run = spinx::measure::Run::load(&a.run_dir)?;
+    let opts = spinx::measure::ReduceOptions {
+        cutoff_hz: a.cutoff_hz,
+        ..Default::default()
+    };
+    if !(opts.cutoff_hz > 0.0 && opts.cutoff_hz < run.info.sample_rate_hz / 2.0) {
+        bail!(
+            "--cutoff-hz {}: must lie between 0 and the Nyquist frequency {} Hz",
+            opts.cutoff_hz,
+            run.info.sample_rate_hz / 2.0
+        );
+    }
+    let rows = spinx::measure::reduce(&run, &opts)?;
+    let out = a.out.unwrap_or_else(|| a.run_dir.join("reduced.csv"));
+    spinx::measure::write_reduced(&out, &rows)?;
+    println!("wrote {} ({} samples)", out.display(), rows.len());
     Ok(())
 }
 

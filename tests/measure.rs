@@ -1,0 +1,183 @@
+#![allow(clippy::needless_range_loop)] // index loops read clearest over parallel arrays here
+//! Measured runs: synthesis from a simulation, the Appendix A reduction, and bad input.
+
+mod common;
+
+use spinx::aero::{AeroModel, AeroOptions, Controls};
+use spinx::airframe::Preset;
+use spinx::blending::Method;
+use spinx::initial::InitialCondition;
+use spinx::measure::{self, ReduceOptions, Run, SynthOptions};
+use spinx::sim::RunSpec;
+
+fn b29r11(seconds: f64) -> RunSpec {
+    let mut s = RunSpec::new(
+        "b29r11",
+        Preset::M2s2.airframe(),
+        Controls {
+            rudder: 30.0,
+            aileron_left: 0.0,
+            aileron_right: 0.0,
+            elevator: 0.0,
+        },
+        AeroOptions {
+            method: Method::Hykal,
+            ..AeroOptions::default()
+        },
+        InitialCondition::Launch {
+            alpha_deg: 50.0,
+            beta_deg: 0.0,
+            v_fps: 60.0,
+            spin_rate_deg_s: -250.0,
+            heading_deg: 0.0,
+        },
+    );
+    s.duration_s = seconds;
+    s.window_s = seconds / 2.0;
+    s
+}
+
+#[test]
+fn noise_free_round_trip_recovers_the_model_coefficients() {
+    let Some(db) = common::gtm() else { return };
+    let spec = b29r11(20.0);
+    let (info, m, history) = measure::synthesize(db, &spec, &SynthOptions::default()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    measure::write_run(dir.path(), &info, &m).unwrap();
+    let run = Run::load(dir.path()).unwrap();
+    // Noise-free data: the 7 Hz cutoff meant for the tunnel's noise would cut real content of
+    // the angular accelerations, so the round trip uses 15 Hz (at 7 Hz: Cm 1.9e-2, Cn 7.6e-3).
+    let opts = ReduceOptions {
+        cutoff_hz: 15.0,
+        ..ReduceOptions::default()
+    };
+    let reduced = measure::reduce(&run, &opts).unwrap();
+    // The model along the true trajectory at the same instants (after the launch transient).
+    let model = AeroModel::new(db, spec.aero, spec.controls, &spec.airframe).unwrap();
+    let mut sq = [0.0; 6];
+    let mut scale = [0.0; 6];
+    let mut n = 0.0;
+    for r in reduced.iter().filter(|r| r.t_s >= 3.0) {
+        let i = (r.t_s * 150.0).round() as usize;
+        let h = &history[i];
+        assert!((h.t_s - r.t_s).abs() < 1e-9);
+        let st = spinx::aero::AeroState::from_angles(
+            h.alpha_deg,
+            h.beta_deg,
+            h.p_deg_s.to_radians(),
+            h.q_deg_s.to_radians(),
+            h.r_deg_s.to_radians(),
+            h.airspeed_fps,
+        );
+        let want = model.eval(&st).coeffs;
+        let got = r.coeffs();
+        for k in 0..6 {
+            sq[k] += (got[k] - want[k]).powi(2);
+            scale[k] += want[k].powi(2);
+        }
+        n += 1.0;
+    }
+    let names = ["CX", "CY", "CZ", "Cl", "Cm", "Cn"];
+    let mut report = Vec::new();
+    for k in 0..6 {
+        let rms = (sq[k] / n).sqrt();
+        let size = (scale[k] / n).sqrt();
+        report.push(format!(
+            "{} rms err {rms:.2e} (rms value {size:.3})",
+            names[k]
+        ));
+    }
+    eprintln!("round trip over {n} samples: {}", report.join("; "));
+    // Stated per-axis limits on the RMS error, about 2.5x what was measured (CX 9.2e-4,
+    // CY 1.5e-3, CZ 1.6e-3, Cl 1.8e-4, Cm 2.0e-3, Cn 3.7e-4; RMS values of the coefficients:
+    // CX 0.014, CY 0.19, CZ 1.5, Cl 0.018, Cm 0.91, Cn 0.017).
+    let limits = [2.5e-3, 4e-3, 4e-3, 5e-4, 5e-3, 1e-3];
+    for k in 0..6 {
+        let rms = (sq[k] / n).sqrt();
+        assert!(
+            rms < limits[k],
+            "{}: rms {rms:e} over limit {}",
+            names[k],
+            limits[k]
+        );
+    }
+}
+
+#[test]
+fn the_fourier_filter_keeps_low_frequencies_and_removes_high_ones() {
+    let rate = 150.0;
+    let x: Vec<f64> = (0..1500)
+        .map(|i| {
+            let t = i as f64 / rate;
+            3.0 + 2.0 * t
+                + (std::f64::consts::TAU * 1.0 * t).sin()
+                + 0.5 * (std::f64::consts::TAU * 20.0 * t).sin()
+        })
+        .collect();
+    let y = measure::fourier_lowpass(&x, rate, 7.0);
+    for i in 150..1350 {
+        let t = i as f64 / rate;
+        let want = 3.0 + 2.0 * t + (std::f64::consts::TAU * t).sin();
+        assert!((y[i] - want).abs() < 0.02, "t {t}: {} vs {want}", y[i]);
+    }
+    // Quadratic fits differentiate a parabola exactly.
+    let p: Vec<f64> = (0..50)
+        .map(|i| {
+            let t = i as f64 * 0.01;
+            1.0 + 2.0 * t + 3.0 * t * t
+        })
+        .collect();
+    let (d1, d2) = measure::local_quadratic(&p, 0.01, 4);
+    for i in 0..50 {
+        let t = i as f64 * 0.01;
+        assert!((d1[i] - (2.0 + 6.0 * t)).abs() < 1e-9 && (d2[i] - 6.0).abs() < 1e-7);
+    }
+}
+
+#[test]
+fn bad_runs_are_refused_clearly() {
+    let Some(db) = common::gtm() else { return };
+    let (info, m, _) = measure::synthesize(db, &b29r11(2.0), &SynthOptions::default()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    measure::write_run(dir.path(), &info, &m).unwrap();
+    let csv = std::fs::read_to_string(dir.path().join("measured.csv")).unwrap();
+    let toml = std::fs::read_to_string(dir.path().join("run.toml")).unwrap();
+    let err = |csv_text: &str, toml_text: &str| {
+        let d = tempfile::tempdir().unwrap();
+        std::fs::write(d.path().join("measured.csv"), csv_text).unwrap();
+        std::fs::write(d.path().join("run.toml"), toml_text).unwrap();
+        Run::load(d.path()).unwrap_err().to_string()
+    };
+    let mut lines: Vec<String> = csv.lines().map(String::from).collect();
+    let e = err(&csv.replacen(",vtunnel_fps", "", 1), &toml);
+    assert!(
+        e.contains("measured.csv:1") && e.contains("vtunnel_fps"),
+        "{e}"
+    );
+    let e = err(&csv.replacen("vtunnel_fps", "vtunnel_fps,extra", 1), &toml);
+    assert!(e.contains("extra"), "{e}");
+    let saved = lines[10].clone();
+    let mut cells: Vec<String> = saved.split(',').map(String::from).collect();
+    cells[4] = "NaN".into();
+    lines[10] = cells.join(",");
+    let e = err(&lines.join("\n"), &toml);
+    assert!(
+        e.contains("measured.csv:11") && e.contains("phi_deg") && e.contains("non-finite"),
+        "{e}"
+    );
+    lines[10] = saved;
+    let mut gap = lines.clone();
+    gap.remove(20);
+    let e = err(&gap.join("\n"), &toml);
+    assert!(e.contains("measured.csv:21") && e.contains("gap"), "{e}");
+    let mut cells: Vec<String> = lines[30].split(',').map(String::from).collect();
+    let t: f64 = cells[0].parse().unwrap();
+    cells[0] = format!("{}", t + 0.002);
+    lines[30] = cells.join(",");
+    let e = err(&lines.join("\n"), &toml);
+    assert!(e.contains("non-uniform"), "{e}");
+    let no_mass =
+        toml.split("[mass]").next().unwrap().to_owned() + &toml[toml.find("[cg]").unwrap()..];
+    let e = err(&csv, &no_mass);
+    assert!(e.contains("run.toml") && e.contains("mass"), "{e}");
+}
