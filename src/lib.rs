@@ -18,6 +18,7 @@ pub mod error;
 pub mod gpu;
 pub mod gtm_import;
 pub mod initial;
+pub mod matching;
 pub mod measure;
 pub mod output;
 pub mod plot;

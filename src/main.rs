@@ -65,6 +65,9 @@ enum Command {
     Synth(SynthArgs),
     /// Reduce a measured run to states and total aerodynamic coefficients (thesis Appendix A).
     Reduce(ReduceArgs),
+    /// Evaluate the model along a measured run's states and report the per-axis RMS error of
+    /// each blending method (thesis Fig. 4.50), with time-history plots.
+    Match(MatchArgs),
     /// List the GPU adapters wgpu sees.
     Devices,
     /// Run the same work on the GPU and on the CPU and report how well they agree.
@@ -188,6 +191,23 @@ struct ReduceArgs {
     #[arg(long, default_value_t = spinx::measure::ReduceOptions::default().cutoff_hz)]
     cutoff_hz: f64,
     /// Output CSV (default RUN_DIR/reduced.csv).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct MatchArgs {
+    /// A run directory (measured.csv, run.toml).
+    run_dir: PathBuf,
+    #[command(flatten)]
+    db: DbArg,
+    /// Only this method (default: DIR, HY-KAL, 2D-KAL, EXRR, FOO).
+    #[arg(long)]
+    method: Option<Method>,
+    /// Fourier low-pass cutoff of the reduction, Hz.
+    #[arg(long, default_value_t = spinx::measure::ReduceOptions::default().cutoff_hz)]
+    cutoff_hz: f64,
+    /// Where to write match.json and the plots (default RUN_DIR/match).
     #[arg(long)]
     out: Option<PathBuf>,
 }
@@ -369,6 +389,7 @@ fn main() -> ExitCode {
         Command::Reproduce(a) => reproduce(a),
         Command::Synth(a) => synth(a),
         Command::Reduce(a) => reduce(a),
+        Command::Match(a) => match_run(a),
         Command::Devices => devices(),
         Command::Verify(a) => verify(a),
     };
@@ -810,6 +831,78 @@ fn reduce(a: ReduceArgs) -> Result<()> {
     let out = a.out.unwrap_or_else(|| a.run_dir.join("reduced.csv"));
     spinx::measure::write_reduced(&out, &rows)?;
     println!("wrote {} ({} samples)", out.display(), rows.len());
+    Ok(())
+}
+
+fn match_run(a: MatchArgs) -> Result<()> {
+    use spinx::matching;
+    let run = spinx::measure::Run::load(&a.run_dir)?;
+    let db = load_db(a.db.db.as_deref())?;
+    let opts = spinx::measure::ReduceOptions {
+        cutoff_hz: a.cutoff_hz,
+        ..Default::default()
+    };
+    let rows = spinx::measure::reduce(&run, &opts)?;
+    let methods: Vec<Method> = match a.method {
+        Some(m) => vec![m],
+        None => vec![
+            Method::Dir,
+            Method::Hykal,
+            Method::Kal2d,
+            Method::Exrr,
+            Method::Foo,
+        ],
+    };
+    let ranked = matching::match_methods(&db, &run, &rows, &methods)?;
+    let out = a.out.unwrap_or_else(|| a.run_dir.join("match"));
+    println!(
+        "{:<8} {}  {:>9}",
+        "method",
+        matching::AXES.map(|x| format!("{x:>9}")).join(""),
+        "mean"
+    );
+    for m in &ranked {
+        println!(
+            "{:<8} {}  {:>9.4}",
+            m.method.label(),
+            m.rms.map(|x| format!("{x:>9.4}")).join(""),
+            m.mean_rms
+        );
+    }
+    for m in &ranked {
+        let model = matching::model_along(
+            &db,
+            &run,
+            AeroOptions {
+                method: m.method,
+                ..AeroOptions::default()
+            },
+            &rows,
+        )?;
+        let png = out.join(format!("{}.png", m.method.name()));
+        matching::plot_histories(
+            &png,
+            &format!(
+                "{}: measured and model ({}) coefficients",
+                run.info.name,
+                m.method.label()
+            ),
+            &rows,
+            &model,
+            &format!("model, {}", m.method.label()),
+        )?;
+    }
+    let json = serde_json::to_string_pretty(&serde_json::json!({
+        "run": run.info.name,
+        "axes": matching::AXES,
+        "ranking": ranked,
+    }))?;
+    spinx::output::write_atomic(&out.join("match.json"), |w| w.write_all(json.as_bytes()))?;
+    println!(
+        "best: {}; wrote {}",
+        ranked[0].method.label(),
+        out.display()
+    );
     Ok(())
 }
 

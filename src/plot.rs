@@ -78,7 +78,7 @@ pub struct MapSpec {
 
 /// The font, registered once from a system TTF file (`$SPINX_FONT`, else DejaVu or
 /// Liberation in the usual places).
-fn ensure_font() -> Result<()> {
+pub fn ensure_font() -> Result<()> {
     use std::sync::OnceLock;
     static FONT: OnceLock<std::result::Result<(), String>> = OnceLock::new();
     FONT.get_or_init(|| {

@@ -181,3 +181,39 @@ fn bad_runs_are_refused_clearly() {
     let e = err(&csv, &no_mass);
     assert!(e.contains("run.toml") && e.contains("mass"), "{e}");
 }
+
+#[test]
+fn matching_ranks_the_method_that_made_the_data_first() {
+    let Some(db) = common::gtm() else { return };
+    for method in [Method::Hykal, Method::Dir] {
+        let mut spec = b29r11(12.0);
+        spec.aero.method = method;
+        let (info, m, _) = measure::synthesize(db, &spec, &SynthOptions::default()).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        measure::write_run(dir.path(), &info, &m).unwrap();
+        let run = Run::load(dir.path()).unwrap();
+        let rows = measure::reduce(&run, &ReduceOptions::default()).unwrap();
+        let methods = [
+            Method::Dir,
+            Method::Hykal,
+            Method::Kal2d,
+            Method::Exrr,
+            Method::Foo,
+        ];
+        let ranked = spinx::matching::match_methods(db, &run, &rows, &methods).unwrap();
+        eprintln!(
+            "{method}: {:?}",
+            ranked
+                .iter()
+                .map(|r| (r.method, r.mean_rms))
+                .collect::<Vec<_>>()
+        );
+        assert_eq!(ranked[0].method, method);
+        assert!(ranked[0].mean_rms < 0.01, "{}", ranked[0].mean_rms);
+        // The plots are drawn.
+        let model = spinx::matching::model_along(db, &run, spec.aero, &rows).unwrap();
+        let png = dir.path().join("m.png");
+        spinx::matching::plot_histories(&png, "t", &rows, &model, "model").unwrap();
+        assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
+    }
+}
