@@ -20,6 +20,7 @@ use serde::{Deserialize, Serialize};
 use crate::airframe::Airframe;
 use crate::blending::{self, Flow, Method, Split};
 use crate::database::{Database, Mirror, TermTable};
+use crate::effects::{ControlScales, Effects, StaticAsymmetry};
 use crate::error::{Error, Result};
 use crate::table::{Axis, AxisUnion, Bounds, Cell, GridTable};
 
@@ -169,6 +170,7 @@ struct DirectTerms {
     aileron_left: Mirror,
     rudder_positive: Mirror,
     controls: Controls,
+    scales: ControlScales,
 }
 
 impl DirectTerms {
@@ -181,6 +183,7 @@ impl DirectTerms {
             aileron_left: &self.aileron_left,
             rudder_positive: &self.rudder_positive,
             controls: self.controls,
+            scales: self.scales,
         }
     }
 }
@@ -194,10 +197,12 @@ struct StaticControlSum<'a> {
     aileron_left: &'a Mirror,
     rudder_positive: &'a Mirror,
     controls: Controls,
+    /// Effectiveness factors on the control increments (1 without effects).
+    scales: ControlScales,
 }
 
 impl<'a> StaticControlSum<'a> {
-    fn of(db: &'a Database, controls: Controls) -> Self {
+    fn of(db: &'a Database, controls: Controls, scales: ControlScales) -> Self {
         StaticControlSum {
             static_: &db.static_,
             elevator: &db.elevator,
@@ -206,6 +211,7 @@ impl<'a> StaticControlSum<'a> {
             aileron_left: &db.aileron_left,
             rudder_positive: &db.rudder_positive,
             controls,
+            scales,
         }
     }
 
@@ -213,38 +219,48 @@ impl<'a> StaticControlSum<'a> {
     /// (alpha, beta), added into `acc`.
     fn eval(&self, alpha: f64, beta: f64, bounds: Bounds, acc: &mut [f64; 6]) {
         let c = &self.controls;
+        let k = &self.scales;
         self.static_.add_into(&[alpha, beta], bounds, 1.0, acc);
         self.elevator
-            .add_into(&[alpha, beta, c.elevator], bounds, 1.0, acc);
+            .add_into(&[alpha, beta, c.elevator], bounds, k.elevator, acc);
         self.aileron_right
-            .add_into(&[alpha, beta, c.aileron_right], bounds, 1.0, acc);
+            .add_into(&[alpha, beta, c.aileron_right], bounds, k.aileron, acc);
         add_mirrored(
             self.aileron_right,
             self.aileron_left,
             [alpha, beta, c.aileron_left],
             bounds,
+            k.aileron,
             acc,
         );
         if c.rudder <= 0.0 {
             self.rudder
-                .add_into(&[alpha, beta, c.rudder], bounds, 1.0, acc);
+                .add_into(&[alpha, beta, c.rudder], bounds, k.rudder, acc);
         } else {
             add_mirrored(
                 self.rudder,
                 self.rudder_positive,
                 [alpha, beta, c.rudder],
                 bounds,
+                k.rudder,
                 acc,
             );
         }
     }
 }
 
-/// Adds S . T(mirrored inputs) into `acc`.
-fn add_mirrored(t: &TermTable, m: &Mirror, x: [f64; 3], bounds: Bounds, acc: &mut [f64; 6]) {
+/// Adds `scale` S . T(mirrored inputs) into `acc`.
+fn add_mirrored(
+    t: &TermTable,
+    m: &Mirror,
+    x: [f64; 3],
+    bounds: Bounds,
+    scale: f64,
+    acc: &mut [f64; 6],
+) {
     let v = t.eval6(&m.map_inputs(x), bounds);
     for k in 0..6 {
-        acc[k] += m.signs[k] * v[k];
+        acc[k] += scale * m.signs[k] * v[k];
     }
 }
 
@@ -271,6 +287,10 @@ pub struct AeroModel {
     alpha_axes: AxisUnion<5>,
     beta_axes: AxisUnion<2>,
     static_grid: [Axis; 2],
+    /// Effects overlay: factors on the oscillation and rotary terms, static asymmetry.
+    osc_scale: f64,
+    rotary_scale: f64,
+    asymmetry: Option<StaticAsymmetry>,
 }
 
 impl AeroModel {
@@ -281,7 +301,25 @@ impl AeroModel {
         controls: Controls,
         airframe: &Airframe,
     ) -> Result<AeroModel> {
-        Self::build(db, options, controls, airframe, true)
+        Self::build(db, options, controls, airframe, &Effects::default(), true)
+    }
+
+    /// The model with an effects overlay (its aerodynamic parts: control effectiveness, rate
+    /// damping, rotary scale, static asymmetry; the tether and Ixz act in the dynamics).
+    pub fn with_effects(
+        db: &Database,
+        options: AeroOptions,
+        controls: Controls,
+        airframe: &Airframe,
+        effects: &Effects,
+    ) -> Result<AeroModel> {
+        effects.validate().map_err(Error::Invalid)?;
+        Self::build(db, options, controls, airframe, effects, true)
+    }
+
+    /// The model of a run: its options, controls, airframe and effects.
+    pub fn for_run(db: &Database, spec: &crate::sim::RunSpec) -> Result<AeroModel> {
+        Self::with_effects(db, spec.aero, spec.controls, &spec.airframe, &spec.effects)
     }
 
     /// As [`AeroModel::new`] but always summing the static and control lookups directly: the
@@ -292,7 +330,7 @@ impl AeroModel {
         controls: Controls,
         airframe: &Airframe,
     ) -> Result<AeroModel> {
-        Self::build(db, options, controls, airframe, false)
+        Self::build(db, options, controls, airframe, &Effects::default(), false)
     }
 
     fn build(
@@ -300,6 +338,7 @@ impl AeroModel {
         options: AeroOptions,
         controls: Controls,
         airframe: &Airframe,
+        effects: &Effects,
         fold: bool,
     ) -> Result<AeroModel> {
         for (name, v) in [
@@ -315,7 +354,8 @@ impl AeroModel {
             }
         }
         let bounds = options.bounds();
-        let sum = StaticControlSum::of(db, controls);
+        let scales = effects.control_scales();
+        let sum = StaticControlSum::of(db, controls, scales);
         let base = match fold.then(|| fold_static_controls(&sum, bounds)).flatten() {
             Some(t) => StaticControl::Folded(t),
             None => StaticControl::Direct(Box::new(DirectTerms {
@@ -326,6 +366,7 @@ impl AeroModel {
                 aileron_left: db.aileron_left.clone(),
                 rudder_positive: db.rudder_positive.clone(),
                 controls,
+                scales,
             })),
         };
         // Copies only where an option rewrites a table.
@@ -373,6 +414,9 @@ impl AeroModel {
                 db.static_.table.axes[0].clone(),
                 db.static_.table.axes[1].clone(),
             ],
+            osc_scale: effects.rate_damping.unwrap_or(1.0),
+            rotary_scale: effects.rotary_scale.unwrap_or(1.0),
+            asymmetry: effects.static_asymmetry,
             base,
             roll: roll.wide.clone(),
             pitch: pitch.wide.clone(),
@@ -431,19 +475,26 @@ impl AeroModel {
         ];
         for (i, (t, ca)) in osc_tables.into_iter().enumerate() {
             let at = |x: f64| [ca, t.axes[1].locate(x, bounds)];
+            let k = self.osc_scale;
             if self.options.new_lookup {
                 // At the full rate, minus at its steady part (full - oscillatory).
-                interp6::<2>(t, &at(full[i]), 1.0, &mut c);
-                interp6::<2>(t, &at(full[i] - osc[i]), -1.0, &mut c);
+                interp6::<2>(t, &at(full[i]), k, &mut c);
+                interp6::<2>(t, &at(full[i] - osc[i]), -k, &mut c);
             } else {
-                interp6::<2>(t, &at(osc[i]), 1.0, &mut c);
+                interp6::<2>(t, &at(osc[i]), k, &mut c);
             }
         }
 
         // Rotary term.
         let rt = &self.rotary;
         let cells = [a_rot, rt.axes[1].locate(omega_hat, bounds), b_rot];
-        interp6::<3>(rt, &cells, 1.0, &mut c);
+        interp6::<3>(rt, &cells, self.rotary_scale, &mut c);
+        if let Some(a) = &self.asymmetry {
+            let [dy, dl, dn] = a.offsets(alpha);
+            c[1] += dy;
+            c[3] += dl;
+            c[5] += dn;
+        }
 
         // Moments about the CG: M_cg = M_ref - dr x F, in coefficient form.
         let d = self.cg_offset_ft;
@@ -529,7 +580,7 @@ fn fold_static_controls(d: &StaticControlSum, bounds: Bounds) -> Option<GridTabl
     let (na, nb) = (grid[0].len(), grid[1].len());
     let mut values = d.static_.wide.values.clone();
     // Adds T(alpha_i, beta_j, x) (mirrored: S T(alpha_i, -beta_j, +-x)) at every node.
-    let mut add = |t: &TermTable, x: f64, mirror: Option<&Mirror>| {
+    let mut add = |t: &TermTable, x: f64, mirror: Option<&Mirror>, scale: f64| {
         let w = &t.wide;
         let x = match mirror {
             Some(m) if m.negate.contains(&2) => -x,
@@ -537,7 +588,7 @@ fn fold_static_controls(d: &StaticControlSum, bounds: Bounds) -> Option<GridTabl
         };
         let c = w.axes[2].locate(x, bounds);
         let s = w.strides();
-        let signs = mirror.map_or([1.0; 6], |m| m.signs);
+        let signs = mirror.map_or([1.0; 6], |m| m.signs).map(|sg| sg * scale);
         for i in 0..na {
             for j in 0..nb {
                 let jj = if mirror.is_some() { nb - 1 - j } else { j };
@@ -550,14 +601,19 @@ fn fold_static_controls(d: &StaticControlSum, bounds: Bounds) -> Option<GridTabl
             }
         }
     };
-    let c = &d.controls;
-    add(d.elevator, c.elevator, None);
-    add(d.aileron_right, c.aileron_right, None);
-    add(d.aileron_right, c.aileron_left, Some(d.aileron_left));
+    let (c, k) = (&d.controls, &d.scales);
+    add(d.elevator, c.elevator, None, k.elevator);
+    add(d.aileron_right, c.aileron_right, None, k.aileron);
+    add(
+        d.aileron_right,
+        c.aileron_left,
+        Some(d.aileron_left),
+        k.aileron,
+    );
     if c.rudder <= 0.0 {
-        add(d.rudder, c.rudder, None);
+        add(d.rudder, c.rudder, None, k.rudder);
     } else {
-        add(d.rudder, c.rudder, Some(d.rudder_positive));
+        add(d.rudder, c.rudder, Some(d.rudder_positive), k.rudder);
     }
     GridTable::new(
         "static+controls",

@@ -108,7 +108,7 @@ pub fn simulate_cpu(
     specs
         .par_iter()
         .map(|s| {
-            let model = AeroModel::new(db, s.aero, s.controls, &s.airframe)?;
+            let model = AeroModel::for_run(db, s)?;
             Ok(sim::simulate(&model, s, history_every))
         })
         .collect()

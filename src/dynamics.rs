@@ -201,6 +201,8 @@ pub struct AeroLoads<'a> {
     pub rho_s: f64,
     pub b_ft: f64,
     pub cbar_ft: f64,
+    /// A tether's constant pull, if any (effects overlay).
+    pub tether: Option<crate::effects::Tether>,
 }
 
 impl<'a> AeroLoads<'a> {
@@ -210,6 +212,7 @@ impl<'a> AeroLoads<'a> {
             rho_s: rho * airframe.geometry.s_ft2,
             b_ft: airframe.geometry.b_ft,
             cbar_ft: airframe.geometry.cbar_ft,
+            tether: None,
         }
     }
 }
@@ -220,14 +223,20 @@ impl Loads for AeroLoads<'_> {
         let a = s.aero_state();
         let c = self.model.eval(&a).coeffs;
         let qs = 0.5 * self.rho_s * a.v * a.v;
-        (
-            [qs * c[0], qs * c[1], qs * c[2]],
-            [
-                qs * self.b_ft * c[3],
-                qs * self.cbar_ft * c[4],
-                qs * self.b_ft * c[5],
-            ],
-        )
+        let mut f = [qs * c[0], qs * c[1], qs * c[2]];
+        let mut m = [
+            qs * self.b_ft * c[3],
+            qs * self.cbar_ft * c[4],
+            qs * self.b_ft * c[5],
+        ];
+        if let Some(t) = &self.tether {
+            let (tf, tm) = t.loads();
+            for k in 0..3 {
+                f[k] += tf[k];
+                m[k] += tm[k];
+            }
+        }
+        (f, m)
     }
 }
 

@@ -14,6 +14,7 @@ pub mod bench;
 pub mod blending;
 pub mod database;
 pub mod dynamics;
+pub mod effects;
 pub mod error;
 pub mod gpu;
 pub mod gtm_import;

@@ -708,7 +708,7 @@ pub fn synthesize(
     spec: &crate::sim::RunSpec,
     opts: &SynthOptions,
 ) -> Result<(RunInfo, Measured, Vec<crate::sim::HistoryRow>)> {
-    let model = crate::aero::AeroModel::new(db, spec.aero, spec.controls, &spec.airframe)?;
+    let model = crate::aero::AeroModel::for_run(db, spec)?;
     let result = crate::sim::simulate(&model, spec, 1);
     if let Some(why) = &result.divergence {
         return Err(Error::Invalid(format!(

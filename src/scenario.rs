@@ -133,6 +133,8 @@ pub struct CaseSection {
     #[serde(default)]
     pub run: RunSection,
     pub modes: Option<ModeThresholds>,
+    /// Replaces the base's effects overlay for this case.
+    pub effects: Option<crate::effects::Effects>,
 }
 
 /// The whole file: the base configuration's sections, and optional cases. The sections are
@@ -158,6 +160,8 @@ pub struct ScenarioFile {
     #[serde(default)]
     pub run: RunSection,
     pub modes: Option<ModeThresholds>,
+    /// Effects beyond the database (see `effects`).
+    pub effects: Option<crate::effects::Effects>,
     #[serde(default)]
     pub case: Vec<CaseSection>,
     /// Makes the file a sweep (`spinx sweep`): grids and distributions over the cases.
@@ -176,6 +180,7 @@ impl ScenarioFile {
             initial: self.initial.clone(),
             run: self.run.clone(),
             modes: self.modes,
+            effects: self.effects.clone(),
         }
     }
 }
@@ -399,5 +404,14 @@ fn resolve(
         dt_s,
         rho_slug_ft3: rho,
         thresholds: case.modes.or(base.modes).unwrap_or_default(),
+        effects: {
+            let e = case
+                .effects
+                .or_else(|| base.effects.clone())
+                .unwrap_or_default();
+            e.validate()
+                .map_err(|m| Error::input(path, None, Some("effects"), format!("{m}{where_}")))?;
+            e
+        },
     })
 }

@@ -26,6 +26,8 @@ pub struct RunSpec {
     /// Air density, slug/ft^3.
     pub rho_slug_ft3: f64,
     pub thresholds: ModeThresholds,
+    /// Effects beyond the database (none by default).
+    pub effects: crate::effects::Effects,
 }
 
 impl RunSpec {
@@ -48,7 +50,17 @@ impl RunSpec {
             dt_s: DT_THESIS,
             rho_slug_ft3: RHO_SLUG_FT3,
             thresholds: ModeThresholds::default(),
+            effects: crate::effects::Effects::default(),
         }
+    }
+
+    /// The airframe the dynamics see: with the effects' Ixz where it sets one.
+    pub fn effective_airframe(&self) -> Airframe {
+        let mut a = self.airframe;
+        if let Some(ixz) = self.effects.ixz {
+            a.mass.ixz = ixz;
+        }
+        a
     }
 
     /// Number of RK4 steps.
@@ -123,11 +135,13 @@ pub struct RunResult {
     pub divergence: Option<String>,
 }
 
-/// Integrates `spec` with the aerodynamic `model` (built for the same controls and airframe).
+/// Integrates `spec` with the aerodynamic `model` (built for the same run:
+/// [`AeroModel::for_run`]); the effects' tether and Ixz act here.
 /// `history_every`: record every n-th step (and the initial state); 0 records nothing.
 pub fn simulate(model: &AeroModel, spec: &RunSpec, history_every: usize) -> RunResult {
-    let body = RigidBody::from_airframe(&spec.airframe);
-    let loads = AeroLoads::new(model, &spec.airframe, spec.rho_slug_ft3);
+    let body = RigidBody::from_airframe(&spec.effective_airframe());
+    let mut loads = AeroLoads::new(model, &spec.airframe, spec.rho_slug_ft3);
+    loads.tether = spec.effects.tether;
     let b = spec.airframe.geometry.b_ft;
     let th = &spec.thresholds;
     let n = spec.steps();

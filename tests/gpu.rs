@@ -89,7 +89,7 @@ fn short_horizon_states_agree() {
         .collect();
     let g = ctx.simulate(tables, &specs, 150).unwrap();
     for (s, gr) in specs.iter().zip(&g) {
-        let model = AeroModel::new(db, s.aero, s.controls, &s.airframe).unwrap();
+        let model = AeroModel::for_run(db, s).unwrap();
         let c = simulate(&model, s, 0);
         let (a, b) = (c.final_state.to_array(), gr.final_state.to_array());
         let err = a
@@ -138,7 +138,7 @@ fn one_long_dispatch_equals_many_short_ones() {
     }
     // And the long dispatch really ran all its steps (lavapipe truncates long loops silently).
     let db = common::gtm().unwrap();
-    let model = AeroModel::new(db, specs[0].aero, specs[0].controls, &specs[0].airframe).unwrap();
+    let model = AeroModel::for_run(db, &specs[0]).unwrap();
     let cpu = simulate(&model, &specs[0], 0);
     let dz = (cpu.final_state.pos[2] - long[0].final_state.pos[2]).abs();
     assert!(

@@ -217,3 +217,118 @@ fn matching_ranks_the_method_that_made_the_data_first() {
         assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
     }
 }
+
+/// RMS over all six body axes of measured minus model, with the model built from `effects`.
+fn gap(
+    db: &spinx::database::Database,
+    spec: &RunSpec,
+    run: &Run,
+    rows: &[measure::Reduced],
+    effects: &spinx::effects::Effects,
+) -> f64 {
+    let model =
+        AeroModel::with_effects(db, spec.aero, spec.controls, &spec.airframe, effects).unwrap();
+    let qs = |r: &measure::Reduced| {
+        0.5 * run.info.air.rho_slug_ft3 * r.v_fps * r.v_fps * run.info.geometry.s_ft2
+    };
+    let mut s = 0.0;
+    for r in rows.iter().filter(|r| r.t_s > 2.0) {
+        let st = spinx::aero::AeroState::from_angles(
+            r.alpha_deg,
+            r.beta_deg,
+            r.p_deg_s.to_radians(),
+            r.q_deg_s.to_radians(),
+            r.r_deg_s.to_radians(),
+            r.v_fps,
+        );
+        let mut c = model.eval(&st).coeffs;
+        if let Some(t) = &effects.tether {
+            // The tether is a load, not an aerodynamic coefficient: as one, F / (qbar S).
+            let (f, m) = t.loads();
+            let q = qs(r);
+            for k in 0..3 {
+                c[k] += f[k] / q;
+            }
+            c[4] += m[1] / (q * run.info.geometry.cbar_ft);
+        }
+        let got = r.coeffs();
+        s += (0..6).map(|k| (got[k] - c[k]).powi(2)).sum::<f64>();
+    }
+    s.sqrt()
+}
+
+#[test]
+fn hidden_effects_show_in_the_reduced_coefficients_and_the_overlay_explains_them() {
+    use spinx::effects::{Effects, StaticAsymmetry, Tether};
+    let Some(db) = common::gtm() else { return };
+    let mut cases: Vec<(&str, Effects)> = vec![
+        (
+            "tether",
+            Effects {
+                tether: Some(Tether {
+                    rearward_lb: 0.4,
+                    down_lb: 0.0,
+                    arm_ft: 0.42,
+                }),
+                ..Default::default()
+            },
+        ),
+        (
+            "rate_damping",
+            Effects {
+                rate_damping: Some(1.5),
+                ..Default::default()
+            },
+        ),
+        (
+            "rotary_scale",
+            Effects {
+                rotary_scale: Some(0.8),
+                ..Default::default()
+            },
+        ),
+        (
+            "rudder_effectiveness",
+            Effects {
+                rudder_effectiveness: Some(0.6),
+                ..Default::default()
+            },
+        ),
+        (
+            "static_asymmetry",
+            Effects {
+                static_asymmetry: Some(StaticAsymmetry {
+                    cy: [0.02, 0.0, 0.0],
+                    cl: [0.003, 0.0, 0.0],
+                    cn: [-0.005, 0.002, 0.0],
+                }),
+                ..Default::default()
+            },
+        ),
+    ];
+    cases.push(("none", Effects::default()));
+    for (name, effects) in cases {
+        let mut spec = b29r11(10.0);
+        spec.effects = effects.clone();
+        let (info, m, _) = measure::synthesize(db, &spec, &SynthOptions::default()).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        measure::write_run(dir.path(), &info, &m).unwrap();
+        let run = Run::load(dir.path()).unwrap();
+        let rows = measure::reduce(
+            &run,
+            &ReduceOptions {
+                cutoff_hz: 15.0,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let base = gap(db, &spec, &run, &rows, &Effects::default());
+        let with = gap(db, &spec, &run, &rows, &effects);
+        eprintln!("{name}: gap without the effect {base:.3}, with it {with:.3}");
+        if name == "none" {
+            assert!((base - with).abs() < 1e-12);
+        } else {
+            assert!(with < 0.5 * base, "{name}: {with} vs {base}");
+        }
+    }
+}

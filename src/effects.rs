@@ -1,0 +1,163 @@
+//! Effects the aerodynamic database leaves out (MODEL.md section 10), each a named physical
+//! effect acting on all six axes consistently. They can be hidden in a synthetic measured run
+//! (`spinx synth`), and added to the model as an overlay (`[effects]` in a scenario).
+//!
+//! ```toml
+//! [effects]
+//! tether = { rearward_lb = 0.5, down_lb = 0.0, arm_ft = 0.42 }  # a pull at a point above the CG
+//! aileron_effectiveness = 0.7    # factor on both ailerons' increments
+//! rudder_effectiveness = 1.0
+//! elevator_effectiveness = 1.0
+//! rate_damping = 1.2             # factor on the forced-oscillation increments
+//! rotary_scale = 0.9             # factor on the rotary-balance increments
+//! ixz = 0.001                    # slug ft^2: the unmeasured product of inertia
+//! static_asymmetry = { cy = [0.0, 0.0, 0.0], cl = [0.002, 0.0, 0.0], cn = [-0.004, 0.001, 0.0] }
+//! ```
+
+use serde::{Deserialize, Serialize};
+
+/// The overlay. Every field is optional; the default is the database as it is.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Effects {
+    pub tether: Option<Tether>,
+    pub aileron_effectiveness: Option<f64>,
+    pub rudder_effectiveness: Option<f64>,
+    pub elevator_effectiveness: Option<f64>,
+    pub static_asymmetry: Option<StaticAsymmetry>,
+    pub ixz: Option<f64>,
+    pub rate_damping: Option<f64>,
+    pub rotary_scale: Option<f64>,
+}
+
+/// A tether: a constant force in body axes, `rearward_lb` along -x and `down_lb` along +z,
+/// applied `arm_ft` above the CG (at body z = -arm). Its moment is arm x rearward, nose up.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Tether {
+    pub rearward_lb: f64,
+    #[serde(default)]
+    pub down_lb: f64,
+    pub arm_ft: f64,
+}
+
+impl Tether {
+    /// Force (lb) and moment about the CG (ft lb), body axes.
+    pub fn loads(&self) -> ([f64; 3], [f64; 3]) {
+        let f = [-self.rearward_lb, 0.0, self.down_lb];
+        // r = (0, 0, -arm): r x f = (0*f2 - (-arm)*f1, (-arm)*f0 - 0*f2, 0) = (arm f1, -arm f0, 0)
+        let m = [self.arm_ft * f[1], -self.arm_ft * f[0], 0.0];
+        (f, m)
+    }
+}
+
+/// Offsets of CY, Cl, Cn at zero sideslip as a smooth function of alpha: a quadratic
+/// c0 + c1 x + c2 x^2 in x = (alpha - 45 deg) / 30 deg.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StaticAsymmetry {
+    #[serde(default)]
+    pub cy: [f64; 3],
+    #[serde(default)]
+    pub cl: [f64; 3],
+    #[serde(default)]
+    pub cn: [f64; 3],
+}
+
+impl StaticAsymmetry {
+    /// The basis (1, x, x^2) at `alpha_deg`.
+    pub fn basis(alpha_deg: f64) -> [f64; 3] {
+        let x = (alpha_deg - 45.0) / 30.0;
+        [1.0, x, x * x]
+    }
+
+    /// (dCY, dCl, dCn) at `alpha_deg`.
+    pub fn offsets(&self, alpha_deg: f64) -> [f64; 3] {
+        let b = Self::basis(alpha_deg);
+        let dot = |c: &[f64; 3]| c[0] * b[0] + c[1] * b[1] + c[2] * b[2];
+        [dot(&self.cy), dot(&self.cl), dot(&self.cn)]
+    }
+}
+
+impl Effects {
+    pub fn is_none(&self) -> bool {
+        *self == Effects::default()
+    }
+
+    /// Factors on the aileron, rudder and elevator increments.
+    pub fn control_scales(&self) -> ControlScales {
+        ControlScales {
+            aileron: self.aileron_effectiveness.unwrap_or(1.0),
+            rudder: self.rudder_effectiveness.unwrap_or(1.0),
+            elevator: self.elevator_effectiveness.unwrap_or(1.0),
+        }
+    }
+
+    /// Checks the values are usable; the message names the field.
+    pub fn validate(&self) -> Result<(), String> {
+        let finite = |name: &str, v: Option<f64>| match v {
+            Some(x) if !x.is_finite() => Err(format!("effects.{name} must be finite, is {x}")),
+            _ => Ok(()),
+        };
+        finite("aileron_effectiveness", self.aileron_effectiveness)?;
+        finite("rudder_effectiveness", self.rudder_effectiveness)?;
+        finite("elevator_effectiveness", self.elevator_effectiveness)?;
+        finite("rate_damping", self.rate_damping)?;
+        finite("rotary_scale", self.rotary_scale)?;
+        finite("ixz", self.ixz)?;
+        if let Some(t) = &self.tether
+            && !(t.rearward_lb.is_finite() && t.down_lb.is_finite() && t.arm_ft.is_finite())
+        {
+            return Err("effects.tether: values must be finite".into());
+        }
+        Ok(())
+    }
+}
+
+/// Factors on the control increments.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ControlScales {
+    pub aileron: f64,
+    pub rudder: f64,
+    pub elevator: f64,
+}
+
+impl Default for ControlScales {
+    fn default() -> Self {
+        ControlScales {
+            aileron: 1.0,
+            rudder: 1.0,
+            elevator: 1.0,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_rearward_pull_above_the_cg_pitches_the_nose_up() {
+        let t = Tether {
+            rearward_lb: 0.5,
+            down_lb: 0.1,
+            arm_ft: 0.42,
+        };
+        let (f, m) = t.loads();
+        assert_eq!(f, [-0.5, 0.0, 0.1]);
+        assert!((m[1] - 0.21).abs() < 1e-15);
+        assert_eq!((m[0], m[2]), (0.0, 0.0));
+    }
+
+    #[test]
+    fn asymmetry_basis() {
+        let a = StaticAsymmetry {
+            cy: [0.0; 3],
+            cl: [0.01, 0.0, 0.0],
+            cn: [0.0, 0.003, 0.001],
+        };
+        assert_eq!(a.offsets(45.0), [0.0, 0.01, 0.0]);
+        let o = a.offsets(75.0);
+        assert!((o[2] - 0.004).abs() < 1e-15);
+    }
+}
