@@ -13,6 +13,7 @@ pub mod backend;
 pub mod bench;
 pub mod blending;
 pub mod database;
+pub mod discover;
 pub mod dynamics;
 pub mod effects;
 pub mod error;

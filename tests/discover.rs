@@ -1,0 +1,216 @@
+//! Discovery on synthetic runs in which an effect of the catalog is hidden.
+
+mod common;
+
+use spinx::aero::{AeroOptions, Controls};
+use spinx::airframe::Preset;
+use spinx::blending::Method;
+use spinx::discover::{Criterion, discover};
+use spinx::effects::{Effects, StaticAsymmetry, Tether};
+use spinx::initial::InitialCondition;
+use spinx::measure::{self, ReduceOptions, Run, SynthOptions};
+use spinx::sim::RunSpec;
+
+fn spec(controls: Controls, effects: Effects) -> RunSpec {
+    let mut s = RunSpec::new(
+        "t",
+        Preset::M2s2.airframe(),
+        controls,
+        AeroOptions {
+            method: Method::Hykal,
+            ..AeroOptions::default()
+        },
+        InitialCondition::Launch {
+            alpha_deg: 50.0,
+            beta_deg: 0.0,
+            v_fps: 60.0,
+            spin_rate_deg_s: -250.0,
+            heading_deg: 0.0,
+        },
+    );
+    s.duration_s = 20.0;
+    s.window_s = 10.0;
+    s.effects = effects;
+    s
+}
+
+fn run_discover(s: &RunSpec, noise: &SynthOptions) -> spinx::discover::Discovery {
+    let db = common::gtm().unwrap();
+    let (info, m, _) = measure::synthesize(db, s, noise).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    measure::write_run(dir.path(), &info, &m).unwrap();
+    let run = Run::load(dir.path()).unwrap();
+    let rows = measure::reduce(&run, &ReduceOptions::default()).unwrap();
+    discover(db, &run, &rows, Method::Hykal, &Criterion::default()).unwrap()
+}
+
+#[test]
+fn discovery_names_the_hidden_effect() {
+    if common::gtm().is_none() {
+        return;
+    }
+    let spin = Controls {
+        rudder: 30.0,
+        ..Controls::default()
+    };
+    let with_ail = Controls {
+        rudder: 30.0,
+        aileron_left: -10.0,
+        aileron_right: 10.0,
+        elevator: 0.0,
+    };
+    // (name, controls, hidden effect, parameter name, true value, tolerance)
+    let cases: Vec<(&str, Controls, Effects)> = vec![
+        ("none", spin, Effects::default()),
+        (
+            "tether",
+            spin,
+            Effects {
+                tether: Some(Tether {
+                    rearward_lb: 0.3,
+                    down_lb: 0.0,
+                    arm_ft: 0.42,
+                }),
+                ..Default::default()
+            },
+        ),
+        (
+            "rate_damping",
+            spin,
+            Effects {
+                rate_damping: Some(1.4),
+                ..Default::default()
+            },
+        ),
+        (
+            "rotary_scale",
+            spin,
+            Effects {
+                rotary_scale: Some(0.8),
+                ..Default::default()
+            },
+        ),
+        (
+            "rudder_effectiveness",
+            spin,
+            Effects {
+                rudder_effectiveness: Some(0.6),
+                ..Default::default()
+            },
+        ),
+        (
+            "aileron_effectiveness",
+            with_ail,
+            Effects {
+                aileron_effectiveness: Some(0.5),
+                ..Default::default()
+            },
+        ),
+        (
+            "static_asymmetry",
+            spin,
+            Effects {
+                static_asymmetry: Some(StaticAsymmetry {
+                    cy: [0.0; 3],
+                    cl: [0.004, 0.0, 0.0],
+                    cn: [-0.006, 0.0, 0.0],
+                }),
+                ..Default::default()
+            },
+        ),
+        (
+            "ixz",
+            spin,
+            Effects {
+                ixz: Some(0.002),
+                ..Default::default()
+            },
+        ),
+    ];
+    let noise = SynthOptions {
+        position_noise_ft: 0.002,
+        angle_noise_deg: 0.1,
+        ..SynthOptions::default()
+    };
+    let truth: [(&str, &str, f64, f64); 8] = [
+        ("none", "", 0.0, 0.0),
+        ("tether", "rearward_lb", 0.3, 0.03),
+        ("rate_damping", "factor", 1.4, 0.05),
+        ("rotary_scale", "factor", 0.8, 0.03),
+        ("rudder_effectiveness", "factor", 0.6, 0.03),
+        ("aileron_effectiveness", "factor", 0.5, 0.05),
+        ("static_asymmetry", "cn0", -0.006, 0.001),
+        ("ixz", "ixz_slug_ft2", 0.002, 0.0003),
+    ];
+    for ((name, controls, effects), (_, param, value, tol)) in cases.into_iter().zip(truth) {
+        let d = run_discover(&spec(controls, effects), &noise);
+        let top: Vec<String> = d
+            .ranking
+            .iter()
+            .take(3)
+            .map(|c| format!("{} {:.0} ({:.0}%)", c.effect, c.score, 100.0 * c.reduction))
+            .collect();
+        eprintln!(
+            "{name}: found {} {:?}; top {}",
+            d.effect,
+            d.parameters,
+            top.join(", ")
+        );
+        assert_eq!(d.effect, name, "hidden {name}, found {}", d.effect);
+        if name == "none" {
+            continue;
+        }
+        let got = d.parameters.iter().find(|(n, _)| n == param).unwrap().1;
+        assert!(
+            (got - value).abs() <= tol,
+            "{name}: {param} = {got}, true {value}"
+        );
+        let before: f64 = d.rms_before.iter().map(|x| x * x).sum();
+        let after: f64 = d.rms_after.iter().map(|x| x * x).sum();
+        assert!(
+            after < before,
+            "{name}: the gap must shrink ({after} vs {before})"
+        );
+    }
+}
+
+#[test]
+fn a_pull_whose_cx_and_cm_need_different_forces_is_not_a_clean_tether() {
+    if common::gtm().is_none() {
+        return;
+    }
+    // The thesis' puzzle: the Cm bias implies one force at the stated point, the CX bias
+    // another. Here the true pull acts 1.2 ft above the CG, not at the stated 0.42 ft.
+    let effects = Effects {
+        tether: Some(Tether {
+            rearward_lb: 0.3,
+            down_lb: 0.0,
+            arm_ft: 1.2,
+        }),
+        ..Default::default()
+    };
+    let noise = SynthOptions {
+        position_noise_ft: 0.002,
+        angle_noise_deg: 0.1,
+        ..SynthOptions::default()
+    };
+    let d = run_discover(
+        &spec(
+            Controls {
+                rudder: 30.0,
+                ..Controls::default()
+            },
+            effects,
+        ),
+        &noise,
+    );
+    let tether = d.ranking.iter().find(|c| c.effect == "tether").unwrap();
+    eprintln!("found {}; tether: {:?}", d.effect, tether.rejected);
+    assert_ne!(d.effect, "tether");
+    assert!(
+        tether
+            .rejected
+            .as_deref()
+            .is_some_and(|r| r.contains("not one tether"))
+    );
+}
