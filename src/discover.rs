@@ -12,6 +12,9 @@
 //! axis counts alike whatever the size of its coefficient. A tether must explain CX and Cm
 //! with one force: when the forces CX alone and Cm alone imply disagree, it is rejected.
 
+// Index loops over the six axes of parallel arrays read clearest as they are.
+#![allow(clippy::needless_range_loop)]
+
 use serde::Serialize;
 
 use crate::aero::{AeroModel, AeroOptions, AeroState};
@@ -93,6 +96,13 @@ pub struct Discovery {
     pub rms_after: [f64; 6],
     /// The overlay that adds the effect to the model.
     pub overlay: Effects,
+    /// The samples used (decimated), their residuals before, and the fitted correction.
+    #[serde(skip)]
+    pub samples: Vec<Reduced>,
+    #[serde(skip)]
+    pub residual_before: Vec<[f64; 6]>,
+    #[serde(skip)]
+    pub correction: Vec<[f64; 6]>,
 }
 
 struct Sample {
@@ -390,7 +400,7 @@ pub fn discover(
     let best = ranking.iter().find(|c| {
         c.rejected.is_none() && c.score > crit.f_threshold && c.reduction > crit.min_reduction
     });
-    let (effect, parameters, criterion_value, rms_after, overlay) = match best {
+    let (effect, parameters, criterion_value, rms_after, overlay, correction) = match best {
         None => (
             "none".to_owned(),
             Vec::new(),
@@ -400,22 +410,26 @@ pub fn discover(
                 .map_or(0.0, |c| c.score),
             rms_before,
             Effects::default(),
+            vec![[0.0; 6]; n],
         ),
         Some(c) => {
             let (_, cols, theta) = fits
                 .iter()
                 .find(|(e, _, _)| *e == c.effect)
                 .expect("fitted");
-            let after: Vec<[f64; 6]> = res
-                .iter()
-                .enumerate()
-                .map(|(i, r)| {
+            let correction: Vec<[f64; 6]> = (0..n)
+                .map(|i| {
                     [0, 1, 2, 3, 4, 5].map(|k| {
-                        r[k] - (0..theta.len())
+                        (0..theta.len())
                             .map(|j| theta[j] * cols[j][i][k])
                             .sum::<f64>()
                     })
                 })
+                .collect();
+            let after: Vec<[f64; 6]> = res
+                .iter()
+                .zip(&correction)
+                .map(|(r, c)| [0, 1, 2, 3, 4, 5].map(|k| r[k] - c[k]))
                 .collect();
             let get = |name: &str| {
                 c.parameters
@@ -471,6 +485,7 @@ pub fn discover(
                 c.score,
                 rms(&after),
                 overlay,
+                correction,
             )
         }
     };
@@ -483,6 +498,9 @@ pub fn discover(
         rms_before,
         rms_after,
         overlay,
+        samples: samples.iter().map(|s| s.r).collect(),
+        residual_before: res,
+        correction,
     })
 }
 
@@ -495,4 +513,250 @@ fn rms(res: &[[f64; 6]]) -> [f64; 6] {
         }
     }
     s.map(|x| (x / n).sqrt())
+}
+
+/// Spin characteristics of the measured run over the second half of its reduced samples.
+pub fn measured_spin(run: &Run, rows: &[Reduced]) -> crate::spin::SpinCharacteristics {
+    let b = run.info.geometry.b_ft;
+    let t_end = rows.last().map_or(0.0, |r| r.t_s);
+    let t0 = rows.first().map_or(0.0, |r| r.t_s);
+    let mid = 0.5 * (t0 + t_end);
+    let mut acc = crate::spin::SpinAccumulator::new();
+    for r in rows.iter().filter(|r| r.t_s >= mid) {
+        let s = r.state();
+        acc.push(crate::spin::Sample {
+            t: r.t_s,
+            alpha_deg: r.alpha_deg,
+            beta_deg: r.beta_deg,
+            spin_rate_hat: crate::sim::spin_rate_hat(&s, b),
+            v_fps: r.v_fps,
+            vertical_rate: s.vertical_rate(),
+        });
+    }
+    acc.finish(&crate::spin::ModeThresholds::default())
+}
+
+/// Re-simulates the run from its first measured state (after the transient) with the
+/// baseline model plus `effects`; statistics over the second half, as for the measurement.
+pub fn resimulate(
+    db: &Database,
+    run: &Run,
+    rows: &[Reduced],
+    method: Method,
+    effects: &Effects,
+    crit: &Criterion,
+) -> Result<crate::sim::RunResult> {
+    let first = rows
+        .iter()
+        .find(|r| r.t_s >= crit.skip_s)
+        .ok_or_else(|| Error::Invalid("no samples after the transient".into()))?;
+    let t_end = rows.last().map_or(first.t_s, |r| r.t_s);
+    let mut spec = crate::sim::RunSpec::new(
+        run.info.name.clone(),
+        run.info.airframe(),
+        run.info.controls,
+        AeroOptions {
+            method,
+            ..AeroOptions::default()
+        },
+        crate::initial::InitialCondition::Entry {
+            alpha_deg: 0.0,
+            v_fps: 1.0,
+            heading_deg: 0.0,
+        },
+    );
+    spec.duration_s = (t_end - first.t_s).max(1.0 / run.info.sample_rate_hz);
+    spec.window_s = 0.5 * spec.duration_s;
+    spec.dt_s = 1.0 / run.info.sample_rate_hz;
+    spec.rho_slug_ft3 = run.info.air.rho_slug_ft3;
+    spec.effects = effects.clone();
+    let model = AeroModel::for_run(db, &spec)?;
+    Ok(crate::sim::simulate_from(&model, &spec, first.state(), 0))
+}
+
+/// Writes `report.json`, `report.md`, `effects.toml` and the before/after plots into `dir`.
+pub fn write_report(
+    dir: &std::path::Path,
+    db: &Database,
+    run: &Run,
+    rows: &[Reduced],
+    d: &Discovery,
+    crit: &Criterion,
+) -> Result<Vec<std::path::PathBuf>> {
+    use crate::matching::{AXES, wind_axes};
+    use crate::output::write_atomic;
+    use std::fmt::Write as _;
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    // Residuals in the axes the thesis matched (CL, CD, CY, Cl, Cm, Cn).
+    let wind_rms = |corr: bool| -> [f64; 6] {
+        let n = d.samples.len().max(1) as f64;
+        let mut s = [0.0; 6];
+        for (i, r) in d.samples.iter().enumerate() {
+            let mut e = d.residual_before[i];
+            if corr {
+                for k in 0..6 {
+                    e[k] -= d.correction[i][k];
+                }
+            }
+            let w = wind_axes(&e, r.alpha_deg);
+            for k in 0..6 {
+                s[k] += w[k] * w[k];
+            }
+        }
+        s.map(|x| (x / n).sqrt())
+    };
+    let (before, after) = (wind_rms(false), wind_rms(true));
+    let spin_before = resimulate(db, run, rows, d.method, &Effects::default(), crit)?;
+    let spin_after = resimulate(db, run, rows, d.method, &d.overlay, crit)?;
+    let spin_measured = measured_spin(run, rows);
+    let axes_obj = |v: &[f64; 6]| -> serde_json::Value {
+        AXES.iter()
+            .zip(v)
+            .map(|(k, x)| (k.to_string(), serde_json::json!(x)))
+            .collect::<serde_json::Map<_, _>>()
+            .into()
+    };
+    let params: serde_json::Map<String, serde_json::Value> = d
+        .parameters
+        .iter()
+        .map(|(k, v)| (k.clone(), serde_json::json!(v)))
+        .collect();
+    let report = serde_json::json!({
+        "run": run.info.name,
+        "method": d.method.name(),
+        "effect": d.effect,
+        "parameters": params,
+        "criterion": {
+            "name": format!("partial F of the effect against the baseline, six body axes weighted by their residual RMS, samples at {:.0} Hz; named when F > threshold and it removes more than {:.0}% of the weighted residual", run.info.sample_rate_hz / crit.decimate as f64, 100.0 * crit.min_reduction),
+            "value": d.criterion_value,
+            "threshold": crit.f_threshold,
+        },
+        "ranking": d.ranking.iter().map(|c| serde_json::json!({
+            "effect": c.effect, "score": c.score, "reduction": c.reduction, "rejected": c.rejected,
+        })).collect::<Vec<_>>(),
+        "rms_before": axes_obj(&before),
+        "rms_after": axes_obj(&after),
+        "spin_before": spin_before.characteristics,
+        "spin_after": spin_after.characteristics,
+        "spin_measured": spin_measured,
+        "overlay": d.overlay,
+    });
+    let mut written = Vec::new();
+    let p = dir.join("report.json");
+    let text = serde_json::to_string_pretty(&report).expect("plain data");
+    write_atomic(&p, |w| w.write_all(text.as_bytes()))?;
+    written.push(p);
+    let p = dir.join("effects.toml");
+    let text = format!(
+        "# Effects overlay found by `spinx discover` on {} (use with --effects)\n{}",
+        run.info.name,
+        toml::to_string(&d.overlay).map_err(|e| Error::Invalid(e.to_string()))?
+    );
+    write_atomic(&p, |w| w.write_all(text.as_bytes()))?;
+    written.push(p);
+    // Plots: measured against the model before and after.
+    let wind_model = |corr: bool| -> Vec<[f64; 6]> {
+        d.samples
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let m = r.coeffs();
+                let mut c = [0, 1, 2, 3, 4, 5].map(|k| m[k] - d.residual_before[i][k]);
+                if corr {
+                    for k in 0..6 {
+                        c[k] += d.correction[i][k];
+                    }
+                }
+                wind_axes(&c, r.alpha_deg)
+            })
+            .collect()
+    };
+    for (file, corr, label) in [
+        ("before.png", false, "model"),
+        ("after.png", true, "model + effect"),
+    ] {
+        let p = dir.join(file);
+        crate::matching::plot_histories(
+            &p,
+            &format!(
+                "{}: measured and {label} ({})",
+                run.info.name,
+                d.method.label()
+            ),
+            &d.samples,
+            &wind_model(corr),
+            label,
+        )?;
+        written.push(p);
+    }
+    let mut md = String::new();
+    let _ = writeln!(md, "# Discovery on {}\n", run.info.name);
+    let _ = writeln!(
+        md,
+        "Baseline: the model with {} blending. Missing effect: **{}**{}.\n",
+        d.method.label(),
+        d.effect,
+        if d.parameters.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " ({})",
+                d.parameters
+                    .iter()
+                    .map(|(k, v)| format!("{k} = {v:.4}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        }
+    );
+    let _ = writeln!(
+        md,
+        "Criterion: partial F against the baseline (threshold {}), value {:.1}.\n",
+        crit.f_threshold, d.criterion_value
+    );
+    let _ = writeln!(
+        md,
+        "| effect | F | share of residual removed | note |\n|---|---|---|---|"
+    );
+    for c in &d.ranking {
+        let _ = writeln!(
+            md,
+            "| {} | {:.1} | {:.0}% | {} |",
+            c.effect,
+            c.score,
+            100.0 * c.reduction,
+            c.rejected.clone().unwrap_or_default()
+        );
+    }
+    let _ = writeln!(md, "\n| axis | RMS before | RMS after |\n|---|---|---|");
+    for k in 0..6 {
+        let _ = writeln!(md, "| {} | {:.4} | {:.4} |", AXES[k], before[k], after[k]);
+    }
+    let f = |c: &crate::spin::SpinCharacteristics| {
+        format!(
+            "{} | {} | {} | {} | {}",
+            c.mode.name(),
+            c.mean_alpha_deg.map_or("-".into(), |v| format!("{v:.1}")),
+            c.mean_beta_deg.map_or("-".into(), |v| format!("{v:.1}")),
+            c.mean_spin_rate_hat
+                .map_or("-".into(), |v| format!("{v:.3}")),
+            c.mean_v_fps.map_or("-".into(), |v| format!("{v:.1}"))
+        )
+    };
+    let _ = writeln!(
+        md,
+        "\n| spin | mode | alpha | beta | Omega b/2V | V fps |\n|---|---|---|---|---|---|"
+    );
+    let _ = writeln!(md, "| measured | {} |", f(&spin_measured));
+    let _ = writeln!(md, "| model | {} |", f(&spin_before.characteristics));
+    let _ = writeln!(
+        md,
+        "| model + effect | {} |",
+        f(&spin_after.characteristics)
+    );
+    let _ = writeln!(md, "\n![before](before.png)\n\n![after](after.png)");
+    let p = dir.join("report.md");
+    write_atomic(&p, |w| w.write_all(md.as_bytes()))?;
+    written.push(p);
+    Ok(written)
 }

@@ -132,6 +132,18 @@ impl Default for ControlScales {
     }
 }
 
+impl Effects {
+    /// Reads an overlay file (the `effects.toml` that `spinx discover` writes).
+    pub fn load(path: &std::path::Path) -> crate::error::Result<Effects> {
+        let text = std::fs::read_to_string(path).map_err(|e| crate::error::Error::io(path, e))?;
+        let e: Effects =
+            toml::from_str(&text).map_err(|err| crate::error::toml_error(path, &text, &err))?;
+        e.validate()
+            .map_err(|m| crate::error::Error::input(path, None, None, m))?;
+        Ok(e)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -68,6 +68,9 @@ enum Command {
     /// Evaluate the model along a measured run's states and report the per-axis RMS error of
     /// each blending method (thesis Fig. 4.50), with time-history plots.
     Match(MatchArgs),
+    /// Find which effect of the catalog the model misses on a measured run, fit it, and show
+    /// the gap shrink (report.json, report.md, effects.toml, plots).
+    Discover(DiscoverArgs),
     /// List the GPU adapters wgpu sees.
     Devices,
     /// Run the same work on the GPU and on the CPU and report how well they agree.
@@ -103,6 +106,9 @@ struct SweepArgs {
     /// Refuse controls outside the tables' range instead of warning.
     #[arg(long)]
     strict: bool,
+    /// An effects overlay (e.g. the effects.toml of `spinx discover`) for every run.
+    #[arg(long, value_name = "FILE")]
+    effects: Option<PathBuf>,
     #[command(flatten)]
     backend: BackendArg,
 }
@@ -208,6 +214,23 @@ struct MatchArgs {
     #[arg(long, default_value_t = spinx::measure::ReduceOptions::default().cutoff_hz)]
     cutoff_hz: f64,
     /// Where to write match.json and the plots (default RUN_DIR/match).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct DiscoverArgs {
+    /// A run directory (measured.csv, run.toml).
+    run_dir: PathBuf,
+    #[command(flatten)]
+    db: DbArg,
+    /// Baseline blending method (default: the one `match` ranks best on this run).
+    #[arg(long)]
+    method: Option<Method>,
+    /// Fourier low-pass cutoff of the reduction, Hz.
+    #[arg(long, default_value_t = spinx::measure::ReduceOptions::default().cutoff_hz)]
+    cutoff_hz: f64,
+    /// Output directory (default RUN_DIR/discover).
     #[arg(long)]
     out: Option<PathBuf>,
 }
@@ -335,6 +358,9 @@ struct RunArgs {
     /// Refuse controls outside the tables' range instead of warning.
     #[arg(long)]
     strict: bool,
+    /// An effects overlay (e.g. the effects.toml of `spinx discover`) for every run.
+    #[arg(long, value_name = "FILE")]
+    effects: Option<PathBuf>,
     #[command(flatten)]
     backend: BackendArg,
 }
@@ -390,6 +416,7 @@ fn main() -> ExitCode {
         Command::Synth(a) => synth(a),
         Command::Reduce(a) => reduce(a),
         Command::Match(a) => match_run(a),
+        Command::Discover(a) => discover_run(a),
         Command::Devices => devices(),
         Command::Verify(a) => verify(a),
     };
@@ -487,6 +514,11 @@ fn run(a: RunArgs) -> Result<()> {
         }
         scenarios.push(sc);
     }
+    let overlay = a
+        .effects
+        .as_deref()
+        .map(spinx::effects::Effects::load)
+        .transpose()?;
     // One database per distinct directory (normally just one).
     let mut dbs: Vec<(PathBuf, Database)> = Vec::new();
     let mut jobs: Vec<(usize, RunSpec)> = Vec::new();
@@ -503,7 +535,11 @@ fn run(a: RunArgs) -> Result<()> {
         };
         for spec in &sc.runs {
             check_controls(&dbs[idx].1, &spec.controls, a.strict, &spec.name)?;
-            jobs.push((idx, spec.clone()));
+            let mut spec = spec.clone();
+            if let Some(e) = &overlay {
+                spec.effects = e.clone();
+            }
+            jobs.push((idx, spec));
         }
     }
     let record = if a.history.is_some() {
@@ -669,7 +705,14 @@ fn sweep(a: SweepArgs) -> Result<()> {
             a.scenario.display()
         );
     };
-    let plan = spinx::sweep::plan(&a.scenario, spec, sc.runs.clone())?;
+    let mut cases = sc.runs.clone();
+    if let Some(path) = &a.effects {
+        let e = spinx::effects::Effects::load(path)?;
+        for c in &mut cases {
+            c.effects = e.clone();
+        }
+    }
+    let plan = spinx::sweep::plan(&a.scenario, spec, cases)?;
     let explicit = a.db.db.as_deref().or(sc.db.as_deref());
     let db = load_db(explicit)?;
     for case in &plan.cases {
@@ -903,6 +946,69 @@ fn match_run(a: MatchArgs) -> Result<()> {
         ranked[0].method.label(),
         out.display()
     );
+    Ok(())
+}
+
+fn discover_run(a: DiscoverArgs) -> Result<()> {
+    let run = spinx::measure::Run::load(&a.run_dir)?;
+    let db = load_db(a.db.db.as_deref())?;
+    let opts = spinx::measure::ReduceOptions {
+        cutoff_hz: a.cutoff_hz,
+        ..Default::default()
+    };
+    let rows = spinx::measure::reduce(&run, &opts)?;
+    let method = match a.method {
+        Some(m) => m,
+        None => {
+            let methods = [
+                Method::Dir,
+                Method::Hykal,
+                Method::Kal2d,
+                Method::Exrr,
+                Method::Foo,
+            ];
+            let ranked = spinx::matching::match_methods(&db, &run, &rows, &methods)?;
+            println!(
+                "baseline: {} (best of {} by coefficient matching, mean RMS {:.4})",
+                ranked[0].method.label(),
+                methods.len(),
+                ranked[0].mean_rms
+            );
+            ranked[0].method
+        }
+    };
+    let crit = spinx::discover::Criterion::default();
+    let d = spinx::discover::discover(&db, &run, &rows, method, &crit)?;
+    let out = a.out.unwrap_or_else(|| a.run_dir.join("discover"));
+    spinx::discover::write_report(&out, &db, &run, &rows, &d, &crit)?;
+    println!(
+        "missing effect: {}{}",
+        d.effect,
+        if d.parameters.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " ({})",
+                d.parameters
+                    .iter()
+                    .map(|(k, v)| format!("{k} = {v:.4}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        }
+    );
+    for c in d.ranking.iter().take(4) {
+        println!(
+            "  {:<24} F {:>9.1}  removes {:>5.1}%{}",
+            c.effect,
+            c.score,
+            100.0 * c.reduction,
+            c.rejected
+                .as_ref()
+                .map_or(String::new(), |r| format!("  rejected: {r}"))
+        );
+    }
+    println!("wrote {}", out.display());
     Ok(())
 }
 

@@ -139,6 +139,17 @@ pub struct RunResult {
 /// [`AeroModel::for_run`]); the effects' tether and Ixz act here.
 /// `history_every`: record every n-th step (and the initial state); 0 records nothing.
 pub fn simulate(model: &AeroModel, spec: &RunSpec, history_every: usize) -> RunResult {
+    simulate_from(model, spec, spec.initial.state(), history_every)
+}
+
+/// As [`simulate`], from the state `s0` instead of the spec's initial condition (e.g. the
+/// first state of a measured run).
+pub fn simulate_from(
+    model: &AeroModel,
+    spec: &RunSpec,
+    s0: State,
+    history_every: usize,
+) -> RunResult {
     let body = RigidBody::from_airframe(&spec.effective_airframe());
     let mut loads = AeroLoads::new(model, &spec.airframe, spec.rho_slug_ft3);
     loads.tether = spec.effects.tether;
@@ -147,7 +158,7 @@ pub fn simulate(model: &AeroModel, spec: &RunSpec, history_every: usize) -> RunR
     let n = spec.steps();
     let window_start = ((spec.duration_s - spec.window_s).max(0.0) / spec.dt_s).round() as usize;
     let mut acc = SpinAccumulator::new();
-    let mut s = spec.initial.state();
+    let mut s = s0;
     let mut history = Vec::new();
     if history_every > 0 {
         history.push(HistoryRow::of(0.0, &s, b));

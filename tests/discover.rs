@@ -214,3 +214,67 @@ fn a_pull_whose_cx_and_cm_need_different_forces_is_not_a_clean_tether() {
             .is_some_and(|r| r.contains("not one tether"))
     );
 }
+
+#[test]
+fn the_discover_command_writes_the_report_and_an_overlay_run_accepts() {
+    if common::gtm().is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let sc = dir.path().join("t.toml");
+    let text = std::fs::read_to_string(
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/b29r11.toml"),
+    )
+    .unwrap()
+    .replace("duration_s = 60.0", "duration_s = 16.0")
+    .replace("window_s = 30.0", "window_s = 8.0")
+        + "\n[effects]\nrate_damping = 1.4\n";
+    std::fs::write(&sc, text).unwrap();
+    let run = dir.path().join("run");
+    let (code, _, err) = common::spinx(&[
+        "synth",
+        sc.to_str().unwrap(),
+        run.to_str().unwrap(),
+        "--noise-free",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let (code, out, err) = common::spinx(&["discover", run.to_str().unwrap(), "--method", "hykal"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("missing effect: rate_damping"), "{out}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("discover/report.json")).unwrap())
+            .unwrap();
+    for k in [
+        "effect",
+        "parameters",
+        "criterion",
+        "ranking",
+        "rms_before",
+        "rms_after",
+        "spin_before",
+        "spin_after",
+        "spin_measured",
+    ] {
+        assert!(!report[k].is_null(), "report.json lacks {k}");
+    }
+    for axis in ["CL", "CD", "CY", "Cl", "Cm", "Cn"] {
+        assert!(
+            report["rms_after"][axis].as_f64().unwrap()
+                <= report["rms_before"][axis].as_f64().unwrap() + 1e-12
+        );
+    }
+    assert!(run.join("discover/report.md").is_file() && run.join("discover/after.png").is_file());
+    // The overlay is accepted by run.
+    let overlay = run.join("discover/effects.toml");
+    let (code, out, err) = common::spinx(&[
+        "run",
+        sc.to_str().unwrap(),
+        "--effects",
+        overlay.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--json",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("\"mode\""));
+}
