@@ -278,3 +278,174 @@ fn the_discover_command_writes_the_report_and_an_overlay_run_accepts() {
     assert_eq!(code, 0, "{err}");
     assert!(out.contains("\"mode\""));
 }
+
+/// Draws an effect of the given kind at a random magnitude and a random launch and rudder.
+fn draw(kind: &str, seed: u64) -> (Controls, Effects, &'static str, f64) {
+    let mut x = seed.wrapping_mul(0x9e37_79b9_7f4a_7c15) ^ 0x5151;
+    let mut u = move || {
+        x ^= x << 13;
+        x ^= x >> 7;
+        x ^= x << 17;
+        (x >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let rudder = if u() < 0.5 {
+        20.0 + 10.0 * u()
+    } else {
+        -(20.0 + 10.0 * u())
+    };
+    let mut c = Controls {
+        rudder,
+        ..Controls::default()
+    };
+    let e = match kind {
+        "tether" => Effects {
+            tether: Some(Tether {
+                rearward_lb: 0.2 + 0.3 * u(),
+                down_lb: 0.0,
+                arm_ft: 0.42,
+            }),
+            ..Default::default()
+        },
+        "rate_damping" => Effects {
+            rate_damping: Some(if u() < 0.5 {
+                0.6 + 0.2 * u()
+            } else {
+                1.2 + 0.3 * u()
+            }),
+            ..Default::default()
+        },
+        "rotary_scale" => Effects {
+            rotary_scale: Some(if u() < 0.5 {
+                0.7 + 0.15 * u()
+            } else {
+                1.15 + 0.15 * u()
+            }),
+            ..Default::default()
+        },
+        "rudder_effectiveness" => Effects {
+            rudder_effectiveness: Some(0.4 + 0.3 * u()),
+            ..Default::default()
+        },
+        "aileron_effectiveness" => {
+            let a = 8.0 + 8.0 * u();
+            (c.aileron_left, c.aileron_right) = if rudder > 0.0 { (-a, a) } else { (a, -a) };
+            Effects {
+                aileron_effectiveness: Some(0.3 + 0.4 * u()),
+                ..Default::default()
+            }
+        }
+        "elevator_effectiveness" => {
+            c.elevator = if u() < 0.5 {
+                -20.0 - 10.0 * u()
+            } else {
+                10.0 + 10.0 * u()
+            };
+            Effects {
+                elevator_effectiveness: Some(0.3 + 0.4 * u()),
+                ..Default::default()
+            }
+        }
+        "static_asymmetry" => Effects {
+            static_asymmetry: Some(StaticAsymmetry {
+                cy: [0.0; 3],
+                cl: [0.003 * (u() - 0.5), 0.0, 0.0],
+                cn: [0.004 + 0.004 * u(), 0.0, 0.0],
+            }),
+            ..Default::default()
+        },
+        "ixz" => Effects {
+            ixz: Some(0.0015 + 0.0015 * u()),
+            ..Default::default()
+        },
+        _ => Effects::default(),
+    };
+    let (param, value) = match kind {
+        "tether" => ("rearward_lb", e.tether.unwrap().rearward_lb),
+        "rate_damping" => ("factor", e.rate_damping.unwrap()),
+        "rotary_scale" => ("factor", e.rotary_scale.unwrap()),
+        "rudder_effectiveness" => ("factor", e.rudder_effectiveness.unwrap()),
+        "aileron_effectiveness" => ("factor", e.aileron_effectiveness.unwrap()),
+        "elevator_effectiveness" => ("factor", e.elevator_effectiveness.unwrap()),
+        "static_asymmetry" => ("cn0", e.static_asymmetry.unwrap().cn[0]),
+        "ixz" => ("ixz_slug_ft2", e.ixz.unwrap()),
+        _ => ("", 0.0),
+    };
+    (c, e, param, value)
+}
+
+/// The campaign behind the closing note's recovery rates (slow: run it by hand with
+/// `cargo test --release --test discover -- --ignored --nocapture`).
+#[test]
+#[ignore]
+fn recovery_rate_over_many_seeds() {
+    let Some(db) = common::gtm() else { return };
+    let kinds = [
+        "none",
+        "tether",
+        "aileron_effectiveness",
+        "rudder_effectiveness",
+        "elevator_effectiveness",
+        "static_asymmetry",
+        "ixz",
+        "rate_damping",
+        "rotary_scale",
+    ];
+    let seeds = 12;
+    for kind in kinds {
+        let (mut named, mut within, mut shrink) = (0, 0, Vec::new());
+        for seed in 0..seeds {
+            let (controls, effects, param, value) = draw(kind, seed);
+            let mut s = spec(controls, effects);
+            s.initial = InitialCondition::Launch {
+                alpha_deg: 45.0 + (seed % 4) as f64 * 4.0,
+                beta_deg: 0.0,
+                v_fps: 55.0 + (seed % 3) as f64 * 5.0,
+                spin_rate_deg_s: -250.0 * controls.rudder.signum(),
+                heading_deg: 0.0,
+            };
+            let noise = SynthOptions {
+                seed,
+                ..measure_noise()
+            };
+            let (info, m, _) = measure::synthesize(db, &s, &noise).unwrap();
+            let dir = tempfile::tempdir().unwrap();
+            measure::write_run(dir.path(), &info, &m).unwrap();
+            let run = Run::load(dir.path()).unwrap();
+            let rows = measure::reduce(&run, &ReduceOptions::default()).unwrap();
+            let d = discover(db, &run, &rows, Method::Hykal, &Criterion::default()).unwrap();
+            if d.effect == kind {
+                named += 1;
+                if kind == "none" {
+                    within += 1;
+                } else {
+                    let got = d.parameters.iter().find(|(n, _)| n == param).unwrap().1;
+                    if (got - value).abs() <= 0.1 * value.abs() {
+                        within += 1;
+                    }
+                }
+            }
+            // The gap: the residual weighted per axis by its RMS (each axis counts alike).
+            let share = d
+                .ranking
+                .iter()
+                .find(|c| c.effect == d.effect)
+                .map_or(0.0, |c| c.reduction);
+            shrink.push(100.0 * share);
+        }
+        shrink.sort_by(f64::total_cmp);
+        println!(
+            "{kind:<24} named {named:>2}/{seeds}  parameter within 10%: {within:>2}/{seeds}  median weighted gap shrink {:.1}%",
+            shrink[shrink.len() / 2]
+        );
+    }
+}
+
+/// The default measurement noise of `spinx synth`.
+fn measure_noise() -> SynthOptions {
+    SynthOptions {
+        position_noise_ft: 0.005,
+        angle_noise_deg: 0.3,
+        pitot_noise_fps: 1.0,
+        ..SynthOptions::default()
+    }
+}
