@@ -6,9 +6,10 @@
 //! matrix over the six axes (`regressors`); all are fitted by weighted least squares to the
 //! same residuals. The criterion is the partial F statistic of each effect against the
 //! baseline, F = ((RSS0 - RSS1)/p) / (RSS1/(n - p)), on samples decimated to 10 Hz (the
-//! reduced coefficients are smooth, so neighbouring samples are not independent). The effect
-//! with the largest F is named when F exceeds the threshold and it removes a stated share of
-//! the residual; otherwise `none`. Axis weights are 1 / (RMS of the axis' residual)^2, so each
+//! reduced coefficients are smooth, so neighbouring samples are not independent). Among the
+//! effects whose F exceeds the threshold and that remove a stated share of the residual, the
+//! one with the lowest predicted squared error (as in stepwise regression for aircraft system
+//! identification) is named; with none, `none`. Axis weights are 1 / (RMS of the axis' residual)^2, so each
 //! axis counts alike whatever the size of its coefficient. A tether must explain CX and Cm
 //! with one force: when the forces CX alone and Cm alone imply disagree, it is rejected.
 
@@ -46,7 +47,8 @@ pub struct Criterion {
     pub decimate: usize,
     /// Smallest F statistic that names an effect. 30.
     pub f_threshold: f64,
-    /// Smallest share of the weighted residual an effect must remove. 0.15.
+    /// Smallest share of the weighted residual an effect must remove. 0.05 (on the seeded
+    /// campaign no false alarm on `none`, which never exceeds 1%).
     pub min_reduction: f64,
     /// Tether attachment point above the CG, ft (thesis: about 5 in on the 1/49 model). 0.42.
     pub tether_arm_ft: f64,
@@ -62,7 +64,7 @@ impl Default for Criterion {
         Criterion {
             decimate: 15,
             f_threshold: 30.0,
-            min_reduction: 0.15,
+            min_reduction: 0.05,
             tether_arm_ft: 0.42,
             tether_consistency: 0.3,
             skip_s: 2.0,
@@ -78,6 +80,9 @@ pub struct Candidate {
     pub score: f64,
     /// Share of the weighted residual sum of squares it removes.
     pub reduction: f64,
+    /// Predicted squared error (weighted) with this effect: RSS/n + 2 sigma^2 p / n, sigma^2
+    /// from the baseline; the acceptable candidate with the lowest names the effect.
+    pub pse: f64,
     pub parameters: Vec<(String, f64)>,
     /// Why it cannot be the answer, if it cannot.
     pub rejected: Option<String>,
@@ -391,15 +396,22 @@ pub fn discover(
             effect: effect.to_owned(),
             score: f,
             reduction,
+            pse: rss1 / nobs + 2.0 * (rss0 / nobs) * p / nobs,
             parameters: parameters.clone(),
             rejected,
         });
         fits.push((effect, cols, theta));
     }
     ranking.sort_by(|a, b| b.score.total_cmp(&a.score));
-    let best = ranking.iter().find(|c| {
-        c.rejected.is_none() && c.score > crit.f_threshold && c.reduction > crit.min_reduction
-    });
+    // Among the effects that pass the F test and the floor, the lowest predicted squared
+    // error: it weighs explained residual against parameters, so a many-parameter effect that
+    // explains much beats a one-parameter effect that explains little.
+    let best = ranking
+        .iter()
+        .filter(|c| {
+            c.rejected.is_none() && c.score > crit.f_threshold && c.reduction > crit.min_reduction
+        })
+        .min_by(|a, b| a.pse.total_cmp(&b.pse));
     let (effect, parameters, criterion_value, rms_after, overlay, correction) = match best {
         None => (
             "none".to_owned(),

@@ -393,6 +393,7 @@ fn recovery_rate_over_many_seeds() {
     let seeds = 12;
     for kind in kinds {
         let (mut named, mut within, mut shrink) = (0, 0, Vec::new());
+        let mut found: std::collections::BTreeMap<String, usize> = Default::default();
         for seed in 0..seeds {
             let (controls, effects, param, value) = draw(kind, seed);
             let mut s = spec(controls, effects);
@@ -413,6 +414,7 @@ fn recovery_rate_over_many_seeds() {
             let run = Run::load(dir.path()).unwrap();
             let rows = measure::reduce(&run, &ReduceOptions::default()).unwrap();
             let d = discover(db, &run, &rows, Method::Hykal, &Criterion::default()).unwrap();
+            *found.entry(d.effect.clone()).or_default() += 1;
             if d.effect == kind {
                 named += 1;
                 if kind == "none" {
@@ -434,7 +436,7 @@ fn recovery_rate_over_many_seeds() {
         }
         shrink.sort_by(f64::total_cmp);
         println!(
-            "{kind:<24} named {named:>2}/{seeds}  parameter within 10%: {within:>2}/{seeds}  median weighted gap shrink {:.1}%",
+            "{kind:<24} named {named:>2}/{seeds}  parameter within 10%: {within:>2}/{seeds}  median weighted gap shrink {:.1}%  (found: {found:?})",
             shrink[shrink.len() / 2]
         );
     }
