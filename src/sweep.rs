@@ -313,7 +313,10 @@ pub fn plan(file: &std::path::Path, spec: &SweepSpec, cases: Vec<RunSpec>) -> Re
         for (i, a) in p.axes.iter().enumerate() {
             let probes = match a {
                 Axis::Grid { values, .. } => values.clone(),
-                Axis::Uniform { min, .. } | Axis::Normal { min, .. } => vec![AxisValue::Num(*min)],
+                // Every constraint on an input is monotonic, so the bounds cover the range.
+                Axis::Uniform { min, max, .. } | Axis::Normal { min, max, .. } => {
+                    vec![AxisValue::Num(*min), AxisValue::Num(*max)]
+                }
             };
             for v in probes {
                 let mut s = case.clone();

@@ -162,6 +162,9 @@ fn bad_sweeps_are_refused_clearly() {
     );
     let e = bad("distribution = \"uniform\"", "distribution = \"poisson\"");
     assert!(e.contains("poisson"), "{e}");
+    // A distribution whose upper bound is not a valid value is refused up front.
+    let e = bad("key = \"initial.alpha_deg\"", "key = \"airframe.ixz\"");
+    assert!(e.contains("airframe.ixz") && e.contains("Ixx Izz"), "{e}");
     let e = bad("samples = 3", "samples = 0");
     assert!(e.contains("sweep.samples"), "{e}");
     let e = plan_of(&format!(
