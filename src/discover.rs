@@ -269,7 +269,7 @@ fn fit(cols: &[Vec<[f64; 6]>], res: &[[f64; 6]], w: &[f64; 6], axes: &[usize]) -
         }
     }
     // Ridge-free solve; a degenerate column (an effect that does not act here) gives zero.
-    let theta = solve_sym(a, y);
+    let theta = crate::measure::solve_linear(a, y);
     let mut rss = 0.0;
     for (i, r) in res.iter().enumerate() {
         for &k in axes {
@@ -278,44 +278,6 @@ fn fit(cols: &[Vec<[f64; 6]>], res: &[[f64; 6]], w: &[f64; 6], axes: &[usize]) -
         }
     }
     (theta, rss)
-}
-
-/// Solves a small symmetric system; zero for columns with no information.
-pub(crate) fn solve_sym(mut a: Vec<Vec<f64>>, mut y: Vec<f64>) -> Vec<f64> {
-    let n = y.len();
-    let scale = (0..n)
-        .map(|i| a[i][i].abs())
-        .fold(0.0, f64::max)
-        .max(1e-300);
-    for col in 0..n {
-        let piv = (col..n)
-            .max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))
-            .unwrap_or(col);
-        a.swap(col, piv);
-        y.swap(col, piv);
-        if a[col][col].abs() < 1e-12 * scale {
-            // No information on this parameter: pin it at zero.
-            for (c, x) in a[col].iter_mut().enumerate() {
-                *x = if c == col { 1.0 } else { 0.0 };
-            }
-            y[col] = 0.0;
-            continue;
-        }
-        let pivot_row = a[col].clone();
-        for r in col + 1..n {
-            let f = a[r][col] / pivot_row[col];
-            for (x, p) in a[r].iter_mut().zip(&pivot_row).skip(col) {
-                *x -= f * p;
-            }
-            y[r] -= f * y[col];
-        }
-    }
-    let mut x = vec![0.0; n];
-    for r in (0..n).rev() {
-        let s: f64 = (r + 1..n).map(|c| a[r][c] * x[c]).sum();
-        x[r] = (y[r] - s) / a[r][r];
-    }
-    x
 }
 
 /// Runs the discovery on `rows` (the reduced run) with `method` as the baseline.

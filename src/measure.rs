@@ -423,39 +423,49 @@ pub fn local_poly(x: &[f64], dt: f64, half: usize, degree: usize) -> (Vec<f64>, 
                 }
             }
         }
-        let c = solve(a, b);
+        let c = solve_linear(a, b);
         d1[i] = c.get(1).copied().unwrap_or(0.0);
         d2[i] = 2.0 * c.get(2).copied().unwrap_or(0.0);
     }
     (d1, d2)
 }
 
-/// Gaussian elimination with partial pivoting (small systems).
-fn solve(mut a: Vec<Vec<f64>>, mut b: Vec<f64>) -> Vec<f64> {
-    let n = b.len();
+/// Solves a small linear system by Gaussian elimination with partial pivoting. A parameter
+/// the system carries no information on (its column is zero, or zero relative to its own
+/// size after elimination) is pinned at zero instead of dividing by nothing. Used by the local
+/// polynomial fits here and by the least-squares fits of `discover`.
+pub(crate) fn solve_linear(mut a: Vec<Vec<f64>>, mut y: Vec<f64>) -> Vec<f64> {
+    let n = y.len();
+    let col_size: Vec<f64> = (0..n)
+        .map(|c| (0..n).map(|r| a[r][c].abs()).fold(0.0, f64::max))
+        .collect();
     for col in 0..n {
         let piv = (col..n)
             .max_by(|&i, &j| a[i][col].abs().total_cmp(&a[j][col].abs()))
             .unwrap_or(col);
         a.swap(col, piv);
-        b.swap(col, piv);
-        let d = a[col][col];
-        if d.abs() < 1e-300 {
-            return vec![0.0; n];
+        y.swap(col, piv);
+        let pivot = a[col][col].abs();
+        if pivot.is_nan() || pivot <= 1e-14 * col_size[col] {
+            for (c, x) in a[col].iter_mut().enumerate() {
+                *x = if c == col { 1.0 } else { 0.0 };
+            }
+            y[col] = 0.0;
+            continue;
         }
         let pivot_row = a[col].clone();
         for r in col + 1..n {
-            let f = a[r][col] / d;
+            let f = a[r][col] / pivot_row[col];
             for (x, p) in a[r].iter_mut().zip(&pivot_row).skip(col) {
                 *x -= f * p;
             }
-            b[r] -= f * b[col];
+            y[r] -= f * y[col];
         }
     }
     let mut x = vec![0.0; n];
     for r in (0..n).rev() {
         let s: f64 = (r + 1..n).map(|c| a[r][c] * x[c]).sum();
-        x[r] = (b[r] - s) / a[r][r];
+        x[r] = (y[r] - s) / a[r][r];
     }
     x
 }
