@@ -23,6 +23,7 @@ use crate::blending::Method;
 use crate::database::Database;
 use crate::effects::{Effects, StaticAsymmetry, Tether};
 use crate::error::{Error, Result};
+use crate::matching::rms_per_axis;
 use crate::measure::{Reduced, Run};
 
 /// The catalog, in the order reports list it.
@@ -70,6 +71,14 @@ impl Default for Criterion {
             skip_s: 2.0,
         }
     }
+}
+
+/// `name = value` pairs for messages, four decimals.
+pub fn format_parameters(p: &[(String, f64)]) -> String {
+    p.iter()
+        .map(|(k, v)| format!("{k} = {v:.4}"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// One candidate's fit.
@@ -316,7 +325,7 @@ pub fn discover(
     }
     let res: Vec<[f64; 6]> = samples.iter().map(|s| s.res).collect();
     // Axis weights from the residual's scale (so each axis counts alike).
-    let rms_before = rms(&res);
+    let rms_before = rms_per_axis(&res);
     let w = rms_before.map(|x| 1.0 / x.max(1e-9).powi(2));
     let all = [0, 1, 2, 3, 4, 5];
     let rss0: f64 = res
@@ -457,7 +466,7 @@ pub fn discover(
                 c.effect.clone(),
                 c.parameters.clone(),
                 c.score,
-                rms(&after),
+                rms_per_axis(&after),
                 overlay,
                 correction,
             )
@@ -476,17 +485,6 @@ pub fn discover(
         residual_before: res,
         correction,
     })
-}
-
-fn rms(res: &[[f64; 6]]) -> [f64; 6] {
-    let n = res.len().max(1) as f64;
-    let mut s = [0.0; 6];
-    for r in res {
-        for k in 0..6 {
-            s[k] += r[k] * r[k];
-        }
-    }
-    s.map(|x| (x / n).sqrt())
 }
 
 /// Spin characteristics of the measured run over the second half of its reduced samples.
@@ -673,14 +671,7 @@ pub fn write_report(
         if d.parameters.is_empty() {
             String::new()
         } else {
-            format!(
-                " ({})",
-                d.parameters
-                    .iter()
-                    .map(|(k, v)| format!("{k} = {v:.4}"))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )
+            format!(" ({})", format_parameters(&d.parameters))
         }
     );
     let _ = writeln!(

@@ -987,14 +987,7 @@ fn discover_run(a: DiscoverArgs) -> Result<()> {
         if d.parameters.is_empty() {
             String::new()
         } else {
-            format!(
-                " ({})",
-                d.parameters
-                    .iter()
-                    .map(|(k, v)| format!("{k} = {v:.4}"))
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )
+            format!(" ({})", spinx::discover::format_parameters(&d.parameters))
         }
     );
     for c in d.ranking.iter().take(4) {

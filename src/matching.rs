@@ -57,11 +57,21 @@ pub fn model_along(
 
 /// RMS of the differences per axis.
 pub fn rms(measured: &[[f64; 6]], model: &[[f64; 6]]) -> [f64; 6] {
-    let n = measured.len().max(1) as f64;
+    let diff: Vec<[f64; 6]> = measured
+        .iter()
+        .zip(model)
+        .map(|(a, b)| [0, 1, 2, 3, 4, 5].map(|k| a[k] - b[k]))
+        .collect();
+    rms_per_axis(&diff)
+}
+
+/// RMS per axis of six-axis values.
+pub fn rms_per_axis(v: &[[f64; 6]]) -> [f64; 6] {
+    let n = v.len().max(1) as f64;
     let mut s = [0.0; 6];
-    for (a, b) in measured.iter().zip(model) {
+    for r in v {
         for k in 0..6 {
-            s[k] += (a[k] - b[k]).powi(2);
+            s[k] += r[k] * r[k];
         }
     }
     s.map(|x| (x / n).sqrt())

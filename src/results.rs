@@ -23,19 +23,7 @@ use crate::spin::Mode;
 use crate::sweep::{Plan, SweepRun};
 
 /// The characteristic columns, in order.
-pub const CHARACTERISTICS: [&str; 11] = [
-    "mean_alpha_deg",
-    "rms_alpha_deg",
-    "mean_beta_deg",
-    "rms_beta_deg",
-    "mean_spin_rate_hat",
-    "rms_spin_rate_hat",
-    "mean_sec_per_turn",
-    "rms_sec_per_turn",
-    "mean_v_fps",
-    "rms_v_fps",
-    "turns",
-];
+pub const CHARACTERISTICS: [&str; 11] = crate::spin::SpinCharacteristics::NAMES;
 
 const INPUTS: [&str; 26] = [
     "index",
@@ -144,22 +132,7 @@ pub fn row(run: &SweepRun, result: &RunResult) -> Vec<String> {
         crate::sweep::AxisValue::Num(x) => num(*x),
         other => other.to_string(),
     }));
-    r.extend(
-        [
-            c.mean_alpha_deg,
-            c.rms_alpha_deg,
-            c.mean_beta_deg,
-            c.rms_beta_deg,
-            c.mean_spin_rate_hat,
-            c.rms_spin_rate_hat,
-            c.mean_sec_per_turn,
-            c.rms_sec_per_turn,
-            c.mean_v_fps,
-            c.rms_v_fps,
-            c.turns,
-        ]
-        .map(opt),
-    );
+    r.extend(c.values().map(opt));
     r.push(c.mode.name().to_owned());
     r.push(match c.direction {
         Some(crate::spin::Direction::Left) => "left".into(),

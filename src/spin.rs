@@ -380,7 +380,23 @@ impl SpinCharacteristics {
         }
     }
 
-    fn values(&self) -> [Option<f64>; 11] {
+    /// The names of [`SpinCharacteristics::values`], in order.
+    pub const NAMES: [&'static str; 11] = [
+        "mean_alpha_deg",
+        "rms_alpha_deg",
+        "mean_beta_deg",
+        "rms_beta_deg",
+        "mean_spin_rate_hat",
+        "rms_spin_rate_hat",
+        "mean_sec_per_turn",
+        "rms_sec_per_turn",
+        "mean_v_fps",
+        "rms_v_fps",
+        "turns",
+    ];
+
+    /// The numeric characteristics, in the order of [`SpinCharacteristics::NAMES`].
+    pub fn values(&self) -> [Option<f64>; 11] {
         [
             self.mean_alpha_deg,
             self.rms_alpha_deg,
