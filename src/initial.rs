@@ -31,6 +31,23 @@ pub enum InitialCondition {
 }
 
 impl InitialCondition {
+    /// The angle of attack (deg), airspeed (ft/s) and heading (deg) both kinds have.
+    pub fn common_mut(&mut self) -> (&mut f64, &mut f64, &mut f64) {
+        match self {
+            InitialCondition::Launch {
+                alpha_deg,
+                v_fps,
+                heading_deg,
+                ..
+            }
+            | InitialCondition::Entry {
+                alpha_deg,
+                v_fps,
+                heading_deg,
+            } => (alpha_deg, v_fps, heading_deg),
+        }
+    }
+
     /// The state at t = 0, at the earth origin.
     pub fn state(&self) -> State {
         match *self {

@@ -517,18 +517,9 @@ pub fn apply(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(
         "aero.clamp" => s.aero.clamp = flag(key, v)?,
         "aero.osc_through_zero" => s.aero.osc_through_zero = flag(key, v)?,
         "initial.type" => {
-            let (alpha, v0, heading) = match s.initial {
-                InitialCondition::Launch {
-                    alpha_deg,
-                    v_fps,
-                    heading_deg,
-                    ..
-                }
-                | InitialCondition::Entry {
-                    alpha_deg,
-                    v_fps,
-                    heading_deg,
-                } => (alpha_deg, v_fps, heading_deg),
+            let (alpha, v0, heading) = {
+                let (a, v, h) = s.initial.common_mut();
+                (*a, *v, *h)
             };
             s.initial = match v {
                 AxisValue::Text(t) if t == "entry" => InitialCondition::Entry {
@@ -550,17 +541,7 @@ pub fn apply(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(
         }
         "initial.alpha_deg" | "initial.v_fps" | "initial.heading_deg" => {
             let x = num(key, v)?;
-            let (InitialCondition::Launch {
-                alpha_deg,
-                v_fps,
-                heading_deg,
-                ..
-            }
-            | InitialCondition::Entry {
-                alpha_deg,
-                v_fps,
-                heading_deg,
-            }) = &mut s.initial;
+            let (alpha_deg, v_fps, heading_deg) = s.initial.common_mut();
             match key {
                 "initial.alpha_deg" => *alpha_deg = x,
                 "initial.v_fps" => {
