@@ -33,6 +33,15 @@ impl Method {
         Method::Rbo,
     ];
 
+    /// The methods the thesis compared in simulation (RBO is not viable for general motion).
+    pub const THESIS: [Method; 5] = [
+        Method::Dir,
+        Method::Hykal,
+        Method::Kal2d,
+        Method::Exrr,
+        Method::Foo,
+    ];
+
     pub fn name(self) -> &'static str {
         match self {
             Method::Dir => "dir",

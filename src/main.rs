@@ -189,13 +189,40 @@ struct SynthArgs {
     seed: u64,
 }
 
+/// A measured run and how to reduce it (reduce, match, discover).
 #[derive(Args)]
-struct ReduceArgs {
+struct MeasuredRunArg {
     /// A run directory (measured.csv, run.toml).
     run_dir: PathBuf,
-    /// Fourier low-pass cutoff, Hz.
+    /// Fourier low-pass cutoff of the reduction, Hz.
     #[arg(long, default_value_t = spinx::measure::ReduceOptions::default().cutoff_hz)]
     cutoff_hz: f64,
+}
+
+impl MeasuredRunArg {
+    /// Loads the run and reduces it (thesis Appendix A).
+    fn load_reduced(&self) -> Result<(spinx::measure::Run, Vec<spinx::measure::Reduced>)> {
+        let run = spinx::measure::Run::load(&self.run_dir)?;
+        let nyquist = run.info.sample_rate_hz / 2.0;
+        if !(self.cutoff_hz > 0.0 && self.cutoff_hz < nyquist) {
+            bail!(
+                "--cutoff-hz {}: must lie between 0 and the Nyquist frequency {nyquist} Hz",
+                self.cutoff_hz
+            );
+        }
+        let opts = spinx::measure::ReduceOptions {
+            cutoff_hz: self.cutoff_hz,
+            ..Default::default()
+        };
+        let rows = spinx::measure::reduce(&run, &opts)?;
+        Ok((run, rows))
+    }
+}
+
+#[derive(Args)]
+struct ReduceArgs {
+    #[command(flatten)]
+    measured: MeasuredRunArg,
     /// Output CSV (default RUN_DIR/reduced.csv).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -203,16 +230,13 @@ struct ReduceArgs {
 
 #[derive(Args)]
 struct MatchArgs {
-    /// A run directory (measured.csv, run.toml).
-    run_dir: PathBuf,
+    #[command(flatten)]
+    measured: MeasuredRunArg,
     #[command(flatten)]
     db: DbArg,
     /// Only this method (default: DIR, HY-KAL, 2D-KAL, EXRR, FOO).
     #[arg(long)]
     method: Option<Method>,
-    /// Fourier low-pass cutoff of the reduction, Hz.
-    #[arg(long, default_value_t = spinx::measure::ReduceOptions::default().cutoff_hz)]
-    cutoff_hz: f64,
     /// Where to write match.json and the plots (default RUN_DIR/match).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -220,16 +244,13 @@ struct MatchArgs {
 
 #[derive(Args)]
 struct DiscoverArgs {
-    /// A run directory (measured.csv, run.toml).
-    run_dir: PathBuf,
+    #[command(flatten)]
+    measured: MeasuredRunArg,
     #[command(flatten)]
     db: DbArg,
     /// Baseline blending method (default: the one `match` ranks best on this run).
     #[arg(long)]
     method: Option<Method>,
-    /// Fourier low-pass cutoff of the reduction, Hz.
-    #[arg(long, default_value_t = spinx::measure::ReduceOptions::default().cutoff_hz)]
-    cutoff_hz: f64,
     /// Output directory (default RUN_DIR/discover).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -583,14 +604,12 @@ fn run(a: RunArgs) -> Result<()> {
             results[p] = Some(r);
         }
     }
-    let results: Vec<Result<(RunSpec, sim::RunResult)>> = jobs
-        .into_iter()
-        .zip(results)
-        .map(|((_, spec), r)| Ok((spec, r.expect("every job simulated"))))
-        .collect();
     let mut rows = Vec::new();
-    for r in results {
-        let (spec, result) = r?;
+    for ((_, spec), result) in jobs.into_iter().zip(results) {
+        // Every job belongs to one database group above, so every slot was filled.
+        let Some(result) = result else {
+            bail!("{}: not simulated", spec.name);
+        };
         if let Some(dir) = &a.history {
             let file = dir.join(format!("{}.csv", spec.name.replace('/', "_")));
             spinx::output::write_atomic(&file, |w| {
@@ -858,20 +877,10 @@ fn synth(a: SynthArgs) -> Result<()> {
 }
 
 fn reduce(a: ReduceArgs) -> Result<()> {
-    let run = spinx::measure::Run::load(&a.run_dir)?;
-    let opts = spinx::measure::ReduceOptions {
-        cutoff_hz: a.cutoff_hz,
-        ..Default::default()
-    };
-    if !(opts.cutoff_hz > 0.0 && opts.cutoff_hz < run.info.sample_rate_hz / 2.0) {
-        bail!(
-            "--cutoff-hz {}: must lie between 0 and the Nyquist frequency {} Hz",
-            opts.cutoff_hz,
-            run.info.sample_rate_hz / 2.0
-        );
-    }
-    let rows = spinx::measure::reduce(&run, &opts)?;
-    let out = a.out.unwrap_or_else(|| a.run_dir.join("reduced.csv"));
+    let (_, rows) = a.measured.load_reduced()?;
+    let out = a
+        .out
+        .unwrap_or_else(|| a.measured.run_dir.join("reduced.csv"));
     spinx::measure::write_reduced(&out, &rows)?;
     println!("wrote {} ({} samples)", out.display(), rows.len());
     Ok(())
@@ -879,25 +888,14 @@ fn reduce(a: ReduceArgs) -> Result<()> {
 
 fn match_run(a: MatchArgs) -> Result<()> {
     use spinx::matching;
-    let run = spinx::measure::Run::load(&a.run_dir)?;
+    let (run, rows) = a.measured.load_reduced()?;
     let db = load_db(a.db.db.as_deref())?;
-    let opts = spinx::measure::ReduceOptions {
-        cutoff_hz: a.cutoff_hz,
-        ..Default::default()
-    };
-    let rows = spinx::measure::reduce(&run, &opts)?;
     let methods: Vec<Method> = match a.method {
         Some(m) => vec![m],
-        None => vec![
-            Method::Dir,
-            Method::Hykal,
-            Method::Kal2d,
-            Method::Exrr,
-            Method::Foo,
-        ],
+        None => Method::THESIS.to_vec(),
     };
     let ranked = matching::match_methods(&db, &run, &rows, &methods)?;
-    let out = a.out.unwrap_or_else(|| a.run_dir.join("match"));
+    let out = a.out.unwrap_or_else(|| a.measured.run_dir.join("match"));
     println!(
         "{:<8} {}  {:>9}",
         "method",
@@ -950,23 +948,12 @@ fn match_run(a: MatchArgs) -> Result<()> {
 }
 
 fn discover_run(a: DiscoverArgs) -> Result<()> {
-    let run = spinx::measure::Run::load(&a.run_dir)?;
+    let (run, rows) = a.measured.load_reduced()?;
     let db = load_db(a.db.db.as_deref())?;
-    let opts = spinx::measure::ReduceOptions {
-        cutoff_hz: a.cutoff_hz,
-        ..Default::default()
-    };
-    let rows = spinx::measure::reduce(&run, &opts)?;
     let method = match a.method {
         Some(m) => m,
         None => {
-            let methods = [
-                Method::Dir,
-                Method::Hykal,
-                Method::Kal2d,
-                Method::Exrr,
-                Method::Foo,
-            ];
+            let methods = Method::THESIS;
             let ranked = spinx::matching::match_methods(&db, &run, &rows, &methods)?;
             println!(
                 "baseline: {} (best of {} by coefficient matching, mean RMS {:.4})",
@@ -979,7 +966,7 @@ fn discover_run(a: DiscoverArgs) -> Result<()> {
     };
     let crit = spinx::discover::Criterion::default();
     let d = spinx::discover::discover(&db, &run, &rows, method, &crit)?;
-    let out = a.out.unwrap_or_else(|| a.run_dir.join("discover"));
+    let out = a.out.unwrap_or_else(|| a.measured.run_dir.join("discover"));
     spinx::discover::write_report(&out, &db, &run, &rows, &d, &crit)?;
     println!(
         "missing effect: {}{}",

@@ -272,17 +272,14 @@ fn short(mode: &str) -> &'static str {
     }
 }
 
-const METHODS: [&str; 5] = ["dir", "hykal", "kal2d", "exrr", "foo"];
+/// The methods of the thesis table, by the names the results CSV uses.
+fn methods() -> [&'static str; 5] {
+    crate::blending::Method::THESIS.map(crate::blending::Method::name)
+}
 
 fn method_label(m: &str) -> &'static str {
-    match m {
-        "dir" => "DIR",
-        "hykal" => "HY-KAL",
-        "kal2d" => "2D-KAL",
-        "exrr" => "EXRR",
-        "foo" => "FOO",
-        _ => "?",
-    }
+    m.parse::<crate::blending::Method>()
+        .map_or("?", crate::blending::Method::label)
 }
 
 /// The thesis' Figures 4.60-4.71 as tables: per run and method, the mean over the entries
@@ -313,11 +310,11 @@ fn thesis_summary(results: &Path, runs: usize) -> Result<String> {
     );
     // Modes.
     let _ = writeln!(s, "## Modes reached (of four launches)\n");
-    let _ = writeln!(s, "| run | {} |", METHODS.map(method_label).join(" | "));
-    let _ = writeln!(s, "|---|{}", "---|".repeat(METHODS.len()));
+    let _ = writeln!(s, "| run | {} |", methods().map(method_label).join(" | "));
+    let _ = writeln!(s, "|---|{}", "---|".repeat(methods().len()));
     for c in &cases {
         let mut line = format!("| {c} |");
-        for m in METHODS {
+        for m in methods() {
             let mut counts: BTreeMap<&str, usize> = BTreeMap::new();
             for r in rows.iter().filter(|r| case(r) == *c && r["method"] == m) {
                 *counts.entry(short(&r["mode"])).or_default() += 1;
@@ -374,13 +371,13 @@ fn thesis_summary(results: &Path, runs: usize) -> Result<String> {
     let mut spreads = Vec::new();
     for (col, title, prec) in chars {
         let _ = writeln!(s, "\n## {title}\n");
-        let _ = writeln!(s, "| run | {} |", METHODS.map(method_label).join(" | "));
-        let _ = writeln!(s, "|---|{}", "---|".repeat(METHODS.len()));
+        let _ = writeln!(s, "| run | {} |", methods().map(method_label).join(" | "));
+        let _ = writeln!(s, "|---|{}", "---|".repeat(methods().len()));
         let mut run_spreads = Vec::new();
         for c in &cases {
             let mut line = format!("| {c} |");
             let mut per_method = Vec::new();
-            for m in METHODS {
+            for m in methods() {
                 let v: Vec<f64> = rows
                     .iter()
                     .filter(|r| case(r) == *c && r["method"] == m && is_spin(&r["mode"]))
