@@ -123,20 +123,51 @@ pub fn simulate(
     steps_per_dispatch: u32,
     notice: &mut dyn FnMut(&str),
 ) -> Result<Vec<RunResult>> {
-    match backend {
-        Backend::Cpu => simulate_cpu(db, specs, 0),
-        Backend::Gpu(ctx) => {
-            let attempt = ctx
-                .upload(db)
-                .and_then(|t| ctx.simulate(&t, specs, steps_per_dispatch));
-            match attempt {
-                Ok(r) => Ok(r),
-                Err(e) => {
-                    notice(&format!(
-                        "{e}; running all {} runs on the CPU instead",
-                        specs.len()
-                    ));
-                    simulate_cpu(db, specs, 0)
+    Simulator::new(backend, db).simulate(specs, steps_per_dispatch, notice)
+}
+
+/// A backend bound to one database for many calls (a sweep's batches): the tables go to the
+/// device once, not once per batch.
+pub struct Simulator<'a> {
+    backend: &'a Backend,
+    db: &'a Database,
+    tables: Option<std::result::Result<crate::gpu::GpuTables, crate::gpu::GpuError>>,
+}
+
+impl<'a> Simulator<'a> {
+    pub fn new(backend: &'a Backend, db: &'a Database) -> Self {
+        Simulator {
+            backend,
+            db,
+            tables: None,
+        }
+    }
+
+    /// As [`simulate`], reusing the uploaded tables.
+    pub fn simulate(
+        &mut self,
+        specs: &[RunSpec],
+        steps_per_dispatch: u32,
+        notice: &mut dyn FnMut(&str),
+    ) -> Result<Vec<RunResult>> {
+        let db = self.db;
+        match self.backend {
+            Backend::Cpu => simulate_cpu(db, specs, 0),
+            Backend::Gpu(ctx) => {
+                let tables = self.tables.get_or_insert_with(|| ctx.upload(db));
+                let attempt = match tables {
+                    Ok(t) => ctx.simulate(t, specs, steps_per_dispatch),
+                    Err(e) => Err(e.clone()),
+                };
+                match attempt {
+                    Ok(r) => Ok(r),
+                    Err(e) => {
+                        notice(&format!(
+                            "{e}; running all {} runs on the CPU instead",
+                            specs.len()
+                        ));
+                        simulate_cpu(db, specs, 0)
+                    }
                 }
             }
         }

@@ -458,11 +458,11 @@ pub fn run_sweep(job: &SweepJob, notice: &mut dyn FnMut(&str)) -> Result<Summary
             owned.len()
         ));
     }
+    let mut simulator = crate::backend::Simulator::new(job.backend, job.db);
     for b in todo {
         let runs = plan.batch_runs(b);
         let specs: Vec<crate::sim::RunSpec> = runs.iter().map(|r| r.spec.clone()).collect();
-        let results =
-            crate::backend::simulate(job.backend, job.db, &specs, job.steps_per_dispatch, notice)?;
+        let results = simulator.simulate(&specs, job.steps_per_dispatch, notice)?;
         let rows: Vec<Vec<String>> = runs.iter().zip(&results).map(|(r, x)| row(r, x)).collect();
         write_batch(job.out, b, &header, &rows)?;
         bar.inc(runs.len() as u64);
