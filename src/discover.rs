@@ -4,14 +4,18 @@
 //!
 //! Every catalog effect is linear in its parameters near the model, so each gives a regressor
 //! matrix over the six axes (`regressors`); all are fitted by weighted least squares to the
-//! same residuals. The criterion is the partial F statistic of each effect against the
-//! baseline, F = ((RSS0 - RSS1)/p) / (RSS1/(n - p)), on samples decimated to 10 Hz (the
-//! reduced coefficients are smooth, so neighbouring samples are not independent). Among the
-//! effects whose F exceeds the threshold and that remove a stated share of the residual, the
-//! one with the lowest predicted squared error (as in stepwise regression for aircraft system
-//! identification) is named; with none, `none`. Axis weights are 1 / (RMS of the axis' residual)^2, so each
-//! axis counts alike whatever the size of its coefficient. A tether must explain CX and Cm
-//! with one force: when the forces CX alone and Cm alone imply disagree, it is rejected.
+//! same residuals. The model and the regressors go through the reduction's low-pass first,
+//! so that they are compared with the measured coefficients like with like. The criterion is
+//! the partial F statistic of each effect against the baseline,
+//! F = ((RSS0 - RSS1)/p) / (RSS1/(n_eff - p)), on samples decimated to 10 Hz, with n_eff the
+//! observations left once the serial correlation of the residuals is allowed for (a held
+//! pitot error, say, stays the same for a second); an effect is significant when F exceeds
+//! the F distribution's quantile at the stated significance. Among the significant effects
+//! that also remove a stated share of the residual, the one with the lowest predicted squared
+//! error (as in stepwise regression for aircraft system identification) is named; with none,
+//! `none`. Axis weights are 1 / (RMS of the axis' residual)^2, so each axis counts alike
+//! whatever the size of its coefficient. A tether must explain CX and Cm with one force: when
+//! the forces CX alone and Cm alone imply disagree, it is rejected.
 
 // Index loops over the six axes of parallel arrays read clearest as they are.
 #![allow(clippy::needless_range_loop)]
@@ -24,7 +28,8 @@ use crate::database::Database;
 use crate::effects::{Effects, StaticAsymmetry, Tether};
 use crate::error::{Error, Result};
 use crate::matching::rms_per_axis;
-use crate::measure::{Reduced, Run};
+use crate::measure::{Reduced, Run, fourier_lowpass};
+use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
 /// The catalog, in the order reports list it.
 pub const CATALOG: [&str; 8] = [
@@ -46,8 +51,10 @@ pub const BODY: [&str; 6] = ["CX", "CY", "CZ", "Cl", "Cm", "Cn"];
 pub struct Criterion {
     /// Decimation of the samples before the F test (150 Hz / 15 = 10 Hz). 15.
     pub decimate: usize,
-    /// Smallest F statistic that names an effect. 30.
-    pub f_threshold: f64,
+    /// Significance level of the partial F test, per candidate. 0.001 (with eight
+    /// candidates, a false alarm on data without an effect in fewer than 1 in 100 runs if
+    /// the effective sample size is right).
+    pub significance: f64,
     /// Smallest share of the weighted residual an effect must remove. 0.05 (on the seeded
     /// campaign no false alarm on `none`, which never exceeds 1%).
     pub min_reduction: f64,
@@ -64,7 +71,7 @@ impl Default for Criterion {
     fn default() -> Self {
         Criterion {
             decimate: 15,
-            f_threshold: 30.0,
+            significance: 0.001,
             min_reduction: 0.05,
             tether_arm_ft: 0.42,
             tether_consistency: 0.3,
@@ -85,16 +92,31 @@ pub fn format_parameters(p: &[(String, f64)]) -> String {
 #[derive(Debug, Clone, Serialize)]
 pub struct Candidate {
     pub effect: String,
-    /// F statistic (the score).
+    /// Partial F statistic against the baseline (the score).
     pub score: f64,
+    /// Its critical value: the F distribution's (1 - significance) quantile with p and
+    /// (effective observations - p) degrees of freedom.
+    pub threshold: f64,
+    /// Observations after allowing for the residuals' serial correlation (of 6 n).
+    pub effective_observations: f64,
     /// Share of the weighted residual sum of squares it removes.
     pub reduction: f64,
-    /// Predicted squared error (weighted) with this effect: RSS/n + 2 sigma^2 p / n, sigma^2
-    /// from the baseline; the acceptable candidate with the lowest names the effect.
+    /// Predicted squared error (weighted) with this effect: RSS/n + 2 sigma^2 p / n_eff,
+    /// sigma^2 from the baseline, n_eff the effective observations; the acceptable candidate
+    /// with the lowest names the effect.
     pub pse: f64,
     pub parameters: Vec<(String, f64)>,
     /// Why it cannot be the answer, if it cannot.
     pub rejected: Option<String>,
+}
+
+impl Candidate {
+    /// Can it be the answer: not rejected, significant, and removing enough of the residual.
+    pub fn accepted(&self, crit: &Criterion) -> bool {
+        self.rejected.is_none()
+            && self.score > self.threshold
+            && self.reduction > crit.min_reduction
+    }
 }
 
 /// The outcome.
@@ -103,7 +125,10 @@ pub struct Discovery {
     pub method: Method,
     pub effect: String,
     pub parameters: Vec<(String, f64)>,
+    /// F of the named effect and its critical value (for `none`: of the most significant
+    /// candidate that was not rejected).
     pub criterion_value: f64,
+    pub criterion_threshold: f64,
     pub ranking: Vec<Candidate>,
     /// Per body axis RMS of measured minus model, before and after adding the effect.
     pub rms_before: [f64; 6],
@@ -289,31 +314,129 @@ fn fit(cols: &[Vec<[f64; 6]>], res: &[[f64; 6]], w: &[f64; 6], axes: &[usize]) -
     (theta, rss)
 }
 
-/// Runs the discovery on `rows` (the reduced run) with `method` as the baseline.
+/// Each axis' series of `v` through the reduction's low-pass.
+fn lowpass6(v: &[[f64; 6]], rate_hz: f64, cutoff_hz: f64) -> Vec<[f64; 6]> {
+    let mut out = vec![[0.0; 6]; v.len()];
+    for k in 0..6 {
+        let s: Vec<f64> = v.iter().map(|x| x[k]).collect();
+        if s.iter().all(|x| *x == 0.0) {
+            continue;
+        }
+        for (o, f) in out.iter_mut().zip(fourier_lowpass(&s, rate_hz, cutoff_hz)) {
+            o[k] = f;
+        }
+    }
+    out
+}
+
+/// Effective number of independent observations in weighted residuals `e` (six axes):
+/// per axis n / (1 + 2 sum of the lag autocorrelations), the sum over the initial run of
+/// positive lags (Geyer's initial positive sequence), then summed over the axes.
+pub fn effective_count(e: &[[f64; 6]]) -> f64 {
+    let n = e.len();
+    let mut total = 0.0;
+    for k in 0..6 {
+        let var: f64 = e.iter().map(|x| x[k] * x[k]).sum();
+        if var <= 0.0 {
+            continue;
+        }
+        let mut tau = 1.0;
+        for lag in 1..n / 4 {
+            let rho: f64 = (0..n - lag).map(|i| e[i][k] * e[i + lag][k]).sum::<f64>() / var;
+            if rho <= 0.0 {
+                break;
+            }
+            tau += 2.0 * rho;
+        }
+        total += n as f64 / tau;
+    }
+    total
+}
+
+/// The partial F test of a fit against a nested one: (F, critical F at `significance`,
+/// effective observations). `rss0`, `rss1`: weighted residual sums of squares without and
+/// with the `p` extra parameters; `e1`: the weighted residuals with them, whose serial
+/// correlation sets the effective number of observations.
+fn partial_f(
+    rss0: f64,
+    rss1: f64,
+    p: usize,
+    e1: &[[f64; 6]],
+    significance: f64,
+) -> (f64, f64, f64) {
+    let nobs = 6.0 * e1.len() as f64;
+    let neff = effective_count(e1).clamp(p as f64 + 2.0, nobs);
+    let f = ((rss0 - rss1) / p as f64) / (rss1 / (neff - p as f64)).max(1e-300);
+    let fcrit = FisherSnedecor::new(p as f64, neff - p as f64)
+        .map_or(f64::INFINITY, |d| d.inverse_cdf(1.0 - significance));
+    (f, fcrit, neff)
+}
+
+/// Weighted residuals after subtracting the fitted correction.
+fn weighted_after(
+    res: &[[f64; 6]],
+    cols: &[Vec<[f64; 6]>],
+    theta: &[f64],
+    w: &[f64; 6],
+) -> Vec<[f64; 6]> {
+    res.iter()
+        .enumerate()
+        .map(|(i, r)| {
+            [0, 1, 2, 3, 4, 5].map(|k| {
+                let c: f64 = (0..theta.len()).map(|j| theta[j] * cols[j][i][k]).sum();
+                w[k].sqrt() * (r[k] - c)
+            })
+        })
+        .collect()
+}
+
+/// Runs the discovery on `rows` (the reduced run, reduced with a low-pass at `cutoff_hz`)
+/// with `method` as the baseline.
 pub fn discover(
     db: &Database,
     run: &Run,
     rows: &[Reduced],
     method: Method,
+    cutoff_hz: f64,
     crit: &Criterion,
 ) -> Result<Discovery> {
     let info = &run.info;
+    let rate = info.sample_rate_hz;
     let options = AeroOptions {
         method,
         ..AeroOptions::default()
     };
     let base = AeroModel::new(db, options, info.controls, &info.airframe())?;
-    let samples: Vec<Sample> = rows
+    // Every sample, for the filter; the model (and below each regressor) goes through the
+    // reduction's low-pass, so that it is compared with the measurement like with like: the
+    // cutoff removes real content from the measured accelerations, and filtering both sides
+    // of a linear regression alike leaves its parameters unchanged.
+    let all: Vec<Sample> = rows
         .iter()
-        .filter(|r| r.t_s >= crit.skip_s)
+        .map(|r| Sample {
+            res: [0.0; 6],
+            qs: 0.5 * info.air.rho_slug_ft3 * r.v_fps * r.v_fps * info.geometry.s_ft2,
+            r: *r,
+        })
+        .collect();
+    let model = lowpass6(
+        &all.iter()
+            .map(|s| model_coeffs(&base, &s.r))
+            .collect::<Vec<_>>(),
+        rate,
+        cutoff_hz,
+    );
+    let keep: Vec<usize> = (0..rows.len())
+        .filter(|&i| rows[i].t_s >= crit.skip_s)
         .step_by(crit.decimate.max(1))
-        .map(|r| {
-            let m = model_coeffs(&base, r);
-            let got = r.coeffs();
+        .collect();
+    let samples: Vec<Sample> = keep
+        .iter()
+        .map(|&i| {
+            let got = rows[i].coeffs();
             Sample {
-                res: [0, 1, 2, 3, 4, 5].map(|k| got[k] - m[k]),
-                qs: 0.5 * info.air.rho_slug_ft3 * r.v_fps * r.v_fps * info.geometry.s_ft2,
-                r: *r,
+                res: [0, 1, 2, 3, 4, 5].map(|k| got[k] - model[i][k]),
+                ..all[i]
             }
         })
         .collect();
@@ -327,7 +450,7 @@ pub fn discover(
     // Axis weights from the residual's scale (so each axis counts alike).
     let rms_before = rms_per_axis(&res);
     let w = rms_before.map(|x| 1.0 / x.max(1e-9).powi(2));
-    let all = [0, 1, 2, 3, 4, 5];
+    let all_axes = [0, 1, 2, 3, 4, 5];
     let rss0: f64 = res
         .iter()
         .map(|r| (0..6).map(|k| w[k] * r[k] * r[k]).sum::<f64>())
@@ -336,10 +459,35 @@ pub fn discover(
     let mut ranking = Vec::new();
     let mut fits = Vec::new();
     for effect in CATALOG {
-        let (names, cols) = regressors(effect, db, run, options, &samples, crit.tether_arm_ft)?;
-        let (theta, rss1) = fit(&cols, &res, &w, &all);
-        let p = names.len() as f64;
-        let f = ((rss0 - rss1) / p) / (rss1 / (nobs - p)).max(1e-300);
+        let (mut names, cols) = regressors(effect, db, run, options, &all, crit.tether_arm_ft)?;
+        // The regressors through the same filter, at the kept samples.
+        let mut cols: Columns = cols
+            .iter()
+            .map(|c| {
+                let f = lowpass6(c, rate, cutoff_hz);
+                keep.iter().map(|&i| f[i]).collect()
+            })
+            .collect();
+        let (mut theta, mut rss1) = fit(&cols, &res, &w, &all_axes);
+        if effect == "static_asymmetry" {
+            // Stepwise: the offsets first; the alpha terms only if they are significant
+            // in turn (a spin spans a narrow alpha band, which they would otherwise overfit).
+            let offsets: Vec<usize> = (0..names.len())
+                .filter(|j| names[*j].ends_with('0'))
+                .collect();
+            let c0: Columns = offsets.iter().map(|&j| cols[j].clone()).collect();
+            let (t0, r0) = fit(&c0, &res, &w, &all_axes);
+            let e1 = weighted_after(&res, &cols, &theta, &w);
+            let (f, fcrit, _) = partial_f(r0, rss1, cols.len() - c0.len(), &e1, crit.significance);
+            if f <= fcrit {
+                names = offsets.iter().map(|&j| names[j].clone()).collect();
+                cols = c0;
+                (theta, rss1) = (t0, r0);
+            }
+        }
+        let p = names.len();
+        let e1 = weighted_after(&res, &cols, &theta, &w);
+        let (f, fcrit, neff) = partial_f(rss0, rss1, p, &e1, crit.significance);
         let reduction = (rss0 - rss1) / rss0.max(1e-300);
         let mut rejected = None;
         if effect == "tether" {
@@ -366,117 +514,120 @@ pub fn discover(
         ranking.push(Candidate {
             effect: effect.to_owned(),
             score: f,
+            threshold: fcrit,
+            effective_observations: neff,
             reduction,
-            pse: rss1 / nobs + 2.0 * (rss0 / nobs) * p / nobs,
+            pse: rss1 / nobs + 2.0 * (rss0 / nobs) * p as f64 / neff,
             parameters: parameters.clone(),
             rejected,
         });
         fits.push((effect, cols, theta));
     }
-    ranking.sort_by(|a, b| b.score.total_cmp(&a.score));
+    // Ranked by predicted squared error, the selection measure.
+    ranking.sort_by(|a, b| a.pse.total_cmp(&b.pse));
     // Among the effects that pass the F test and the floor, the lowest predicted squared
     // error: it weighs explained residual against parameters, so a many-parameter effect that
     // explains much beats a one-parameter effect that explains little.
-    let best = ranking
+    let best = ranking.iter().find(|c| c.accepted(crit));
+    let strongest = ranking
         .iter()
-        .filter(|c| {
-            c.rejected.is_none() && c.score > crit.f_threshold && c.reduction > crit.min_reduction
-        })
-        .min_by(|a, b| a.pse.total_cmp(&b.pse));
-    let (effect, parameters, criterion_value, rms_after, overlay, correction) = match best {
-        None => (
-            "none".to_owned(),
-            Vec::new(),
-            ranking
-                .iter()
-                .find(|c| c.rejected.is_none())
-                .map_or(0.0, |c| c.score),
-            rms_before,
-            Effects::default(),
-            vec![[0.0; 6]; n],
-        ),
-        Some(c) => {
-            let (_, cols, theta) = fits
-                .iter()
-                .find(|(e, _, _)| *e == c.effect)
-                .expect("fitted");
-            let correction: Vec<[f64; 6]> = (0..n)
-                .map(|i| {
-                    [0, 1, 2, 3, 4, 5].map(|k| {
-                        (0..theta.len())
-                            .map(|j| theta[j] * cols[j][i][k])
-                            .sum::<f64>()
-                    })
-                })
-                .collect();
-            let after: Vec<[f64; 6]> = res
-                .iter()
-                .zip(&correction)
-                .map(|(r, c)| [0, 1, 2, 3, 4, 5].map(|k| r[k] - c[k]))
-                .collect();
-            let get = |name: &str| {
-                c.parameters
+        .filter(|c| c.rejected.is_none())
+        .max_by(|a, b| (a.score / a.threshold).total_cmp(&(b.score / b.threshold)));
+    let (effect, parameters, criterion_value, criterion_threshold, rms_after, overlay, correction) =
+        match best {
+            None => (
+                "none".to_owned(),
+                Vec::new(),
+                strongest.map_or(0.0, |c| c.score),
+                strongest.map_or(f64::INFINITY, |c| c.threshold),
+                rms_before,
+                Effects::default(),
+                vec![[0.0; 6]; n],
+            ),
+            Some(c) => {
+                let (_, cols, theta) = fits
                     .iter()
-                    .find(|(n, _)| n == name)
-                    .map_or(0.0, |x| x.1)
-            };
-            let overlay = match c.effect.as_str() {
-                "tether" => Effects {
-                    tether: Some(Tether {
-                        rearward_lb: get("rearward_lb"),
-                        down_lb: get("down_lb"),
-                        arm_ft: crit.tether_arm_ft,
-                    }),
-                    ..Default::default()
-                },
-                "aileron_effectiveness" => Effects {
-                    aileron_effectiveness: Some(get("factor")),
-                    ..Default::default()
-                },
-                "rudder_effectiveness" => Effects {
-                    rudder_effectiveness: Some(get("factor")),
-                    ..Default::default()
-                },
-                "elevator_effectiveness" => Effects {
-                    elevator_effectiveness: Some(get("factor")),
-                    ..Default::default()
-                },
-                "rate_damping" => Effects {
-                    rate_damping: Some(get("factor")),
-                    ..Default::default()
-                },
-                "rotary_scale" => Effects {
-                    rotary_scale: Some(get("factor")),
-                    ..Default::default()
-                },
-                "ixz" => Effects {
-                    ixz: Some(get("ixz_slug_ft2")),
-                    ..Default::default()
-                },
-                _ => Effects {
-                    static_asymmetry: Some(StaticAsymmetry {
-                        cy: [get("cy0"), get("cy1"), get("cy2")],
-                        cl: [get("cl0"), get("cl1"), get("cl2")],
-                        cn: [get("cn0"), get("cn1"), get("cn2")],
-                    }),
-                    ..Default::default()
-                },
-            };
-            (
-                c.effect.clone(),
-                c.parameters.clone(),
-                c.score,
-                rms_per_axis(&after),
-                overlay,
-                correction,
-            )
-        }
-    };
+                    .find(|(e, _, _)| *e == c.effect)
+                    .expect("fitted");
+                let correction: Vec<[f64; 6]> = (0..n)
+                    .map(|i| {
+                        [0, 1, 2, 3, 4, 5].map(|k| {
+                            (0..theta.len())
+                                .map(|j| theta[j] * cols[j][i][k])
+                                .sum::<f64>()
+                        })
+                    })
+                    .collect();
+                let after: Vec<[f64; 6]> = res
+                    .iter()
+                    .zip(&correction)
+                    .map(|(r, c)| [0, 1, 2, 3, 4, 5].map(|k| r[k] - c[k]))
+                    .collect();
+                let get = |name: &str| {
+                    c.parameters
+                        .iter()
+                        .find(|(n, _)| n == name)
+                        .map_or(0.0, |x| x.1)
+                };
+                let overlay = match c.effect.as_str() {
+                    "tether" => Effects {
+                        tether: Some(Tether {
+                            rearward_lb: get("rearward_lb"),
+                            down_lb: get("down_lb"),
+                            arm_ft: crit.tether_arm_ft,
+                        }),
+                        ..Default::default()
+                    },
+                    "aileron_effectiveness" => Effects {
+                        aileron_effectiveness: Some(get("factor")),
+                        ..Default::default()
+                    },
+                    "rudder_effectiveness" => Effects {
+                        rudder_effectiveness: Some(get("factor")),
+                        ..Default::default()
+                    },
+                    "elevator_effectiveness" => Effects {
+                        elevator_effectiveness: Some(get("factor")),
+                        ..Default::default()
+                    },
+                    "rate_damping" => Effects {
+                        rate_damping: Some(get("factor")),
+                        ..Default::default()
+                    },
+                    "rotary_scale" => Effects {
+                        rotary_scale: Some(get("factor")),
+                        ..Default::default()
+                    },
+                    "ixz" => Effects {
+                        ixz: Some(get("ixz_slug_ft2")),
+                        ..Default::default()
+                    },
+                    _ => Effects {
+                        static_asymmetry: Some(StaticAsymmetry {
+                            cy: [get("cy0"), get("cy1"), get("cy2")],
+                            cl: [get("cl0"), get("cl1"), get("cl2")],
+                            cn: [get("cn0"), get("cn1"), get("cn2")],
+                        }),
+                        ..Default::default()
+                    },
+                };
+                (
+                    c.effect.clone(),
+                    c.parameters.clone(),
+                    c.score,
+                    c.threshold,
+                    rms_per_axis(&after),
+                    overlay,
+                    correction,
+                )
+            }
+        };
     Ok(Discovery {
         method,
         effect,
         parameters,
         criterion_value,
+        criterion_threshold,
         ranking,
         rms_before,
         rms_after,
@@ -599,12 +750,15 @@ pub fn write_report(
         "effect": d.effect,
         "parameters": params,
         "criterion": {
-            "name": format!("partial F of the effect against the baseline, six body axes weighted by their residual RMS, samples at {:.0} Hz; named when F > threshold and it removes more than {:.0}% of the weighted residual", run.info.sample_rate_hz / crit.decimate as f64, 100.0 * crit.min_reduction),
+            "name": format!("partial F of the effect against the baseline (model and regressors through the reduction's low-pass), six body axes weighted by their residual RMS, samples at {:.0} Hz, degrees of freedom from the effective observations; significant when F exceeds the F distribution's {} quantile; named: of the significant effects removing more than {:.0}% of the weighted residual, the lowest predicted squared error", run.info.sample_rate_hz / crit.decimate as f64, 1.0 - crit.significance, 100.0 * crit.min_reduction),
             "value": d.criterion_value,
-            "threshold": crit.f_threshold,
+            "threshold": d.criterion_threshold,
         },
         "ranking": d.ranking.iter().map(|c| serde_json::json!({
-            "effect": c.effect, "score": c.score, "reduction": c.reduction, "rejected": c.rejected,
+            "effect": c.effect, "score": c.score, "threshold": c.threshold,
+            "effective_observations": c.effective_observations, "reduction": c.reduction,
+            "pse": c.pse, "parameters": c.parameters.iter().map(|(k, v)| (k.clone(), serde_json::json!(v))).collect::<serde_json::Map<_, _>>(),
+            "rejected": c.rejected,
         })).collect::<Vec<_>>(),
         "rms_before": axes_obj(&before),
         "rms_after": axes_obj(&after),
@@ -676,20 +830,27 @@ pub fn write_report(
     );
     let _ = writeln!(
         md,
-        "Criterion: partial F against the baseline (threshold {}), value {:.1}.\n",
-        crit.f_threshold, d.criterion_value
+        "Criterion: partial F against the baseline at significance {} (critical value {:.1}), value {:.1}; \
+         of the significant effects removing more than {:.0}% of the residual, the lowest \
+         predicted squared error (PSE) is named.\n",
+        crit.significance,
+        d.criterion_threshold,
+        d.criterion_value,
+        100.0 * crit.min_reduction
     );
     let _ = writeln!(
         md,
-        "| effect | F | share of residual removed | note |\n|---|---|---|---|"
+        "| effect | F | critical F | share of residual removed | PSE | note |\n|---|---|---|---|---|---|"
     );
     for c in &d.ranking {
         let _ = writeln!(
             md,
-            "| {} | {:.1} | {:.0}% | {} |",
+            "| {} | {:.1} | {:.1} | {:.0}% | {:.4} | {} |",
             c.effect,
             c.score,
+            c.threshold,
             100.0 * c.reduction,
+            c.pse,
             c.rejected.clone().unwrap_or_default()
         );
     }

@@ -965,7 +965,7 @@ fn discover_run(a: DiscoverArgs) -> Result<()> {
         }
     };
     let crit = spinx::discover::Criterion::default();
-    let d = spinx::discover::discover(&db, &run, &rows, method, &crit)?;
+    let d = spinx::discover::discover(&db, &run, &rows, method, a.measured.cutoff_hz, &crit)?;
     let out = a.out.unwrap_or_else(|| a.measured.run_dir.join("discover"));
     spinx::discover::write_report(&out, &db, &run, &rows, &d, &crit)?;
     println!(
@@ -979,9 +979,10 @@ fn discover_run(a: DiscoverArgs) -> Result<()> {
     );
     for c in d.ranking.iter().take(4) {
         println!(
-            "  {:<24} F {:>9.1}  removes {:>5.1}%{}",
+            "  {:<24} F {:>9.1} (critical {:>5.1})  removes {:>5.1}%{}",
             c.effect,
             c.score,
+            c.threshold,
             100.0 * c.reduction,
             c.rejected
                 .as_ref()

@@ -41,7 +41,15 @@ fn run_discover(s: &RunSpec, noise: &SynthOptions) -> spinx::discover::Discovery
     measure::write_run(dir.path(), &info, &m).unwrap();
     let run = Run::load(dir.path()).unwrap();
     let rows = measure::reduce(&run, &ReduceOptions::default()).unwrap();
-    discover(db, &run, &rows, Method::Hykal, &Criterion::default()).unwrap()
+    discover(
+        db,
+        &run,
+        &rows,
+        Method::Hykal,
+        ReduceOptions::default().cutoff_hz,
+        &Criterion::default(),
+    )
+    .unwrap()
 }
 
 #[test]
@@ -413,7 +421,15 @@ fn recovery_rate_over_many_seeds() {
             measure::write_run(dir.path(), &info, &m).unwrap();
             let run = Run::load(dir.path()).unwrap();
             let rows = measure::reduce(&run, &ReduceOptions::default()).unwrap();
-            let d = discover(db, &run, &rows, Method::Hykal, &Criterion::default()).unwrap();
+            let d = discover(
+                db,
+                &run,
+                &rows,
+                Method::Hykal,
+                ReduceOptions::default().cutoff_hz,
+                &Criterion::default(),
+            )
+            .unwrap();
             *found.entry(d.effect.clone()).or_default() += 1;
             if d.effect == kind {
                 named += 1;
