@@ -181,6 +181,12 @@ struct SynthArgs {
     /// Seconds between pitot updates (the record is held in between).
     #[arg(long, default_value_t = 1.0)]
     pitot_period_s: f64,
+    /// Time constant with which the tunnel speed follows the operator's setting, s.
+    #[arg(long, default_value_t = spinx::measure::SynthOptions::default().tunnel_lag_s)]
+    tunnel_lag_s: f64,
+    /// The most the tunnel speed changes per second, ft/s^2.
+    #[arg(long, default_value_t = spinx::measure::SynthOptions::default().tunnel_max_accel_fps2)]
+    tunnel_max_accel_fps2: f64,
     /// No measurement noise at all.
     #[arg(long)]
     noise_free: bool,
@@ -849,19 +855,29 @@ fn synth(a: SynthArgs) -> Result<()> {
         );
     }
     let db = load_db(a.db.db.as_deref().or(sc.db.as_deref()))?;
-    let opts = if a.noise_free {
-        spinx::measure::SynthOptions {
-            seed: a.seed,
-            ..Default::default()
+    for (flag, v) in [
+        ("--tunnel-lag-s", a.tunnel_lag_s),
+        ("--tunnel-max-accel-fps2", a.tunnel_max_accel_fps2),
+    ] {
+        if !(v > 0.0 && v.is_finite()) {
+            bail!("{flag} {v}: must be positive");
         }
+    }
+    let tunnel = spinx::measure::SynthOptions {
+        tunnel_lag_s: a.tunnel_lag_s,
+        tunnel_max_accel_fps2: a.tunnel_max_accel_fps2,
+        seed: a.seed,
+        ..Default::default()
+    };
+    let opts = if a.noise_free {
+        tunnel
     } else {
         spinx::measure::SynthOptions {
             position_noise_ft: a.position_noise_ft,
             angle_noise_deg: a.angle_noise_deg,
             pitot_noise_fps: a.pitot_noise_fps,
             pitot_period_s: a.pitot_period_s,
-            seed: a.seed,
-            ..Default::default()
+            ..tunnel
         }
     };
     let (info, m, _) = spinx::measure::synthesize(&db, &sc.runs[0], &opts)?;

@@ -224,6 +224,12 @@ pub struct SynthOptions {
     pub pitot_period_s: f64,
     /// How often the operator adjusts the tunnel speed to hold the model's height, s.
     pub operator_period_s: f64,
+    /// Time constant with which the tunnel speed follows the operator's setting (the fan
+    /// and the air column do not change speed at once), s.
+    pub tunnel_lag_s: f64,
+    /// The most the tunnel speed changes per second, ft/s^2 (an assumption: 5, a sixth of g;
+    /// the operator does not jerk the model about).
+    pub tunnel_max_accel_fps2: f64,
     pub seed: u64,
 }
 
@@ -235,6 +241,8 @@ impl Default for SynthOptions {
             pitot_noise_fps: 0.0,
             pitot_period_s: 1.0,
             operator_period_s: 1.0,
+            tunnel_lag_s: 1.0,
+            tunnel_max_accel_fps2: 5.0,
             seed: 1,
         }
     }
@@ -260,50 +268,114 @@ impl Noise {
     }
 }
 
-/// Measures a simulated history (air-frame positions and Euler angles at the sample rate) as
-/// the tunnel would: the operator sets the tunnel speed to the model's recent descent rate
-/// (plus a correction back toward the starting height) every `operator_period_s`; positions
-/// are then relative to the tunnel; the pitot record is the tunnel speed with noise, held.
-pub fn measure(history: &[crate::sim::HistoryRow], opts: &SynthOptions) -> Measured {
+/// A flight in the tunnel: the air-frame history at every step, with the tunnel speed and
+/// how far the air has risen (the air frame's height above its start in the tunnel) at each.
+pub struct TunnelFlight {
+    pub history: Vec<crate::sim::HistoryRow>,
+    pub tunnel_fps: Vec<f64>,
+    pub rise_ft: Vec<f64>,
+}
+
+/// The loads on a body flying in the tunnel's air, in the air frame: the aerodynamics, and,
+/// while the tunnel speed changes, the apparent gravity of a frame that accelerates upward
+/// at dV_T/dt (m dV_T/dt along the earth's z, down).
+struct InTunnel<'a> {
+    aero: crate::dynamics::AeroLoads<'a>,
+    mass: f64,
+    rise_accel: f64,
+}
+
+impl crate::dynamics::Loads for InTunnel<'_> {
+    fn loads(&self, s: &State) -> ([f64; 3], [f64; 3]) {
+        let (mut f, m) = self.aero.loads(s);
+        let c = s.dcm();
+        for k in 0..3 {
+            f[k] += self.mass * self.rise_accel * c[k][2];
+        }
+        (f, m)
+    }
+}
+
+/// Flies `spec` in the tunnel. The tunnel (its walls, the cameras) is the inertial frame; the
+/// air rises at V_T(t). Every `operator_period_s` the operator sets the tunnel speed to the
+/// model's descent rate through the air over the last period plus a gentle pull back to the
+/// starting height; the tunnel speed follows the setting with the lag `tunnel_lag_s`, changing
+/// by at most `tunnel_max_accel_fps2`. The
+/// dynamics are integrated in the air frame (the model's aerodynamics see only air-relative
+/// motion) with the frame's acceleration as an apparent gravity, held over each step.
+pub fn fly_in_tunnel(
+    model: &crate::aero::AeroModel,
+    spec: &crate::sim::RunSpec,
+    opts: &SynthOptions,
+) -> Result<TunnelFlight> {
+    use crate::sim::HistoryRow;
+    let airframe = spec.effective_airframe();
+    let body = crate::dynamics::RigidBody::from_airframe(&airframe);
+    let mut aero = crate::dynamics::AeroLoads::new(model, &spec.airframe, spec.rho_slug_ft3);
+    aero.tether = spec.effects.tether;
+    let mut loads = InTunnel {
+        aero,
+        mass: airframe.mass.mass_slug(),
+        rise_accel: 0.0,
+    };
+    let (dt, b) = (spec.dt_s, spec.airframe.geometry.b_ft);
+    let op_steps = ((opts.operator_period_s / dt).round() as usize).max(1);
+    let mut s = spec.initial.state();
+    // The tunnel starts at the launch speed.
+    let mut vt = s.speed();
+    let mut setting = vt;
+    let mut rise = 0.0;
+    let mut flight = TunnelFlight {
+        history: vec![HistoryRow::of(0.0, &s, b)],
+        tunnel_fps: vec![vt],
+        rise_ft: vec![0.0],
+    };
+    let z0 = s.pos[2];
+    for i in 1..=spec.steps() {
+        let h = &flight.history;
+        if (i - 1) % op_steps == 0 && i > 1 {
+            let back = op_steps.min(i - 1);
+            let (now, then) = (&h[i - 1], &h[i - 1 - back]);
+            let rate = (now.z_ft - then.z_ft) / (now.t_s - then.t_s);
+            let height_error = (now.z_ft - rise) - z0;
+            setting = rate + 0.5 * height_error;
+        }
+        let amax = opts.tunnel_max_accel_fps2;
+        loads.rise_accel = ((setting - vt) / opts.tunnel_lag_s.max(dt)).clamp(-amax, amax);
+        s = crate::dynamics::rk4_step(&body, &loads, &s, dt);
+        let t = i as f64 * dt;
+        if let Some(why) = crate::sim::divergence(&s, &spec.thresholds) {
+            return Err(Error::Invalid(format!(
+                "{}: the simulation diverged ({why} at t = {t:.2} s)",
+                spec.name
+            )));
+        }
+        rise += vt * dt + 0.5 * loads.rise_accel * dt * dt;
+        vt += loads.rise_accel * dt;
+        flight.history.push(HistoryRow::of(t, &s, b));
+        flight.tunnel_fps.push(vt);
+        flight.rise_ft.push(rise);
+    }
+    Ok(flight)
+}
+
+/// Measures a flight as the tunnel would: tunnel-frame positions (the air frame's minus how
+/// far the air rose) and Euler angles with photogrammetry noise, and the pitot record, the
+/// tunnel speed with noise, updated every `pitot_period_s` and held.
+pub fn measure(flight: &TunnelFlight, opts: &SynthOptions) -> Measured {
     let mut noise = Noise(opts.seed ^ 0x5eed);
     let mut m = Measured::default();
-    let n = history.len();
-    if n == 0 {
-        return m;
-    }
-    let dt = if n > 1 {
-        history[1].t_s - history[0].t_s
-    } else {
-        1.0
-    };
-    let mut vt = 0.0; // tunnel speed in force
-    let mut lift = 0.0; // integral of the tunnel speed: how far the air frame rose
-    let mut next_op = 0.0;
     let mut pitot = 0.0;
     let mut next_pitot = 0.0;
-    let z0 = history[0].z_ft;
-    for (i, h) in history.iter().enumerate() {
-        let t = h.t_s;
-        if t >= next_op - 1e-9 {
-            // Descent rate over the last period, and a gentle pull back to the start height.
-            let back = ((opts.operator_period_s / dt).round() as usize).clamp(1, i.max(1));
-            let rate = if i > 0 {
-                (h.z_ft - history[i - back].z_ft) / (h.t_s - history[i - back].t_s)
-            } else {
-                h.w_fps.hypot(h.u_fps).hypot(h.v_fps)
-            };
-            let height_error = (h.z_ft - lift) - z0;
-            vt = rate + 0.5 * height_error;
-            next_op += opts.operator_period_s;
-        }
-        if t >= next_pitot - 1e-9 {
-            pitot = vt + noise.gauss(opts.pitot_noise_fps);
+    for (i, h) in flight.history.iter().enumerate() {
+        if h.t_s >= next_pitot - 1e-9 {
+            pitot = flight.tunnel_fps[i] + noise.gauss(opts.pitot_noise_fps);
             next_pitot += opts.pitot_period_s;
         }
-        m.t.push(t);
+        m.t.push(h.t_s);
         m.x.push(h.x_ft + noise.gauss(opts.position_noise_ft));
         m.y.push(h.y_ft + noise.gauss(opts.position_noise_ft));
-        m.z.push(h.z_ft - lift + noise.gauss(opts.position_noise_ft));
+        m.z.push(h.z_ft - flight.rise_ft[i] + noise.gauss(opts.position_noise_ft));
         m.phi_deg
             .push(h.phi_deg + noise.gauss(opts.angle_noise_deg));
         m.theta_deg
@@ -311,10 +383,35 @@ pub fn measure(history: &[crate::sim::HistoryRow], opts: &SynthOptions) -> Measu
         m.psi_deg
             .push(h.psi_deg + noise.gauss(opts.angle_noise_deg));
         m.vtunnel.push(pitot);
-        // The air frame rises at the tunnel speed during the next interval.
-        lift += vt * dt;
     }
     m
+}
+
+/// The tunnel speed at every sample from a held pitot record: the record's values taken at
+/// the instants they appear and joined linearly (held before the first change and after the
+/// last), so the estimate has no steps to differentiate.
+pub fn tunnel_speed(t: &[f64], held: &[f64]) -> Vec<f64> {
+    let mut knots: Vec<(f64, f64)> = Vec::new();
+    for i in 0..t.len() {
+        if i == 0 || held[i] != held[i - 1] {
+            knots.push((t[i], held[i]));
+        }
+    }
+    let mut out = Vec::with_capacity(t.len());
+    let mut k = 0;
+    for &ti in t {
+        while k + 1 < knots.len() && knots[k + 1].0 <= ti {
+            k += 1;
+        }
+        out.push(match knots.get(k + 1) {
+            Some(&(t1, v1)) => {
+                let (t0, v0) = knots[k];
+                v0 + (v1 - v0) * (ti - t0) / (t1 - t0)
+            }
+            None => knots[k].1,
+        });
+    }
+    out
 }
 
 /// Writes a run directory: `measured.csv` and `run.toml`, each atomically.
@@ -588,17 +685,12 @@ pub fn reduce(run: &Run, opts: &ReduceOptions) -> Result<Vec<Reduced>> {
     let rate = info.sample_rate_hz;
     let dt = 1.0 / rate;
     let n = m.t.len();
-    // The air frame: tunnel position plus how far the air rose. The pitot record is a held
-    // value: sample i's speed holds until sample i + 1.
-    let mut rise = vec![0.0; n];
-    for i in 1..n {
-        rise[i] = rise[i - 1] + m.vtunnel[i - 1] * (m.t[i] - m.t[i - 1]);
-    }
-    let z_air: Vec<f64> = m.z.iter().zip(&rise).map(|(z, r)| z + r).collect();
+    // The tunnel speed between pitot updates; it enters the air-relative velocity only.
+    let vt = tunnel_speed(&m.t, &m.vtunnel);
     let smooth = |x: &[f64]| fourier_lowpass(x, rate, opts.cutoff_hz);
     let xs = smooth(&m.x);
     let ys = smooth(&m.y);
-    let zs = smooth(&z_air);
+    let zs = smooth(&m.z);
     let phi = smooth(&unwrap_deg(&m.phi_deg));
     let theta = smooth(&m.theta_deg);
     let psi = smooth(&unwrap_deg(&m.psi_deg));
@@ -628,7 +720,7 @@ pub fn reduce(run: &Run, opts: &ReduceOptions) -> Result<Vec<Reduced>> {
             -thd * sph + psd * cph * cth,
         ];
         let c = quat_to_dcm(quat_from_euler(ph, th, ps));
-        let ve = [xd[i], yd[i], zd[i]];
+        let ve = [xd[i], yd[i], zd[i] + vt[i]];
         vel[i] = [0, 1, 2].map(|r| c[r][0] * ve[0] + c[r][1] * ve[1] + c[r][2] * ve[2]);
     }
     let comp = |v: &[[f64; 3]], k: usize| v.iter().map(|x| x[k]).collect::<Vec<_>>();
@@ -651,9 +743,12 @@ pub fn reduce(run: &Run, opts: &ReduceOptions) -> Result<Vec<Reduced>> {
         if qs <= 0.0 {
             continue;
         }
-        // (A.39) m (dV/dt + omega x V) - m g, evaluated as the air-frame acceleration rotated
-        // into body axes: the same quantity, without the large, nearly cancelling omega x V
-        // (8 rad/s x 60 ft/s in a spin) that turns small rate errors into large force errors.
+        // (A.39) m (dV/dt + omega x V) - m g is the inertial acceleration in body axes: here
+        // the tunnel-frame acceleration rotated into body axes. The same quantity while the
+        // tunnel speed is steady, without the large, nearly cancelling omega x V (8 rad/s x
+        // 60 ft/s in a spin), and without the derivative of the held pitot record, whose
+        // steps would put a spike into the forces at every update; an accelerating air column
+        // does not push the model (its buoyancy is negligible).
         let c = quat_to_dcm(quat_from_euler(
             phi[i].to_radians(),
             theta[i].to_radians(),
@@ -726,13 +821,7 @@ pub fn synthesize(
     opts: &SynthOptions,
 ) -> Result<(RunInfo, Measured, Vec<crate::sim::HistoryRow>)> {
     let model = crate::aero::AeroModel::for_run(db, spec)?;
-    let result = crate::sim::simulate(&model, spec, 1);
-    if let Some(why) = &result.divergence {
-        return Err(Error::Invalid(format!(
-            "{}: the simulation diverged ({why})",
-            spec.name
-        )));
-    }
+    let flight = fly_in_tunnel(&model, spec, opts)?;
     let info = RunInfo {
         name: spec.name.clone(),
         sample_rate_hz: (1.0 / spec.dt_s).round(),
@@ -744,6 +833,6 @@ pub fn synthesize(
             rho_slug_ft3: spec.rho_slug_ft3,
         },
     };
-    let m = measure(&result.history, opts);
-    Ok((info, m, result.history))
+    let m = measure(&flight, opts);
+    Ok((info, m, flight.history))
 }

@@ -142,6 +142,28 @@ pub fn simulate(model: &AeroModel, spec: &RunSpec, history_every: usize) -> RunR
     simulate_from(model, spec, spec.initial.state(), history_every)
 }
 
+/// Why the state `s` counts as diverged, if it does: non-finite, or past the speed or rate
+/// limits of `th`.
+pub fn divergence(s: &State, th: &ModeThresholds) -> Option<String> {
+    if !s.is_finite() {
+        Some("a state became non-finite".to_owned())
+    } else if s.speed() > th.max_speed_fps {
+        Some(format!(
+            "airspeed {:.0} ft/s exceeds {} ft/s",
+            s.speed(),
+            th.max_speed_fps
+        ))
+    } else if norm3(s.omega) > th.max_rate_rad_s {
+        Some(format!(
+            "angular rate {:.0} rad/s exceeds {} rad/s",
+            norm3(s.omega),
+            th.max_rate_rad_s
+        ))
+    } else {
+        None
+    }
+}
+
 /// As [`simulate`], from the state `s0` instead of the spec's initial condition (e.g. the
 /// first state of a measured run).
 pub fn simulate_from(
@@ -166,24 +188,7 @@ pub fn simulate_from(
     for i in 1..=n {
         s = rk4_step(&body, &loads, &s, spec.dt_s);
         let t = i as f64 * spec.dt_s;
-        let reason = if !s.is_finite() {
-            Some("a state became non-finite".to_owned())
-        } else if s.speed() > th.max_speed_fps {
-            Some(format!(
-                "airspeed {:.0} ft/s exceeds {} ft/s",
-                s.speed(),
-                th.max_speed_fps
-            ))
-        } else if norm3(s.omega) > th.max_rate_rad_s {
-            Some(format!(
-                "angular rate {:.0} rad/s exceeds {} rad/s",
-                norm3(s.omega),
-                th.max_rate_rad_s
-            ))
-        } else {
-            None
-        };
-        if let Some(reason) = reason {
+        if let Some(reason) = divergence(&s, th) {
             return RunResult {
                 characteristics: SpinCharacteristics::divergent(),
                 final_state: s,

@@ -88,10 +88,11 @@ fn noise_free_round_trip_recovers_the_model_coefficients() {
         ));
     }
     eprintln!("round trip over {n} samples: {}", report.join("; "));
-    // Stated per-axis limits on the RMS error, about 2.5x what was measured (CX 9.2e-4,
-    // CY 1.5e-3, CZ 1.6e-3, Cl 1.8e-4, Cm 2.0e-3, Cn 3.7e-4; RMS values of the coefficients:
-    // CX 0.014, CY 0.19, CZ 1.5, Cl 0.018, Cm 0.91, Cn 0.017).
-    let limits = [2.5e-3, 4e-3, 4e-3, 5e-4, 5e-3, 1e-3];
+    // Stated per-axis limits on the RMS error, about 2-3x what was measured (CX 7.5e-4,
+    // CY 1.4e-3, CZ 2.5e-3, Cl 2.4e-4, Cm 2.2e-3, Cn 4.0e-4; CZ and Cm carry the tunnel speed
+    // interpolated between the 1 s pitot updates; RMS values of the coefficients: CX 0.009,
+    // CY 0.18, CZ 1.5, Cl 0.017, Cm 0.90, Cn 0.013).
+    let limits = [2.5e-3, 4e-3, 6e-3, 5e-4, 5e-3, 1e-3];
     for k in 0..6 {
         let rms = (sq[k] / n).sqrt();
         assert!(
