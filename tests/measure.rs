@@ -333,3 +333,45 @@ fn hidden_effects_show_in_the_reduced_coefficients_and_the_overlay_explains_them
         }
     }
 }
+
+#[test]
+fn without_air_forces_the_model_falls_freely_in_the_tunnel_frame_whatever_the_tunnel_speed() {
+    // With rho = 0 nothing but gravity acts: in the tunnel (the inertial frame) the model must
+    // fall as z0 + (w0 - V_T0) t + g t^2 / 2 (w0 the launch descent through the air, V_T0 the
+    // air's rise at launch), however the operator then drives the air, while in the air frame
+    // the dynamics saw the air's acceleration as an apparent gravity.
+    let Some(db) = common::gtm() else { return };
+    let mut spec = b29r11(2.0);
+    spec.rho_slug_ft3 = 0.0;
+    let model = AeroModel::new(db, spec.aero, spec.controls, &spec.airframe).unwrap();
+    let opts = SynthOptions::default();
+    let flight = measure::fly_in_tunnel(&model, &spec, &opts).unwrap();
+    let h0 = &flight.history[0];
+    let s0 = spec.initial.state();
+    // Earth-axis vertical velocity at launch: the third row of C^T v.
+    let c = spinx::dynamics::quat_to_dcm(s0.quat);
+    let w0 = c[0][2] * s0.vel[0] + c[1][2] * s0.vel[1] + c[2][2] * s0.vel[2];
+    let g = spinx::airframe::G_FTPS2;
+    let mut worst: f64 = 0.0;
+    for (i, h) in flight.history.iter().enumerate() {
+        let t = h.t_s;
+        let z_tunnel = h.z_ft - flight.rise_ft[i];
+        let want = h0.z_ft + (w0 - flight.tunnel_fps[0]) * t + 0.5 * g * t * t;
+        worst = worst.max((z_tunnel - want).abs());
+    }
+    // The tunnel did change speed (the operator chased the falling model at the rate limit).
+    let (v_first, v_last) = (flight.tunnel_fps[0], *flight.tunnel_fps.last().unwrap());
+    eprintln!(
+        "free fall in the tunnel over 2 s: worst |z - z_exact| {worst:.2e} ft; tunnel speed {v_first:.1} -> {v_last:.1} ft/s"
+    );
+    assert!(
+        (v_last - v_first).abs() > 1.0,
+        "the tunnel speed should have changed"
+    );
+    for w in flight.tunnel_fps.windows(2) {
+        let a = (w[1] - w[0]) * 150.0;
+        assert!(a.abs() <= opts.tunnel_max_accel_fps2 + 1e-9, "{a}");
+    }
+    // RK4 truncation of the spinning body (6e-7 ft measured).
+    assert!(worst < 1e-5, "worst {worst} ft");
+}
