@@ -261,7 +261,12 @@ fn regressors(
         }
         "ixz" => {
             // Moments reduced with Ixz = 0 exceed the true ones by Ixz (rdot + p q,
-            // r^2 - p^2, pdot - q r), the model matching the true ones.
+            // r^2 - p^2, pdot - q r), the model matching the true ones. The angular
+            // accelerations here are the model's at the measured state, not the measured
+            // ones: the noise of the measured pdot and rdot (both from the same Euler-angle
+            // noise) is correlated with the noise of the reduced Cl and Cn, and would bias
+            // the estimate; the model's depend on the states only.
+            let mp = &info.mass;
             let col = samples
                 .iter()
                 .map(|s| {
@@ -270,7 +275,14 @@ fn regressors(
                         s.r.q_deg_s.to_radians(),
                         s.r.r_deg_s.to_radians(),
                     );
-                    let (pd, rd) = (s.r.pdot_deg_s2.to_radians(), s.r.rdot_deg_s2.to_radians());
+                    let m = model_coeffs(&base, &s.r);
+                    let (l, n) = (m[3] * s.qs * b, m[5] * s.qs * b);
+                    // I domega/dt = M - omega x I omega with the run's inertia (Ixz as given).
+                    let h = [mp.ixx * p - mp.ixz * r, mp.iyy * q, mp.izz * r - mp.ixz * p];
+                    let (gl, gn) = (l - (q * h[2] - r * h[1]), n - (p * h[1] - q * h[0]));
+                    let det = mp.ixx * mp.izz - mp.ixz * mp.ixz;
+                    let pd = (mp.izz * gl + mp.ixz * gn) / det;
+                    let rd = (mp.ixz * gl + mp.ixx * gn) / det;
                     [
                         0.0,
                         0.0,
