@@ -53,136 +53,6 @@ fn run_discover(s: &RunSpec, noise: &SynthOptions) -> spinx::discover::Discovery
 }
 
 #[test]
-fn discovery_names_the_hidden_effect() {
-    if common::gtm().is_none() {
-        return;
-    }
-    let spin = Controls {
-        rudder: 30.0,
-        ..Controls::default()
-    };
-    let with_ail = Controls {
-        rudder: 30.0,
-        aileron_left: -10.0,
-        aileron_right: 10.0,
-        elevator: 0.0,
-    };
-    // (name, controls, hidden effect, parameter name, true value, tolerance)
-    let cases: Vec<(&str, Controls, Effects)> = vec![
-        ("none", spin, Effects::default()),
-        (
-            "tether",
-            spin,
-            Effects {
-                tether: Some(Tether {
-                    rearward_lb: 0.3,
-                    down_lb: 0.0,
-                    arm_ft: 0.42,
-                }),
-                ..Default::default()
-            },
-        ),
-        (
-            "rate_damping",
-            spin,
-            Effects {
-                rate_damping: Some(1.4),
-                ..Default::default()
-            },
-        ),
-        (
-            "rotary_scale",
-            spin,
-            Effects {
-                rotary_scale: Some(0.8),
-                ..Default::default()
-            },
-        ),
-        (
-            "rudder_effectiveness",
-            spin,
-            Effects {
-                rudder_effectiveness: Some(0.6),
-                ..Default::default()
-            },
-        ),
-        (
-            "aileron_effectiveness",
-            with_ail,
-            Effects {
-                aileron_effectiveness: Some(0.5),
-                ..Default::default()
-            },
-        ),
-        (
-            "static_asymmetry",
-            spin,
-            Effects {
-                static_asymmetry: Some(StaticAsymmetry {
-                    cy: [0.0; 3],
-                    cl: [0.004, 0.0, 0.0],
-                    cn: [-0.006, 0.0, 0.0],
-                }),
-                ..Default::default()
-            },
-        ),
-        (
-            "ixz",
-            spin,
-            Effects {
-                ixz: Some(0.002),
-                ..Default::default()
-            },
-        ),
-    ];
-    let noise = SynthOptions {
-        position_noise_ft: 0.002,
-        angle_noise_deg: 0.1,
-        ..SynthOptions::default()
-    };
-    let truth: [(&str, &str, f64, f64); 8] = [
-        ("none", "", 0.0, 0.0),
-        ("tether", "rearward_lb", 0.3, 0.03),
-        ("rate_damping", "factor", 1.4, 0.05),
-        ("rotary_scale", "factor", 0.8, 0.03),
-        ("rudder_effectiveness", "factor", 0.6, 0.03),
-        ("aileron_effectiveness", "factor", 0.5, 0.05),
-        ("static_asymmetry", "cn0", -0.006, 0.001),
-        ("ixz", "ixz_slug_ft2", 0.002, 0.0003),
-    ];
-    for ((name, controls, effects), (_, param, value, tol)) in cases.into_iter().zip(truth) {
-        let d = run_discover(&spec(controls, effects), &noise);
-        let top: Vec<String> = d
-            .ranking
-            .iter()
-            .take(3)
-            .map(|c| format!("{} {:.0} ({:.0}%)", c.effect, c.score, 100.0 * c.reduction))
-            .collect();
-        eprintln!(
-            "{name}: found {} {:?}; top {}",
-            d.effect,
-            d.parameters,
-            top.join(", ")
-        );
-        assert_eq!(d.effect, name, "hidden {name}, found {}", d.effect);
-        if name == "none" {
-            continue;
-        }
-        let got = d.parameters.iter().find(|(n, _)| n == param).unwrap().1;
-        assert!(
-            (got - value).abs() <= tol,
-            "{name}: {param} = {got}, true {value}"
-        );
-        let before: f64 = d.rms_before.iter().map(|x| x * x).sum();
-        let after: f64 = d.rms_after.iter().map(|x| x * x).sum();
-        assert!(
-            after < before,
-            "{name}: the gap must shrink ({after} vs {before})"
-        );
-    }
-}
-
-#[test]
 fn a_pull_whose_cx_and_cm_need_different_forces_is_not_a_clean_tether() {
     if common::gtm().is_none() {
         return;
@@ -381,79 +251,183 @@ fn draw(kind: &str, seed: u64) -> (Controls, Effects, &'static str, f64) {
     (c, e, param, value)
 }
 
-/// The campaign behind the closing note's recovery rates (slow: run it by hand with
-/// `cargo test --release --test discover -- --ignored --nocapture`).
+/// The catalog and `none`, as the tests draw them.
+const KINDS: [&str; 9] = [
+    "none",
+    "tether",
+    "aileron_effectiveness",
+    "rudder_effectiveness",
+    "elevator_effectiveness",
+    "static_asymmetry",
+    "ixz",
+    "rate_damping",
+    "rotary_scale",
+];
+
+/// A run with an effect of `kind` hidden in it, all drawn from `seed`: the effect's size, the
+/// rudder's sign and size (and the aileron or elevator the effect needs), and the launch.
+/// Returns the run, the parameter that measures the effect and its true value.
+fn drawn(kind: &str, seed: u64) -> (RunSpec, &'static str, f64) {
+    let (controls, effects, param, value) = draw(kind, seed);
+    let mut s = spec(controls, effects);
+    s.initial = InitialCondition::Launch {
+        alpha_deg: 45.0 + (seed % 4) as f64 * 4.0,
+        beta_deg: 0.0,
+        v_fps: 55.0 + (seed % 3) as f64 * 5.0,
+        spin_rate_deg_s: -250.0 * controls.rudder.signum(),
+        heading_deg: 0.0,
+    };
+    (s, param, value)
+}
+
+/// The outcome of discovery on a drawn run with the default synth noise (seeded too):
+/// what was found, the fitted value of the effect's parameter (None if another effect was
+/// named), and the total coefficient RMS (six body axes, root sum of squares) before and after.
+struct Outcome {
+    found: String,
+    estimate: Option<f64>,
+    truth: f64,
+    weighted_shrink: f64,
+    rms_before: f64,
+    rms_after: f64,
+}
+
+fn discover_drawn(kind: &str, seed: u64) -> Outcome {
+    let db = common::gtm().unwrap();
+    // A draw whose spin departs (rate damping well below 1 can) is no free-spin run: the
+    // next draw in a sequence fixed by the seed replaces it.
+    let (param, truth, info, m) = (0..8)
+        .find_map(|attempt| {
+            let draw_seed = seed + 100_000 * attempt;
+            let (s, param, truth) = drawn(kind, draw_seed);
+            let noise = SynthOptions {
+                seed: draw_seed,
+                ..measure_noise()
+            };
+            let (info, m, _) = measure::synthesize(db, &s, &noise).ok()?;
+            Some((param, truth, info, m))
+        })
+        .expect("a drawn run that does not diverge");
+    let dir = tempfile::tempdir().unwrap();
+    measure::write_run(dir.path(), &info, &m).unwrap();
+    let run = Run::load(dir.path()).unwrap();
+    let opts = ReduceOptions::default();
+    let rows = measure::reduce(&run, &opts).unwrap();
+    let d = discover(
+        db,
+        &run,
+        &rows,
+        Method::Hykal,
+        opts.cutoff_hz,
+        &Criterion::default(),
+    )
+    .unwrap();
+    let total = |v: &[f64; 6]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    Outcome {
+        estimate: (d.effect == kind && kind != "none")
+            .then(|| d.parameters.iter().find(|(n, _)| n == param).unwrap().1),
+        truth,
+        weighted_shrink: d
+            .ranking
+            .iter()
+            .find(|c| c.effect == d.effect)
+            .map_or(0.0, |c| c.reduction),
+        rms_before: total(&d.rms_before),
+        rms_after: total(&d.rms_after),
+        found: d.effect,
+    }
+}
+
+/// Stated tolerance on each effect's parameter, relative to its true value: 10%, and 20% for
+/// Ixz (it shows mainly through the noisiest signals, the angular accelerations).
+fn tolerance(kind: &str) -> f64 {
+    if kind == "ixz" { 0.2 } else { 0.1 }
+}
+
+#[test]
+fn discovery_names_each_effect_on_runs_drawn_from_seeds() {
+    if common::gtm().is_none() {
+        return;
+    }
+    // Two drawn runs per effect (and for none), with the default synth noise.
+    const SEED: u64 = 2026;
+    for (i, kind) in KINDS.iter().enumerate() {
+        for j in 0..2 {
+            let seed = SEED + 10 * i as u64 + j;
+            let o = discover_drawn(kind, seed);
+            eprintln!(
+                "{kind} (seed {seed}): found {} {:?} (true {:.4}); total RMS {:.4} -> {:.4}",
+                o.found, o.estimate, o.truth, o.rms_before, o.rms_after
+            );
+            assert_eq!(
+                o.found, *kind,
+                "seed {seed}: hidden {kind}, found {}",
+                o.found
+            );
+            if *kind == "none" {
+                continue;
+            }
+            let got = o.estimate.unwrap();
+            assert!(
+                (got - o.truth).abs() <= tolerance(kind) * o.truth.abs(),
+                "seed {seed}: {kind} parameter {got}, true {}",
+                o.truth
+            );
+            assert!(
+                o.rms_after < o.rms_before,
+                "seed {seed}: {kind}: the gap must shrink ({} vs {})",
+                o.rms_after,
+                o.rms_before
+            );
+        }
+    }
+}
+
+/// The campaign behind the closing note's recovery rates (run it by hand:
+/// `cargo test --release --test discover -- --ignored --nocapture`; SPINX_SEEDS sets the
+/// number of seeds per effect, 50 by default).
 #[test]
 #[ignore]
 fn recovery_rate_over_many_seeds() {
-    let Some(db) = common::gtm() else { return };
-    let kinds = [
-        "none",
-        "tether",
-        "aileron_effectiveness",
-        "rudder_effectiveness",
-        "elevator_effectiveness",
-        "static_asymmetry",
-        "ixz",
-        "rate_damping",
-        "rotary_scale",
-    ];
-    let seeds = 12;
-    for kind in kinds {
-        let (mut named, mut within, mut shrink) = (0, 0, Vec::new());
+    if common::gtm().is_none() {
+        return;
+    }
+    let seeds: u64 = std::env::var("SPINX_SEEDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(50);
+    println!(
+        "{:<24} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9}  found",
+        "effect", "named", "in 10%", "in tol.", "p90 err", "shrink w", "shrink"
+    );
+    for kind in KINDS {
+        let (mut named, mut in10, mut intol) = (0, 0, 0);
+        let (mut errs, mut wshrink, mut shrink) = (Vec::new(), Vec::new(), Vec::new());
         let mut found: std::collections::BTreeMap<String, usize> = Default::default();
         for seed in 0..seeds {
-            let (controls, effects, param, value) = draw(kind, seed);
-            let mut s = spec(controls, effects);
-            s.initial = InitialCondition::Launch {
-                alpha_deg: 45.0 + (seed % 4) as f64 * 4.0,
-                beta_deg: 0.0,
-                v_fps: 55.0 + (seed % 3) as f64 * 5.0,
-                spin_rate_deg_s: -250.0 * controls.rudder.signum(),
-                heading_deg: 0.0,
-            };
-            let noise = SynthOptions {
-                seed,
-                ..measure_noise()
-            };
-            let (info, m, _) = measure::synthesize(db, &s, &noise).unwrap();
-            let dir = tempfile::tempdir().unwrap();
-            measure::write_run(dir.path(), &info, &m).unwrap();
-            let run = Run::load(dir.path()).unwrap();
-            let rows = measure::reduce(&run, &ReduceOptions::default()).unwrap();
-            let d = discover(
-                db,
-                &run,
-                &rows,
-                Method::Hykal,
-                ReduceOptions::default().cutoff_hz,
-                &Criterion::default(),
-            )
-            .unwrap();
-            *found.entry(d.effect.clone()).or_default() += 1;
-            if d.effect == kind {
+            let o = discover_drawn(kind, seed);
+            *found.entry(o.found.clone()).or_default() += 1;
+            if o.found == kind {
                 named += 1;
-                if kind == "none" {
-                    within += 1;
-                } else {
-                    let got = d.parameters.iter().find(|(n, _)| n == param).unwrap().1;
-                    if (got - value).abs() <= 0.1 * value.abs() {
-                        within += 1;
-                    }
-                }
+                let err = o.estimate.map_or(0.0, |e| ((e - o.truth) / o.truth).abs());
+                errs.push(err);
+                in10 += usize::from(err <= 0.1);
+                intol += usize::from(err <= tolerance(kind));
             }
-            // The gap: the residual weighted per axis by its RMS (each axis counts alike).
-            let share = d
-                .ranking
-                .iter()
-                .find(|c| c.effect == d.effect)
-                .map_or(0.0, |c| c.reduction);
-            shrink.push(100.0 * share);
+            wshrink.push(100.0 * o.weighted_shrink);
+            shrink.push(100.0 * (1.0 - o.rms_after / o.rms_before));
         }
-        shrink.sort_by(f64::total_cmp);
+        let median = |v: &mut Vec<f64>| {
+            v.sort_by(f64::total_cmp);
+            v[v.len() / 2]
+        };
+        errs.sort_by(f64::total_cmp);
+        let p90 = errs.get((errs.len() * 9) / 10).copied().unwrap_or(f64::NAN);
         println!(
-            "{kind:<24} named {named:>2}/{seeds}  parameter within 10%: {within:>2}/{seeds}  median weighted gap shrink {:.1}%  (found: {found:?})",
-            shrink[shrink.len() / 2]
+            "{kind:<24} {named:>3}/{seeds:<3} {in10:>5}/{seeds:<3} {intol:>5}/{seeds:<3} {:>8.1}% {:>8.1}% {:>8.1}%  {found:?}",
+            100.0 * p90,
+            median(&mut wshrink),
+            median(&mut shrink),
         );
     }
 }
