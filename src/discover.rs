@@ -28,7 +28,7 @@ use crate::database::Database;
 use crate::effects::{Effects, StaticAsymmetry, Tether};
 use crate::error::{Error, Result};
 use crate::matching::rms_per_axis;
-use crate::measure::{Reduced, Run, fourier_lowpass};
+use crate::measure::{ReduceOptions, Reduced, Run, fourier_lowpass, hat_weights, pitot_updates};
 use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
 /// The catalog, in the order reports list it.
@@ -65,6 +65,13 @@ pub struct Criterion {
     pub tether_consistency: f64,
     /// Samples before this time are skipped (the launch transient), s. 2.
     pub skip_s: f64,
+    /// Estimate the pitot record's error at each update with every candidate (a nuisance
+    /// parameter per update, joined linearly like the record): a 1 ft/s error in V_T scales
+    /// qbar by 3% for a second, which otherwise swamps the smaller effects. true.
+    pub estimate_tunnel_speed: bool,
+    /// Pitot updates closer than this are merged for that estimate (a record updated at every
+    /// sample must not get a parameter per sample), s. 0.5.
+    pub tunnel_knot_spacing_s: f64,
 }
 
 impl Default for Criterion {
@@ -76,6 +83,8 @@ impl Default for Criterion {
             tether_arm_ft: 0.42,
             tether_consistency: 0.3,
             skip_s: 2.0,
+            estimate_tunnel_speed: true,
+            tunnel_knot_spacing_s: 0.5,
         }
     }
 }
@@ -135,6 +144,10 @@ pub struct Discovery {
     pub rms_after: [f64; 6],
     /// The overlay that adds the effect to the model.
     pub overlay: Effects,
+    /// The pitot record's error estimated at each update used: (time s, error ft/s; the
+    /// tunnel speed is the record minus it), about their mean; empty when not estimated. The
+    /// residuals and RMS values here are those left after it.
+    pub pitot_error_fps: Vec<(f64, f64)>,
     /// The samples used (decimated), their residuals before, and the fitted correction.
     #[serde(skip)]
     pub samples: Vec<Reduced>,
@@ -373,15 +386,119 @@ fn partial_f(
     rss0: f64,
     rss1: f64,
     p: usize,
+    nuisance: usize,
     e1: &[[f64; 6]],
     significance: f64,
 ) -> (f64, f64, f64) {
     let nobs = 6.0 * e1.len() as f64;
-    let neff = effective_count(e1).clamp(p as f64 + 2.0, nobs);
-    let f = ((rss0 - rss1) / p as f64) / (rss1 / (neff - p as f64)).max(1e-300);
-    let fcrit = FisherSnedecor::new(p as f64, neff - p as f64)
+    let neff = effective_count(e1).clamp((p + nuisance) as f64 + 2.0, nobs);
+    let df2 = neff - (p + nuisance) as f64;
+    let f = ((rss0 - rss1) / p as f64) / (rss1 / df2).max(1e-300);
+    let fcrit = FisherSnedecor::new(p as f64, df2)
         .map_or(f64::INFINITY, |d| d.inverse_cdf(1.0 - significance));
     (f, fcrit, neff)
+}
+
+/// Nuisance columns for the tunnel speed: for each pitot update (merged to at least
+/// `spacing_s` apart), the change of the residual (measured minus filtered model) per ft/s of
+/// tunnel-speed error there, spread between updates as the record is interpolated. The
+/// sensitivity comes from reducing the run again with the record 1 ft/s higher. Returns the
+/// updates' times and the columns of all but the last (the errors sum to zero).
+fn tunnel_columns(
+    run: &Run,
+    rows: &[Reduced],
+    base: &AeroModel,
+    model: &[[f64; 6]],
+    reduce: &ReduceOptions,
+    keep: &[usize],
+    spacing_s: f64,
+) -> Result<(Vec<f64>, Columns)> {
+    let h = 1.0;
+    let mut shifted = run.clone();
+    for v in shifted.data.vtunnel.iter_mut() {
+        *v += h;
+    }
+    let rows_h = crate::measure::reduce(&shifted, reduce)?;
+    if rows_h.len() != rows.len() {
+        return Err(Error::Invalid(
+            "the reduction with a shifted tunnel speed kept other samples".into(),
+        ));
+    }
+    let model_h = lowpass6(
+        &rows_h
+            .iter()
+            .map(|r| model_coeffs(base, r))
+            .collect::<Vec<_>>(),
+        run.info.sample_rate_hz,
+        reduce.cutoff_hz,
+    );
+    let mut times: Vec<f64> = Vec::new();
+    for (t, _) in pitot_updates(&run.data.t, &run.data.vtunnel) {
+        if times.last().is_none_or(|&last| t - last >= spacing_s) {
+            times.push(t);
+        }
+    }
+    let mut cols: Columns = vec![vec![[0.0; 6]; keep.len()]; times.len()];
+    for (j, &i) in keep.iter().enumerate() {
+        let (got, got_h) = (rows[i].coeffs(), rows_h[i].coeffs());
+        let sens: [f64; 6] =
+            [0, 1, 2, 3, 4, 5].map(|k| ((got_h[k] - got[k]) - (model_h[i][k] - model[i][k])) / h);
+        for (knot, wgt) in hat_weights(&times, rows[i].t_s) {
+            for k in 0..6 {
+                cols[knot][j][k] += wgt * sens[k];
+            }
+        }
+    }
+    // Updates outside the samples used have nothing to fit.
+    let used: Vec<bool> = cols
+        .iter()
+        .map(|c| c.iter().any(|v| v.iter().any(|x| *x != 0.0)))
+        .collect();
+    let times: Vec<f64> = times
+        .iter()
+        .zip(&used)
+        .filter(|u| *u.1)
+        .map(|u| *u.0)
+        .collect();
+    cols.retain(|c| c.iter().any(|v| v.iter().any(|x| *x != 0.0)));
+    // Only the errors' variation about their mean: a steady bias of the tunnel speed scales
+    // CZ and Cm together, like an effect that shifts them (the elevator's), and cannot be
+    // told from one; the record's noise averages out over the updates. So the errors are
+    // constrained to sum to zero: the last is minus the sum of the others.
+    let Some(last) = cols.pop() else {
+        return Ok((times, cols));
+    };
+    for c in cols.iter_mut() {
+        for (v, l) in c.iter_mut().zip(&last) {
+            for k in 0..6 {
+                v[k] -= l[k];
+            }
+        }
+    }
+    Ok((times, cols))
+}
+
+/// Weighted projection off the nuisance columns (Frisch-Waugh-Lovell): fitting an effect to
+/// the projected residual with projected regressors gives the same parameters and residual as
+/// fitting it jointly with the nuisance parameters. Returns the projected series and the
+/// nuisance coefficients of `y`.
+fn project_off(nuisance: &Columns, w: &[f64; 6], y: &[[f64; 6]]) -> (Vec<[f64; 6]>, Vec<f64>) {
+    if nuisance.is_empty() {
+        return (y.to_vec(), Vec::new());
+    }
+    let (delta, _) = fit(nuisance, y, w, &[0, 1, 2, 3, 4, 5]);
+    let out = y
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            [0, 1, 2, 3, 4, 5].map(|k| {
+                v[k] - (0..delta.len())
+                    .map(|j| delta[j] * nuisance[j][i][k])
+                    .sum::<f64>()
+            })
+        })
+        .collect();
+    (out, delta)
 }
 
 /// Weighted residuals after subtracting the fitted correction.
@@ -409,11 +526,12 @@ pub fn discover(
     run: &Run,
     rows: &[Reduced],
     method: Method,
-    cutoff_hz: f64,
+    reduce: &ReduceOptions,
     crit: &Criterion,
 ) -> Result<Discovery> {
     let info = &run.info;
     let rate = info.sample_rate_hz;
+    let cutoff_hz = reduce.cutoff_hz;
     let options = AeroOptions {
         method,
         ..AeroOptions::default()
@@ -458,10 +576,31 @@ pub fn discover(
             "{n} samples after the transient: too few to discover from"
         )));
     }
-    let res: Vec<[f64; 6]> = samples.iter().map(|s| s.res).collect();
-    // Axis weights from the residual's scale (so each axis counts alike).
+    let raw: Vec<[f64; 6]> = samples.iter().map(|s| s.res).collect();
+    // Axis weights from the residual's scale (so each axis counts alike), and the tunnel
+    // speed's nuisance parameters projected off everything (weights set again once they are).
+    let weights = |r: &[[f64; 6]]| rms_per_axis(r).map(|x| 1.0 / x.max(1e-9).powi(2));
+    let (knot_times, nuisance) = if crit.estimate_tunnel_speed {
+        tunnel_columns(
+            run,
+            rows,
+            &base,
+            &model,
+            reduce,
+            &keep,
+            crit.tunnel_knot_spacing_s,
+        )?
+    } else {
+        (Vec::new(), Vec::new())
+    };
+    let mut w = weights(&raw);
+    let (mut res, mut delta) = project_off(&nuisance, &w, &raw);
+    if !nuisance.is_empty() {
+        w = weights(&res);
+        (res, delta) = project_off(&nuisance, &w, &raw);
+    }
+    let kn = nuisance.len();
     let rms_before = rms_per_axis(&res);
-    let w = rms_before.map(|x| 1.0 / x.max(1e-9).powi(2));
     let all_axes = [0, 1, 2, 3, 4, 5];
     let rss0: f64 = res
         .iter()
@@ -472,12 +611,13 @@ pub fn discover(
     let mut fits = Vec::new();
     for effect in CATALOG {
         let (mut names, cols) = regressors(effect, db, run, options, &all, crit.tether_arm_ft)?;
-        // The regressors through the same filter, at the kept samples.
+        // The regressors through the same filter, at the kept samples, off the nuisance.
         let mut cols: Columns = cols
             .iter()
             .map(|c| {
                 let f = lowpass6(c, rate, cutoff_hz);
-                keep.iter().map(|&i| f[i]).collect()
+                let kept: Vec<[f64; 6]> = keep.iter().map(|&i| f[i]).collect();
+                project_off(&nuisance, &w, &kept).0
             })
             .collect();
         let (mut theta, mut rss1) = fit(&cols, &res, &w, &all_axes);
@@ -490,7 +630,8 @@ pub fn discover(
             let c0: Columns = offsets.iter().map(|&j| cols[j].clone()).collect();
             let (t0, r0) = fit(&c0, &res, &w, &all_axes);
             let e1 = weighted_after(&res, &cols, &theta, &w);
-            let (f, fcrit, _) = partial_f(r0, rss1, cols.len() - c0.len(), &e1, crit.significance);
+            let (f, fcrit, _) =
+                partial_f(r0, rss1, cols.len() - c0.len(), kn, &e1, crit.significance);
             if f <= fcrit {
                 names = offsets.iter().map(|&j| names[j].clone()).collect();
                 cols = c0;
@@ -499,10 +640,10 @@ pub fn discover(
         }
         let p = names.len();
         let e1 = weighted_after(&res, &cols, &theta, &w);
-        let (f, fcrit, neff) = partial_f(rss0, rss1, p, &e1, crit.significance);
+        let (f, fcrit, neff) = partial_f(rss0, rss1, p, kn, &e1, crit.significance);
         let reduction = (rss0 - rss1) / rss0.max(1e-300);
         let mut rejected = None;
-        if effect == "tether" {
+        if effect == "tether" && f > fcrit {
             // One force must explain CX and Cm: fit each alone and compare.
             let (fx, _) = fit(&cols[..1], &res, &w, &[0]);
             let (fm, _) = fit(&cols[..1], &res, &w, &[4]);
@@ -644,6 +785,17 @@ pub fn discover(
         rms_before,
         rms_after,
         overlay,
+        pitot_error_fps: if knot_times.is_empty() {
+            Vec::new()
+        } else {
+            // The last update's error is minus the sum of the others.
+            let last = -delta.iter().sum::<f64>();
+            knot_times
+                .iter()
+                .zip(delta.iter().copied().chain([last]))
+                .map(|(t, e)| (*t, e))
+                .collect()
+        },
         samples: samples.iter().map(|s| s.r).collect(),
         residual_before: res,
         correction,
@@ -778,6 +930,7 @@ pub fn write_report(
         "spin_after": spin_after.characteristics,
         "spin_measured": spin_measured,
         "overlay": d.overlay,
+        "pitot_error_fps": d.pitot_error_fps.iter().map(|(t, e)| serde_json::json!({"t_s": t, "error": e})).collect::<Vec<_>>(),
     });
     let mut written = Vec::new();
     let p = dir.join("report.json");
@@ -850,6 +1003,17 @@ pub fn write_report(
         d.criterion_value,
         100.0 * crit.min_reduction
     );
+    if !d.pitot_error_fps.is_empty() {
+        let rms = (d.pitot_error_fps.iter().map(|e| e.1 * e.1).sum::<f64>()
+            / d.pitot_error_fps.len() as f64)
+            .sqrt();
+        let _ = writeln!(
+            md,
+            "The pitot record's error was estimated at {} updates with every candidate (about \
+             their mean): RMS {rms:.2} ft/s. The RMS values below are those left after it.\n",
+            d.pitot_error_fps.len()
+        );
+    }
     let _ = writeln!(
         md,
         "| effect | F | critical F | share of residual removed | PSE | note |\n|---|---|---|---|---|---|"

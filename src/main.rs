@@ -216,12 +216,15 @@ impl MeasuredRunArg {
                 self.cutoff_hz
             );
         }
-        let opts = spinx::measure::ReduceOptions {
+        let rows = spinx::measure::reduce(&run, &self.options())?;
+        Ok((run, rows))
+    }
+
+    fn options(&self) -> spinx::measure::ReduceOptions {
+        spinx::measure::ReduceOptions {
             cutoff_hz: self.cutoff_hz,
             ..Default::default()
-        };
-        let rows = spinx::measure::reduce(&run, &opts)?;
-        Ok((run, rows))
+        }
     }
 }
 
@@ -981,7 +984,7 @@ fn discover_run(a: DiscoverArgs) -> Result<()> {
         }
     };
     let crit = spinx::discover::Criterion::default();
-    let d = spinx::discover::discover(&db, &run, &rows, method, a.measured.cutoff_hz, &crit)?;
+    let d = spinx::discover::discover(&db, &run, &rows, method, &a.measured.options(), &crit)?;
     let out = a.out.unwrap_or_else(|| a.measured.run_dir.join("discover"));
     spinx::discover::write_report(&out, &db, &run, &rows, &d, &crit)?;
     println!(
@@ -993,6 +996,15 @@ fn discover_run(a: DiscoverArgs) -> Result<()> {
             format!(" ({})", spinx::discover::format_parameters(&d.parameters))
         }
     );
+    if !d.pitot_error_fps.is_empty() {
+        let rms = (d.pitot_error_fps.iter().map(|e| e.1 * e.1).sum::<f64>()
+            / d.pitot_error_fps.len() as f64)
+            .sqrt();
+        println!(
+            "pitot record: error estimated at {} updates, RMS {rms:.2} ft/s",
+            d.pitot_error_fps.len()
+        );
+    }
     for c in d.ranking.iter().take(4) {
         println!(
             "  {:<24} F {:>9.1} (critical {:>5.1})  removes {:>5.1}%{}",

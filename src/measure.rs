@@ -387,31 +387,42 @@ pub fn measure(flight: &TunnelFlight, opts: &SynthOptions) -> Measured {
     m
 }
 
+/// The updates of a held pitot record: (time, value) where the value changes, and the first.
+pub fn pitot_updates(t: &[f64], held: &[f64]) -> Vec<(f64, f64)> {
+    (0..t.len())
+        .filter(|&i| i == 0 || held[i] != held[i - 1])
+        .map(|i| (t[i], held[i]))
+        .collect()
+}
+
 /// The tunnel speed at every sample from a held pitot record: the record's values taken at
 /// the instants they appear and joined linearly (held before the first change and after the
 /// last), so the estimate has no steps to differentiate.
 pub fn tunnel_speed(t: &[f64], held: &[f64]) -> Vec<f64> {
-    let mut knots: Vec<(f64, f64)> = Vec::new();
-    for i in 0..t.len() {
-        if i == 0 || held[i] != held[i - 1] {
-            knots.push((t[i], held[i]));
-        }
+    let knots = pitot_updates(t, held);
+    let times: Vec<f64> = knots.iter().map(|k| k.0).collect();
+    t.iter()
+        .map(|&ti| {
+            hat_weights(&times, ti)
+                .into_iter()
+                .map(|(k, w)| w * knots[k].1)
+                .sum()
+        })
+        .collect()
+}
+
+/// Linear interpolation between knots at `times` (held beyond the ends) as weights on the
+/// knots: one or two (knot index, weight) pairs that sum to 1.
+pub fn hat_weights(times: &[f64], t: f64) -> Vec<(usize, f64)> {
+    let k = times.partition_point(|&x| x <= t);
+    if k == 0 {
+        vec![(0, 1.0)]
+    } else if k == times.len() {
+        vec![(k - 1, 1.0)]
+    } else {
+        let f = (t - times[k - 1]) / (times[k] - times[k - 1]);
+        vec![(k - 1, 1.0 - f), (k, f)]
     }
-    let mut out = Vec::with_capacity(t.len());
-    let mut k = 0;
-    for &ti in t {
-        while k + 1 < knots.len() && knots[k + 1].0 <= ti {
-            k += 1;
-        }
-        out.push(match knots.get(k + 1) {
-            Some(&(t1, v1)) => {
-                let (t0, v0) = knots[k];
-                v0 + (v1 - v0) * (ti - t0) / (t1 - t0)
-            }
-            None => knots[k].1,
-        });
-    }
-    out
 }
 
 /// Writes a run directory: `measured.csv` and `run.toml`, each atomically.

@@ -46,7 +46,7 @@ fn run_discover(s: &RunSpec, noise: &SynthOptions) -> spinx::discover::Discovery
         &run,
         &rows,
         Method::Hykal,
-        ReduceOptions::default().cutoff_hz,
+        &ReduceOptions::default(),
         &Criterion::default(),
     )
     .unwrap()
@@ -313,15 +313,7 @@ fn discover_drawn(kind: &str, seed: u64) -> Outcome {
     let run = Run::load(dir.path()).unwrap();
     let opts = ReduceOptions::default();
     let rows = measure::reduce(&run, &opts).unwrap();
-    let d = discover(
-        db,
-        &run,
-        &rows,
-        Method::Hykal,
-        opts.cutoff_hz,
-        &Criterion::default(),
-    )
-    .unwrap();
+    let d = discover(db, &run, &rows, Method::Hykal, &opts, &Criterion::default()).unwrap();
     let total = |v: &[f64; 6]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
     Outcome {
         estimate: (d.effect == kind && kind != "none")
@@ -338,10 +330,15 @@ fn discover_drawn(kind: &str, seed: u64) -> Outcome {
     }
 }
 
-/// Stated tolerance on each effect's parameter, relative to its true value: 10%, and 20% for
-/// Ixz (it shows mainly through the noisiest signals, the angular accelerations).
+/// Stated tolerance on each effect's parameter, relative to its true value: 10%; 20% for Ixz
+/// (it shows mainly through the noisiest signals, the angular accelerations) and for the
+/// elevator's factor (its increments are small at spin angles of attack, and a steady error of
+/// the tunnel speed, which cannot be estimated, shifts CZ and Cm as they do).
 fn tolerance(kind: &str) -> f64 {
-    if kind == "ixz" { 0.2 } else { 0.1 }
+    match kind {
+        "ixz" | "elevator_effectiveness" => 0.2,
+        _ => 0.1,
+    }
 }
 
 #[test]
@@ -440,4 +437,57 @@ fn measure_noise() -> SynthOptions {
         pitot_noise_fps: 1.0,
         ..SynthOptions::default()
     }
+}
+
+#[test]
+fn the_pitot_error_estimated_with_the_effects_follows_the_true_one() {
+    // On a run without an effect, the errors of the held pitot record that discovery
+    // estimates (about their mean) must follow the errors synth put in.
+    let Some(db) = common::gtm() else { return };
+    let (s, _, _) = drawn("none", 7);
+    let opts = SynthOptions {
+        seed: 7,
+        ..measure_noise()
+    };
+    let model = spinx::aero::AeroModel::for_run(db, &s).unwrap();
+    let flight = measure::fly_in_tunnel(&model, &s, &opts).unwrap();
+    let m = measure::measure(&flight, &opts);
+    let info = measure::synthesize(db, &s, &opts).unwrap().0;
+    let dir = tempfile::tempdir().unwrap();
+    measure::write_run(dir.path(), &info, &m).unwrap();
+    let run = Run::load(dir.path()).unwrap();
+    let reduce = ReduceOptions::default();
+    let rows = measure::reduce(&run, &reduce).unwrap();
+    let d = discover(
+        db,
+        &run,
+        &rows,
+        Method::Hykal,
+        &reduce,
+        &Criterion::default(),
+    )
+    .unwrap();
+    // The true error at each update the estimate used, about the mean.
+    let truth: Vec<f64> = d
+        .pitot_error_fps
+        .iter()
+        .map(|&(t, _)| {
+            let i = (t * 150.0).round() as usize;
+            m.vtunnel[i] - flight.tunnel_fps[i]
+        })
+        .collect();
+    let mean = truth.iter().sum::<f64>() / truth.len() as f64;
+    let (mut err2, mut true2) = (0.0, 0.0);
+    for (&(_, e), t) in d.pitot_error_fps.iter().zip(&truth) {
+        err2 += (e - (t - mean)).powi(2);
+        true2 += (t - mean).powi(2);
+    }
+    let n = truth.len() as f64;
+    let (rms_err, rms_true) = ((err2 / n).sqrt(), (true2 / n).sqrt());
+    eprintln!(
+        "{} updates: true pitot error RMS {rms_true:.3} ft/s, estimate off by RMS {rms_err:.3} ft/s",
+        truth.len()
+    );
+    assert!(truth.len() >= 15);
+    assert!(rms_err < 0.25 * rms_true, "{rms_err} vs {rms_true}");
 }
