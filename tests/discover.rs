@@ -290,6 +290,9 @@ struct Outcome {
     weighted_shrink: f64,
     rms_before: f64,
     rms_after: f64,
+    /// ((|d alpha|, |d Omega b/2V|) before, after) of the re-simulated spin against the
+    /// measured one, when both re-simulations spin.
+    spin_gap: Option<((f64, f64), (f64, f64))>,
 }
 
 fn discover_drawn(kind: &str, seed: u64) -> Outcome {
@@ -315,7 +318,21 @@ fn discover_drawn(kind: &str, seed: u64) -> Outcome {
     let rows = measure::reduce(&run, &opts).unwrap();
     let d = discover(db, &run, &rows, Method::Hykal, &opts, &Criterion::default()).unwrap();
     let total = |v: &[f64; 6]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    // The spin re-simulated from the measured state, without and with the effect found,
+    // against the measured one: |d mean alpha| (deg) and |d mean Omega b/2V|.
+    let crit = Criterion::default();
+    let meas = spinx::discover::measured_spin(&run, &rows);
+    let gap = |e: &Effects| -> Option<(f64, f64)> {
+        let sim = spinx::discover::resimulate(db, &run, &rows, Method::Hykal, e, &crit).ok()?;
+        let c = sim.characteristics;
+        Some((
+            (c.mean_alpha_deg? - meas.mean_alpha_deg?).abs(),
+            (c.mean_spin_rate_hat? - meas.mean_spin_rate_hat?).abs(),
+        ))
+    };
+    let spin_gap = gap(&Effects::default()).zip(gap(&d.overlay));
     Outcome {
+        spin_gap,
         estimate: (d.effect == kind && kind != "none")
             .then(|| d.parameters.iter().find(|(n, _)| n == param).unwrap().1),
         truth,
@@ -394,13 +411,22 @@ fn recovery_rate_over_many_seeds() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(50);
     println!(
-        "{:<24} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9}  found",
-        "effect", "named", "in 10%", "in tol.", "p90 err", "shrink w", "shrink"
+        "{:<24} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9}  {:>14} {:>16}  found",
+        "effect",
+        "named",
+        "in 10%",
+        "in tol.",
+        "p90 err",
+        "shrink w",
+        "shrink",
+        "|d alpha| deg",
+        "|d Omega b/2V|"
     );
     for kind in KINDS {
         let (mut named, mut in10, mut intol) = (0, 0, 0);
         let (mut errs, mut wshrink, mut shrink) = (Vec::new(), Vec::new(), Vec::new());
         let mut found: std::collections::BTreeMap<String, usize> = Default::default();
+        let mut spin = Vec::new();
         for seed in 0..seeds {
             let o = discover_drawn(kind, seed);
             *found.entry(o.found.clone()).or_default() += 1;
@@ -411,6 +437,9 @@ fn recovery_rate_over_many_seeds() {
                 in10 += usize::from(err <= 0.1);
                 intol += usize::from(err <= tolerance(kind));
             }
+            if let Some(g) = o.spin_gap {
+                spin.push(g);
+            }
             wshrink.push(100.0 * o.weighted_shrink);
             shrink.push(100.0 * (1.0 - o.rms_after / o.rms_before));
         }
@@ -420,11 +449,29 @@ fn recovery_rate_over_many_seeds() {
         };
         errs.sort_by(f64::total_cmp);
         let p90 = errs.get((errs.len() * 9) / 10).copied().unwrap_or(f64::NAN);
+        let col = |f: fn(&((f64, f64), (f64, f64))) -> f64| {
+            let mut v: Vec<f64> = spin.iter().map(f).collect();
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                median(&mut v)
+            }
+        };
+        let spin_cols = [
+            col(|g| g.0.0),
+            col(|g| g.1.0),
+            col(|g| g.0.1),
+            col(|g| g.1.1),
+        ];
         println!(
-            "{kind:<24} {named:>3}/{seeds:<3} {in10:>5}/{seeds:<3} {intol:>5}/{seeds:<3} {:>8.1}% {:>8.1}% {:>8.1}%  {found:?}",
+            "{kind:<24} {named:>3}/{seeds:<3} {in10:>5}/{seeds:<3} {intol:>5}/{seeds:<3} {:>8.1}% {:>8.1}% {:>8.1}%  {:>5.2} -> {:>5.2} {:>6.3} -> {:>6.3}  {found:?}",
             100.0 * p90,
             median(&mut wshrink),
             median(&mut shrink),
+            spin_cols[0],
+            spin_cols[1],
+            spin_cols[2],
+            spin_cols[3],
         );
     }
 }
