@@ -43,6 +43,12 @@ pub const CATALOG: [&str; 8] = [
     "rotary_scale",
 ];
 
+/// Seconds of coefficient history the report's before/after plots show.
+const PLOT_WINDOW_S: f64 = 10.0;
+const BLACK_RGB: plotters::style::RGBColor = plotters::style::RGBColor(0, 0, 0);
+const BLUE_RGB: plotters::style::RGBColor = plotters::style::RGBColor(31, 119, 180);
+const RED_RGB: plotters::style::RGBColor = plotters::style::RGBColor(214, 39, 40);
+
 /// Body-axis coefficient names.
 pub const BODY: [&str; 6] = ["CX", "CY", "CZ", "Cl", "Cm", "Cn"];
 
@@ -824,7 +830,8 @@ pub fn measured_spin(run: &Run, rows: &[Reduced]) -> crate::spin::SpinCharacteri
 }
 
 /// Re-simulates the run from its first measured state (after the transient) with the
-/// baseline model plus `effects`; statistics over the second half, as for the measurement.
+/// baseline model plus `effects`; statistics over the second half, as for the measurement;
+/// the history at every step, its time counted from that state.
 pub fn resimulate(
     db: &Database,
     run: &Run,
@@ -858,7 +865,7 @@ pub fn resimulate(
     spec.rho_slug_ft3 = run.info.air.rho_slug_ft3;
     spec.effects = effects.clone();
     let model = AeroModel::for_run(db, &spec)?;
-    Ok(crate::sim::simulate_from(&model, &spec, first.state(), 0))
+    Ok(crate::sim::simulate_from(&model, &spec, first.state(), 1))
 }
 
 /// Writes `report.json`, `report.md`, `effects.toml` and the before/after plots into `dir`.
@@ -962,21 +969,88 @@ pub fn write_report(
             })
             .collect()
     };
+    // The first ten seconds after the transient: a whole run is too dense to read.
+    let window: Vec<usize> = (0..d.samples.len())
+        .filter(|&i| d.samples[i].t_s < d.samples[0].t_s + PLOT_WINDOW_S)
+        .collect();
     for (file, corr, label) in [
         ("before.png", false, "model"),
         ("after.png", true, "model + effect"),
     ] {
         let p = dir.join(file);
+        let model = wind_model(corr);
         crate::matching::plot_histories(
             &p,
             &format!(
-                "{}: measured and {label} ({})",
+                "{}: measured and {label} ({}), first {PLOT_WINDOW_S:.0} s after the transient",
                 run.info.name,
                 d.method.label()
             ),
-            &d.samples,
-            &wind_model(corr),
+            &window.iter().map(|&i| d.samples[i]).collect::<Vec<_>>(),
+            &window.iter().map(|&i| model[i]).collect::<Vec<_>>(),
             label,
+        )?;
+        written.push(p);
+    }
+    // The spins: measured, and re-simulated from the same state without and with the effect.
+    {
+        use crate::plot::{Panel, Series};
+        let b = run.info.geometry.b_ft;
+        // The re-simulations start at the first state after the transient.
+        let t_first = rows
+            .iter()
+            .find(|r| r.t_s >= crit.skip_s)
+            .map_or(0.0, |r| r.t_s);
+        let measured: Vec<(f64, [f64; 3])> = rows
+            .iter()
+            .filter(|r| r.t_s >= t_first)
+            .step_by(3)
+            .map(|r| {
+                let om = crate::sim::spin_rate_hat(&r.state(), b);
+                (r.t_s, [r.alpha_deg, om, r.v_fps])
+            })
+            .collect();
+        let simulated = |res: &crate::sim::RunResult| -> Vec<(f64, [f64; 3])> {
+            res.history
+                .iter()
+                .step_by(3)
+                .map(|h| {
+                    (
+                        t_first + h.t_s,
+                        [h.alpha_deg, h.spin_rate_hat, h.airspeed_fps],
+                    )
+                })
+                .collect()
+        };
+        let lines = [
+            ("measured", BLACK_RGB, measured),
+            ("model", BLUE_RGB, simulated(&spin_before)),
+            ("model + effect", RED_RGB, simulated(&spin_after)),
+        ];
+        let panels: Vec<Panel> = ["alpha, deg", "Omega b/2V", "V, ft/s"]
+            .iter()
+            .enumerate()
+            .map(|(k, ylabel)| Panel {
+                ylabel: (*ylabel).to_owned(),
+                series: lines
+                    .iter()
+                    .map(|(label, color, pts)| Series {
+                        label: (*label).to_owned(),
+                        color: *color,
+                        points: pts.iter().map(|(t, v)| (*t, v[k])).collect(),
+                    })
+                    .collect(),
+            })
+            .collect();
+        let p = dir.join("spin.png");
+        crate::plot::time_panels(
+            &p,
+            &format!(
+                "{}: the measured spin, and the model's from the same state",
+                run.info.name
+            ),
+            &panels,
+            (1200, 800),
         )?;
         written.push(p);
     }
@@ -1056,7 +1130,10 @@ pub fn write_report(
         "| model + effect | {} |",
         f(&spin_after.characteristics)
     );
-    let _ = writeln!(md, "\n![before](before.png)\n\n![after](after.png)");
+    let _ = writeln!(
+        md,
+        "\n![spin](spin.png)\n\n![before](before.png)\n\n![after](after.png)"
+    );
     let p = dir.join("report.md");
     write_atomic(&p, |w| w.write_all(md.as_bytes()))?;
     written.push(p);

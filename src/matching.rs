@@ -9,7 +9,7 @@ use serde::Serialize;
 use crate::aero::{AeroModel, AeroOptions, AeroState};
 use crate::blending::Method;
 use crate::database::Database;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::measure::{Reduced, Run, lift_drag};
 
 /// The axes matched, in the thesis' order.
@@ -118,72 +118,31 @@ pub fn plot_histories(
     model: &[[f64; 6]],
     label: &str,
 ) -> Result<()> {
-    crate::plot::ensure_font()?;
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let tmp = dir.join(format!(".match-{}.tmp.png", std::process::id()));
+    use crate::plot::{Panel, Series};
     let measured: Vec<[f64; 6]> = rows
         .iter()
         .map(|r| wind_axes(&r.coeffs(), r.alpha_deg))
         .collect();
-    let draw = || -> std::result::Result<(), Box<dyn std::error::Error>> {
-        let root = BitMapBackend::new(&tmp, (1200, 1300)).into_drawing_area();
-        root.fill(&WHITE)?;
-        let root = root.titled(title, ("sans-serif", 22))?;
-        let panels = root.split_evenly((6, 1));
-        let (t0, t1) = (rows[0].t_s, rows[rows.len() - 1].t_s);
-        for (k, panel) in panels.iter().enumerate() {
-            let vals = measured.iter().chain(model).map(|v| v[k]);
-            let (lo, hi) = vals.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
-                (a.min(x), b.max(x))
-            });
-            let pad = ((hi - lo) * 0.05).max(1e-6);
-            let mut chart = ChartBuilder::on(panel)
-                .margin(6)
-                .x_label_area_size(28)
-                .y_label_area_size(60)
-                .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))?;
-            chart
-                .configure_mesh()
-                .light_line_style(WHITE)
-                .y_desc(AXES[k])
-                .x_desc(if k == 5 { "t, s" } else { "" })
-                .label_style(("sans-serif", 13))
-                .draw()?;
-            chart
-                .draw_series(LineSeries::new(
-                    rows.iter().zip(&measured).map(|(r, v)| (r.t_s, v[k])),
-                    BLACK,
-                ))?
-                .label("measured (reduced)")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLACK));
-            chart
-                .draw_series(LineSeries::new(
-                    rows.iter().zip(model).map(|(r, v)| (r.t_s, v[k])),
-                    RGBColor(214, 39, 40),
-                ))?
-                .label(label.to_owned())
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], RGBColor(214, 39, 40))
-                });
-            if k == 0 {
-                chart
-                    .configure_series_labels()
-                    .background_style(WHITE.mix(0.8))
-                    .border_style(BLACK)
-                    .label_font(("sans-serif", 13))
-                    .draw()?;
-            }
-        }
-        root.present()?;
-        Ok(())
-    };
-    draw().map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::Invalid(format!("{}: drawing failed: {e}", path.display()))
-    })?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+    let panels: Vec<Panel> = (0..6)
+        .map(|k| Panel {
+            ylabel: AXES[k].to_owned(),
+            series: vec![
+                Series {
+                    label: "measured (reduced)".into(),
+                    color: BLACK,
+                    points: rows
+                        .iter()
+                        .zip(&measured)
+                        .map(|(r, v)| (r.t_s, v[k]))
+                        .collect(),
+                },
+                Series {
+                    label: label.to_owned(),
+                    color: RGBColor(214, 39, 40),
+                    points: rows.iter().zip(model).map(|(r, v)| (r.t_s, v[k])).collect(),
+                },
+            ],
+        })
+        .collect();
+    crate::plot::time_panels(path, title, &panels, (1200, 1300))
 }

@@ -292,8 +292,11 @@ struct Outcome {
     rms_after: f64,
     /// ((|d alpha|, |d Omega b/2V|) before, after) of the re-simulated spin against the
     /// measured one, when both re-simulations spin.
-    spin_gap: Option<((f64, f64), (f64, f64))>,
+    spin_gap: Option<SpinGap>,
 }
+
+/// ((|d alpha| deg, |d Omega b/2V|) without the effect, the same with it).
+type SpinGap = ((f64, f64), (f64, f64));
 
 fn discover_drawn(kind: &str, seed: u64) -> Outcome {
     let db = common::gtm().unwrap();
@@ -449,7 +452,7 @@ fn recovery_rate_over_many_seeds() {
         };
         errs.sort_by(f64::total_cmp);
         let p90 = errs.get((errs.len() * 9) / 10).copied().unwrap_or(f64::NAN);
-        let col = |f: fn(&((f64, f64), (f64, f64))) -> f64| {
+        let col = |f: fn(&SpinGap) -> f64| {
             let mut v: Vec<f64> = spin.iter().map(f).collect();
             if v.is_empty() {
                 f64::NAN
