@@ -170,16 +170,16 @@ struct SynthArgs {
     #[command(flatten)]
     db: DbArg,
     /// Photogrammetry position noise (1 sigma), ft.
-    #[arg(long, default_value_t = 0.005)]
+    #[arg(long, default_value_t = spinx::measure::SynthOptions::typical().position_noise_ft)]
     position_noise_ft: f64,
     /// Photogrammetry angle noise (1 sigma), deg.
-    #[arg(long, default_value_t = 0.3)]
+    #[arg(long, default_value_t = spinx::measure::SynthOptions::typical().angle_noise_deg)]
     angle_noise_deg: f64,
     /// Pitot noise (1 sigma) on the tunnel-speed record, ft/s.
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = spinx::measure::SynthOptions::typical().pitot_noise_fps)]
     pitot_noise_fps: f64,
     /// Seconds between pitot updates (the record is held in between).
-    #[arg(long, default_value_t = 1.0)]
+    #[arg(long, default_value_t = spinx::measure::SynthOptions::typical().pitot_period_s)]
     pitot_period_s: f64,
     /// Time constant with which the tunnel speed follows the operator's setting, s.
     #[arg(long, default_value_t = spinx::measure::SynthOptions::default().tunnel_lag_s)]
@@ -191,7 +191,7 @@ struct SynthArgs {
     #[arg(long)]
     noise_free: bool,
     /// Noise seed.
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = spinx::measure::SynthOptions::typical().seed)]
     seed: u64,
 }
 
@@ -826,7 +826,9 @@ fn map(a: MapArgs) -> Result<()> {
 
 fn reproduce(a: ReproduceArgs) -> Result<()> {
     let db = load_db(a.db.db.as_deref())?;
-    let (chosen, line) = backend::select(BackendChoice::resolve_request(a.backend.backend)?)?;
+    // The committed results come from the CPU reference path (f64), so that they are the
+    // same on every machine; --backend (not $SPINX_BACKEND) chooses another.
+    let (chosen, line) = backend::select(a.backend.backend.unwrap_or(BackendChoice::Cpu))?;
     eprintln!("{line}");
     let written = spinx::reproduce::reproduce(
         &a.scenarios,

@@ -248,6 +248,19 @@ impl Default for SynthOptions {
     }
 }
 
+impl SynthOptions {
+    /// The measurement of a typical tunnel run (the `spinx synth` defaults): photogrammetry
+    /// 0.005 ft and 0.3 deg, pitot 1 ft/s updated every second, seed 1.
+    pub fn typical() -> Self {
+        SynthOptions {
+            position_noise_ft: 0.005,
+            angle_noise_deg: 0.3,
+            pitot_noise_fps: 1.0,
+            ..SynthOptions::default()
+        }
+    }
+}
+
 /// Deterministic Gaussian noise.
 struct Noise(u64);
 

@@ -1,6 +1,8 @@
 //! `spinx reproduce`: regenerates everything under `results/` from the shipped sweep
 //! scenarios: the thesis' twelve runs for five blending methods, the with-spin aileron
-//! sensitivity, the maps, and the Markdown summaries that read them.
+//! sensitivity, the maps, and the Markdown summaries that read them; and two discovery demos,
+//! each a measured run synthesized with an effect hidden in it and what `spinx discover`
+//! makes of it.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -123,6 +125,63 @@ fn products() -> Vec<(&'static str, Vec<MapJob>)> {
     ]
 }
 
+/// The discovery demos: (product, measured-run scenario).
+const DISCOVERIES: [(&str, &str); 2] = [
+    ("discover-b32r2-aileron", "measured-b32r2-aileron"),
+    ("discover-b29r11-tether", "measured-b29r11-tether"),
+];
+
+/// One discovery demo: synthesize the scenario's run (typical measurement noise), reduce it,
+/// pick the baseline by matching, discover, and write the report into `dir`.
+fn discovery_demo(
+    scenario: &Path,
+    dir: &Path,
+    db: &Database,
+    reduced: Option<Reduced>,
+) -> Result<(String, Vec<PathBuf>)> {
+    use crate::measure::{ReduceOptions, Run, SynthOptions, reduce, synthesize, write_run};
+    let sc = Scenario::load(scenario)?;
+    let mut spec = sc.runs[0].clone();
+    if let Some(r) = reduced {
+        // Discovery needs some seconds after the launch transient.
+        spec.duration_s = r.duration_s.max(8.0);
+        spec.window_s = spec.duration_s / 2.0;
+    }
+    let (info, m, _) = synthesize(db, &spec, &SynthOptions::typical())?;
+    let work = dir.with_file_name(format!(
+        ".{}.work",
+        dir.file_name()
+            .map_or("discover".into(), |n| n.to_string_lossy())
+    ));
+    let _ = std::fs::remove_dir_all(&work);
+    write_run(&work, &info, &m)?;
+    let run = Run::load(&work)?;
+    let opts = ReduceOptions::default();
+    let rows = reduce(&run, &opts)?;
+    let ranked = crate::matching::match_methods(db, &run, &rows, &crate::blending::Method::THESIS)?;
+    let method = ranked[0].method;
+    let crit = crate::discover::Criterion::default();
+    let d = crate::discover::discover(db, &run, &rows, method, &opts, &crit)?;
+    let mut written = crate::discover::write_report(dir, db, &run, &rows, &d, &crit)?;
+    let p = dir.join("run.toml");
+    std::fs::copy(work.join("run.toml"), &p).map_err(|e| Error::io(&p, e))?;
+    written.push(p);
+    let _ = std::fs::remove_dir_all(&work);
+    Ok((
+        format!(
+            "baseline {} (best by matching); missing effect: {}{}",
+            method.label(),
+            d.effect,
+            if d.parameters.is_empty() {
+                String::new()
+            } else {
+                format!(" ({})", crate::discover::format_parameters(&d.parameters))
+            }
+        ),
+        written,
+    ))
+}
+
 /// Options for a reduced run (CI): shorter runs and at most `max_runs` per sweep.
 #[derive(Debug, Clone, Copy)]
 pub struct Reduced {
@@ -234,6 +293,17 @@ pub fn reproduce(
             written.push(p);
         }
         let _ = runs;
+    }
+    for (name, scenario) in DISCOVERIES {
+        let dir = out.join(name);
+        let (line, files) = discovery_demo(
+            &scenarios.join(format!("{scenario}.toml")),
+            &dir,
+            db,
+            reduced,
+        )?;
+        log(&format!("{name}: {line}"));
+        written.extend(files);
     }
     Ok(written)
 }

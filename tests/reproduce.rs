@@ -45,6 +45,19 @@ fn the_shipped_sweeps_run_on_a_reduced_size() {
             .iter()
             .any(|p| p.extension().is_some_and(|e| e == "png"))
     );
+    // The discovery demos write their reports.
+    for demo in ["discover-b32r2-aileron", "discover-b29r11-tether"] {
+        for f in [
+            "report.json",
+            "report.md",
+            "effects.toml",
+            "before.png",
+            "after.png",
+            "run.toml",
+        ] {
+            assert!(out.path().join(demo).join(f).is_file(), "{demo}/{f}");
+        }
+    }
     // No work directories are left behind.
     let hidden: Vec<_> = std::fs::read_dir(out.path())
         .unwrap()
