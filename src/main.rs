@@ -249,6 +249,10 @@ struct MatchArgs {
     /// Where to write match.json and the plots (default RUN_DIR/match).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// Seconds of history the plots show from the start of the reduced run (0: all of it;
+    /// a whole run is too dense to read).
+    #[arg(long, default_value_t = 10.0)]
+    plot_window_s: f64,
 }
 
 #[derive(Args)]
@@ -909,6 +913,9 @@ fn reduce(a: ReduceArgs) -> Result<()> {
 
 fn match_run(a: MatchArgs) -> Result<()> {
     use spinx::matching;
+    if !(a.plot_window_s >= 0.0 && a.plot_window_s.is_finite()) {
+        bail!("--plot-window-s {}: must be 0 or more", a.plot_window_s);
+    }
     let (run, rows) = a.measured.load_reduced()?;
     let db = load_db(a.db.db.as_deref())?;
     let methods: Vec<Method> = match a.method {
@@ -942,15 +949,23 @@ fn match_run(a: MatchArgs) -> Result<()> {
             &rows,
         )?;
         let png = out.join(format!("{}.png", m.method.name()));
+        let t0 = rows[0].t_s;
+        let shown = rows
+            .iter()
+            .take_while(|r| a.plot_window_s == 0.0 || r.t_s < t0 + a.plot_window_s)
+            .count()
+            .max(1);
         matching::plot_histories(
             &png,
             &format!(
-                "{}: measured and model ({}) coefficients",
+                "{}: measured and model ({}) coefficients, {:.1}-{:.1} s",
                 run.info.name,
-                m.method.label()
+                m.method.label(),
+                t0,
+                rows[shown - 1].t_s
             ),
-            &rows,
-            &model,
+            &rows[..shown],
+            &model[..shown],
             &format!("model, {}", m.method.label()),
         )?;
     }
