@@ -251,6 +251,45 @@ fn draw(kind: &str, seed: u64) -> (Controls, Effects, &'static str, f64) {
     (c, e, param, value)
 }
 
+#[test]
+fn a_wrong_blending_method_is_not_taken_for_a_missing_effect() {
+    // Data made with DIR blending and no effect: matching picks DIR as the baseline and the
+    // discovery finds nothing; forced onto HY-KAL, the method's difference would pass for an
+    // effect (a static asymmetry here), which is why the baseline comes from matching.
+    let Some(db) = common::gtm() else { return };
+    let mut s = spec(
+        Controls {
+            rudder: 30.0,
+            ..Controls::default()
+        },
+        Effects::default(),
+    );
+    s.aero.method = Method::Dir;
+    let (info, m, _) = measure::synthesize(db, &s, &measure_noise()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    measure::write_run(dir.path(), &info, &m).unwrap();
+    let run = Run::load(dir.path()).unwrap();
+    let opts = ReduceOptions::default();
+    let rows = measure::reduce(&run, &opts).unwrap();
+    let ranked = spinx::matching::match_methods(db, &run, &rows, &Method::THESIS).unwrap();
+    assert_eq!(ranked[0].method, Method::Dir);
+    let d = discover(
+        db,
+        &run,
+        &rows,
+        ranked[0].method,
+        &opts,
+        &Criterion::default(),
+    )
+    .unwrap();
+    assert_eq!(d.effect, "none", "{:?}", d.parameters);
+    let forced = discover(db, &run, &rows, Method::Hykal, &opts, &Criterion::default()).unwrap();
+    eprintln!(
+        "baseline DIR (matched): {}; forced HY-KAL: {}",
+        d.effect, forced.effect
+    );
+}
+
 /// The catalog and `none`, as the tests draw them.
 const KINDS: [&str; 9] = [
     "none",
