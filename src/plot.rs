@@ -32,6 +32,10 @@ pub fn label(column: &str) -> String {
         ),
         ("v0_fps", "launch airspeed, ft/s"),
         ("initial.v_fps", "launch airspeed, ft/s"),
+        (
+            "effects.aileron_effectiveness",
+            "aileron effectiveness (factor on the tables)",
+        ),
         ("mean_alpha_deg", "mean angle of attack, deg"),
         ("rms_alpha_deg", "RMS angle of attack, deg"),
         ("mean_beta_deg", "mean sideslip, deg"),

@@ -93,6 +93,16 @@ fn products() -> Vec<(&'static str, Vec<MapJob>)> {
             ],
         ),
         (
+            "map-aileron-effectiveness",
+            vec![map(
+                "modes.png",
+                "controls.aileron_with_spin",
+                "effects.aileron_effectiveness",
+                None,
+                "b32r2: spin mode over with-spin aileron and aileron effectiveness (HY-KAL)",
+            )],
+        ),
+        (
             "map-elevator-cg",
             vec![
                 map(

@@ -104,6 +104,46 @@ pub const AXIS_KEYS: &[(&str, &str)] = &[
         "deg/s about the vertical, + right (launch)",
     ),
     ("initial.heading_deg", "deg"),
+    (
+        "effects.aileron_effectiveness",
+        "factor on both ailerons' increments",
+    ),
+    (
+        "effects.rudder_effectiveness",
+        "factor on the rudder's increments",
+    ),
+    (
+        "effects.elevator_effectiveness",
+        "factor on the elevator's increments",
+    ),
+    (
+        "effects.rate_damping",
+        "factor on the forced-oscillation increments",
+    ),
+    (
+        "effects.rotary_scale",
+        "factor on the rotary-balance increments",
+    ),
+    (
+        "effects.ixz",
+        "slug ft^2: the unmeasured product of inertia",
+    ),
+    (
+        "effects.tether_lb",
+        "lb: a rearward tether pull (at the overlay's arm, else 0.42 ft above the CG)",
+    ),
+    (
+        "effects.asymmetry_cy0",
+        "static CY offset (constant term of the asymmetry)",
+    ),
+    (
+        "effects.asymmetry_cl0",
+        "static Cl offset (constant term of the asymmetry)",
+    ),
+    (
+        "effects.asymmetry_cn0",
+        "static Cn offset (constant term of the asymmetry)",
+    ),
 ];
 
 /// An axis resolved: grid values, or a distribution sampled per run.
@@ -570,6 +610,30 @@ pub fn apply(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(
                 InitialCondition::Entry { .. } => {
                     return Err(format!("`{key}` applies to a launch, not an entry"));
                 }
+            }
+        }
+        "effects.aileron_effectiveness" => s.effects.aileron_effectiveness = Some(num(key, v)?),
+        "effects.rudder_effectiveness" => s.effects.rudder_effectiveness = Some(num(key, v)?),
+        "effects.elevator_effectiveness" => s.effects.elevator_effectiveness = Some(num(key, v)?),
+        "effects.rate_damping" => s.effects.rate_damping = Some(num(key, v)?),
+        "effects.rotary_scale" => s.effects.rotary_scale = Some(num(key, v)?),
+        "effects.ixz" => s.effects.ixz = Some(num(key, v)?),
+        "effects.tether_lb" => {
+            let f = num(key, v)?;
+            let t = s.effects.tether.get_or_insert(crate::effects::Tether {
+                rearward_lb: 0.0,
+                down_lb: 0.0,
+                arm_ft: 0.42,
+            });
+            t.rearward_lb = f;
+        }
+        "effects.asymmetry_cy0" | "effects.asymmetry_cl0" | "effects.asymmetry_cn0" => {
+            let x = num(key, v)?;
+            let a = s.effects.static_asymmetry.get_or_insert_default();
+            match key {
+                "effects.asymmetry_cy0" => a.cy[0] = x,
+                "effects.asymmetry_cl0" => a.cl[0] = x,
+                _ => a.cn[0] = x,
             }
         }
         other => return Err(format!("unknown axis `{other}`")),

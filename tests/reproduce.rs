@@ -29,6 +29,7 @@ fn the_shipped_sweeps_run_on_a_reduced_size() {
         "thesis-runs",
         "aileron-sensitivity",
         "map-rudder-aileron",
+        "map-aileron-effectiveness",
         "map-elevator-cg",
         "map-basin-b29r11",
     ] {
