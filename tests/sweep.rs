@@ -261,3 +261,26 @@ fn shards_merge_to_the_whole_and_resume_finishes_the_same_file() {
         .to_string();
     assert!(e.contains("different sweep"), "{e}");
 }
+
+#[test]
+fn effect_axes_set_the_overlay() {
+    let sc = Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/b29r11.toml"))
+        .unwrap();
+    let mut s = sc.runs[0].clone();
+    use sweep::apply;
+    apply(&mut s, "effects.tether_lb", &AxisValue::Num(0.3)).unwrap();
+    apply(&mut s, "effects.asymmetry_cn0", &AxisValue::Num(-0.004)).unwrap();
+    apply(
+        &mut s,
+        "effects.aileron_effectiveness",
+        &AxisValue::Num(0.5),
+    )
+    .unwrap();
+    let t = s.effects.tether.unwrap();
+    assert_eq!((t.rearward_lb, t.down_lb, t.arm_ft), (0.3, 0.0, 0.42));
+    assert_eq!(s.effects.static_asymmetry.unwrap().cn, [-0.004, 0.0, 0.0]);
+    assert_eq!(s.effects.aileron_effectiveness, Some(0.5));
+    let err = apply(&mut s, "effects.ixz", &AxisValue::Bool(true)).unwrap_err();
+    assert!(err.contains("takes a number"), "{err}");
+    assert!(apply(&mut s, "effects.nonsense", &AxisValue::Num(1.0)).is_err());
+}
