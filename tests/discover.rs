@@ -67,11 +67,7 @@ fn a_pull_whose_cx_and_cm_need_different_forces_is_not_a_clean_tether() {
         }),
         ..Default::default()
     };
-    let noise = SynthOptions {
-        position_noise_ft: 0.002,
-        angle_noise_deg: 0.1,
-        ..SynthOptions::default()
-    };
+    let noise = measure_noise();
     let d = run_discover(
         &spec(
             Controls {
