@@ -183,6 +183,22 @@ fn model_coeffs(model: &AeroModel, r: &Reduced) -> [f64; 6] {
     model.eval(&st).coeffs
 }
 
+/// The overlay that sets the factor effect `name` (a factor on a group of the database's
+/// increments) to `k`; None if `name` is not a factor effect.
+fn factor_overlay(name: &str, k: f64) -> Option<Effects> {
+    let mut e = Effects::default();
+    let slot = match name {
+        "aileron_effectiveness" => &mut e.aileron_effectiveness,
+        "rudder_effectiveness" => &mut e.rudder_effectiveness,
+        "elevator_effectiveness" => &mut e.elevator_effectiveness,
+        "rate_damping" => &mut e.rate_damping,
+        "rotary_scale" => &mut e.rotary_scale,
+        _ => return None,
+    };
+    *slot = Some(k);
+    Some(e)
+}
+
 /// One regressor column per parameter: a 6-vector per sample.
 type Columns = Vec<Vec<[f64; 6]>>;
 
@@ -223,40 +239,9 @@ fn regressors(
                     .collect(),
             ],
         ),
-        "aileron_effectiveness" => (
+        name if factor_overlay(name, 2.0).is_some() => (
             vec!["factor".into()],
-            vec![factor(Effects {
-                aileron_effectiveness: Some(2.0),
-                ..Default::default()
-            })?],
-        ),
-        "rudder_effectiveness" => (
-            vec!["factor".into()],
-            vec![factor(Effects {
-                rudder_effectiveness: Some(2.0),
-                ..Default::default()
-            })?],
-        ),
-        "elevator_effectiveness" => (
-            vec!["factor".into()],
-            vec![factor(Effects {
-                elevator_effectiveness: Some(2.0),
-                ..Default::default()
-            })?],
-        ),
-        "rate_damping" => (
-            vec!["factor".into()],
-            vec![factor(Effects {
-                rate_damping: Some(2.0),
-                ..Default::default()
-            })?],
-        ),
-        "rotary_scale" => (
-            vec!["factor".into()],
-            vec![factor(Effects {
-                rotary_scale: Some(2.0),
-                ..Default::default()
-            })?],
+            vec![factor(factor_overlay(name, 2.0).expect("a factor effect"))?],
         ),
         "static_asymmetry" => {
             let mut names = Vec::new();
@@ -737,26 +722,9 @@ pub fn discover(
                         }),
                         ..Default::default()
                     },
-                    "aileron_effectiveness" => Effects {
-                        aileron_effectiveness: Some(get("factor")),
-                        ..Default::default()
-                    },
-                    "rudder_effectiveness" => Effects {
-                        rudder_effectiveness: Some(get("factor")),
-                        ..Default::default()
-                    },
-                    "elevator_effectiveness" => Effects {
-                        elevator_effectiveness: Some(get("factor")),
-                        ..Default::default()
-                    },
-                    "rate_damping" => Effects {
-                        rate_damping: Some(get("factor")),
-                        ..Default::default()
-                    },
-                    "rotary_scale" => Effects {
-                        rotary_scale: Some(get("factor")),
-                        ..Default::default()
-                    },
+                    name if factor_overlay(name, 1.0).is_some() => {
+                        factor_overlay(name, get("factor")).expect("a factor effect")
+                    }
                     "ixz" => Effects {
                         ixz: Some(get("ixz_slug_ft2")),
                         ..Default::default()

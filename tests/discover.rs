@@ -286,18 +286,12 @@ fn a_wrong_blending_method_is_not_taken_for_a_missing_effect() {
     );
 }
 
-/// The catalog and `none`, as the tests draw them.
-const KINDS: [&str; 9] = [
-    "none",
-    "tether",
-    "aileron_effectiveness",
-    "rudder_effectiveness",
-    "elevator_effectiveness",
-    "static_asymmetry",
-    "ixz",
-    "rate_damping",
-    "rotary_scale",
-];
+/// `none` and the catalog, as the tests draw them (a new catalog effect must get a draw).
+fn kinds() -> Vec<&'static str> {
+    std::iter::once("none")
+        .chain(spinx::discover::CATALOG)
+        .collect()
+}
 
 /// A run with an effect of `kind` hidden in it, all drawn from `seed`: the effect's size, the
 /// rudder's sign and size (and the aileron or elevator the effect needs), and the launch.
@@ -403,7 +397,7 @@ fn discovery_names_each_effect_on_runs_drawn_from_seeds() {
     }
     // Two drawn runs per effect (and for none), with the default synth noise.
     const SEED: u64 = 2026;
-    for (i, kind) in KINDS.iter().enumerate() {
+    for (i, kind) in kinds().into_iter().enumerate() {
         for j in 0..2 {
             let seed = SEED + 10 * i as u64 + j;
             let o = discover_drawn(kind, seed);
@@ -412,11 +406,11 @@ fn discovery_names_each_effect_on_runs_drawn_from_seeds() {
                 o.found, o.estimate, o.truth, o.rms_before, o.rms_after
             );
             assert_eq!(
-                o.found, *kind,
+                o.found, kind,
                 "seed {seed}: hidden {kind}, found {}",
                 o.found
             );
-            if *kind == "none" {
+            if kind == "none" {
                 continue;
             }
             let got = o.estimate.unwrap();
@@ -460,7 +454,7 @@ fn recovery_rate_over_many_seeds() {
         "|d alpha| deg",
         "|d Omega b/2V|"
     );
-    for kind in KINDS {
+    for kind in kinds() {
         let (mut named, mut in10, mut intol) = (0, 0, 0);
         let (mut errs, mut wshrink, mut shrink) = (Vec::new(), Vec::new(), Vec::new());
         let mut found: std::collections::BTreeMap<String, usize> = Default::default();
