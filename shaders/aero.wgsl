@@ -12,6 +12,16 @@ struct Config {
     b: f32,
     cbar: f32,
     cg: vec3<f32>,
+    // Effects: factors on the aileron, rudder and elevator increments, on the forced-
+    // oscillation and on the rotary increments; static asymmetry (c0, c1, c2) of CY, Cl, Cn.
+    k_aileron: f32,
+    k_rudder: f32,
+    k_elevator: f32,
+    k_osc: f32,
+    k_rotary: f32,
+    asym_cy: vec3<f32>,
+    asym_cl: vec3<f32>,
+    asym_cn: vec3<f32>,
 }
 
 struct AeroOut {
@@ -32,6 +42,14 @@ fn load_config(i: u32) -> Config {
         param(P_B, i),
         param(P_CBAR, i),
         vec3<f32>(param(P_CG_X, i), param(P_CG_Y, i), param(P_CG_Z, i)),
+        param(P_K_AILERON, i),
+        param(P_K_RUDDER, i),
+        param(P_K_ELEVATOR, i),
+        param(P_K_OSC, i),
+        param(P_K_ROTARY, i),
+        vec3<f32>(param(P_ASYM, i), param(P_ASYM + 1u, i), param(P_ASYM + 2u, i)),
+        vec3<f32>(param(P_ASYM + 3u, i), param(P_ASYM + 4u, i), param(P_ASYM + 5u, i)),
+        vec3<f32>(param(P_ASYM + 6u, i), param(P_ASYM + 7u, i), param(P_ASYM + 8u, i)),
     );
 }
 
@@ -43,13 +61,13 @@ fn static_and_controls(cfg: Config, ca: Cell, cb: Cell, cnb: Cell, clamp_on: boo
     let tai = descs[T_AILERON];
     let tr = descs[T_RUDDER];
     var acc = lookup2(ts, ca, cb);
-    acc = c6_add(acc, lookup3(te, ca, cb, locate(te.a2, cfg.elevator, clamp_on)));
-    acc = c6_add(acc, lookup3(tai, ca, cb, locate(tai.a2, cfg.aileron_right, clamp_on)));
-    acc = c6_add(acc, c6_mirror(lookup3(tai, ca, cnb, locate(tai.a2, cfg.aileron_left, clamp_on))));
+    acc = c6_axpy(acc, cfg.k_elevator, lookup3(te, ca, cb, locate(te.a2, cfg.elevator, clamp_on)));
+    acc = c6_axpy(acc, cfg.k_aileron, lookup3(tai, ca, cb, locate(tai.a2, cfg.aileron_right, clamp_on)));
+    acc = c6_axpy(acc, cfg.k_aileron, c6_mirror(lookup3(tai, ca, cnb, locate(tai.a2, cfg.aileron_left, clamp_on))));
     if (cfg.rudder <= 0.0) {
-        acc = c6_add(acc, lookup3(tr, ca, cb, locate(tr.a2, cfg.rudder, clamp_on)));
+        acc = c6_axpy(acc, cfg.k_rudder, lookup3(tr, ca, cb, locate(tr.a2, cfg.rudder, clamp_on)));
     } else {
-        acc = c6_add(acc, c6_mirror(lookup3(tr, ca, cnb, locate(tr.a2, -cfg.rudder, clamp_on))));
+        acc = c6_axpy(acc, cfg.k_rudder, c6_mirror(lookup3(tr, ca, cnb, locate(tr.a2, -cfg.rudder, clamp_on))));
     }
     return acc;
 }
@@ -88,17 +106,24 @@ fn aero_eval(cfg: Config, alpha: f32, beta: f32, ca_: f32, sa_: f32, cb_: f32, s
     let tp = descs[select(T_ROLL, T_ROLL_ZERO, zero)];
     let tq = descs[select(T_PITCH, T_PITCH_ZERO, zero)];
     let tr = descs[select(T_YAW, T_YAW_ZERO, zero)];
-    c = c6_add(c, osc_term(tp, alpha, full.x, osc.x, new_lookup, clamp_on));
-    c = c6_add(c, osc_term(tq, alpha, full.y, osc.y, new_lookup, clamp_on));
-    c = c6_add(c, osc_term(tr, alpha, full.z, osc.z, new_lookup, clamp_on));
+    c = c6_axpy(c, cfg.k_osc, osc_term(tp, alpha, full.x, osc.x, new_lookup, clamp_on));
+    c = c6_axpy(c, cfg.k_osc, osc_term(tq, alpha, full.y, osc.y, new_lookup, clamp_on));
+    c = c6_axpy(c, cfg.k_osc, osc_term(tr, alpha, full.z, osc.z, new_lookup, clamp_on));
 
     let trot = descs[select(T_ROTARY, T_ROTARY_SYM, (cfg.flags & F_SYMMETRIC_ROTARY) != 0u)];
-    c = c6_add(c, lookup3(
+    c = c6_axpy(c, cfg.k_rotary, lookup3(
         trot,
         locate(trot.a0, alpha, clamp_on),
         locate(trot.a1, omega_hat, clamp_on),
         locate(trot.a2, beta, clamp_on),
     ));
+
+    // Static asymmetry: offsets of CY, Cl, Cn, quadratic in x = (alpha - 45 deg) / 30 deg.
+    let xa = (alpha - 45.0) / 30.0;
+    let basis = vec3<f32>(1.0, xa, xa * xa);
+    c.f.y = c.f.y + dot(cfg.asym_cy, basis);
+    c.m.x = c.m.x + dot(cfg.asym_cl, basis);
+    c.m.z = c.m.z + dot(cfg.asym_cn, basis);
 
     // Moments about the CG: M_cg = M_ref - dr x F, in coefficient form.
     let x = cross(cfg.cg, c.f);

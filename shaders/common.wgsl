@@ -85,7 +85,17 @@ const P_WINDOW_START: u32 = 18u;
 const P_TOTAL_STEPS: u32 = 19u;
 const P_MAX_SPEED: u32 = 20u;
 const P_MAX_RATE: u32 = 21u;
-const P_COUNT: u32 = 22u;
+// The effects overlay (src/effects.rs): factors on the control, forced-oscillation and rotary
+// increments; static asymmetry coefficients (CY, Cl, Cn, each c0 c1 c2 in (alpha - 45)/30);
+// a tether (rearward lb, down lb, arm ft above the CG).
+const P_K_AILERON: u32 = 22u;
+const P_K_RUDDER: u32 = 23u;
+const P_K_ELEVATOR: u32 = 24u;
+const P_K_OSC: u32 = 25u;
+const P_K_ROTARY: u32 = 26u;
+const P_ASYM: u32 = 27u;
+const P_TETHER: u32 = 36u;
+const P_COUNT: u32 = 39u;
 
 // Option flags (P_FLAGS bits).
 const F_NEW_LOOKUP: u32 = 1u;

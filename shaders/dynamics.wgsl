@@ -14,6 +14,8 @@ struct Body {
     izz: f32,
     ixz: f32,
     half_rho_s: f32,
+    // A tether (effects): rearward and down force, lb, at arm ft above the CG.
+    tether: vec3<f32>,
 }
 
 // Rows of the earth-to-body direction cosine matrix of a unit quaternion.
@@ -64,8 +66,12 @@ fn derivative(cfg: Config, body: Body, s: St) -> St {
     let f = flow_of(s.vel);
     let a = aero_eval(cfg, f.alpha, f.beta, f.ca, f.sa, f.cb, f.sb, s.w, f.v);
     let qs = body.half_rho_s * f.v * f.v;
-    let force = qs * a.c.f;
-    let moment = qs * vec3<f32>(cfg.b * a.c.m.x, cfg.cbar * a.c.m.y, cfg.b * a.c.m.z);
+    // The tether: force (-rearward, 0, down); at r = (0, 0, -arm) its moment r x f is
+    // (0, arm rearward, 0).
+    let tf = vec3<f32>(-body.tether.x, 0.0, body.tether.y);
+    let force = qs * a.c.f + tf;
+    let moment = qs * vec3<f32>(cfg.b * a.c.m.x, cfg.cbar * a.c.m.y, cfg.b * a.c.m.z)
+        + vec3<f32>(0.0, -body.tether.z * tf.x, 0.0);
     let c = dcm(s.q);
     let g_body = G_FTPS2 * vec3<f32>(c.r0.z, c.r1.z, c.r2.z);
     let dvel = force / body.mass + g_body - cross(s.w, s.vel);

@@ -95,7 +95,11 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
         return;
     }
     let cfg = load_config(i);
-    let body = Body(param(P_MASS, i), param(P_IXX, i), param(P_IYY, i), param(P_IZZ, i), param(P_IXZ, i), param(P_HALF_RHO_S, i));
+    let body = Body(
+        param(P_MASS, i), param(P_IXX, i), param(P_IYY, i), param(P_IZZ, i), param(P_IXZ, i),
+        param(P_HALF_RHO_S, i),
+        vec3<f32>(param(P_TETHER, i), param(P_TETHER + 1u, i), param(P_TETHER + 2u, i)),
+    );
     let dt = param(P_DT, i);
     let window_start = u32(param(P_WINDOW_START, i));
     let total = u32(param(P_TOTAL_STEPS, i));

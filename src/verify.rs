@@ -116,6 +116,28 @@ fn random_config(rng: &mut Rng) -> (Preset, Controls, AeroOptions) {
     (preset, controls, options)
 }
 
+/// A random effects overlay (every aerodynamic effect at once; the tether and Ixz act in the
+/// dynamics, which the state checks cover).
+fn random_effects(rng: &mut Rng) -> crate::effects::Effects {
+    let mut asym = [0.0; 9];
+    for a in &mut asym {
+        *a = rng.uniform(-0.01, 0.01);
+    }
+    crate::effects::Effects {
+        aileron_effectiveness: Some(rng.uniform(0.3, 1.5)),
+        rudder_effectiveness: Some(rng.uniform(0.3, 1.5)),
+        elevator_effectiveness: Some(rng.uniform(0.3, 1.5)),
+        rate_damping: Some(rng.uniform(0.5, 1.5)),
+        rotary_scale: Some(rng.uniform(0.5, 1.5)),
+        static_asymmetry: Some(crate::effects::StaticAsymmetry {
+            cy: [asym[0], asym[1], asym[2]],
+            cl: [asym[3], asym[4], asym[5]],
+            cn: [asym[6], asym[7], asym[8]],
+        }),
+        ..Default::default()
+    }
+}
+
 /// The full-run ensemble: thesis-like launches with random controls, over the viable methods.
 pub fn ensemble(size: &VerifySize) -> Vec<RunSpec> {
     let mut rng = Rng(size.seed ^ 0x9e37_79b9_7f4a_7c15);
@@ -187,7 +209,7 @@ impl VerifyReport {
         let _ = writeln!(s, "GPU: {}", self.adapter);
         let _ = writeln!(
             s,
-            "(a) model at {} random states (all methods and options), GPU f32 vs CPU f64, same Kalviste case:",
+            "(a) model at {} random states (all methods and options; every other one with random effects), GPU f32 vs CPU f64, same Kalviste case:",
             self.points
         );
         let _ = writeln!(
@@ -285,10 +307,17 @@ pub fn verify(
 ) -> Result<std::result::Result<VerifyReport, GpuError>> {
     // (a) Coefficients at random states, over every method and option.
     let mut rng = Rng(size.seed);
+    // Every other point with an effects overlay, from a stream of its own.
+    let mut effects_rng = Rng(size.seed ^ 0x0eff_ec75);
     let mut points = Vec::with_capacity(size.points);
     let mut cpu = Vec::with_capacity(size.points);
-    for _ in 0..size.points {
+    for i in 0..size.points {
         let (preset, controls, options) = random_config(&mut rng);
+        let effects = if i % 2 == 1 {
+            random_effects(&mut effects_rng)
+        } else {
+            Default::default()
+        };
         let x = [
             rng.uniform(-5.0, 90.0),
             rng.uniform(-40.0, 40.0),
@@ -297,10 +326,10 @@ pub fn verify(
             rng.uniform(-6.0, 6.0),
             rng.uniform(40.0, 95.0),
         ];
-        let model = AeroModel::new(db, options, controls, &preset.airframe())?;
+        let model = AeroModel::with_effects(db, options, controls, &preset.airframe(), &effects)?;
         let out = model.eval(&AeroState::from_angles(x[0], x[1], x[2], x[3], x[4], x[5]));
         cpu.push(out);
-        let spec = RunSpec::new(
+        let mut spec = RunSpec::new(
             "point",
             preset.airframe(),
             controls,
@@ -311,6 +340,7 @@ pub fn verify(
                 heading_deg: 0.0,
             },
         );
+        spec.effects = effects;
         points.push((spec, x));
     }
     let gpu = match ctx.coefficients(tables, &points) {

@@ -106,6 +106,74 @@ fn short_horizon_states_agree() {
 }
 
 #[test]
+fn the_effects_overlay_runs_the_same_on_the_gpu() {
+    // Every effect at once, the tether and Ixz included (they act in the dynamics): the GPU
+    // twin against the CPU after 1 s, as for the plain model.
+    use spinx::effects::{Effects, StaticAsymmetry, Tether};
+    let Some((ctx, tables)) = gpu() else { return };
+    let db = common::gtm().unwrap();
+    let effects = [
+        Effects {
+            tether: Some(Tether {
+                rearward_lb: 0.3,
+                down_lb: 0.05,
+                arm_ft: 0.42,
+            }),
+            ixz: Some(0.002),
+            rate_damping: Some(1.3),
+            rotary_scale: Some(0.8),
+            ..Default::default()
+        },
+        Effects {
+            aileron_effectiveness: Some(0.5),
+            rudder_effectiveness: Some(0.7),
+            elevator_effectiveness: Some(1.2),
+            static_asymmetry: Some(StaticAsymmetry {
+                cy: [0.01, -0.005, 0.002],
+                cl: [0.003, 0.001, 0.0],
+                cn: [-0.006, 0.002, -0.001],
+            }),
+            ..Default::default()
+        },
+    ];
+    let specs: Vec<RunSpec> = effects
+        .iter()
+        .zip([Method::Hykal, Method::Dir])
+        .map(|(e, m)| {
+            let mut s = spec(m, -30.0, 15.0, 1.0);
+            s.controls.elevator = -10.0;
+            s.effects = e.clone();
+            s
+        })
+        .collect();
+    let g = ctx.simulate(tables, &specs, 150).unwrap();
+    for (s, gr) in specs.iter().zip(&g) {
+        let model = AeroModel::for_run(db, s).unwrap();
+        let c = simulate(&model, s, 0);
+        let plain = simulate(
+            &AeroModel::new(db, s.aero, s.controls, &s.airframe).unwrap(),
+            s,
+            0,
+        );
+        let (a, b) = (c.final_state.to_array(), gr.final_state.to_array());
+        let rel = |x: &[f64], y: &[f64]| {
+            x.iter()
+                .zip(y)
+                .map(|(x, y)| (x - y).abs() / x.abs().max(1.0))
+                .fold(0.0, f64::max)
+        };
+        let err = rel(&a, &b);
+        let effect = rel(&a, &plain.final_state.to_array());
+        eprintln!(
+            "{}: with effects, GPU vs CPU after 1 s {err:.2e} (the effects moved the state by {effect:.2e})",
+            s.aero.method
+        );
+        assert!(err < 1e-3, "{a:?} vs {b:?}");
+        assert!(effect > 100.0 * err, "the effects must matter here");
+    }
+}
+
+#[test]
 fn verify_passes_on_a_small_ensemble() {
     let Some((ctx, tables)) = gpu() else { return };
     let db = common::gtm().unwrap();

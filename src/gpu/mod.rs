@@ -414,12 +414,6 @@ impl GpuContext {
         specs: &[RunSpec],
         steps_per_dispatch: u32,
     ) -> Result<Vec<RunResult>, GpuError> {
-        if let Some(s) = specs.iter().find(|s| !s.effects.is_none()) {
-            return Err(GpuError(format!(
-                "{}: the effects overlay runs on the CPU path only",
-                s.name
-            )));
-        }
         let mut out = Vec::with_capacity(specs.len());
         for batch in specs.chunks(self.max_batch()) {
             let spd = steps_per_dispatch.clamp(1, MAX_STEPS_PER_DISPATCH);

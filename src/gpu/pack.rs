@@ -80,7 +80,16 @@ pub const P_WINDOW_START: usize = 18;
 pub const P_TOTAL_STEPS: usize = 19;
 pub const P_MAX_SPEED: usize = 20;
 pub const P_MAX_RATE: usize = 21;
-pub const P_COUNT: usize = 22;
+pub const P_K_AILERON: usize = 22;
+pub const P_K_RUDDER: usize = 23;
+pub const P_K_ELEVATOR: usize = 24;
+pub const P_K_OSC: usize = 25;
+pub const P_K_ROTARY: usize = 26;
+/// Nine: CY c0 c1 c2, Cl c0 c1 c2, Cn c0 c1 c2.
+pub const P_ASYM: usize = 27;
+/// Three: rearward lb, down lb, arm ft.
+pub const P_TETHER: usize = 36;
+pub const P_COUNT: usize = 39;
 
 pub const F_NEW_LOOKUP: u32 = 1;
 pub const F_CLAMP: u32 = 2;
@@ -141,6 +150,13 @@ pub const SHARED_CONSTANTS: &[(&str, usize)] = &[
     ("P_TOTAL_STEPS", P_TOTAL_STEPS),
     ("P_MAX_SPEED", P_MAX_SPEED),
     ("P_MAX_RATE", P_MAX_RATE),
+    ("P_K_AILERON", P_K_AILERON),
+    ("P_K_RUDDER", P_K_RUDDER),
+    ("P_K_ELEVATOR", P_K_ELEVATOR),
+    ("P_K_OSC", P_K_OSC),
+    ("P_K_ROTARY", P_K_ROTARY),
+    ("P_ASYM", P_ASYM),
+    ("P_TETHER", P_TETHER),
     ("P_COUNT", P_COUNT),
     ("F_NEW_LOOKUP", F_NEW_LOOKUP as usize),
     ("F_CLAMP", F_CLAMP as usize),
@@ -307,7 +323,8 @@ pub fn pack_params(specs: &[RunSpec], moment_ref_pct: f64) -> Vec<f32> {
     let mut out = vec![0.0f32; P_COUNT * n];
     for (i, s) in specs.iter().enumerate() {
         let mut set = |k: usize, v: f64| out[k * n + i] = v as f32;
-        let a = &s.airframe;
+        // The airframe the dynamics see (the effects' Ixz where it sets one).
+        let a = &s.effective_airframe();
         set(P_RUDDER, s.controls.rudder);
         set(P_AILERON_LEFT, s.controls.aileron_left);
         set(P_AILERON_RIGHT, s.controls.aileron_right);
@@ -337,6 +354,22 @@ pub fn pack_params(specs: &[RunSpec], moment_ref_pct: f64) -> Vec<f32> {
         set(P_TOTAL_STEPS, s.steps() as f64);
         set(P_MAX_SPEED, s.thresholds.max_speed_fps);
         set(P_MAX_RATE, s.thresholds.max_rate_rad_s);
+        let e = &s.effects;
+        let k = e.control_scales();
+        set(P_K_AILERON, k.aileron);
+        set(P_K_RUDDER, k.rudder);
+        set(P_K_ELEVATOR, k.elevator);
+        set(P_K_OSC, e.rate_damping.unwrap_or(1.0));
+        set(P_K_ROTARY, e.rotary_scale.unwrap_or(1.0));
+        let asym = e.static_asymmetry.unwrap_or_default();
+        for (j, c) in [asym.cy, asym.cl, asym.cn].iter().flatten().enumerate() {
+            set(P_ASYM + j, *c);
+        }
+        if let Some(t) = &e.tether {
+            set(P_TETHER, t.rearward_lb);
+            set(P_TETHER + 1, t.down_lb);
+            set(P_TETHER + 2, t.arm_ft);
+        }
     }
     out
 }
