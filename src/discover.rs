@@ -345,9 +345,11 @@ fn lowpass6(v: &[[f64; 6]], rate_hz: f64, cutoff_hz: f64) -> Vec<[f64; 6]> {
     out
 }
 
-/// Effective number of independent observations in weighted residuals `e` (six axes):
-/// per axis n / (1 + 2 sum of the lag autocorrelations), the sum over the initial run of
-/// positive lags (Geyer's initial positive sequence), then summed over the axes.
+/// Effective number of independent observations in weighted residuals `e` (six axes): per
+/// axis n / tau with tau = 1 + 2 sum of the lag autocorrelations, estimated by Geyer's
+/// initial positive sequence (tau = 2 sum of the pair sums rho(2m) + rho(2m+1) - 1, over the
+/// pairs while they are positive; a negative lag-1 correlation does not cut the sum short),
+/// at most n per axis; then summed over the axes.
 pub fn effective_count(e: &[[f64; 6]]) -> f64 {
     let n = e.len();
     let mut total = 0.0;
@@ -356,14 +358,20 @@ pub fn effective_count(e: &[[f64; 6]]) -> f64 {
         if var <= 0.0 {
             continue;
         }
-        let mut tau = 1.0;
-        for lag in 1..n / 4 {
-            let rho: f64 = (0..n - lag).map(|i| e[i][k] * e[i + lag][k]).sum::<f64>() / var;
-            if rho <= 0.0 {
+        let rho = |lag: usize| -> f64 {
+            (0..n - lag).map(|i| e[i][k] * e[i + lag][k]).sum::<f64>() / var
+        };
+        let mut pairs = 0.0;
+        let mut m = 0;
+        while 2 * m + 1 < n / 4 {
+            let g = rho(2 * m) + rho(2 * m + 1);
+            if g <= 0.0 {
                 break;
             }
-            tau += 2.0 * rho;
+            pairs += g;
+            m += 1;
         }
+        let tau = (2.0 * pairs - 1.0).max(1.0);
         total += n as f64 / tau;
     }
     total
@@ -371,19 +379,19 @@ pub fn effective_count(e: &[[f64; 6]]) -> f64 {
 
 /// The partial F test of a fit against a nested one: (F, critical F at `significance`,
 /// effective observations). `rss0`, `rss1`: weighted residual sums of squares without and
-/// with the `p` extra parameters; `e1`: the weighted residuals with them, whose serial
-/// correlation sets the effective number of observations.
+/// with the `p` tested parameters, `others` the parameters both fits have; `e1`: the weighted
+/// residuals of the larger fit, whose serial correlation sets the effective observations.
 fn partial_f(
     rss0: f64,
     rss1: f64,
     p: usize,
-    nuisance: usize,
+    others: usize,
     e1: &[[f64; 6]],
     significance: f64,
 ) -> (f64, f64, f64) {
     let nobs = 6.0 * e1.len() as f64;
-    let neff = effective_count(e1).clamp((p + nuisance) as f64 + 2.0, nobs);
-    let df2 = neff - (p + nuisance) as f64;
+    let neff = effective_count(e1).clamp((p + others) as f64 + 2.0, nobs);
+    let df2 = neff - (p + others) as f64;
     let f = ((rss0 - rss1) / p as f64) / (rss1 / df2).max(1e-300);
     let fcrit = FisherSnedecor::new(p as f64, df2)
         .map_or(f64::INFINITY, |d| d.inverse_cdf(1.0 - significance));
@@ -603,14 +611,15 @@ pub fn discover(
     for effect in CATALOG {
         let (mut names, cols) = regressors(effect, db, run, options, &all, crit.tether_arm_ft)?;
         // The regressors through the same filter, at the kept samples, off the nuisance.
-        let mut cols: Columns = cols
+        // `dcoef[j]`: column j's nuisance coefficients (for the joint pitot-error estimate).
+        let (mut cols, mut dcoef): (Columns, Vec<Vec<f64>>) = cols
             .iter()
             .map(|c| {
                 let f = lowpass6(c, rate, cutoff_hz);
                 let kept: Vec<[f64; 6]> = keep.iter().map(|&i| f[i]).collect();
-                project_off(&nuisance, &w, &kept).0
+                project_off(&nuisance, &w, &kept)
             })
-            .collect();
+            .unzip();
         let (mut theta, mut rss1) = fit(&cols, &res, &w, &all_axes);
         if effect == "static_asymmetry" {
             // Stepwise: the offsets first; the alpha terms only if they are significant
@@ -621,10 +630,17 @@ pub fn discover(
             let c0: Columns = offsets.iter().map(|&j| cols[j].clone()).collect();
             let (t0, r0) = fit(&c0, &res, &w, &all_axes);
             let e1 = weighted_after(&res, &cols, &theta, &w);
-            let (f, fcrit, _) =
-                partial_f(r0, rss1, cols.len() - c0.len(), kn, &e1, crit.significance);
+            let (f, fcrit, _) = partial_f(
+                r0,
+                rss1,
+                cols.len() - c0.len(),
+                kn + c0.len(),
+                &e1,
+                crit.significance,
+            );
             if f <= fcrit {
                 names = offsets.iter().map(|&j| names[j].clone()).collect();
+                dcoef = offsets.iter().map(|&j| dcoef[j].clone()).collect();
                 cols = c0;
                 (theta, rss1) = (t0, r0);
             }
@@ -665,7 +681,7 @@ pub fn discover(
             parameters: parameters.clone(),
             rejected,
         });
-        fits.push((effect, cols, theta));
+        fits.push((effect, cols, theta, dcoef));
     }
     // Ranked by predicted squared error, the selection measure.
     ranking.sort_by(|a, b| a.pse.total_cmp(&b.pse));
@@ -689,10 +705,8 @@ pub fn discover(
                 vec![[0.0; 6]; n],
             ),
             Some(c) => {
-                let (_, cols, theta) = fits
-                    .iter()
-                    .find(|(e, _, _)| *e == c.effect)
-                    .expect("fitted");
+                let (_, cols, theta, _) =
+                    fits.iter().find(|(e, ..)| *e == c.effect).expect("fitted");
                 let correction: Vec<[f64; 6]> = (0..n)
                     .map(|i| {
                         [0, 1, 2, 3, 4, 5].map(|k| {
@@ -725,8 +739,9 @@ pub fn discover(
                     name if factor_overlay(name, 1.0).is_some() => {
                         factor_overlay(name, get("factor")).expect("a factor effect")
                     }
+                    // The overlay's Ixz replaces the airframe's.
                     "ixz" => Effects {
-                        ixz: Some(get("ixz_slug_ft2")),
+                        ixz: Some(info.mass.ixz + get("ixz_slug_ft2")),
                         ..Default::default()
                     },
                     _ => Effects {
@@ -749,6 +764,26 @@ pub fn discover(
                 )
             }
         };
+    let pitot_error_fps = if knot_times.is_empty() {
+        Vec::new()
+    } else {
+        // Fitted jointly with the named effect (Frisch-Waugh-Lovell: the nuisance-only
+        // estimate minus the effect's columns' nuisance coefficients times its
+        // parameters). The last update's error is minus the sum of the others.
+        if let Some((_, _, theta, dcoef)) = fits.iter().find(|(e, ..)| *e == effect) {
+            for (t, d) in theta.iter().zip(dcoef) {
+                for (x, dj) in delta.iter_mut().zip(d) {
+                    *x -= t * dj;
+                }
+            }
+        }
+        let last = -delta.iter().sum::<f64>();
+        knot_times
+            .iter()
+            .zip(delta.iter().copied().chain([last]))
+            .map(|(t, e)| (*t, e))
+            .collect()
+    };
     Ok(Discovery {
         method,
         effect,
@@ -759,17 +794,7 @@ pub fn discover(
         rms_before,
         rms_after,
         overlay,
-        pitot_error_fps: if knot_times.is_empty() {
-            Vec::new()
-        } else {
-            // The last update's error is minus the sum of the others.
-            let last = -delta.iter().sum::<f64>();
-            knot_times
-                .iter()
-                .zip(delta.iter().copied().chain([last]))
-                .map(|(t, e)| (*t, e))
-                .collect()
-        },
+        pitot_error_fps,
         samples: samples.iter().map(|s| s.r).collect(),
         residual_before: res,
         correction,

@@ -571,6 +571,8 @@ fn run(a: RunArgs) -> Result<()> {
             check_controls(&dbs[idx].1, &spec.controls, a.strict, &spec.name)?;
             let mut spec = spec.clone();
             if let Some(e) = &overlay {
+                e.check_ixz(&spec.airframe.mass)
+                    .map_err(|m| anyhow::anyhow!("{}: {m}", spec.name))?;
                 spec.effects = e.clone();
             }
             jobs.push((idx, spec));
@@ -741,6 +743,8 @@ fn sweep(a: SweepArgs) -> Result<()> {
     if let Some(path) = &a.effects {
         let e = spinx::effects::Effects::load(path)?;
         for c in &mut cases {
+            e.check_ixz(&c.airframe.mass)
+                .map_err(|m| anyhow::anyhow!("{}: {m}", c.name))?;
             c.effects = e.clone();
         }
     }
@@ -867,14 +871,17 @@ fn synth(a: SynthArgs) -> Result<()> {
     for (flag, v) in [
         ("--tunnel-lag-s", a.tunnel_lag_s),
         ("--tunnel-max-accel-fps2", a.tunnel_max_accel_fps2),
+        ("--pitot-period-s", a.pitot_period_s),
     ] {
         if !(v > 0.0 && v.is_finite()) {
             bail!("{flag} {v}: must be positive");
         }
     }
+    // The tunnel and the pitot's update period hold with or without noise.
     let tunnel = spinx::measure::SynthOptions {
         tunnel_lag_s: a.tunnel_lag_s,
         tunnel_max_accel_fps2: a.tunnel_max_accel_fps2,
+        pitot_period_s: a.pitot_period_s,
         seed: a.seed,
         ..Default::default()
     };
@@ -885,7 +892,6 @@ fn synth(a: SynthArgs) -> Result<()> {
             position_noise_ft: a.position_noise_ft,
             angle_noise_deg: a.angle_noise_deg,
             pitot_noise_fps: a.pitot_noise_fps,
-            pitot_period_s: a.pitot_period_s,
             ..tunnel
         }
     };
@@ -917,6 +923,12 @@ fn match_run(a: MatchArgs) -> Result<()> {
         bail!("--plot-window-s {}: must be 0 or more", a.plot_window_s);
     }
     let (run, rows) = a.measured.load_reduced()?;
+    if rows.len() < 2 {
+        bail!(
+            "{}: fewer than two reduced samples",
+            a.measured.run_dir.display()
+        );
+    }
     let db = load_db(a.db.db.as_deref())?;
     let methods: Vec<Method> = match a.method {
         Some(m) => vec![m],
@@ -950,11 +962,12 @@ fn match_run(a: MatchArgs) -> Result<()> {
         )?;
         let png = out.join(format!("{}.png", m.method.name()));
         let t0 = rows[0].t_s;
+        // At least two samples: a plot needs a time span.
         let shown = rows
             .iter()
             .take_while(|r| a.plot_window_s == 0.0 || r.t_s < t0 + a.plot_window_s)
             .count()
-            .max(1);
+            .max(2);
         matching::plot_histories(
             &png,
             &format!(

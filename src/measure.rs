@@ -400,12 +400,31 @@ pub fn measure(flight: &TunnelFlight, opts: &SynthOptions) -> Measured {
     m
 }
 
-/// The updates of a held pitot record: (time, value) where the value changes, and the first.
+/// The updates of a held pitot record, (time, value). The record does not say when it was
+/// updated, only when its value changed, and an update may repeat the value (always so on a
+/// noise-free record while the tunnel speed holds). So the update period is taken as the
+/// median spacing of the changes, and the updates as that regular grid through the first
+/// change, back to the start and on to the end; with fewer than two changes, the changes.
 pub fn pitot_updates(t: &[f64], held: &[f64]) -> Vec<(f64, f64)> {
-    (0..t.len())
-        .filter(|&i| i == 0 || held[i] != held[i - 1])
+    let changes: Vec<usize> = (1..t.len()).filter(|&i| held[i] != held[i - 1]).collect();
+    let mut gaps: Vec<usize> = changes.windows(2).map(|w| w[1] - w[0]).collect();
+    if gaps.is_empty() {
+        return std::iter::once(0)
+            .chain(changes)
+            .map(|i| (t[i], held[i]))
+            .collect();
+    }
+    gaps.sort_unstable();
+    let period = gaps[gaps.len() / 2].max(1);
+    let first = changes[0] % period;
+    let mut out: Vec<(f64, f64)> = (first..t.len())
+        .step_by(period)
         .map(|i| (t[i], held[i]))
-        .collect()
+        .collect();
+    if first != 0 {
+        out.insert(0, (t[0], held[0]));
+    }
+    out
 }
 
 /// The tunnel speed at every sample from a held pitot record: the record's values taken at

@@ -164,19 +164,25 @@ fn discovery_demo(
             .map_or("discover".into(), |n| n.to_string_lossy())
     ));
     let _ = std::fs::remove_dir_all(&work);
-    write_run(&work, &info, &m)?;
-    let run = Run::load(&work)?;
-    let opts = ReduceOptions::default();
-    let rows = reduce(&run, &opts)?;
-    let ranked = crate::matching::match_methods(db, &run, &rows, &crate::blending::Method::THESIS)?;
-    let method = ranked[0].method;
-    let crit = crate::discover::Criterion::default();
-    let d = crate::discover::discover(db, &run, &rows, method, &opts, &crit)?;
-    let mut written = crate::discover::write_report(dir, db, &run, &rows, &d, &crit)?;
-    let p = dir.join("run.toml");
-    std::fs::copy(work.join("run.toml"), &p).map_err(|e| Error::io(&p, e))?;
-    written.push(p);
+    let result = (|| -> Result<(crate::blending::Method, crate::discover::Discovery, Vec<PathBuf>)> {
+        write_run(&work, &info, &m)?;
+        let run = Run::load(&work)?;
+        let opts = ReduceOptions::default();
+        let rows = reduce(&run, &opts)?;
+        let ranked =
+            crate::matching::match_methods(db, &run, &rows, &crate::blending::Method::THESIS)?;
+        let method = ranked[0].method;
+        let crit = crate::discover::Criterion::default();
+        let d = crate::discover::discover(db, &run, &rows, method, &opts, &crit)?;
+        let mut written = crate::discover::write_report(dir, db, &run, &rows, &d, &crit)?;
+        let p = dir.join("run.toml");
+        std::fs::copy(work.join("run.toml"), &p).map_err(|e| Error::io(&p, e))?;
+        written.push(p);
+        Ok((method, d, written))
+    })();
+    // The work directory goes whether or not the demo succeeded.
     let _ = std::fs::remove_dir_all(&work);
+    let (method, d, written) = result?;
     Ok((
         format!(
             "baseline {} (best by matching); missing effect: {}{}",

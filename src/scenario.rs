@@ -410,6 +410,7 @@ fn resolve(
                 .or_else(|| base.effects.clone())
                 .unwrap_or_default();
             e.validate()
+                .and_then(|()| e.check_ixz(&airframe.mass))
                 .map_err(|m| Error::input(path, None, Some("effects"), format!("{m}{where_}")))?;
             e
         },

@@ -617,7 +617,10 @@ pub fn apply(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(
         "effects.elevator_effectiveness" => s.effects.elevator_effectiveness = Some(num(key, v)?),
         "effects.rate_damping" => s.effects.rate_damping = Some(num(key, v)?),
         "effects.rotary_scale" => s.effects.rotary_scale = Some(num(key, v)?),
-        "effects.ixz" => s.effects.ixz = Some(num(key, v)?),
+        "effects.ixz" => {
+            s.effects.ixz = Some(num(key, v)?);
+            s.effects.check_ixz(&s.airframe.mass)?;
+        }
         "effects.tether_lb" => {
             let f = num(key, v)?;
             let t = s.effects.tether.get_or_insert(crate::effects::Tether {

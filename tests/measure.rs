@@ -375,3 +375,23 @@ fn without_air_forces_the_model_falls_freely_in_the_tunnel_frame_whatever_the_tu
     // RK4 truncation of the spinning body (6e-7 ft measured).
     assert!(worst < 1e-5, "worst {worst} ft");
 }
+
+#[test]
+fn a_pitot_update_that_repeats_the_value_is_still_an_update() {
+    // Updated once a second and held: 60.0 at 0 s, 60.0 again at 1 s (a noise-free record
+    // while the tunnel speed holds), 60.8 at 2 s, 61.2 at 3 s.
+    let t: Vec<f64> = (0..600).map(|i| i as f64 / 150.0).collect();
+    let held: Vec<f64> = (0..600)
+        .map(|i| [60.0, 60.0, 60.8, 61.2][i / 150])
+        .collect();
+    let u = measure::pitot_updates(&t, &held);
+    let at: Vec<(f64, f64)> = u.iter().map(|&(t, v)| ((t * 150.0).round(), v)).collect();
+    assert_eq!(
+        at,
+        vec![(0.0, 60.0), (150.0, 60.0), (300.0, 60.8), (450.0, 61.2)]
+    );
+    // So the speed holds 60 until 1 s and only then ramps toward 60.8.
+    let v = measure::tunnel_speed(&t, &held);
+    assert!((v[140] - 60.0).abs() < 1e-12, "{}", v[140]);
+    assert!((v[225] - 60.4).abs() < 1e-9, "{}", v[225]);
+}
