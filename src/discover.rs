@@ -868,6 +868,7 @@ pub fn write_report(
     run: &Run,
     rows: &[Reduced],
     d: &Discovery,
+    reduce: &ReduceOptions,
     crit: &Criterion,
 ) -> Result<Vec<std::path::PathBuf>> {
     use crate::matching::{AXES, wind_axes};
@@ -893,6 +894,15 @@ pub fn write_report(
         s.map(|x| (x / n).sqrt())
     };
     let (before, after) = (wind_rms(false), wind_rms(true));
+    // `match` again, on every sample after the transient, with the overlay as written.
+    let options = AeroOptions {
+        method: d.method,
+        ..AeroOptions::default()
+    };
+    let match_rms = |e: &Effects| {
+        crate::matching::rms_with_effects(db, run, rows, options, e, reduce, crit.skip_s)
+    };
+    let (match_before, match_after) = (match_rms(&Effects::default())?, match_rms(&d.overlay)?);
     let spin_before = resimulate(db, run, rows, d.method, &Effects::default(), crit)?;
     let spin_after = resimulate(db, run, rows, d.method, &d.overlay, crit)?;
     let spin_measured = measured_spin(run, rows);
@@ -924,8 +934,10 @@ pub fn write_report(
             "pse": c.pse, "parameters": c.parameters.iter().map(|(k, v)| (k.clone(), serde_json::json!(v))).collect::<serde_json::Map<_, _>>(),
             "rejected": c.rejected,
         })).collect::<Vec<_>>(),
-        "rms_before": axes_obj(&before),
-        "rms_after": axes_obj(&after),
+        "rms_before": axes_obj(&match_before),
+        "rms_after": axes_obj(&match_after),
+        "fit_rms_before": axes_obj(&before),
+        "fit_rms_after": axes_obj(&after),
         "spin_before": spin_before.characteristics,
         "spin_after": spin_after.characteristics,
         "spin_measured": spin_measured,
@@ -1097,9 +1109,19 @@ pub fn write_report(
             c.rejected.clone().unwrap_or_default()
         );
     }
-    let _ = writeln!(md, "\n| axis | RMS before | RMS after |\n|---|---|---|");
+    let _ = writeln!(
+        md,
+        "\nRMS of measured minus model: `match` on every sample after the transient, without and \
+         with the overlay written to effects.toml; and in the fit (10 Hz samples, the pitot \
+         record's errors estimated).\n\n\
+         | axis | match before | match after | fit before | fit after |\n|---|---|---|---|---|"
+    );
     for k in 0..6 {
-        let _ = writeln!(md, "| {} | {:.4} | {:.4} |", AXES[k], before[k], after[k]);
+        let _ = writeln!(
+            md,
+            "| {} | {:.4} | {:.4} | {:.4} | {:.4} |",
+            AXES[k], match_before[k], match_after[k], before[k], after[k]
+        );
     }
     let f = |c: &crate::spin::SpinCharacteristics| {
         format!(

@@ -253,6 +253,10 @@ struct MatchArgs {
     /// a whole run is too dense to read).
     #[arg(long, default_value_t = 10.0)]
     plot_window_s: f64,
+    /// An effects overlay for the model (e.g. the effects.toml of `spinx discover`); its Ixz,
+    /// if any, replaces the run's in the reduction.
+    #[arg(long)]
+    effects: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -437,6 +441,13 @@ fn parse_cg(s: &str) -> Result<Cg, String> {
 }
 
 fn main() -> ExitCode {
+    // Rust ignores SIGPIPE, so printing into a closed pipe (`spinx match RUN | head`) would
+    // panic; the default action ends the process quietly, as other command-line tools do.
+    #[cfg(unix)]
+    // SAFETY: called once at start-up, before any other thread exists.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
     let cli = Cli::parse();
     let result = match cli.command {
         Command::Coeffs(a) => coeffs(a),
@@ -922,7 +933,20 @@ fn match_run(a: MatchArgs) -> Result<()> {
     if !(a.plot_window_s >= 0.0 && a.plot_window_s.is_finite()) {
         bail!("--plot-window-s {}: must be 0 or more", a.plot_window_s);
     }
-    let (run, rows) = a.measured.load_reduced()?;
+    let (mut run, mut rows) = a.measured.load_reduced()?;
+    let effects = a
+        .effects
+        .as_deref()
+        .map(spinx::effects::Effects::load)
+        .transpose()?
+        .unwrap_or_default();
+    if let Some(ixz) = effects.ixz {
+        effects
+            .check_ixz(&run.info.mass)
+            .map_err(|m| anyhow::anyhow!("{m}"))?;
+        run.info.mass.ixz = ixz;
+        rows = spinx::measure::reduce(&run, &a.measured.options())?;
+    }
     if rows.len() < 2 {
         bail!(
             "{}: fewer than two reduced samples",
@@ -934,7 +958,7 @@ fn match_run(a: MatchArgs) -> Result<()> {
         Some(m) => vec![m],
         None => Method::THESIS.to_vec(),
     };
-    let ranked = matching::match_methods(&db, &run, &rows, &methods)?;
+    let ranked = matching::match_methods_with(&db, &run, &rows, &methods, &effects)?;
     let out = a.out.unwrap_or_else(|| a.measured.run_dir.join("match"));
     println!(
         "{:<8} {}  {:>9}",
@@ -951,13 +975,14 @@ fn match_run(a: MatchArgs) -> Result<()> {
         );
     }
     for m in &ranked {
-        let model = matching::model_along(
+        let model = matching::model_with_effects_along(
             &db,
             &run,
             AeroOptions {
                 method: m.method,
                 ..AeroOptions::default()
             },
+            &effects,
             &rows,
         )?;
         let png = out.join(format!("{}.png", m.method.name()));
@@ -985,6 +1010,7 @@ fn match_run(a: MatchArgs) -> Result<()> {
     let json = serde_json::to_string_pretty(&serde_json::json!({
         "run": run.info.name,
         "axes": matching::AXES,
+        "effects": effects,
         "ranking": ranked,
     }))?;
     spinx::output::write_atomic(&out.join("match.json"), |w| w.write_all(json.as_bytes()))?;
@@ -1016,7 +1042,7 @@ fn discover_run(a: DiscoverArgs) -> Result<()> {
     let crit = spinx::discover::Criterion::default();
     let d = spinx::discover::discover(&db, &run, &rows, method, &a.measured.options(), &crit)?;
     let out = a.out.unwrap_or_else(|| a.measured.run_dir.join("discover"));
-    spinx::discover::write_report(&out, &db, &run, &rows, &d, &crit)?;
+    spinx::discover::write_report(&out, &db, &run, &rows, &d, &a.measured.options(), &crit)?;
     println!(
         "missing effect: {}{}",
         d.effect,

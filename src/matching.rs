@@ -9,6 +9,7 @@ use serde::Serialize;
 use crate::aero::{AeroModel, AeroOptions, AeroState};
 use crate::blending::Method;
 use crate::database::Database;
+use crate::effects::Effects;
 use crate::error::Result;
 use crate::measure::{Reduced, Run, lift_drag};
 
@@ -38,7 +39,22 @@ pub fn model_along(
     options: AeroOptions,
     rows: &[Reduced],
 ) -> Result<Vec<[f64; 6]>> {
-    let model = AeroModel::new(db, options, run.info.controls, &run.info.airframe())?;
+    model_with_effects_along(db, run, options, &Effects::default(), rows)
+}
+
+/// As [`model_along`], with an effects overlay: its aerodynamic effects in the model and a
+/// tether as the coefficients of its force and moment. (An overlay Ixz changes the reduced
+/// moments, not the model: see [`rms_with_effects`].)
+pub fn model_with_effects_along(
+    db: &Database,
+    run: &Run,
+    options: AeroOptions,
+    effects: &Effects,
+    rows: &[Reduced],
+) -> Result<Vec<[f64; 6]>> {
+    let info = &run.info;
+    let model = AeroModel::with_effects(db, options, info.controls, &info.airframe(), effects)?;
+    let g = &info.geometry;
     Ok(rows
         .iter()
         .map(|r| {
@@ -50,9 +66,51 @@ pub fn model_along(
                 r.r_deg_s.to_radians(),
                 r.v_fps,
             );
-            wind_axes(&model.eval(&st).coeffs, r.alpha_deg)
+            let mut c = model.eval(&st).coeffs;
+            if let Some(t) = &effects.tether {
+                let qs = 0.5 * info.air.rho_slug_ft3 * r.v_fps * r.v_fps * g.s_ft2;
+                let (f, m) = t.loads();
+                let lengths = [1.0, 1.0, 1.0, g.b_ft, g.cbar_ft, g.b_ft];
+                for k in 0..6 {
+                    let load = if k < 3 { f[k] } else { m[k - 3] };
+                    c[k] += load / (qs * lengths[k]);
+                }
+            }
+            wind_axes(&c, r.alpha_deg)
         })
         .collect())
+}
+
+/// Per-axis RMS (AXES order) of the measured run against the model with `effects`, as
+/// `match` computes it, over the reduced samples from `t_from_s` on. An overlay Ixz replaces
+/// the run's in the reduction (the run is reduced again with `reduce`); otherwise `rows` are
+/// used as they are.
+pub fn rms_with_effects(
+    db: &Database,
+    run: &Run,
+    rows: &[Reduced],
+    options: AeroOptions,
+    effects: &Effects,
+    reduce: &crate::measure::ReduceOptions,
+    t_from_s: f64,
+) -> Result<[f64; 6]> {
+    let again;
+    let (run, rows) = match effects.ixz {
+        Some(ixz) => {
+            let mut r = run.clone();
+            r.info.mass.ixz = ixz;
+            again = crate::measure::reduce(&r, reduce)?;
+            (r, &again[..])
+        }
+        None => (run.clone(), rows),
+    };
+    let rows: Vec<Reduced> = rows.iter().filter(|r| r.t_s >= t_from_s).copied().collect();
+    let measured: Vec<[f64; 6]> = rows
+        .iter()
+        .map(|r| wind_axes(&r.coeffs(), r.alpha_deg))
+        .collect();
+    let model = model_with_effects_along(db, &run, options, effects, &rows)?;
+    Ok(rms(&measured, &model))
 }
 
 /// RMS of the differences per axis.
@@ -84,19 +142,32 @@ pub fn match_methods(
     rows: &[Reduced],
     methods: &[Method],
 ) -> Result<Vec<MethodMatch>> {
+    match_methods_with(db, run, rows, methods, &Effects::default())
+}
+
+/// As [`match_methods`], the model with an effects overlay (for an overlay Ixz, `run` and
+/// `rows` must be the run reduced with it).
+pub fn match_methods_with(
+    db: &Database,
+    run: &Run,
+    rows: &[Reduced],
+    methods: &[Method],
+    effects: &Effects,
+) -> Result<Vec<MethodMatch>> {
     let measured: Vec<[f64; 6]> = rows
         .iter()
         .map(|r| wind_axes(&r.coeffs(), r.alpha_deg))
         .collect();
     let mut out = Vec::new();
     for &method in methods {
-        let model = model_along(
+        let model = model_with_effects_along(
             db,
             run,
             AeroOptions {
                 method,
                 ..AeroOptions::default()
             },
+            effects,
             rows,
         )?;
         let rms = rms(&measured, &model);

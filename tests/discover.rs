@@ -138,8 +138,20 @@ fn the_discover_command_writes_the_report_and_an_overlay_run_accepts() {
         );
     }
     assert!(run.join("discover/report.md").is_file() && run.join("discover/after.png").is_file());
-    // The overlay is accepted by run.
+    // `match` with the overlay: the mean RMS falls.
     let overlay = run.join("discover/effects.toml");
+    let mean = |extra: &[&str]| -> f64 {
+        let mut args = vec!["match", run.to_str().unwrap(), "--method", "hykal"];
+        args.extend_from_slice(extra);
+        let (code, out, err) = common::spinx(&args);
+        assert_eq!(code, 0, "{err}");
+        let line = out.lines().find(|l| l.starts_with("HY-KAL")).unwrap();
+        line.split_whitespace().last().unwrap().parse().unwrap()
+    };
+    let (plain, with) = (mean(&[]), mean(&["--effects", overlay.to_str().unwrap()]));
+    eprintln!("match mean RMS {plain} -> {with} with the overlay");
+    assert!(with < plain, "{with} vs {plain}");
+    // The overlay is accepted by run.
     let (code, out, err) = common::spinx(&[
         "run",
         sc.to_str().unwrap(),
@@ -319,6 +331,9 @@ struct Outcome {
     weighted_shrink: f64,
     rms_before: f64,
     rms_after: f64,
+    /// The same, from `match` on every sample with the overlay as written.
+    match_before: f64,
+    match_after: f64,
     /// ((|d alpha|, |d Omega b/2V|) before, after) of the re-simulated spin against the
     /// measured one, when both re-simulations spin.
     spin_gap: Option<SpinGap>,
@@ -363,8 +378,20 @@ fn discover_drawn(kind: &str, seed: u64) -> Outcome {
         ))
     };
     let spin_gap = gap(&Effects::default()).zip(gap(&d.overlay));
+    // `match` again with the overlay as written (every sample after the transient).
+    let options = spinx::aero::AeroOptions {
+        method: Method::Hykal,
+        ..Default::default()
+    };
+    let matched = |e: &Effects| {
+        let r = spinx::matching::rms_with_effects(db, &run, &rows, options, e, &opts, crit.skip_s)
+            .unwrap();
+        total(&r)
+    };
     Outcome {
         spin_gap,
+        match_before: matched(&Effects::default()),
+        match_after: matched(&d.overlay),
         estimate: (d.effect == kind && kind != "none")
             .then(|| d.parameters.iter().find(|(n, _)| n == param).unwrap().1),
         truth,
@@ -425,6 +452,12 @@ fn discovery_names_each_effect_on_runs_drawn_from_seeds() {
                 o.rms_after,
                 o.rms_before
             );
+            assert!(
+                o.match_after < o.match_before,
+                "seed {seed}: {kind}: match with the overlay must shrink the gap ({} vs {})",
+                o.match_after,
+                o.match_before
+            );
         }
     }
 }
@@ -443,7 +476,7 @@ fn recovery_rate_over_many_seeds() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(50);
     println!(
-        "{:<24} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9}  {:>14} {:>16}  found",
+        "{:<24} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}  {:>14} {:>16}  found",
         "effect",
         "named",
         "in 10%",
@@ -451,6 +484,7 @@ fn recovery_rate_over_many_seeds() {
         "p90 err",
         "shrink w",
         "shrink",
+        "match",
         "|d alpha| deg",
         "|d Omega b/2V|"
     );
@@ -459,6 +493,7 @@ fn recovery_rate_over_many_seeds() {
         let (mut errs, mut wshrink, mut shrink) = (Vec::new(), Vec::new(), Vec::new());
         let mut found: std::collections::BTreeMap<String, usize> = Default::default();
         let mut spin = Vec::new();
+        let mut match_shrink = Vec::new();
         for seed in 0..seeds {
             let o = discover_drawn(kind, seed);
             *found.entry(o.found.clone()).or_default() += 1;
@@ -473,6 +508,7 @@ fn recovery_rate_over_many_seeds() {
                 spin.push(g);
             }
             wshrink.push(100.0 * o.weighted_shrink);
+            match_shrink.push(100.0 * (1.0 - o.match_after / o.match_before));
             shrink.push(100.0 * (1.0 - o.rms_after / o.rms_before));
         }
         let median = |v: &mut Vec<f64>| {
@@ -496,10 +532,11 @@ fn recovery_rate_over_many_seeds() {
             col(|g| g.1.1),
         ];
         println!(
-            "{kind:<24} {named:>3}/{seeds:<3} {in10:>5}/{seeds:<3} {intol:>5}/{seeds:<3} {:>8.1}% {:>8.1}% {:>8.1}%  {:>5.2} -> {:>5.2} {:>6.3} -> {:>6.3}  {found:?}",
+            "{kind:<24} {named:>3}/{seeds:<3} {in10:>5}/{seeds:<3} {intol:>5}/{seeds:<3} {:>8.1}% {:>8.1}% {:>8.1}% {:>8.1}%  {:>5.2} -> {:>5.2} {:>6.3} -> {:>6.3}  {found:?}",
             100.0 * p90,
             median(&mut wshrink),
             median(&mut shrink),
+            median(&mut match_shrink),
             spin_cols[0],
             spin_cols[1],
             spin_cols[2],
