@@ -861,7 +861,21 @@ pub fn resimulate(
     Ok(crate::sim::simulate_from(&model, &spec, first.state(), 1))
 }
 
-/// Writes `report.json`, `report.md`, `effects.toml` and the before/after plots into `dir`.
+/// What a written report says, in numbers.
+#[derive(Debug, Clone)]
+pub struct Report {
+    /// The files written.
+    pub files: Vec<std::path::PathBuf>,
+    /// `match` RMS per axis (CL CD CY Cl Cm Cn) without and with the overlay.
+    pub match_before: [f64; 6],
+    pub match_after: [f64; 6],
+    /// The measured spin, and the model's from the same state without and with the effect.
+    pub spin_measured: crate::spin::SpinCharacteristics,
+    pub spin_before: crate::spin::SpinCharacteristics,
+    pub spin_after: crate::spin::SpinCharacteristics,
+}
+
+/// Writes `report.json`, `report.md`, `effects.toml` and the plots into `dir`.
 pub fn write_report(
     dir: &std::path::Path,
     db: &Database,
@@ -870,7 +884,7 @@ pub fn write_report(
     d: &Discovery,
     reduce: &ReduceOptions,
     crit: &Criterion,
-) -> Result<Vec<std::path::PathBuf>> {
+) -> Result<Report> {
     use crate::matching::{AXES, wind_axes};
     use crate::output::write_atomic;
     use std::fmt::Write as _;
@@ -1152,5 +1166,12 @@ pub fn write_report(
     let p = dir.join("report.md");
     write_atomic(&p, |w| w.write_all(md.as_bytes()))?;
     written.push(p);
-    Ok(written)
+    Ok(Report {
+        files: written,
+        match_before,
+        match_after,
+        spin_measured,
+        spin_before: spin_before.characteristics,
+        spin_after: spin_after.characteristics,
+    })
 }

@@ -1042,7 +1042,8 @@ fn discover_run(a: DiscoverArgs) -> Result<()> {
     let crit = spinx::discover::Criterion::default();
     let d = spinx::discover::discover(&db, &run, &rows, method, &a.measured.options(), &crit)?;
     let out = a.out.unwrap_or_else(|| a.measured.run_dir.join("discover"));
-    spinx::discover::write_report(&out, &db, &run, &rows, &d, &a.measured.options(), &crit)?;
+    let report =
+        spinx::discover::write_report(&out, &db, &run, &rows, &d, &a.measured.options(), &crit)?;
     println!(
         "missing effect: {}{}",
         d.effect,
@@ -1072,6 +1073,33 @@ fn discover_run(a: DiscoverArgs) -> Result<()> {
                 .as_ref()
                 .map_or(String::new(), |r| format!("  rejected: {r}"))
         );
+    }
+    if d.effect != "none" {
+        // The gap, as `match` sees it, without and with the overlay written.
+        let fmt = |v: &[f64; 6]| {
+            spinx::matching::AXES
+                .iter()
+                .zip(v)
+                .map(|(k, x)| format!("{k} {x:.4}"))
+                .collect::<Vec<_>>()
+                .join("  ")
+        };
+        println!("match RMS before: {}", fmt(&report.match_before));
+        println!("match RMS after:  {}", fmt(&report.match_after));
+    }
+    let spin = |c: &spinx::spin::SpinCharacteristics| {
+        format!(
+            "{} (alpha {}, Omega b/2V {}, V {} ft/s)",
+            c.mode.name(),
+            fmt_opt(c.mean_alpha_deg, 1),
+            fmt_opt(c.mean_spin_rate_hat, 3),
+            fmt_opt(c.mean_v_fps, 1)
+        )
+    };
+    println!("spin measured:        {}", spin(&report.spin_measured));
+    println!("spin, model:          {}", spin(&report.spin_before));
+    if d.effect != "none" {
+        println!("spin, model + effect: {}", spin(&report.spin_after));
     }
     println!("wrote {}", out.display());
     Ok(())

@@ -175,7 +175,7 @@ fn discovery_demo(
         let crit = crate::discover::Criterion::default();
         let d = crate::discover::discover(db, &run, &rows, method, &opts, &crit)?;
         let mut written =
-            crate::discover::write_report(dir, db, &run, &rows, &d, &opts, &crit)?;
+            crate::discover::write_report(dir, db, &run, &rows, &d, &opts, &crit)?.files;
         let p = dir.join("run.toml");
         std::fs::copy(work.join("run.toml"), &p).map_err(|e| Error::io(&p, e))?;
         written.push(p);
