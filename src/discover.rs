@@ -55,8 +55,9 @@ pub const BODY: [&str; 6] = ["CX", "CY", "CZ", "Cl", "Cm", "Cn"];
 /// Tunables of the selection, each with its default.
 #[derive(Debug, Clone, Copy)]
 pub struct Criterion {
-    /// Decimation of the samples before the F test (150 Hz / 15 = 10 Hz). 15.
-    pub decimate: usize,
+    /// Rate of the samples the fit and the F test use, Hz (every k-th reduced sample, k the
+    /// run's rate over this, rounded: 150 Hz / 15). 10.
+    pub sample_hz: f64,
     /// Significance level of the partial F test, per candidate. 0.001 (with eight
     /// candidates, a false alarm on data without an effect in fewer than 1 in 100 runs if
     /// the effective sample size is right).
@@ -83,7 +84,7 @@ pub struct Criterion {
 impl Default for Criterion {
     fn default() -> Self {
         Criterion {
-            decimate: 15,
+            sample_hz: 10.0,
             significance: 0.001,
             min_reduction: 0.05,
             tether_arm_ft: 0.42,
@@ -92,6 +93,13 @@ impl Default for Criterion {
             estimate_tunnel_speed: true,
             tunnel_knot_spacing_s: 0.5,
         }
+    }
+}
+
+impl Criterion {
+    /// Every how many samples of a run at `rate_hz` the fit takes one.
+    pub fn decimation(&self, rate_hz: f64) -> usize {
+        ((rate_hz / self.sample_hz).round() as usize).max(1)
     }
 }
 
@@ -557,7 +565,7 @@ pub fn discover(
     );
     let keep: Vec<usize> = (0..rows.len())
         .filter(|&i| rows[i].t_s >= crit.skip_s)
-        .step_by(crit.decimate.max(1))
+        .step_by(crit.decimation(rate))
         .collect();
     let samples: Vec<Sample> = keep
         .iter()
@@ -938,7 +946,7 @@ pub fn write_report(
         "effect": d.effect,
         "parameters": params,
         "criterion": {
-            "name": format!("partial F of the effect against the baseline (model and regressors through the reduction's low-pass), six body axes weighted by their residual RMS, samples at {:.0} Hz, degrees of freedom from the effective observations; significant when F exceeds the F distribution's {} quantile; named: of the significant effects removing more than {:.0}% of the weighted residual, the lowest predicted squared error", run.info.sample_rate_hz / crit.decimate as f64, 1.0 - crit.significance, 100.0 * crit.min_reduction),
+            "name": format!("partial F of the effect against the baseline (model and regressors through the reduction's low-pass), six body axes weighted by their residual RMS, samples at {:.0} Hz, degrees of freedom from the effective observations; significant when F exceeds the F distribution's {} quantile; named: of the significant effects removing more than {:.0}% of the weighted residual, the lowest predicted squared error", run.info.sample_rate_hz / crit.decimation(run.info.sample_rate_hz) as f64, 1.0 - crit.significance, 100.0 * crit.min_reduction),
             "value": d.criterion_value,
             "threshold": d.criterion_threshold,
         },
