@@ -526,23 +526,28 @@ fn weighted_after(
         .collect()
 }
 
-/// Runs the discovery on `rows` (the reduced run, reduced with a low-pass at `cutoff_hz`)
-/// with `method` as the baseline.
-pub fn discover(
+/// One run's share of a discovery, before the runs are stacked: the samples used, their
+/// residuals (measured minus filtered model), the pitot updates' nuisance columns, and each
+/// catalog effect's parameter names and regressor columns (filtered, at the samples used).
+struct Part {
+    samples: Vec<Sample>,
+    raw: Vec<[f64; 6]>,
+    knot_times: Vec<f64>,
+    nuisance: Columns,
+    candidates: Vec<(Vec<String>, Columns)>,
+}
+
+fn prepare(
     db: &Database,
     run: &Run,
     rows: &[Reduced],
-    method: Method,
+    options: AeroOptions,
     reduce: &ReduceOptions,
     crit: &Criterion,
-) -> Result<Discovery> {
+) -> Result<Part> {
     let info = &run.info;
     let rate = info.sample_rate_hz;
     let cutoff_hz = reduce.cutoff_hz;
-    let options = AeroOptions {
-        method,
-        ..AeroOptions::default()
-    };
     let base = AeroModel::new(db, options, info.controls, &info.airframe())?;
     // Every sample, for the filter; the model (and below each regressor) goes through the
     // reduction's low-pass, so that it is compared with the measurement like with like: the
@@ -577,16 +582,14 @@ pub fn discover(
             }
         })
         .collect();
-    let n = samples.len();
-    if n < 20 {
+    if samples.len() < 20 {
         return Err(Error::Invalid(format!(
-            "{n} samples after the transient: too few to discover from"
+            "{}: {} samples after the transient: too few to discover from",
+            info.name,
+            samples.len()
         )));
     }
-    let raw: Vec<[f64; 6]> = samples.iter().map(|s| s.res).collect();
-    // Axis weights from the residual's scale (so each axis counts alike), and the tunnel
-    // speed's nuisance parameters projected off everything (weights set again once they are).
-    let weights = |r: &[[f64; 6]]| rms_per_axis(r).map(|x| 1.0 / x.max(1e-9).powi(2));
+    let raw = samples.iter().map(|s| s.res).collect();
     let (knot_times, nuisance) = if crit.estimate_tunnel_speed {
         tunnel_columns(
             run,
@@ -600,14 +603,92 @@ pub fn discover(
     } else {
         (Vec::new(), Vec::new())
     };
-    let mut w = weights(&raw);
-    let (mut res, mut delta) = project_off(&nuisance, &w, &raw);
-    if !nuisance.is_empty() {
-        w = weights(&res);
-        (res, delta) = project_off(&nuisance, &w, &raw);
+    let mut candidates = Vec::new();
+    for effect in CATALOG {
+        let (names, cols) = regressors(effect, db, run, options, &all, crit.tether_arm_ft)?;
+        let cols = cols
+            .iter()
+            .map(|c| {
+                let f = lowpass6(c, rate, cutoff_hz);
+                keep.iter().map(|&i| f[i]).collect()
+            })
+            .collect();
+        candidates.push((names, cols));
     }
-    let kn = nuisance.len();
-    let rms_before = rms_per_axis(&res);
+    Ok(Part {
+        samples,
+        raw,
+        knot_times,
+        nuisance,
+        candidates,
+    })
+}
+
+/// Runs the discovery on `rows` (the reduced run, reduced with `reduce`) with `method` as
+/// the baseline.
+pub fn discover(
+    db: &Database,
+    run: &Run,
+    rows: &[Reduced],
+    method: Method,
+    reduce: &ReduceOptions,
+    crit: &Criterion,
+) -> Result<Discovery> {
+    Ok(discover_runs(db, &[(run, rows)], method, reduce, crit)?.remove(0))
+}
+
+/// The discovery on several runs at once: one effect with the same parameters must explain
+/// them all (runs at other controls, or spinning the other way, tell apart effects that one
+/// run cannot, and pool the data). Each run keeps its own pitot errors. One `Discovery` per
+/// run, in order: the same effect, parameters and ranking, each with its own samples,
+/// residuals and RMS (and overlay: an Ixz is the run's own plus the fitted one).
+pub fn discover_runs(
+    db: &Database,
+    runs: &[(&Run, &[Reduced])],
+    method: Method,
+    reduce: &ReduceOptions,
+    crit: &Criterion,
+) -> Result<Vec<Discovery>> {
+    if runs.is_empty() {
+        return Err(Error::Invalid("no runs to discover from".into()));
+    }
+    let options = AeroOptions {
+        method,
+        ..AeroOptions::default()
+    };
+    let parts: Vec<Part> = runs
+        .iter()
+        .map(|(run, rows)| prepare(db, run, rows, options, reduce, crit))
+        .collect::<Result<_>>()?;
+    // Where each run's samples start in the stacked series.
+    let mut offsets = vec![0];
+    for p in &parts {
+        offsets.push(offsets.last().unwrap() + p.samples.len());
+    }
+    let n = *offsets.last().unwrap();
+    // The nuisance columns of one run are zero on the others' samples, so projecting them
+    // off the stacked series is projecting each run's off its own samples.
+    let project = |w: &[f64; 6], series: &dyn Fn(&Part) -> &[[f64; 6]]| {
+        let mut out = Vec::with_capacity(n);
+        let mut coefs = Vec::with_capacity(parts.len());
+        for p in &parts {
+            let (v, d) = project_off(&p.nuisance, w, series(p));
+            out.extend(v);
+            coefs.push(d);
+        }
+        (out, coefs)
+    };
+    let raw: Vec<[f64; 6]> = parts.iter().flat_map(|p| p.raw.iter().copied()).collect();
+    // Axis weights from the residual's scale (so each axis counts alike), and the tunnel
+    // speed's nuisance parameters projected off everything (weights set again once they are).
+    let weights = |r: &[[f64; 6]]| rms_per_axis(r).map(|x| 1.0 / x.max(1e-9).powi(2));
+    let kn: usize = parts.iter().map(|p| p.nuisance.len()).sum();
+    let mut w = weights(&raw);
+    let (mut res, mut delta) = project(&w, &|p: &Part| &p.raw);
+    if kn > 0 {
+        w = weights(&res);
+        (res, delta) = project(&w, &|p: &Part| &p.raw);
+    }
     let all_axes = [0, 1, 2, 3, 4, 5];
     let rss0: f64 = res
         .iter()
@@ -616,17 +697,12 @@ pub fn discover(
     let nobs = (6 * n) as f64;
     let mut ranking = Vec::new();
     let mut fits = Vec::new();
-    for effect in CATALOG {
-        let (mut names, cols) = regressors(effect, db, run, options, &all, crit.tether_arm_ft)?;
-        // The regressors through the same filter, at the kept samples, off the nuisance.
-        // `dcoef[j]`: column j's nuisance coefficients (for the joint pitot-error estimate).
-        let (mut cols, mut dcoef): (Columns, Vec<Vec<f64>>) = cols
-            .iter()
-            .map(|c| {
-                let f = lowpass6(c, rate, cutoff_hz);
-                let kept: Vec<[f64; 6]> = keep.iter().map(|&i| f[i]).collect();
-                project_off(&nuisance, &w, &kept)
-            })
+    for (ci, effect) in CATALOG.into_iter().enumerate() {
+        let mut names = parts[0].candidates[ci].0.clone();
+        // The regressors stacked over the runs, off the nuisance; `dcoef[j][run]`: column
+        // j's nuisance coefficients in each run (for the joint pitot-error estimate).
+        let (mut cols, mut dcoef): (Columns, Vec<Vec<Vec<f64>>>) = (0..names.len())
+            .map(|j| project(&w, &|p: &Part| &p.candidates[ci].1[j]))
             .unzip();
         let (mut theta, mut rss1) = fit(&cols, &res, &w, &all_axes);
         if effect == "static_asymmetry" {
@@ -701,112 +777,111 @@ pub fn discover(
         .iter()
         .filter(|c| c.rejected.is_none())
         .max_by(|a, b| (a.score / a.threshold).total_cmp(&(b.score / b.threshold)));
-    let (effect, parameters, criterion_value, criterion_threshold, rms_after, overlay, correction) =
-        match best {
-            None => (
-                "none".to_owned(),
-                Vec::new(),
-                strongest.map_or(0.0, |c| c.score),
-                strongest.map_or(f64::INFINITY, |c| c.threshold),
-                rms_before,
-                Effects::default(),
-                vec![[0.0; 6]; n],
-            ),
-            Some(c) => {
-                let (_, cols, theta, _) =
-                    fits.iter().find(|(e, ..)| *e == c.effect).expect("fitted");
-                let correction: Vec<[f64; 6]> = (0..n)
-                    .map(|i| {
-                        [0, 1, 2, 3, 4, 5].map(|k| {
-                            (0..theta.len())
-                                .map(|j| theta[j] * cols[j][i][k])
-                                .sum::<f64>()
-                        })
-                    })
-                    .collect();
-                let after: Vec<[f64; 6]> = res
-                    .iter()
-                    .zip(&correction)
-                    .map(|(r, c)| [0, 1, 2, 3, 4, 5].map(|k| r[k] - c[k]))
-                    .collect();
-                let get = |name: &str| {
-                    c.parameters
-                        .iter()
-                        .find(|(n, _)| n == name)
-                        .map_or(0.0, |x| x.1)
-                };
-                let overlay = match c.effect.as_str() {
-                    "tether" => Effects {
-                        tether: Some(Tether {
-                            rearward_lb: get("rearward_lb"),
-                            down_lb: get("down_lb"),
-                            arm_ft: crit.tether_arm_ft,
-                        }),
-                        ..Default::default()
-                    },
-                    name if factor_overlay(name, 1.0).is_some() => {
-                        factor_overlay(name, get("factor")).expect("a factor effect")
-                    }
-                    // The overlay's Ixz replaces the airframe's.
-                    "ixz" => Effects {
-                        ixz: Some(info.mass.ixz + get("ixz_slug_ft2")),
-                        ..Default::default()
-                    },
-                    _ => Effects {
-                        static_asymmetry: Some(StaticAsymmetry {
-                            cy: [get("cy0"), get("cy1"), get("cy2")],
-                            cl: [get("cl0"), get("cl1"), get("cl2")],
-                            cn: [get("cn0"), get("cn1"), get("cn2")],
-                        }),
-                        ..Default::default()
-                    },
-                };
-                (
-                    c.effect.clone(),
-                    c.parameters.clone(),
-                    c.score,
-                    c.threshold,
-                    rms_per_axis(&after),
-                    overlay,
-                    correction,
-                )
+    let (effect, parameters, criterion_value, criterion_threshold) = match best {
+        None => (
+            "none".to_owned(),
+            Vec::new(),
+            strongest.map_or(0.0, |c| c.score),
+            strongest.map_or(f64::INFINITY, |c| c.threshold),
+        ),
+        Some(c) => (c.effect.clone(), c.parameters.clone(), c.score, c.threshold),
+    };
+    let fitted = fits.iter().find(|(e, ..)| *e == effect);
+    let correction: Vec<[f64; 6]> = match fitted {
+        None => vec![[0.0; 6]; n],
+        Some((_, cols, theta, _)) => (0..n)
+            .map(|i| {
+                [0, 1, 2, 3, 4, 5].map(|k| {
+                    (0..theta.len())
+                        .map(|j| theta[j] * cols[j][i][k])
+                        .sum::<f64>()
+                })
+            })
+            .collect(),
+    };
+    let get = |name: &str| {
+        parameters
+            .iter()
+            .find(|(n, _)| n == name)
+            .map_or(0.0, |x| x.1)
+    };
+    // The overlay of run `r` (an Ixz replaces the run's own, so it is the run's plus the fit).
+    let overlay_of = |run: &Run| -> Effects {
+        match effect.as_str() {
+            "none" => Effects::default(),
+            "tether" => Effects {
+                tether: Some(Tether {
+                    rearward_lb: get("rearward_lb"),
+                    down_lb: get("down_lb"),
+                    arm_ft: crit.tether_arm_ft,
+                }),
+                ..Default::default()
+            },
+            name if factor_overlay(name, 1.0).is_some() => {
+                factor_overlay(name, get("factor")).expect("a factor effect")
             }
-        };
-    let pitot_error_fps = if knot_times.is_empty() {
-        Vec::new()
-    } else {
-        // Fitted jointly with the named effect (Frisch-Waugh-Lovell: the nuisance-only
-        // estimate minus the effect's columns' nuisance coefficients times its
-        // parameters). The last update's error is minus the sum of the others.
-        if let Some((_, _, theta, dcoef)) = fits.iter().find(|(e, ..)| *e == effect) {
-            for (t, d) in theta.iter().zip(dcoef) {
-                for (x, dj) in delta.iter_mut().zip(d) {
-                    *x -= t * dj;
+            "ixz" => Effects {
+                ixz: Some(run.info.mass.ixz + get("ixz_slug_ft2")),
+                ..Default::default()
+            },
+            _ => Effects {
+                static_asymmetry: Some(StaticAsymmetry {
+                    cy: [get("cy0"), get("cy1"), get("cy2")],
+                    cl: [get("cl0"), get("cl1"), get("cl2")],
+                    cn: [get("cn0"), get("cn1"), get("cn2")],
+                }),
+                ..Default::default()
+            },
+        }
+    };
+    let mut out = Vec::with_capacity(parts.len());
+    for (r, part) in parts.iter().enumerate() {
+        let span = offsets[r]..offsets[r + 1];
+        let res_r = res[span.clone()].to_vec();
+        let corr_r = correction[span].to_vec();
+        let after: Vec<[f64; 6]> = res_r
+            .iter()
+            .zip(&corr_r)
+            .map(|(x, c)| [0, 1, 2, 3, 4, 5].map(|k| x[k] - c[k]))
+            .collect();
+        let pitot_error_fps = if part.knot_times.is_empty() {
+            Vec::new()
+        } else {
+            // Fitted jointly with the named effect (Frisch-Waugh-Lovell: the nuisance-only
+            // estimate minus the effect's columns' nuisance coefficients times its
+            // parameters). The last update's error is minus the sum of the others.
+            let mut d = delta[r].clone();
+            if let Some((_, _, theta, dcoef)) = fitted {
+                for (t, dj) in theta.iter().zip(dcoef) {
+                    for (x, c) in d.iter_mut().zip(&dj[r]) {
+                        *x -= t * c;
+                    }
                 }
             }
-        }
-        let last = -delta.iter().sum::<f64>();
-        knot_times
-            .iter()
-            .zip(delta.iter().copied().chain([last]))
-            .map(|(t, e)| (*t, e))
-            .collect()
-    };
-    Ok(Discovery {
-        method,
-        effect,
-        parameters,
-        criterion_value,
-        criterion_threshold,
-        ranking,
-        rms_before,
-        rms_after,
-        overlay,
-        pitot_error_fps,
-        samples: samples.iter().map(|s| s.r).collect(),
-        residual_before: res,
-        correction,
-    })
+            let last = -d.iter().sum::<f64>();
+            part.knot_times
+                .iter()
+                .zip(d.iter().copied().chain([last]))
+                .map(|(t, e)| (*t, e))
+                .collect()
+        };
+        out.push(Discovery {
+            method,
+            effect: effect.clone(),
+            parameters: parameters.clone(),
+            criterion_value,
+            criterion_threshold,
+            ranking: ranking.clone(),
+            rms_before: rms_per_axis(&res_r),
+            rms_after: rms_per_axis(&after),
+            overlay: overlay_of(runs[r].0),
+            pitot_error_fps,
+            samples: part.samples.iter().map(|s| s.r).collect(),
+            residual_before: res_r,
+            correction: corr_r,
+        });
+    }
+    Ok(out)
 }
 
 /// Spin characteristics of the measured run over the second half of its reduced samples.

@@ -265,10 +265,14 @@ struct DiscoverArgs {
     measured: MeasuredRunArg,
     #[command(flatten)]
     db: DbArg,
-    /// Baseline blending method (default: the one `match` ranks best on this run).
+    /// More run directories: one effect, with the same parameters, must then explain every
+    /// run (each keeps its own pitot errors and gets its own report).
+    more: Vec<PathBuf>,
+    /// Baseline blending method (default: the one `match` ranks best, over all the runs).
     #[arg(long)]
     method: Option<Method>,
-    /// Output directory (default RUN_DIR/discover).
+    /// Output directory (default RUN_DIR/discover; with several runs, one subdirectory per run,
+    /// named as its run directory).
     #[arg(long)]
     out: Option<PathBuf>,
 }
@@ -1023,27 +1027,50 @@ fn match_run(a: MatchArgs) -> Result<()> {
 }
 
 fn discover_run(a: DiscoverArgs) -> Result<()> {
-    let (run, rows) = a.measured.load_reduced()?;
+    let reduce = a.measured.options();
+    let mut dirs = vec![a.measured.run_dir.clone()];
+    dirs.extend(a.more.iter().cloned());
+    let mut runs = Vec::new();
+    for dir in &dirs {
+        let arg = MeasuredRunArg {
+            run_dir: dir.clone(),
+            cutoff_hz: a.measured.cutoff_hz,
+        };
+        runs.push(arg.load_reduced()?);
+    }
     let db = load_db(a.db.db.as_deref())?;
     let method = match a.method {
         Some(m) => m,
         None => {
+            // The method with the lowest mean RMS, averaged over the runs.
             let methods = Method::THESIS;
-            let ranked = spinx::matching::match_methods(&db, &run, &rows, &methods)?;
+            let mut score = vec![0.0; methods.len()];
+            for (run, rows) in &runs {
+                for m in spinx::matching::match_methods(&db, run, rows, &methods)? {
+                    let i = methods.iter().position(|x| *x == m.method).expect("listed");
+                    score[i] += m.mean_rms / runs.len() as f64;
+                }
+            }
+            let best = (0..methods.len())
+                .min_by(|&i, &j| score[i].total_cmp(&score[j]))
+                .expect("methods");
             println!(
                 "baseline: {} (best of {} by coefficient matching, mean RMS {:.4})",
-                ranked[0].method.label(),
+                methods[best].label(),
                 methods.len(),
-                ranked[0].mean_rms
+                score[best]
             );
-            ranked[0].method
+            methods[best]
         }
     };
     let crit = spinx::discover::Criterion::default();
-    let d = spinx::discover::discover(&db, &run, &rows, method, &a.measured.options(), &crit)?;
-    let out = a.out.unwrap_or_else(|| a.measured.run_dir.join("discover"));
-    let report =
-        spinx::discover::write_report(&out, &db, &run, &rows, &d, &a.measured.options(), &crit)?;
+    let pairs: Vec<(&spinx::measure::Run, &[spinx::measure::Reduced])> =
+        runs.iter().map(|(r, rows)| (r, &rows[..])).collect();
+    let found = spinx::discover::discover_runs(&db, &pairs, method, &reduce, &crit)?;
+    let d = &found[0];
+    if runs.len() > 1 {
+        println!("{} runs, fitted together", runs.len());
+    }
     println!(
         "missing effect: {}{}",
         d.effect,
@@ -1053,15 +1080,6 @@ fn discover_run(a: DiscoverArgs) -> Result<()> {
             format!(" ({})", spinx::discover::format_parameters(&d.parameters))
         }
     );
-    if !d.pitot_error_fps.is_empty() {
-        let rms = (d.pitot_error_fps.iter().map(|e| e.1 * e.1).sum::<f64>()
-            / d.pitot_error_fps.len() as f64)
-            .sqrt();
-        println!(
-            "pitot record: error estimated at {} updates, RMS {rms:.2} ft/s",
-            d.pitot_error_fps.len()
-        );
-    }
     for c in d.ranking.iter().take(4) {
         println!(
             "  {:<24} F {:>9.1} (critical {:>5.1})  removes {:>5.1}%{}",
@@ -1074,34 +1092,55 @@ fn discover_run(a: DiscoverArgs) -> Result<()> {
                 .map_or(String::new(), |r| format!("  rejected: {r}"))
         );
     }
-    if d.effect != "none" {
-        // The gap, as `match` sees it, without and with the overlay written.
-        let fmt = |v: &[f64; 6]| {
-            spinx::matching::AXES
-                .iter()
-                .zip(v)
-                .map(|(k, x)| format!("{k} {x:.4}"))
-                .collect::<Vec<_>>()
-                .join("  ")
+    for (((run, rows), d), dir) in runs.iter().zip(&found).zip(&dirs) {
+        let out = match (&a.out, runs.len()) {
+            (Some(o), 1) => o.clone(),
+            // Run names may repeat; directory names do not.
+            (Some(o), _) => o.join(dir.file_name().unwrap_or(dir.as_os_str())),
+            (None, _) => dir.join("discover"),
         };
-        println!("match RMS before: {}", fmt(&report.match_before));
-        println!("match RMS after:  {}", fmt(&report.match_after));
+        let report = spinx::discover::write_report(&out, &db, run, rows, d, &reduce, &crit)?;
+        if runs.len() > 1 {
+            println!("{}:", run.info.name);
+        }
+        if !d.pitot_error_fps.is_empty() {
+            let rms = (d.pitot_error_fps.iter().map(|e| e.1 * e.1).sum::<f64>()
+                / d.pitot_error_fps.len() as f64)
+                .sqrt();
+            println!(
+                "pitot record: error estimated at {} updates, RMS {rms:.2} ft/s",
+                d.pitot_error_fps.len()
+            );
+        }
+        if d.effect != "none" {
+            // The gap, as `match` sees it, without and with the overlay written.
+            let fmt = |v: &[f64; 6]| {
+                spinx::matching::AXES
+                    .iter()
+                    .zip(v)
+                    .map(|(k, x)| format!("{k} {x:.4}"))
+                    .collect::<Vec<_>>()
+                    .join("  ")
+            };
+            println!("match RMS before: {}", fmt(&report.match_before));
+            println!("match RMS after:  {}", fmt(&report.match_after));
+        }
+        let spin = |c: &spinx::spin::SpinCharacteristics| {
+            format!(
+                "{} (alpha {}, Omega b/2V {}, V {} ft/s)",
+                c.mode.name(),
+                fmt_opt(c.mean_alpha_deg, 1),
+                fmt_opt(c.mean_spin_rate_hat, 3),
+                fmt_opt(c.mean_v_fps, 1)
+            )
+        };
+        println!("spin measured:        {}", spin(&report.spin_measured));
+        println!("spin, model:          {}", spin(&report.spin_before));
+        if d.effect != "none" {
+            println!("spin, model + effect: {}", spin(&report.spin_after));
+        }
+        println!("wrote {}", out.display());
     }
-    let spin = |c: &spinx::spin::SpinCharacteristics| {
-        format!(
-            "{} (alpha {}, Omega b/2V {}, V {} ft/s)",
-            c.mode.name(),
-            fmt_opt(c.mean_alpha_deg, 1),
-            fmt_opt(c.mean_spin_rate_hat, 3),
-            fmt_opt(c.mean_v_fps, 1)
-        )
-    };
-    println!("spin measured:        {}", spin(&report.spin_measured));
-    println!("spin, model:          {}", spin(&report.spin_before));
-    if d.effect != "none" {
-        println!("spin, model + effect: {}", spin(&report.spin_after));
-    }
-    println!("wrote {}", out.display());
     Ok(())
 }
 

@@ -138,6 +138,31 @@ fn the_discover_command_writes_the_report_and_an_overlay_run_accepts() {
         );
     }
     assert!(run.join("discover/report.md").is_file() && run.join("discover/after.png").is_file());
+    // Two runs fitted together (here the same run twice, under two names): one report each.
+    let twin = dir.path().join("twin");
+    let (code, _, err) = common::spinx(&[
+        "synth",
+        sc.to_str().unwrap(),
+        twin.to_str().unwrap(),
+        "--noise-free",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let both = dir.path().join("both");
+    let (code, out, err) = common::spinx(&[
+        "discover",
+        run.to_str().unwrap(),
+        twin.to_str().unwrap(),
+        "--method",
+        "hykal",
+        "--out",
+        both.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.contains("2 runs, fitted together") && out.contains("missing effect: rate_damping"),
+        "{out}"
+    );
+    assert!(both.join("run/report.json").is_file() && both.join("twin/report.json").is_file());
     // `match` with the overlay: the mean RMS falls.
     let overlay = run.join("discover/effects.toml");
     let mean = |extra: &[&str]| -> f64 {
@@ -296,6 +321,79 @@ fn a_wrong_blending_method_is_not_taken_for_a_missing_effect() {
         "baseline DIR (matched): {}; forced HY-KAL: {}",
         d.effect, forced.effect
     );
+}
+
+#[test]
+fn runs_fitted_together_share_one_effect() {
+    // A left and a right spin with the same static asymmetry: fitted together, the one
+    // offset explains both, while a change of rudder power, which flips sign with the
+    // rudder, explains neither.
+    let Some(db) = common::gtm() else { return };
+    let asym = Effects {
+        static_asymmetry: Some(StaticAsymmetry {
+            cy: [0.0; 3],
+            cl: [0.0008, 0.0, 0.0],
+            cn: [0.005, 0.0, 0.0],
+        }),
+        ..Default::default()
+    };
+    let mut made = Vec::new();
+    for (rudder, seed) in [(25.0, 3), (-25.0, 4)] {
+        let mut s = spec(
+            Controls {
+                rudder,
+                ..Controls::default()
+            },
+            asym.clone(),
+        );
+        if let InitialCondition::Launch {
+            spin_rate_deg_s, ..
+        } = &mut s.initial
+        {
+            *spin_rate_deg_s = -250.0 * f64::signum(rudder);
+        }
+        let noise = SynthOptions {
+            seed,
+            ..measure_noise()
+        };
+        let (info, m, _) = measure::synthesize(db, &s, &noise).unwrap();
+        let dir = tempfile::tempdir().unwrap();
+        measure::write_run(dir.path(), &info, &m).unwrap();
+        let run = Run::load(dir.path()).unwrap();
+        let rows = measure::reduce(&run, &ReduceOptions::default()).unwrap();
+        made.push((run, rows, dir));
+    }
+    let pairs: Vec<(&Run, &[spinx::measure::Reduced])> =
+        made.iter().map(|(r, rows, _)| (r, &rows[..])).collect();
+    let found = spinx::discover::discover_runs(
+        db,
+        &pairs,
+        Method::Hykal,
+        &ReduceOptions::default(),
+        &Criterion::default(),
+    )
+    .unwrap();
+    assert_eq!(found.len(), 2);
+    let d = &found[0];
+    let cn0 = d.parameters.iter().find(|(n, _)| n == "cn0").unwrap().1;
+    let rudder = d
+        .ranking
+        .iter()
+        .find(|c| c.effect == "rudder_effectiveness")
+        .unwrap();
+    eprintln!(
+        "together: {} cn0 = {cn0:.5} (true 0.005); rudder effectiveness F {:.1} (critical {:.1})",
+        d.effect, rudder.score, rudder.threshold
+    );
+    assert_eq!(d.effect, "static_asymmetry");
+    assert!((cn0 - 0.005).abs() <= 0.1 * 0.005, "{cn0}");
+    assert!(rudder.score < rudder.threshold);
+    for d in &found {
+        // Each run its own residuals and pitot errors; the gap shrinks in each.
+        let total = |v: &[f64; 6]| v.iter().map(|x| x * x).sum::<f64>();
+        assert!(total(&d.rms_after) < total(&d.rms_before));
+        assert!(d.pitot_error_fps.len() >= 15);
+    }
 }
 
 /// `none` and the catalog, as the tests draw them (a new catalog effect must get a draw).
