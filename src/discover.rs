@@ -158,6 +158,8 @@ pub struct Discovery {
     pub rms_after: [f64; 6],
     /// The overlay that adds the effect to the model.
     pub overlay: Effects,
+    /// The runs fitted together (their names, in order), this one among them.
+    pub runs: Vec<String>,
     /// The pitot record's error estimated at each update used: (time s, error ft/s; the
     /// tunnel speed is the record minus it), about their mean; empty when not estimated. The
     /// residuals and RMS values here are those left after it.
@@ -388,17 +390,24 @@ pub fn effective_count(e: &[[f64; 6]]) -> f64 {
 /// The partial F test of a fit against a nested one: (F, critical F at `significance`,
 /// effective observations). `rss0`, `rss1`: weighted residual sums of squares without and
 /// with the `p` tested parameters, `others` the parameters both fits have; `e1`: the weighted
-/// residuals of the larger fit, whose serial correlation sets the effective observations.
+/// residuals of the larger fit, whose serial correlation sets the effective observations;
+/// `offsets`: where each run's samples start in it (and the end).
 fn partial_f(
     rss0: f64,
     rss1: f64,
     p: usize,
     others: usize,
     e1: &[[f64; 6]],
+    offsets: &[usize],
     significance: f64,
 ) -> (f64, f64, f64) {
     let nobs = 6.0 * e1.len() as f64;
-    let neff = effective_count(e1).clamp((p + others) as f64 + 2.0, nobs);
+    // Each run's serial correlation on its own samples (no lag pairs across two runs).
+    let neff: f64 = offsets
+        .windows(2)
+        .map(|w| effective_count(&e1[w[0]..w[1]]))
+        .sum();
+    let neff = neff.clamp((p + others) as f64 + 2.0, nobs);
     let df2 = neff - (p + others) as f64;
     let f = ((rss0 - rss1) / p as f64) / (rss1 / df2).max(1e-300);
     let fcrit = FisherSnedecor::new(p as f64, df2)
@@ -472,8 +481,9 @@ fn tunnel_columns(
     // CZ and Cm together, like an effect that shifts them (the elevator's), and cannot be
     // told from one; the record's noise averages out over the updates. So the errors are
     // constrained to sum to zero: the last is minus the sum of the others.
-    let Some(last) = cols.pop() else {
-        return Ok((times, cols));
+    // With one update (or none) used there is nothing to estimate.
+    let Some(last) = cols.pop().filter(|_| !cols.is_empty()) else {
+        return Ok((Vec::new(), Vec::new()));
     };
     for c in cols.iter_mut() {
         for (v, l) in c.iter_mut().zip(&last) {
@@ -538,6 +548,7 @@ struct Part {
 }
 
 fn prepare(
+    index: usize,
     db: &Database,
     run: &Run,
     rows: &[Reduced],
@@ -584,7 +595,8 @@ fn prepare(
         .collect();
     if samples.len() < 20 {
         return Err(Error::Invalid(format!(
-            "{}: {} samples after the transient: too few to discover from",
+            "run {} ({}): {} samples after the transient: too few to discover from",
+            index + 1,
             info.name,
             samples.len()
         )));
@@ -658,7 +670,8 @@ pub fn discover_runs(
     };
     let parts: Vec<Part> = runs
         .iter()
-        .map(|(run, rows)| prepare(db, run, rows, options, reduce, crit))
+        .enumerate()
+        .map(|(i, (run, rows))| prepare(i, db, run, rows, options, reduce, crit))
         .collect::<Result<_>>()?;
     // Where each run's samples start in the stacked series.
     let mut offsets = vec![0];
@@ -720,6 +733,7 @@ pub fn discover_runs(
                 cols.len() - c0.len(),
                 kn + c0.len(),
                 &e1,
+                &offsets,
                 crit.significance,
             );
             if f <= fcrit {
@@ -731,7 +745,7 @@ pub fn discover_runs(
         }
         let p = names.len();
         let e1 = weighted_after(&res, &cols, &theta, &w);
-        let (f, fcrit, neff) = partial_f(rss0, rss1, p, kn, &e1, crit.significance);
+        let (f, fcrit, neff) = partial_f(rss0, rss1, p, kn, &e1, &offsets, crit.significance);
         let reduction = (rss0 - rss1) / rss0.max(1e-300);
         let mut rejected = None;
         if effect == "tether" && f > fcrit {
@@ -865,6 +879,14 @@ pub fn discover_runs(
                 .map(|(t, e)| (*t, e))
                 .collect()
         };
+        let overlay = overlay_of(runs[r].0);
+        overlay.check_ixz(&runs[r].0.info.mass).map_err(|m| {
+            Error::Invalid(format!(
+                "run {} ({}): the fitted Ixz breaks its inertia tensor: {m}",
+                r + 1,
+                runs[r].0.info.name
+            ))
+        })?;
         out.push(Discovery {
             method,
             effect: effect.clone(),
@@ -874,7 +896,8 @@ pub fn discover_runs(
             ranking: ranking.clone(),
             rms_before: rms_per_axis(&res_r),
             rms_after: rms_per_axis(&after),
-            overlay: overlay_of(runs[r].0),
+            overlay,
+            runs: runs.iter().map(|(run, _)| run.info.name.clone()).collect(),
             pitot_error_fps,
             samples: part.samples.iter().map(|s| s.r).collect(),
             residual_before: res_r,
@@ -1039,6 +1062,7 @@ pub fn write_report(
         "spin_after": spin_after.characteristics,
         "spin_measured": spin_measured,
         "overlay": d.overlay,
+        "runs_fitted_together": d.runs,
         "pitot_error_fps": d.pitot_error_fps.iter().map(|(t, e)| serde_json::json!({"t_s": t, "error": e})).collect::<Vec<_>>(),
     });
     let mut written = Vec::new();
@@ -1158,6 +1182,15 @@ pub fn write_report(
     }
     let mut md = String::new();
     let _ = writeln!(md, "# Discovery on {}\n", run.info.name);
+    if d.runs.len() > 1 {
+        let _ = writeln!(
+            md,
+            "Fitted together with the other runs ({}): the effect, its parameters, the \
+             criterion and the ranking are theirs jointly; the RMS values, pitot errors, spins \
+             and plots are this run's.\n",
+            d.runs.join(", ")
+        );
+    }
     let _ = writeln!(
         md,
         "Baseline: the model with {} blending. Missing effect: **{}**{}.\n",
@@ -1209,9 +1242,10 @@ pub fn write_report(
     let _ = writeln!(
         md,
         "\nRMS of measured minus model: `match` on every sample after the transient, without and \
-         with the overlay written to effects.toml; and in the fit (10 Hz samples, the pitot \
+         with the overlay written to effects.toml; and in the fit ({:.0} Hz samples, the pitot \
          record's errors estimated).\n\n\
-         | axis | match before | match after | fit before | fit after |\n|---|---|---|---|---|"
+         | axis | match before | match after | fit before | fit after |\n|---|---|---|---|---|",
+        run.info.sample_rate_hz / crit.decimation(run.info.sample_rate_hz) as f64
     );
     for k in 0..6 {
         let _ = writeln!(

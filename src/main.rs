@@ -1030,6 +1030,41 @@ fn discover_run(a: DiscoverArgs) -> Result<()> {
     let reduce = a.measured.options();
     let mut dirs = vec![a.measured.run_dir.clone()];
     dirs.extend(a.more.iter().cloned());
+    // A run given twice would count twice.
+    let mut canon: Vec<PathBuf> = Vec::new();
+    for dir in &dirs {
+        let c = dir
+            .canonicalize()
+            .with_context(|| format!("{}: not a run directory", dir.display()))?;
+        if let Some(i) = canon.iter().position(|x| *x == c) {
+            bail!(
+                "{} and {} are the same run: give each run once",
+                dirs[i].display(),
+                dir.display()
+            );
+        }
+        canon.push(c);
+    }
+    // With --out and several runs, one subdirectory each: the run directory's name, with its
+    // position in front where two share a name.
+    let names: Vec<String> = canon
+        .iter()
+        .map(|c| {
+            c.file_name()
+                .map_or("run".into(), |n| n.to_string_lossy().into_owned())
+        })
+        .collect();
+    let sub: Vec<String> = names
+        .iter()
+        .enumerate()
+        .map(|(i, name)| {
+            if names.iter().filter(|n| *n == name).count() > 1 {
+                format!("{}-{name}", i + 1)
+            } else {
+                name.clone()
+            }
+        })
+        .collect();
     let mut runs = Vec::new();
     for dir in &dirs {
         let arg = MeasuredRunArg {
@@ -1092,16 +1127,15 @@ fn discover_run(a: DiscoverArgs) -> Result<()> {
                 .map_or(String::new(), |r| format!("  rejected: {r}"))
         );
     }
-    for (((run, rows), d), dir) in runs.iter().zip(&found).zip(&dirs) {
+    for ((((run, rows), d), dir), sub) in runs.iter().zip(&found).zip(&dirs).zip(&sub) {
         let out = match (&a.out, runs.len()) {
             (Some(o), 1) => o.clone(),
-            // Run names may repeat; directory names do not.
-            (Some(o), _) => o.join(dir.file_name().unwrap_or(dir.as_os_str())),
+            (Some(o), _) => o.join(sub),
             (None, _) => dir.join("discover"),
         };
         let report = spinx::discover::write_report(&out, &db, run, rows, d, &reduce, &crit)?;
         if runs.len() > 1 {
-            println!("{}:", run.info.name);
+            println!("{} ({}):", dir.display(), run.info.name);
         }
         if !d.pitot_error_fps.is_empty() {
             let rms = (d.pitot_error_fps.iter().map(|e| e.1 * e.1).sum::<f64>()
