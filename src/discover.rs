@@ -22,7 +22,7 @@
 
 use serde::Serialize;
 
-use crate::aero::{AeroModel, AeroOptions, AeroState};
+use crate::aero::{AeroModel, AeroOptions};
 use crate::blending::Method;
 use crate::database::Database;
 use crate::effects::{Effects, StaticAsymmetry, Tether};
@@ -182,15 +182,7 @@ struct Sample {
 }
 
 fn model_coeffs(model: &AeroModel, r: &Reduced) -> [f64; 6] {
-    let st = AeroState::from_angles(
-        r.alpha_deg,
-        r.beta_deg,
-        r.p_deg_s.to_radians(),
-        r.q_deg_s.to_radians(),
-        r.r_deg_s.to_radians(),
-        r.v_fps,
-    );
-    model.eval(&st).coeffs
+    model.eval(&r.aero_state()).coeffs
 }
 
 /// The overlay that sets the factor effect `name` (a factor on a group of the database's

@@ -6,7 +6,7 @@ use std::path::Path;
 use plotters::prelude::*;
 use serde::Serialize;
 
-use crate::aero::{AeroModel, AeroOptions, AeroState};
+use crate::aero::{AeroModel, AeroOptions};
 use crate::blending::Method;
 use crate::database::Database;
 use crate::effects::Effects;
@@ -58,15 +58,7 @@ pub fn model_with_effects_along(
     Ok(rows
         .iter()
         .map(|r| {
-            let st = AeroState::from_angles(
-                r.alpha_deg,
-                r.beta_deg,
-                r.p_deg_s.to_radians(),
-                r.q_deg_s.to_radians(),
-                r.r_deg_s.to_radians(),
-                r.v_fps,
-            );
-            let mut c = model.eval(&st).coeffs;
+            let mut c = model.eval(&r.aero_state()).coeffs;
             if let Some(t) = &effects.tether {
                 let qs = 0.5 * info.air.rho_slug_ft3 * r.v_fps * r.v_fps * g.s_ft2;
                 let (f, m) = t.loads();

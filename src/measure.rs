@@ -685,6 +685,18 @@ impl Reduced {
         }
     }
 
+    /// The aerodynamic model's inputs at this sample.
+    pub fn aero_state(&self) -> crate::aero::AeroState {
+        crate::aero::AeroState::from_angles(
+            self.alpha_deg,
+            self.beta_deg,
+            self.p_deg_s.to_radians(),
+            self.q_deg_s.to_radians(),
+            self.r_deg_s.to_radians(),
+            self.v_fps,
+        )
+    }
+
     pub fn coeffs(&self) -> [f64; 6] {
         [self.cx, self.cy, self.cz, self.cl, self.cm, self.cn]
     }
