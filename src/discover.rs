@@ -133,6 +133,14 @@ pub struct Candidate {
     pub rejected: Option<String>,
 }
 
+impl Discovery {
+    /// RMS of the estimated pitot errors, ft/s (None when they were not estimated).
+    pub fn pitot_error_rms_fps(&self) -> Option<f64> {
+        let e = &self.pitot_error_fps;
+        (!e.is_empty()).then(|| (e.iter().map(|x| x.1 * x.1).sum::<f64>() / e.len() as f64).sqrt())
+    }
+}
+
 impl Candidate {
     /// Can it be the answer: not rejected, significant, and removing enough of the residual.
     pub fn accepted(&self, crit: &Criterion) -> bool {
@@ -458,17 +466,11 @@ fn tunnel_columns(
         }
     }
     // Updates outside the samples used have nothing to fit.
-    let used: Vec<bool> = cols
-        .iter()
-        .map(|c| c.iter().any(|v| v.iter().any(|x| *x != 0.0)))
-        .collect();
-    let times: Vec<f64> = times
-        .iter()
-        .zip(&used)
-        .filter(|u| *u.1)
-        .map(|u| *u.0)
-        .collect();
-    cols.retain(|c| c.iter().any(|v| v.iter().any(|x| *x != 0.0)));
+    let (times, mut cols): (Vec<f64>, Columns) = times
+        .into_iter()
+        .zip(cols)
+        .filter(|(_, c)| c.iter().any(|v| v.iter().any(|x| *x != 0.0)))
+        .unzip();
     // Only the errors' variation about their mean: a steady bias of the tunnel speed scales
     // CZ and Cm together, like an effect that shifts them (the elevator's), and cannot be
     // told from one; the record's noise averages out over the updates. So the errors are
@@ -1204,10 +1206,7 @@ pub fn write_report(
         d.criterion_value,
         100.0 * crit.min_reduction
     );
-    if !d.pitot_error_fps.is_empty() {
-        let rms = (d.pitot_error_fps.iter().map(|e| e.1 * e.1).sum::<f64>()
-            / d.pitot_error_fps.len() as f64)
-            .sqrt();
+    if let Some(rms) = d.pitot_error_rms_fps() {
         let _ = writeln!(
             md,
             "The pitot record's error was estimated at {} updates with every candidate (about \

@@ -944,12 +944,8 @@ fn match_run(a: MatchArgs) -> Result<()> {
         .map(spinx::effects::Effects::load)
         .transpose()?
         .unwrap_or_default();
-    if let Some(ixz) = effects.ixz {
-        effects
-            .check_ixz(&run.info.mass)
-            .map_err(|m| anyhow::anyhow!("{m}"))?;
-        run.info.mass.ixz = ixz;
-        rows = spinx::measure::reduce(&run, &a.measured.options())?;
+    if let Some(again) = matching::reduced_with(&run, &effects, &a.measured.options())? {
+        (run, rows) = again;
     }
     if rows.len() < 2 {
         bail!(
@@ -1137,10 +1133,7 @@ fn discover_run(a: DiscoverArgs) -> Result<()> {
         if runs.len() > 1 {
             println!("{} ({}):", dir.display(), run.info.name);
         }
-        if !d.pitot_error_fps.is_empty() {
-            let rms = (d.pitot_error_fps.iter().map(|e| e.1 * e.1).sum::<f64>()
-                / d.pitot_error_fps.len() as f64)
-                .sqrt();
+        if let Some(rms) = d.pitot_error_rms_fps() {
             println!(
                 "pitot record: error estimated at {} updates, RMS {rms:.2} ft/s",
                 d.pitot_error_fps.len()

@@ -86,23 +86,38 @@ pub fn rms_with_effects(
     reduce: &crate::measure::ReduceOptions,
     t_from_s: f64,
 ) -> Result<[f64; 6]> {
-    let again;
-    let (run, rows) = match effects.ixz {
-        Some(ixz) => {
-            let mut r = run.clone();
-            r.info.mass.ixz = ixz;
-            again = crate::measure::reduce(&r, reduce)?;
-            (r, &again[..])
-        }
-        None => (run.clone(), rows),
+    let again = reduced_with(run, effects, reduce)?;
+    let (run, rows) = match &again {
+        Some((r, rows)) => (r, &rows[..]),
+        None => (run, rows),
     };
     let rows: Vec<Reduced> = rows.iter().filter(|r| r.t_s >= t_from_s).copied().collect();
     let measured: Vec<[f64; 6]> = rows
         .iter()
         .map(|r| wind_axes(&r.coeffs(), r.alpha_deg))
         .collect();
-    let model = model_with_effects_along(db, &run, options, effects, &rows)?;
+    let model = model_with_effects_along(db, run, options, effects, &rows)?;
     Ok(rms(&measured, &model))
+}
+
+/// The measured run as an overlay sees it: an overlay Ixz replaces the run's, and so changes
+/// the moments the reduction finds; then the run with it, reduced again with `reduce`. None
+/// when the overlay leaves the reduction as it is.
+pub fn reduced_with(
+    run: &Run,
+    effects: &Effects,
+    reduce: &crate::measure::ReduceOptions,
+) -> Result<Option<(Run, Vec<Reduced>)>> {
+    let Some(ixz) = effects.ixz else {
+        return Ok(None);
+    };
+    effects
+        .check_ixz(&run.info.mass)
+        .map_err(|m| crate::error::Error::Invalid(format!("{}: {m}", run.info.name)))?;
+    let mut r = run.clone();
+    r.info.mass.ixz = ixz;
+    let rows = crate::measure::reduce(&r, reduce)?;
+    Ok(Some((r, rows)))
 }
 
 /// RMS of the differences per axis.
