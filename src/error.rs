@@ -48,8 +48,15 @@ pub enum Error {
     DatabaseNotFound(String),
     /// The GPU path failed (no adapter, compile failure, lost device).
     #[error(transparent)]
-    Gpu(#[from] crate::gpu::GpuError),
+    Gpu(#[from] GpuError),
 }
+
+/// What went wrong on the GPU path (no adapter, compile failure, lost device): the caller
+/// falls back to the CPU with this message. Defined here, below the GPU code, so that the
+/// error type depends on nothing above it.
+#[derive(Debug, Clone, thiserror::Error)]
+#[error("GPU: {0}")]
+pub struct GpuError(pub String);
 
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 

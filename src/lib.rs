@@ -1,34 +1,24 @@
 //! spinx: six-degree-of-freedom spin simulation of the NASA Generic Transport Model from its
-//! wind-tunnel aerodynamic database. The data path, one module per step:
+//! wind-tunnel aerodynamic database. The data path reads down the tree; every import points
+//! down it (ARCHITECTURE.md):
 //!
 //! ```text
-//! CSV tables -> table, database -> aero (blending) -> dynamics -> spin -> scenario/cli
+//! error, output    the error type and atomic file writes, used by all
+//! model            tables, database, blending, aero, effects, airframe
+//! sim              dynamics, initial conditions, one run, spin characteristics
+//! gpu              the WGSL twin of model + sim, and its verification against the CPU
+//! plot             PNG maps and time panels
+//! identify         measured runs, reduction, matching, discovery
+//! explore          scenarios, sweep plans, execution on a backend, results, reproduce
 //! ```
 //!
 //! The physics is specified in `../shared/MODEL.md`; section numbers in comments refer to it.
 
-pub mod aero;
-pub mod airframe;
-pub mod backend;
-pub mod bench;
-pub mod blending;
-pub mod database;
-pub mod discover;
-pub mod dynamics;
-pub mod effects;
 pub mod error;
+pub mod explore;
 pub mod gpu;
-pub mod gtm_import;
-pub mod initial;
-pub mod matching;
-pub mod measure;
+pub mod identify;
+pub mod model;
 pub mod output;
 pub mod plot;
-pub mod reproduce;
-pub mod results;
-pub mod scenario;
 pub mod sim;
-pub mod spin;
-pub mod sweep;
-pub mod table;
-pub mod verify;

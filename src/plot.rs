@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use plotters::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::spin::Mode;
+use crate::sim::spin::Mode;
 
 /// Axis and colour labels with units, for the columns sweeps write.
 pub fn label(column: &str) -> String {

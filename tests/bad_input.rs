@@ -7,9 +7,9 @@ use common::spinx;
 
 use std::path::{Path, PathBuf};
 
-use spinx::database::Database;
-use spinx::scenario::Scenario;
-use spinx::table::GridTable;
+use spinx::explore::scenario::Scenario;
+use spinx::model::database::Database;
+use spinx::model::table::GridTable;
 
 fn load(text: &str) -> String {
     let axes = ["alpha_deg".to_string(), "beta_deg".to_string()];
@@ -94,7 +94,7 @@ fn gtm_copy() -> Option<tempfile::TempDir> {
 fn a_manifest_naming_a_missing_file_is_refused() {
     let Some(dir) = gtm_copy() else { return };
     let manifest =
-        spinx::database::BUILTIN_MANIFEST.replace("tables/yaw_osc.csv", "tables/yaw.csv");
+        spinx::model::database::BUILTIN_MANIFEST.replace("tables/yaw_osc.csv", "tables/yaw.csv");
     std::fs::write(dir.path().join("spinx-db.toml"), manifest).unwrap();
     let m = Database::load(dir.path()).unwrap_err().to_string();
     assert_names(
@@ -106,8 +106,8 @@ fn a_manifest_naming_a_missing_file_is_refused() {
             "does not exist",
         ],
     );
-    let manifest =
-        spinx::database::BUILTIN_MANIFEST.replace("[terms.rotary]", "[terms.rotary]\ncolour = 1");
+    let manifest = spinx::model::database::BUILTIN_MANIFEST
+        .replace("[terms.rotary]", "[terms.rotary]\ncolour = 1");
     std::fs::write(dir.path().join("spinx-db.toml"), manifest).unwrap();
     let m = Database::load(dir.path()).unwrap_err().to_string();
     assert_names(&m, &["spinx-db.toml:", "colour"]);

@@ -2,14 +2,14 @@
 
 mod common;
 
-use spinx::aero::{AeroOptions, Controls};
-use spinx::airframe::Preset;
-use spinx::blending::Method;
-use spinx::discover::{Criterion, discover};
-use spinx::effects::{Effects, StaticAsymmetry, Tether};
-use spinx::initial::InitialCondition;
-use spinx::measure::{self, ReduceOptions, Run, SynthOptions};
-use spinx::sim::RunSpec;
+use spinx::identify::discover::{Criterion, discover};
+use spinx::identify::measure::{self, ReduceOptions, Run, SynthOptions};
+use spinx::model::aero::{AeroOptions, Controls};
+use spinx::model::airframe::Preset;
+use spinx::model::blending::Method;
+use spinx::model::effects::{Effects, StaticAsymmetry, Tether};
+use spinx::sim::initial::InitialCondition;
+use spinx::sim::run::RunSpec;
 
 fn spec(controls: Controls, effects: Effects) -> RunSpec {
     let mut s = RunSpec::new(
@@ -34,7 +34,7 @@ fn spec(controls: Controls, effects: Effects) -> RunSpec {
     s
 }
 
-fn run_discover(s: &RunSpec, noise: &SynthOptions) -> spinx::discover::Discovery {
+fn run_discover(s: &RunSpec, noise: &SynthOptions) -> spinx::identify::discover::Discovery {
     let db = common::gtm().unwrap();
     let (info, m, _) = measure::synthesize(db, s, noise).unwrap();
     let dir = tempfile::tempdir().unwrap();
@@ -304,7 +304,8 @@ fn a_wrong_blending_method_is_not_taken_for_a_missing_effect() {
     let run = Run::load(dir.path()).unwrap();
     let opts = ReduceOptions::default();
     let rows = measure::reduce(&run, &opts).unwrap();
-    let ranked = spinx::matching::match_methods(db, &run, &rows, &Method::THESIS).unwrap();
+    let ranked =
+        spinx::identify::matching::match_methods(db, &run, &rows, &Method::THESIS).unwrap();
     assert_eq!(ranked[0].method, Method::Dir);
     let d = discover(
         db,
@@ -363,9 +364,9 @@ fn runs_fitted_together_share_one_effect() {
         let rows = measure::reduce(&run, &ReduceOptions::default()).unwrap();
         made.push((run, rows, dir));
     }
-    let pairs: Vec<(&Run, &[spinx::measure::Reduced])> =
+    let pairs: Vec<(&Run, &[spinx::identify::measure::Reduced])> =
         made.iter().map(|(r, rows, _)| (r, &rows[..])).collect();
-    let found = spinx::discover::discover_runs(
+    let found = spinx::identify::discover::discover_runs(
         db,
         &pairs,
         Method::Hykal,
@@ -399,7 +400,7 @@ fn runs_fitted_together_share_one_effect() {
 /// `none` and the catalog, as the tests draw them (a new catalog effect must get a draw).
 fn kinds() -> Vec<&'static str> {
     std::iter::once("none")
-        .chain(spinx::discover::CATALOG)
+        .chain(spinx::identify::discover::CATALOG)
         .collect()
 }
 
@@ -466,9 +467,10 @@ fn discover_drawn(kind: &str, seed: u64) -> Outcome {
     // The spin re-simulated from the measured state, without and with the effect found,
     // against the measured one: |d mean alpha| (deg) and |d mean Omega b/2V|.
     let crit = Criterion::default();
-    let meas = spinx::discover::measured_spin(&run, &rows);
+    let meas = spinx::identify::discover::measured_spin(&run, &rows);
     let gap = |e: &Effects| -> Option<(f64, f64)> {
-        let sim = spinx::discover::resimulate(db, &run, &rows, Method::Hykal, e, &crit).ok()?;
+        let sim =
+            spinx::identify::discover::resimulate(db, &run, &rows, Method::Hykal, e, &crit).ok()?;
         let c = sim.characteristics;
         Some((
             (c.mean_alpha_deg? - meas.mean_alpha_deg?).abs(),
@@ -477,13 +479,21 @@ fn discover_drawn(kind: &str, seed: u64) -> Outcome {
     };
     let spin_gap = gap(&Effects::default()).zip(gap(&d.overlay));
     // `match` again with the overlay as written (every sample after the transient).
-    let options = spinx::aero::AeroOptions {
+    let options = spinx::model::aero::AeroOptions {
         method: Method::Hykal,
         ..Default::default()
     };
     let matched = |e: &Effects| {
-        let r = spinx::matching::rms_with_effects(db, &run, &rows, options, e, &opts, crit.skip_s)
-            .unwrap();
+        let r = spinx::identify::matching::rms_with_effects(
+            db,
+            &run,
+            &rows,
+            options,
+            e,
+            &opts,
+            crit.skip_s,
+        )
+        .unwrap();
         total(&r)
     };
     Outcome {
@@ -663,7 +673,7 @@ fn the_pitot_error_estimated_with_the_effects_follows_the_true_one() {
         seed: 7,
         ..measure_noise()
     };
-    let model = spinx::aero::AeroModel::for_run(db, &s).unwrap();
+    let model = s.aero_model(db).unwrap();
     let flight = measure::fly_in_tunnel(&model, &s, &opts).unwrap();
     let m = measure::measure(&flight, &opts);
     let info = measure::synthesize(db, &s, &opts).unwrap().0;

@@ -1,7 +1,7 @@
 //! The rigid-body equations with the aerodynamics switched off, against exact solutions.
 
-use spinx::airframe::G_FTPS2;
-use spinx::dynamics::{DT_THESIS, NoLoads, RigidBody, State, quat_from_euler, rk4_step};
+use spinx::model::airframe::G_FTPS2;
+use spinx::sim::dynamics::{DT_THESIS, NoLoads, RigidBody, State, quat_from_euler, rk4_step};
 
 fn mat_vec(m: &[[f64; 3]; 3], v: [f64; 3]) -> [f64; 3] {
     [0, 1, 2].map(|i| (0..3).map(|j| m[i][j] * v[j]).sum())
@@ -20,7 +20,7 @@ fn free_fall_is_a_parabola() {
     let quat = quat_from_euler(0.4, -0.7, 1.1);
     let v_earth = [20.0, -5.0, -30.0];
     // Body velocity = C v_earth.
-    let c = spinx::dynamics::quat_to_dcm(quat);
+    let c = spinx::sim::dynamics::quat_to_dcm(quat);
     let vel = mat_vec(&c, v_earth);
     let mut s = State {
         pos: [1.0, 2.0, -100.0],

@@ -4,12 +4,12 @@
 
 mod common;
 
-use spinx::aero::{AeroModel, AeroOptions, Controls};
-use spinx::airframe::Preset;
-use spinx::blending::Method;
 use spinx::gpu::{self, GpuContext, GpuTables};
-use spinx::initial::InitialCondition;
-use spinx::sim::{RunSpec, simulate};
+use spinx::model::aero::{AeroModel, AeroOptions, Controls};
+use spinx::model::airframe::Preset;
+use spinx::model::blending::Method;
+use spinx::sim::initial::InitialCondition;
+use spinx::sim::run::{RunSpec, simulate};
 use std::sync::OnceLock;
 
 fn gpu() -> Option<(&'static GpuContext, &'static GpuTables)> {
@@ -89,7 +89,7 @@ fn short_horizon_states_agree() {
         .collect();
     let g = ctx.simulate(tables, &specs, 150).unwrap();
     for (s, gr) in specs.iter().zip(&g) {
-        let model = AeroModel::for_run(db, s).unwrap();
+        let model = s.aero_model(db).unwrap();
         let c = simulate(&model, s, 0);
         let (a, b) = (c.final_state.to_array(), gr.final_state.to_array());
         let err = a
@@ -109,7 +109,7 @@ fn short_horizon_states_agree() {
 fn the_effects_overlay_runs_the_same_on_the_gpu() {
     // Every effect at once, the tether and Ixz included (they act in the dynamics): the GPU
     // twin against the CPU after 1 s, as for the plain model.
-    use spinx::effects::{Effects, StaticAsymmetry, Tether};
+    use spinx::model::effects::{Effects, StaticAsymmetry, Tether};
     let Some((ctx, tables)) = gpu() else { return };
     let db = common::gtm().unwrap();
     let effects = [
@@ -148,7 +148,7 @@ fn the_effects_overlay_runs_the_same_on_the_gpu() {
         .collect();
     let g = ctx.simulate(tables, &specs, 150).unwrap();
     for (s, gr) in specs.iter().zip(&g) {
-        let model = AeroModel::for_run(db, s).unwrap();
+        let model = s.aero_model(db).unwrap();
         let c = simulate(&model, s, 0);
         let plain = simulate(
             &AeroModel::new(db, s.aero, s.controls, &s.airframe).unwrap(),
@@ -177,13 +177,13 @@ fn the_effects_overlay_runs_the_same_on_the_gpu() {
 fn verify_passes_on_a_small_ensemble() {
     let Some((ctx, tables)) = gpu() else { return };
     let db = common::gtm().unwrap();
-    let size = spinx::verify::VerifySize {
+    let size = spinx::gpu::verify::VerifySize {
         points: 600,
         runs: 16,
         run_s: 20.0,
         ..Default::default()
     };
-    let report = spinx::verify::verify(ctx, tables, db, &size, Default::default())
+    let report = spinx::gpu::verify::verify(ctx, tables, db, &size, Default::default())
         .unwrap()
         .unwrap();
     eprintln!("{}", report.table());
@@ -206,7 +206,7 @@ fn one_long_dispatch_equals_many_short_ones() {
     }
     // And the long dispatch really ran all its steps (lavapipe truncates long loops silently).
     let db = common::gtm().unwrap();
-    let model = AeroModel::for_run(db, &specs[0]).unwrap();
+    let model = specs[0].aero_model(db).unwrap();
     let cpu = simulate(&model, &specs[0], 0);
     let dz = (cpu.final_state.pos[2] - long[0].final_state.pos[2]).abs();
     assert!(
@@ -225,12 +225,12 @@ fn a_database_the_kernel_cannot_take_falls_back_to_the_cpu() {
     let mut bad = db.clone();
     let t = &bad.elevator.table;
     let mut axes = t.axes.clone();
-    axes[0] = spinx::table::Axis::new(
+    axes[0] = spinx::model::table::Axis::new(
         "alpha_deg",
         axes[0].breakpoints.iter().map(|a| a + 0.5).collect(),
     )
     .unwrap();
-    let moved = spinx::table::GridTable::new(
+    let moved = spinx::model::table::GridTable::new(
         t.name.clone(),
         t.source.clone(),
         axes,
@@ -238,11 +238,11 @@ fn a_database_the_kernel_cannot_take_falls_back_to_the_cpu() {
         t.values.clone(),
     )
     .unwrap();
-    bad.elevator = spinx::database::TermTable::new(moved, bad.elevator.slots.clone());
+    bad.elevator = spinx::model::database::TermTable::new(moved, bad.elevator.slots.clone());
     let specs = vec![spec(Method::Hykal, 30.0, 0.0, 2.0)];
     let mut notices = Vec::new();
-    let out = spinx::backend::simulate(
-        &spinx::backend::Backend::Gpu(ctx),
+    let out = spinx::explore::execution::simulate(
+        &spinx::explore::execution::Backend::Gpu(ctx),
         &bad,
         &specs,
         150,
@@ -255,7 +255,7 @@ fn a_database_the_kernel_cannot_take_falls_back_to_the_cpu() {
         "{}",
         notices[0]
     );
-    let cpu = spinx::backend::simulate_cpu(&bad, &specs, 0).unwrap();
+    let cpu = spinx::sim::run::simulate_ensemble(&bad, &specs, 0).unwrap();
     assert_eq!(
         out[0].final_state, cpu[0].final_state,
         "all runs redone on the CPU"

@@ -3,15 +3,16 @@
 
 mod common;
 
-use spinx::database::{COEFFS, Database};
-use spinx::gtm_import;
+use spinx::model::coeffs::BODY as COEFFS;
+use spinx::model::database::Database;
+use spinx::model::import;
 
 #[test]
 fn importing_the_mat_file_reproduces_the_csv_tables() {
     let Some(_) = common::gtm() else { return };
     let shared = common::gtm_dir();
     let out = tempfile::tempdir().unwrap();
-    let written = gtm_import::import(&shared.join("T2_polynomial_aerodatabase.mat"), out.path())
+    let written = import::import(&shared.join("T2_polynomial_aerodatabase.mat"), out.path())
         .expect("import succeeds");
     assert!(written.len() >= 11, "{written:?}");
     let mut compared = 0;
@@ -54,18 +55,18 @@ fn read_rows(path: &std::path::Path) -> (Vec<String>, Vec<Vec<f64>>) {
 #[test]
 fn a_missing_or_bad_mat_file_is_a_clear_error() {
     let dir = tempfile::tempdir().unwrap();
-    let err = gtm_import::import(&dir.path().join("nope.mat"), dir.path()).unwrap_err();
+    let err = import::import(&dir.path().join("nope.mat"), dir.path()).unwrap_err();
     assert!(err.to_string().contains("nope.mat"), "{err}");
     let bad = dir.path().join("bad.mat");
     std::fs::write(&bad, b"MATLAB 5.0 MAT-file, but not really").unwrap();
-    let err = gtm_import::import(&bad, dir.path()).unwrap_err();
+    let err = import::import(&bad, dir.path()).unwrap_err();
     assert!(err.to_string().contains("bad.mat"), "{err}");
     // A truncated compressed file (the parser itself would panic on it).
     let Some(_) = common::gtm() else { return };
     let full = std::fs::read(common::gtm_dir().join("T2_polynomial_aerodatabase.mat")).unwrap();
     let cut = dir.path().join("cut.mat");
     std::fs::write(&cut, &full[..3000]).unwrap();
-    let err = gtm_import::import(&cut, &dir.path().join("out")).unwrap_err();
+    let err = import::import(&cut, &dir.path().join("out")).unwrap_err();
     assert!(
         err.to_string().contains("cut.mat") && err.to_string().contains("MAT"),
         "{err}"

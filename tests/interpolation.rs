@@ -1,7 +1,7 @@
 //! Property tests of the N-D table lookup on tables the tests build themselves.
 
 use proptest::prelude::*;
-use spinx::table::{Axis, Bounds, GridTable};
+use spinx::model::table::{Axis, Bounds, GridTable};
 
 /// Strictly increasing breakpoints: a start and positive gaps.
 fn breakpoints(max_len: usize) -> impl Strategy<Value = Vec<f64>> {

@@ -3,12 +3,12 @@
 
 mod common;
 
-use spinx::aero::{AeroModel, AeroOptions, Controls};
-use spinx::airframe::Preset;
-use spinx::blending::Method;
-use spinx::initial::InitialCondition;
-use spinx::measure::{self, ReduceOptions, Run, SynthOptions};
-use spinx::sim::RunSpec;
+use spinx::identify::measure::{self, ReduceOptions, Run, SynthOptions};
+use spinx::model::aero::{AeroModel, AeroOptions, Controls};
+use spinx::model::airframe::Preset;
+use spinx::model::blending::Method;
+use spinx::sim::initial::InitialCondition;
+use spinx::sim::run::RunSpec;
 
 fn b29r11(seconds: f64) -> RunSpec {
     let mut s = RunSpec::new(
@@ -61,7 +61,7 @@ fn noise_free_round_trip_recovers_the_model_coefficients() {
         let i = (r.t_s * 150.0).round() as usize;
         let h = &history[i];
         assert!((h.t_s - r.t_s).abs() < 1e-9);
-        let st = spinx::aero::AeroState::from_angles(
+        let st = spinx::model::aero::AeroState::from_angles(
             h.alpha_deg,
             h.beta_deg,
             h.p_deg_s.to_radians(),
@@ -77,7 +77,7 @@ fn noise_free_round_trip_recovers_the_model_coefficients() {
         }
         n += 1.0;
     }
-    let names = ["CX", "CY", "CZ", "Cl", "Cm", "Cn"];
+    let names = spinx::model::coeffs::BODY;
     let mut report = Vec::new();
     for k in 0..6 {
         let rms = (sq[k] / n).sqrt();
@@ -201,7 +201,7 @@ fn matching_ranks_the_method_that_made_the_data_first() {
             Method::Exrr,
             Method::Foo,
         ];
-        let ranked = spinx::matching::match_methods(db, &run, &rows, &methods).unwrap();
+        let ranked = spinx::identify::matching::match_methods(db, &run, &rows, &methods).unwrap();
         eprintln!(
             "{method}: {:?}",
             ranked
@@ -212,20 +212,20 @@ fn matching_ranks_the_method_that_made_the_data_first() {
         assert_eq!(ranked[0].method, method);
         assert!(ranked[0].mean_rms < 0.01, "{}", ranked[0].mean_rms);
         // The plots are drawn.
-        let model = spinx::matching::model_along(db, &run, spec.aero, &rows).unwrap();
+        let model = spinx::identify::matching::model_along(db, &run, spec.aero, &rows).unwrap();
         let png = dir.path().join("m.png");
-        spinx::matching::plot_histories(&png, "t", &rows, &model, "model").unwrap();
+        spinx::identify::matching::plot_histories(&png, "t", &rows, &model, "model").unwrap();
         assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
     }
 }
 
 /// RMS over all six body axes of measured minus model, with the model built from `effects`.
 fn gap(
-    db: &spinx::database::Database,
+    db: &spinx::model::database::Database,
     spec: &RunSpec,
     run: &Run,
     rows: &[measure::Reduced],
-    effects: &spinx::effects::Effects,
+    effects: &spinx::model::effects::Effects,
 ) -> f64 {
     let model =
         AeroModel::with_effects(db, spec.aero, spec.controls, &spec.airframe, effects).unwrap();
@@ -234,7 +234,7 @@ fn gap(
     };
     let mut s = 0.0;
     for r in rows.iter().filter(|r| r.t_s > 2.0) {
-        let st = spinx::aero::AeroState::from_angles(
+        let st = spinx::model::aero::AeroState::from_angles(
             r.alpha_deg,
             r.beta_deg,
             r.p_deg_s.to_radians(),
@@ -260,7 +260,7 @@ fn gap(
 
 #[test]
 fn hidden_effects_show_in_the_reduced_coefficients_and_the_overlay_explains_them() {
-    use spinx::effects::{Effects, StaticAsymmetry, Tether};
+    use spinx::model::effects::{Effects, StaticAsymmetry, Tether};
     let Some(db) = common::gtm() else { return };
     let mut cases: Vec<(&str, Effects)> = vec![
         (
@@ -349,9 +349,9 @@ fn without_air_forces_the_model_falls_freely_in_the_tunnel_frame_whatever_the_tu
     let h0 = &flight.history[0];
     let s0 = spec.initial.state();
     // Earth-axis vertical velocity at launch: the third row of C^T v.
-    let c = spinx::dynamics::quat_to_dcm(s0.quat);
+    let c = spinx::sim::dynamics::quat_to_dcm(s0.quat);
     let w0 = c[0][2] * s0.vel[0] + c[1][2] * s0.vel[1] + c[2][2] * s0.vel[2];
-    let g = spinx::airframe::G_FTPS2;
+    let g = spinx::model::airframe::G_FTPS2;
     let mut worst: f64 = 0.0;
     for (i, h) in flight.history.iter().enumerate() {
         let t = h.t_s;

@@ -6,10 +6,10 @@ mod common;
 
 use std::collections::HashMap;
 
-use spinx::aero::{AeroModel, AeroOptions, AeroState, Controls};
-use spinx::airframe::{Cg, Preset};
-use spinx::blending::Method;
-use spinx::table::Bounds;
+use spinx::model::aero::{AeroModel, AeroOptions, AeroState, Controls};
+use spinx::model::airframe::{Cg, Preset};
+use spinx::model::blending::Method;
+use spinx::model::table::Bounds;
 
 /// A raw CSV table: axis columns, output columns, rows keyed by their axis values.
 struct Raw {
@@ -98,7 +98,7 @@ impl Raw {
 /// (alpha, beta, p, q, r deg/s, V, rudder, aileron L, aileron R, elevator)
 type State = (f64, f64, f64, f64, f64, f64, f64, f64, f64, f64);
 
-const NAMES: [&str; 6] = ["CX", "CY", "CZ", "Cl", "Cm", "Cn"];
+const NAMES: [&str; 6] = spinx::model::coeffs::BODY;
 const S: [f64; 6] = [1.0, -1.0, 1.0, -1.0, 1.0, -1.0];
 
 fn add(acc: &mut [f64; 6], m: &HashMap<String, f64>, sign: &[f64; 6]) {
@@ -373,7 +373,7 @@ fn new_lookup_equals_traditional_when_tables_are_linear_in_rate() {
                 *v = (hi[k] - lo[k]) / xmax * rates[idx[1]];
             }
         });
-        *t = spinx::database::TermTable::new(table, t.slots.clone());
+        *t = spinx::model::database::TermTable::new(table, t.slots.clone());
     }
     let af = Preset::M1s9.airframe();
     for method in Method::ALL {

@@ -6,9 +6,9 @@ mod common;
 
 use std::collections::HashMap;
 
-use spinx::aero::{AeroModel, AeroOptions, AeroState, Controls};
-use spinx::airframe::Preset;
-use spinx::blending::Method;
+use spinx::model::aero::{AeroModel, AeroOptions, AeroState, Controls};
+use spinx::model::airframe::Preset;
+use spinx::model::blending::Method;
 
 const TOL: f64 = 1e-9;
 

@@ -3,8 +3,8 @@
 
 mod common;
 
-use spinx::backend::Backend;
-use spinx::reproduce::{Reduced, reproduce};
+use spinx::explore::execution::Backend;
+use spinx::explore::reproduce::{Reduced, reproduce};
 
 #[test]
 fn the_shipped_sweeps_run_on_a_reduced_size() {

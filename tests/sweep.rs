@@ -4,10 +4,10 @@ mod common;
 
 use std::path::Path;
 
-use spinx::backend::Backend;
-use spinx::results::{self, Shard, SweepJob};
-use spinx::scenario::Scenario;
-use spinx::sweep::{self, AxisValue, Plan};
+use spinx::explore::execution::Backend;
+use spinx::explore::plan::{self, AxisValue, Plan};
+use spinx::explore::results::{self, Shard, SweepJob};
+use spinx::explore::scenario::Scenario;
 
 const BASE: &str = r#"name = "t"
 [airframe]
@@ -64,7 +64,7 @@ max = 62.0
 fn plan_of(text: &str) -> Result<Plan, String> {
     let path = Path::new("sw/t.toml");
     let sc = Scenario::parse(path, text).map_err(|e| e.to_string())?;
-    sweep::plan(path, sc.sweep.as_ref().expect("a sweep"), sc.runs).map_err(|e| e.to_string())
+    plan::plan(path, sc.sweep.as_ref().expect("a sweep"), sc.runs).map_err(|e| e.to_string())
 }
 
 #[test]
@@ -186,7 +186,7 @@ fn bad_sweeps_are_refused_clearly() {
 
 fn job<'a>(
     p: &'a Plan,
-    db: &'a spinx::database::Database,
+    db: &'a spinx::model::database::Database,
     out: &'a Path,
     shard: Option<Shard>,
     resume: bool,
@@ -267,7 +267,7 @@ fn effect_axes_set_the_overlay() {
     let sc = Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/b29r11.toml"))
         .unwrap();
     let mut s = sc.runs[0].clone();
-    use sweep::apply;
+    use plan::apply;
     apply(&mut s, "effects.tether_lb", &AxisValue::Num(0.3)).unwrap();
     apply(&mut s, "effects.asymmetry_cn0", &AxisValue::Num(-0.004)).unwrap();
     apply(

@@ -7,15 +7,16 @@
 //! with the state kept on the device, and only the statistics come back.
 
 pub mod pack;
+pub mod verify;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, OnceLock};
 
 use wgpu::util::DeviceExt;
 
-use crate::database::Database;
-use crate::sim::{RunResult, RunSpec};
-use crate::spin::{RawAccumulator, SpinAccumulator, SpinCharacteristics};
+use crate::model::database::Database;
+use crate::sim::run::{RunResult, RunSpec};
+use crate::sim::spin::{RawAccumulator, SpinAccumulator, SpinCharacteristics};
 use pack::*;
 
 /// Invocations per workgroup by default (the `WORKGROUP_SIZE` of the kernels); override with
@@ -58,10 +59,7 @@ pub fn shader_source() -> String {
     .replace("WORKGROUP_SIZE", &workgroup_size().to_string())
 }
 
-/// What went wrong on the GPU path: the caller falls back to the CPU with this message.
-#[derive(Debug, Clone, thiserror::Error)]
-#[error("GPU: {0}")]
-pub struct GpuError(pub String);
+pub use crate::error::GpuError;
 
 /// A description of an adapter, for `spinx devices` and the backend line.
 #[derive(Debug, Clone)]

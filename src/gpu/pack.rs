@@ -4,11 +4,11 @@
 
 use bytemuck::{Pod, Zeroable};
 
-use crate::aero::{force_through_zero, symmetrize_rotary};
-use crate::database::{Database, TermTable};
-use crate::dynamics::State;
-use crate::sim::RunSpec;
-use crate::table::GridTable;
+use crate::model::aero::{force_through_zero, symmetrize_rotary};
+use crate::model::database::{Database, TermTable};
+use crate::model::table::GridTable;
+use crate::sim::dynamics::State;
+use crate::sim::run::RunSpec;
 
 /// `Axis` of common.wgsl.
 #[repr(C)]
@@ -305,8 +305,8 @@ impl PackedTables {
 }
 
 /// The method index the kernel switches on (M_* in common.wgsl).
-pub fn method_index(m: crate::blending::Method) -> u32 {
-    use crate::blending::Method::*;
+pub fn method_index(m: crate::model::blending::Method) -> u32 {
+    use crate::model::blending::Method::*;
     match m {
         Dir => 0,
         Hykal => 1,

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::OnceLock;
 
-use spinx::database::Database;
+use spinx::model::database::Database;
 
 /// Where the tests expect the real GTM database.
 pub fn gtm_dir() -> PathBuf {

@@ -6,15 +6,14 @@ use std::path::Path;
 use plotters::prelude::*;
 use serde::Serialize;
 
-use crate::aero::{AeroModel, AeroOptions};
-use crate::blending::Method;
-use crate::database::Database;
-use crate::effects::Effects;
 use crate::error::Result;
-use crate::measure::{Reduced, Run, lift_drag};
+use crate::identify::measure::{Reduced, Run, lift_drag};
+use crate::model::aero::{AeroModel, AeroOptions};
+use crate::model::blending::Method;
+use crate::model::database::Database;
+use crate::model::effects::Effects;
 
-/// The axes matched, in the thesis' order.
-pub const AXES: [&str; 6] = ["CL", "CD", "CY", "Cl", "Cm", "Cn"];
+use crate::model::coeffs::WIND as AXES;
 
 /// (CL, CD, CY, Cl, Cm, Cn) from body-axis coefficients at angle of attack `alpha_deg`.
 pub fn wind_axes(c: &[f64; 6], alpha_deg: f64) -> [f64; 6] {
@@ -73,6 +72,27 @@ pub fn model_with_effects_along(
         .collect())
 }
 
+/// The baseline for discovery: of `methods`, the one with the lowest mean RMS averaged over
+/// the runs (ties go to the first listed), and that mean.
+pub fn best_method(
+    db: &Database,
+    runs: &[(&Run, &[Reduced])],
+    methods: &[Method],
+) -> Result<(Method, f64)> {
+    let mut score = vec![0.0; methods.len()];
+    for (run, rows) in runs {
+        for m in match_methods(db, run, rows, methods)? {
+            if let Some(i) = methods.iter().position(|x| *x == m.method) {
+                score[i] += m.mean_rms / runs.len() as f64;
+            }
+        }
+    }
+    (0..methods.len())
+        .min_by(|&i, &j| score[i].total_cmp(&score[j]))
+        .map(|i| (methods[i], score[i]))
+        .ok_or_else(|| crate::error::Error::Invalid("no methods to choose from".into()))
+}
+
 /// Per-axis RMS (AXES order) of the measured run against the model with `effects`, as
 /// `match` computes it, over the reduced samples from `t_from_s` on. An overlay Ixz replaces
 /// the run's in the reduction (the run is reduced again with `reduce`); otherwise `rows` are
@@ -83,7 +103,7 @@ pub fn rms_with_effects(
     rows: &[Reduced],
     options: AeroOptions,
     effects: &Effects,
-    reduce: &crate::measure::ReduceOptions,
+    reduce: &crate::identify::measure::ReduceOptions,
     t_from_s: f64,
 ) -> Result<[f64; 6]> {
     let again = reduced_with(run, effects, reduce)?;
@@ -106,7 +126,7 @@ pub fn rms_with_effects(
 pub fn reduced_with(
     run: &Run,
     effects: &Effects,
-    reduce: &crate::measure::ReduceOptions,
+    reduce: &crate::identify::measure::ReduceOptions,
 ) -> Result<Option<(Run, Vec<Reduced>)>> {
     let Some(ixz) = effects.ixz else {
         return Ok(None);
@@ -116,7 +136,7 @@ pub fn reduced_with(
         .map_err(|m| crate::error::Error::Invalid(format!("{}: {m}", run.info.name)))?;
     let mut r = run.clone();
     r.info.mass.ixz = ixz;
-    let rows = crate::measure::reduce(&r, reduce)?;
+    let rows = crate::identify::measure::reduce(&r, reduce)?;
     Ok(Some((r, rows)))
 }
 

@@ -8,10 +8,9 @@ use std::sync::Arc;
 use serde::Deserialize;
 
 use crate::error::{Error, Result, toml_error};
-use crate::table::{Bounds, GridTable};
+use crate::model::table::{Bounds, GridTable};
 
-/// Names of the six body-axis coefficients, in the order every 6-vector in spinx uses.
-pub const COEFFS: [&str; 6] = ["CX", "CY", "CZ", "Cl", "Cm", "Cn"];
+use crate::model::coeffs::BODY as COEFFS;
 
 /// The manifest spinx uses when a database directory has none of its own.
 pub const BUILTIN_MANIFEST: &str = include_str!("gtm-t2.manifest.toml");
@@ -24,6 +23,11 @@ to a directory holding tables/*.csv (looked in ../shared/gtm-t2 and ./data/gtm-t
 Generic Transport Model DesignSim package (NASA Open Source Agreement, from NASA's software \
 catalog, search for 'GTM DesignSim') contains T2_polynomial_aerodatabase.mat; convert it with \
 `spinx import-gtm path/to/T2_polynomial_aerodatabase.mat ./data/gtm-t2`";
+
+/// Finds the database directory (as [`locate`]) and loads it.
+pub fn load(explicit: Option<&Path>) -> Result<Database> {
+    Database::load(&locate(explicit)?)
+}
 
 /// Finds the database directory: `explicit` (from `--db`), else `$SPINX_DB`, else
 /// `../shared/gtm-t2`, else `./data/gtm-t2`.

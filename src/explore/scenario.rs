@@ -31,15 +31,15 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
-use crate::aero::{AeroOptions, Controls};
-use crate::airframe::RHO_SLUG_FT3;
-use crate::airframe::{Airframe, Cg, Geometry, MassProperties, Preset};
-use crate::blending::Method;
-use crate::dynamics::DT_THESIS;
 use crate::error::{Error, Result, toml_error};
-use crate::initial::InitialCondition;
-use crate::sim::RunSpec;
-use crate::spin::ModeThresholds;
+use crate::model::aero::{AeroOptions, Controls};
+use crate::model::airframe::RHO_SLUG_FT3;
+use crate::model::airframe::{Airframe, Cg, Geometry, MassProperties, Preset};
+use crate::model::blending::Method;
+use crate::sim::dynamics::DT_THESIS;
+use crate::sim::initial::InitialCondition;
+use crate::sim::run::RunSpec;
+use crate::sim::spin::ModeThresholds;
 
 /// Field-by-field "this, else that" for the partial sections.
 macro_rules! partial {
@@ -134,7 +134,7 @@ pub struct CaseSection {
     pub run: RunSection,
     pub modes: Option<ModeThresholds>,
     /// Replaces the base's effects overlay for this case.
-    pub effects: Option<crate::effects::Effects>,
+    pub effects: Option<crate::model::effects::Effects>,
 }
 
 /// The whole file: the base configuration's sections, and optional cases. The sections are
@@ -161,11 +161,11 @@ pub struct ScenarioFile {
     pub run: RunSection,
     pub modes: Option<ModeThresholds>,
     /// Effects beyond the database (see `effects`).
-    pub effects: Option<crate::effects::Effects>,
+    pub effects: Option<crate::model::effects::Effects>,
     #[serde(default)]
     pub case: Vec<CaseSection>,
     /// Makes the file a sweep (`spinx sweep`): grids and distributions over the cases.
-    pub sweep: Option<crate::sweep::SweepSpec>,
+    pub sweep: Option<crate::explore::plan::SweepSpec>,
 }
 
 impl ScenarioFile {
@@ -193,7 +193,7 @@ pub struct Scenario {
     pub db: Option<PathBuf>,
     pub runs: Vec<RunSpec>,
     /// The `[sweep]` section, if the file is a sweep.
-    pub sweep: Option<crate::sweep::SweepSpec>,
+    pub sweep: Option<crate::explore::plan::SweepSpec>,
     /// The file's text (a sweep's outputs record its hash, so a resume can check it).
     pub text: String,
 }

@@ -17,12 +17,12 @@ use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
-use crate::airframe::Airframe;
-use crate::blending::{self, Flow, Method, Split};
-use crate::database::{Database, Mirror, TermTable};
-use crate::effects::{ControlScales, Effects, StaticAsymmetry};
 use crate::error::{Error, Result};
-use crate::table::{Axis, AxisUnion, Bounds, Cell, GridTable};
+use crate::model::airframe::Airframe;
+use crate::model::blending::{self, Flow, Method, Split};
+use crate::model::database::{Database, Mirror, TermTable};
+use crate::model::effects::{ControlScales, Effects, StaticAsymmetry};
+use crate::model::table::{Axis, AxisUnion, Bounds, Cell, GridTable};
 
 /// Airspeeds below this (ft/s) are held at it when nondimensionalizing rates, so a body at
 /// rest gives finite (zero) nondimensional rates instead of a division by zero.
@@ -315,11 +315,6 @@ impl AeroModel {
     ) -> Result<AeroModel> {
         effects.validate().map_err(Error::Invalid)?;
         Self::build(db, options, controls, airframe, effects, true)
-    }
-
-    /// The model of a run: its options, controls, airframe and effects.
-    pub fn for_run(db: &Database, spec: &crate::sim::RunSpec) -> Result<AeroModel> {
-        Self::with_effects(db, spec.aero, spec.controls, &spec.airframe, &spec.effects)
     }
 
     /// As [`AeroModel::new`] but always summing the static and control lookups directly: the
@@ -619,7 +614,7 @@ fn fold_static_controls(d: &StaticControlSum, bounds: Bounds) -> Option<GridTabl
         "static+controls",
         d.static_.table.source.clone(),
         grid.clone(),
-        crate::database::COEFFS
+        crate::model::coeffs::BODY
             .iter()
             .map(|s| s.to_string())
             .collect(),
@@ -657,6 +652,27 @@ pub(crate) fn symmetrize_rotary(t: &mut TermTable, signs: &[f64; 6]) {
             *v = 0.5 * (*v + signs[slots[k]] * mirror[k]);
         }
     });
+}
+
+/// Controls outside the tables for the run (or state) named `what`: under `strict` an error,
+/// else one warning each (the table is then extrapolated), for the caller to show.
+pub fn check_controls(
+    db: &Database,
+    c: &Controls,
+    strict: bool,
+    what: &str,
+) -> Result<Vec<String>> {
+    let msgs = controls_outside_tables(db, c);
+    if strict && !msgs.is_empty() {
+        return Err(Error::Invalid(format!(
+            "{what}: {} (refused under --strict)",
+            msgs.join("; ")
+        )));
+    }
+    Ok(msgs
+        .into_iter()
+        .map(|m| format!("{what}: {m}; the table is extrapolated"))
+        .collect())
 }
 
 /// Control deflections outside the range the tables cover (mirrors included), as messages.

@@ -12,11 +12,11 @@ use std::path::Path;
 use rustfft::{FftPlanner, num_complex::Complex};
 use serde::{Deserialize, Serialize};
 
-use crate::aero::Controls;
-use crate::airframe::{Airframe, Cg, G_FTPS2, Geometry};
-use crate::dynamics::{State, quat_from_euler, quat_to_dcm};
 use crate::error::{Error, Result, toml_error};
+use crate::model::aero::Controls;
+use crate::model::airframe::{Airframe, Cg, G_FTPS2, Geometry};
 use crate::output::write_atomic;
+use crate::sim::dynamics::{State, quat_from_euler, quat_to_dcm};
 
 /// The columns of `measured.csv`, in order.
 pub const MEASURED_COLUMNS: [&str; 8] = [
@@ -36,7 +36,7 @@ pub const MEASURED_COLUMNS: [&str; 8] = [
 pub struct RunInfo {
     pub name: String,
     pub sample_rate_hz: f64,
-    pub mass: crate::airframe::MassProperties,
+    pub mass: crate::model::airframe::MassProperties,
     pub cg: Cg,
     pub geometry: Geometry,
     pub controls: Controls,
@@ -284,7 +284,7 @@ impl Noise {
 /// A flight in the tunnel: the air-frame history at every step, with the tunnel speed and
 /// how far the air has risen (the air frame's height above its start in the tunnel) at each.
 pub struct TunnelFlight {
-    pub history: Vec<crate::sim::HistoryRow>,
+    pub history: Vec<crate::sim::run::HistoryRow>,
     pub tunnel_fps: Vec<f64>,
     pub rise_ft: Vec<f64>,
 }
@@ -293,12 +293,12 @@ pub struct TunnelFlight {
 /// while the tunnel speed changes, the apparent gravity of a frame that accelerates upward
 /// at dV_T/dt (m dV_T/dt along the earth's z, down).
 struct InTunnel<'a> {
-    aero: crate::dynamics::AeroLoads<'a>,
+    aero: crate::sim::dynamics::AeroLoads<'a>,
     mass: f64,
     rise_accel: f64,
 }
 
-impl crate::dynamics::Loads for InTunnel<'_> {
+impl crate::sim::dynamics::Loads for InTunnel<'_> {
     fn loads(&self, s: &State) -> ([f64; 3], [f64; 3]) {
         let (mut f, m) = self.aero.loads(s);
         let c = s.dcm();
@@ -317,14 +317,14 @@ impl crate::dynamics::Loads for InTunnel<'_> {
 /// dynamics are integrated in the air frame (the model's aerodynamics see only air-relative
 /// motion) with the frame's acceleration as an apparent gravity, held over each step.
 pub fn fly_in_tunnel(
-    model: &crate::aero::AeroModel,
-    spec: &crate::sim::RunSpec,
+    model: &crate::model::aero::AeroModel,
+    spec: &crate::sim::run::RunSpec,
     opts: &SynthOptions,
 ) -> Result<TunnelFlight> {
-    use crate::sim::HistoryRow;
+    use crate::sim::run::HistoryRow;
     let airframe = spec.effective_airframe();
-    let body = crate::dynamics::RigidBody::from_airframe(&airframe);
-    let mut aero = crate::dynamics::AeroLoads::new(model, &spec.airframe, spec.rho_slug_ft3);
+    let body = crate::sim::dynamics::RigidBody::from_airframe(&airframe);
+    let mut aero = crate::sim::dynamics::AeroLoads::new(model, &spec.airframe, spec.rho_slug_ft3);
     aero.tether = spec.effects.tether;
     let mut loads = InTunnel {
         aero,
@@ -355,9 +355,9 @@ pub fn fly_in_tunnel(
         }
         let amax = opts.tunnel_max_accel_fps2;
         loads.rise_accel = ((setting - vt) / opts.tunnel_lag_s.max(dt)).clamp(-amax, amax);
-        s = crate::dynamics::rk4_step(&body, &loads, &s, dt);
+        s = crate::sim::dynamics::rk4_step(&body, &loads, &s, dt);
         let t = i as f64 * dt;
-        if let Some(why) = crate::sim::divergence(&s, &spec.thresholds) {
+        if let Some(why) = crate::sim::run::divergence(&s, &spec.thresholds) {
             return Err(Error::Invalid(format!(
                 "{}: the simulation diverged ({why} at t = {t:.2} s)",
                 spec.name
@@ -686,8 +686,8 @@ impl Reduced {
     }
 
     /// The aerodynamic model's inputs at this sample.
-    pub fn aero_state(&self) -> crate::aero::AeroState {
-        crate::aero::AeroState::from_angles(
+    pub fn aero_state(&self) -> crate::model::aero::AeroState {
+        crate::model::aero::AeroState::from_angles(
             self.alpha_deg,
             self.beta_deg,
             self.p_deg_s.to_radians(),
@@ -738,6 +738,13 @@ pub fn reduce(run: &Run, opts: &ReduceOptions) -> Result<Vec<Reduced>> {
     let m = &run.data;
     let info = &run.info;
     let rate = info.sample_rate_hz;
+    let nyquist = rate / 2.0;
+    if !(opts.cutoff_hz > 0.0 && opts.cutoff_hz < nyquist) {
+        return Err(Error::Invalid(format!(
+            "--cutoff-hz {}: must lie between 0 and the Nyquist frequency {nyquist} Hz",
+            opts.cutoff_hz
+        )));
+    }
     let dt = 1.0 / rate;
     let n = m.t.len();
     // The tunnel speed between pitot updates; it enters the air-relative velocity only.
@@ -871,11 +878,11 @@ pub fn write_reduced(path: &Path, rows: &[Reduced]) -> Result<()> {
 
 /// Simulates `spec` and measures it: the run directory a tunnel test of it would give.
 pub fn synthesize(
-    db: &crate::database::Database,
-    spec: &crate::sim::RunSpec,
+    db: &crate::model::database::Database,
+    spec: &crate::sim::run::RunSpec,
     opts: &SynthOptions,
-) -> Result<(RunInfo, Measured, Vec<crate::sim::HistoryRow>)> {
-    let model = crate::aero::AeroModel::for_run(db, spec)?;
+) -> Result<(RunInfo, Measured, Vec<crate::sim::run::HistoryRow>)> {
+    let model = spec.aero_model(db)?;
     let flight = fly_in_tunnel(&model, spec, opts)?;
     let info = RunInfo {
         name: spec.name.clone(),

@@ -8,13 +8,13 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use crate::backend::Backend;
-use crate::database::Database;
 use crate::error::{Error, Result};
+use crate::explore::execution::Backend;
+use crate::explore::results::{SweepJob, run_sweep};
+use crate::explore::scenario::Scenario;
+use crate::model::database::Database;
 use crate::output::write_atomic;
 use crate::plot::{MapSpec, draw_map};
-use crate::results::{SweepJob, run_sweep};
-use crate::scenario::Scenario;
 
 /// A map to draw from a product's results.
 struct MapJob {
@@ -149,7 +149,9 @@ fn discovery_demo(
     db: &Database,
     reduced: Option<Reduced>,
 ) -> Result<(String, Vec<PathBuf>)> {
-    use crate::measure::{ReduceOptions, Run, SynthOptions, reduce, synthesize, write_run};
+    use crate::identify::measure::{
+        ReduceOptions, Run, SynthOptions, reduce, synthesize, write_run,
+    };
     let sc = Scenario::load(scenario)?;
     let mut spec = sc.runs[0].clone();
     if let Some(r) = reduced {
@@ -164,18 +166,20 @@ fn discovery_demo(
             .map_or("discover".into(), |n| n.to_string_lossy())
     ));
     let _ = std::fs::remove_dir_all(&work);
-    let result = (|| -> Result<(crate::blending::Method, crate::discover::Discovery, Vec<PathBuf>)> {
+    let result = (|| -> Result<(crate::model::blending::Method, crate::identify::discover::Discovery, Vec<PathBuf>)> {
         write_run(&work, &info, &m)?;
         let run = Run::load(&work)?;
         let opts = ReduceOptions::default();
         let rows = reduce(&run, &opts)?;
-        let ranked =
-            crate::matching::match_methods(db, &run, &rows, &crate::blending::Method::THESIS)?;
-        let method = ranked[0].method;
-        let crit = crate::discover::Criterion::default();
-        let d = crate::discover::discover(db, &run, &rows, method, &opts, &crit)?;
+        let (method, _) = crate::identify::matching::best_method(
+            db,
+            &[(&run, &rows[..])],
+            &crate::model::blending::Method::THESIS,
+        )?;
+        let crit = crate::identify::discover::Criterion::default();
+        let d = crate::identify::discover::discover(db, &run, &rows, method, &opts, &crit)?;
         let mut written =
-            crate::discover::write_report(dir, db, &run, &rows, &d, &opts, &crit)?.files;
+            crate::identify::discover::write_report(dir, db, &run, &rows, &d, &opts, &crit)?.files;
         let p = dir.join("run.toml");
         std::fs::copy(work.join("run.toml"), &p).map_err(|e| Error::io(&p, e))?;
         written.push(p);
@@ -192,7 +196,10 @@ fn discovery_demo(
             if d.parameters.is_empty() {
                 String::new()
             } else {
-                format!(" ({})", crate::discover::format_parameters(&d.parameters))
+                format!(
+                    " ({})",
+                    crate::identify::discover::format_parameters(&d.parameters)
+                )
             }
         ),
         written,
@@ -224,7 +231,7 @@ pub fn reproduce(
             .sweep
             .as_ref()
             .ok_or_else(|| Error::Invalid(format!("{}: not a sweep", path.display())))?;
-        let mut plan = crate::sweep::plan(&path, spec, sc.runs.clone())?;
+        let mut plan = crate::explore::plan::plan(&path, spec, sc.runs.clone())?;
         if let Some(r) = reduced {
             for c in &mut plan.cases {
                 c.duration_s = r.duration_s;
@@ -255,7 +262,7 @@ pub fn reproduce(
             let mut p = plan.clone();
             p.batch = r.max_runs.max(1);
             let n = p.batches();
-            let shard = crate::results::Shard { k: 1, n: n.max(1) };
+            let shard = crate::explore::results::Shard { k: 1, n: n.max(1) };
             run_sweep(
                 &SweepJob {
                     plan: &p,
@@ -361,12 +368,12 @@ fn short(mode: &str) -> &'static str {
 
 /// The methods of the thesis table, by the names the results CSV uses.
 fn methods() -> [&'static str; 5] {
-    crate::blending::Method::THESIS.map(crate::blending::Method::name)
+    crate::model::blending::Method::THESIS.map(crate::model::blending::Method::name)
 }
 
 fn method_label(m: &str) -> &'static str {
-    m.parse::<crate::blending::Method>()
-        .map_or("?", crate::blending::Method::label)
+    m.parse::<crate::model::blending::Method>()
+        .map_or("?", crate::model::blending::Method::label)
 }
 
 /// The thesis' Figures 4.60-4.71 as tables: per run and method, the mean over the entries

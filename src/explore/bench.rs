@@ -6,13 +6,13 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use crate::aero::{AeroModel, AeroOptions, Controls};
-use crate::airframe::Preset;
-use crate::blending::Method;
-use crate::database::Database;
 use crate::error::Result;
-use crate::initial::InitialCondition;
-use crate::sim::{RunSpec, simulate};
+use crate::model::aero::{AeroModel, AeroOptions, Controls};
+use crate::model::airframe::Preset;
+use crate::model::blending::Method;
+use crate::model::database::Database;
+use crate::sim::initial::InitialCondition;
+use crate::sim::run::{RunSpec, simulate};
 
 /// The benchmark's figures.
 #[derive(Debug, Clone)]
@@ -134,7 +134,7 @@ pub fn run(db: &Database, method: Method, seconds: f64, ensemble: usize) -> Resu
         .history
         .iter()
         .map(|h| {
-            crate::aero::AeroState::from_angles(
+            crate::model::aero::AeroState::from_angles(
                 h.alpha_deg,
                 h.beta_deg,
                 h.p_deg_s.to_radians(),
@@ -224,7 +224,7 @@ pub fn gpu_table(db: &Database, method: Method, seconds: f64, sizes: &[usize]) -
         ctx.simulate(&tables, &specs, spd)?;
         let gpu = steps as f64 / t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
-        crate::backend::simulate_cpu(db, &specs, 0)?;
+        crate::sim::run::simulate_ensemble(db, &specs, 0)?;
         let cpu = steps as f64 / t0.elapsed().as_secs_f64();
         let _ = writeln!(out, "{n:>8} {gpu:>16.0} {cpu:>16.0} {:>10.2}", gpu / cpu);
     }

@@ -22,13 +22,15 @@
 
 use serde::Serialize;
 
-use crate::aero::{AeroModel, AeroOptions};
-use crate::blending::Method;
-use crate::database::Database;
-use crate::effects::{Effects, StaticAsymmetry, Tether};
 use crate::error::{Error, Result};
-use crate::matching::rms_per_axis;
-use crate::measure::{ReduceOptions, Reduced, Run, fourier_lowpass, hat_weights, pitot_updates};
+use crate::identify::matching::rms_per_axis;
+use crate::identify::measure::{
+    ReduceOptions, Reduced, Run, fourier_lowpass, hat_weights, pitot_updates,
+};
+use crate::model::aero::{AeroModel, AeroOptions};
+use crate::model::blending::Method;
+use crate::model::database::Database;
+use crate::model::effects::{Effects, StaticAsymmetry, Tether};
 use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
 /// The catalog, in the order reports list it.
@@ -48,9 +50,6 @@ const PLOT_WINDOW_S: f64 = 10.0;
 const BLACK_RGB: plotters::style::RGBColor = plotters::style::RGBColor(0, 0, 0);
 const BLUE_RGB: plotters::style::RGBColor = plotters::style::RGBColor(31, 119, 180);
 const RED_RGB: plotters::style::RGBColor = plotters::style::RGBColor(214, 39, 40);
-
-/// Body-axis coefficient names.
-pub const BODY: [&str; 6] = ["CX", "CY", "CZ", "Cl", "Cm", "Cn"];
 
 /// Tunables of the selection, each with its default.
 #[derive(Debug, Clone, Copy)]
@@ -329,7 +328,7 @@ fn fit(cols: &[Vec<[f64; 6]>], res: &[[f64; 6]], w: &[f64; 6], axes: &[usize]) -
         }
     }
     // Ridge-free solve; a degenerate column (an effect that does not act here) gives zero.
-    let theta = crate::measure::solve_linear(a, y);
+    let theta = crate::identify::measure::solve_linear(a, y);
     let mut rss = 0.0;
     for (i, r) in res.iter().enumerate() {
         for &k in axes {
@@ -434,7 +433,7 @@ fn tunnel_columns(
     for v in shifted.data.vtunnel.iter_mut() {
         *v += h;
     }
-    let rows_h = crate::measure::reduce(&shifted, reduce)?;
+    let rows_h = crate::identify::measure::reduce(&shifted, reduce)?;
     if rows_h.len() != rows.len() {
         return Err(Error::Invalid(
             "the reduction with a shifted tunnel speed kept other samples".into(),
@@ -901,25 +900,68 @@ pub fn discover_runs(
     Ok(out)
 }
 
+/// Where the report of each run goes, refusing a run given twice (it would count twice):
+/// `out` itself for one run; with several, one subdirectory of `out` per run named as its
+/// run directory, with its position in front where two share a name; without `out`,
+/// `RUN_DIR/discover`.
+pub fn report_dirs(
+    dirs: &[std::path::PathBuf],
+    out: Option<&std::path::Path>,
+) -> Result<Vec<std::path::PathBuf>> {
+    let mut canon: Vec<std::path::PathBuf> = Vec::new();
+    for dir in dirs {
+        let c = dir
+            .canonicalize()
+            .map_err(|e| Error::Invalid(format!("{}: not a run directory: {e}", dir.display())))?;
+        if let Some(i) = canon.iter().position(|x| *x == c) {
+            return Err(Error::Invalid(format!(
+                "{} and {} are the same run: give each run once",
+                dirs[i].display(),
+                dir.display()
+            )));
+        }
+        canon.push(c);
+    }
+    let names: Vec<String> = canon
+        .iter()
+        .map(|c| {
+            c.file_name()
+                .map_or("run".into(), |n| n.to_string_lossy().into_owned())
+        })
+        .collect();
+    Ok(dirs
+        .iter()
+        .enumerate()
+        .map(|(i, dir)| match out {
+            Some(o) if dirs.len() == 1 => o.to_path_buf(),
+            Some(o) if names.iter().filter(|n| **n == names[i]).count() > 1 => {
+                o.join(format!("{}-{}", i + 1, names[i]))
+            }
+            Some(o) => o.join(&names[i]),
+            None => dir.join("discover"),
+        })
+        .collect())
+}
+
 /// Spin characteristics of the measured run over the second half of its reduced samples.
-pub fn measured_spin(run: &Run, rows: &[Reduced]) -> crate::spin::SpinCharacteristics {
+pub fn measured_spin(run: &Run, rows: &[Reduced]) -> crate::sim::spin::SpinCharacteristics {
     let b = run.info.geometry.b_ft;
     let t_end = rows.last().map_or(0.0, |r| r.t_s);
     let t0 = rows.first().map_or(0.0, |r| r.t_s);
     let mid = 0.5 * (t0 + t_end);
-    let mut acc = crate::spin::SpinAccumulator::new();
+    let mut acc = crate::sim::spin::SpinAccumulator::new();
     for r in rows.iter().filter(|r| r.t_s >= mid) {
         let s = r.state();
-        acc.push(crate::spin::Sample {
+        acc.push(crate::sim::spin::Sample {
             t: r.t_s,
             alpha_deg: r.alpha_deg,
             beta_deg: r.beta_deg,
-            spin_rate_hat: crate::sim::spin_rate_hat(&s, b),
+            spin_rate_hat: crate::sim::run::spin_rate_hat(&s, b),
             v_fps: r.v_fps,
             vertical_rate: s.vertical_rate(),
         });
     }
-    acc.finish(&crate::spin::ModeThresholds::default())
+    acc.finish(&crate::sim::spin::ModeThresholds::default())
 }
 
 /// Re-simulates the run from its first measured state (after the transient) with the
@@ -932,13 +974,13 @@ pub fn resimulate(
     method: Method,
     effects: &Effects,
     crit: &Criterion,
-) -> Result<crate::sim::RunResult> {
+) -> Result<crate::sim::run::RunResult> {
     let first = rows
         .iter()
         .find(|r| r.t_s >= crit.skip_s)
         .ok_or_else(|| Error::Invalid("no samples after the transient".into()))?;
     let t_end = rows.last().map_or(first.t_s, |r| r.t_s);
-    let mut spec = crate::sim::RunSpec::new(
+    let mut spec = crate::sim::run::RunSpec::new(
         run.info.name.clone(),
         run.info.airframe(),
         run.info.controls,
@@ -946,7 +988,7 @@ pub fn resimulate(
             method,
             ..AeroOptions::default()
         },
-        crate::initial::InitialCondition::Entry {
+        crate::sim::initial::InitialCondition::Entry {
             alpha_deg: 0.0,
             v_fps: 1.0,
             heading_deg: 0.0,
@@ -957,8 +999,13 @@ pub fn resimulate(
     spec.dt_s = 1.0 / run.info.sample_rate_hz;
     spec.rho_slug_ft3 = run.info.air.rho_slug_ft3;
     spec.effects = effects.clone();
-    let model = AeroModel::for_run(db, &spec)?;
-    Ok(crate::sim::simulate_from(&model, &spec, first.state(), 1))
+    let model = spec.aero_model(db)?;
+    Ok(crate::sim::run::simulate_from(
+        &model,
+        &spec,
+        first.state(),
+        1,
+    ))
 }
 
 /// What a written report says, in numbers.
@@ -970,9 +1017,9 @@ pub struct Report {
     pub match_before: [f64; 6],
     pub match_after: [f64; 6],
     /// The measured spin, and the model's from the same state without and with the effect.
-    pub spin_measured: crate::spin::SpinCharacteristics,
-    pub spin_before: crate::spin::SpinCharacteristics,
-    pub spin_after: crate::spin::SpinCharacteristics,
+    pub spin_measured: crate::sim::spin::SpinCharacteristics,
+    pub spin_before: crate::sim::spin::SpinCharacteristics,
+    pub spin_after: crate::sim::spin::SpinCharacteristics,
 }
 
 /// Writes `report.json`, `report.md`, `effects.toml` and the plots into `dir`.
@@ -985,7 +1032,8 @@ pub fn write_report(
     reduce: &ReduceOptions,
     crit: &Criterion,
 ) -> Result<Report> {
-    use crate::matching::{AXES, wind_axes};
+    use crate::identify::matching::wind_axes;
+    use crate::model::coeffs::WIND as AXES;
     use crate::output::write_atomic;
     use std::fmt::Write as _;
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
@@ -1014,7 +1062,7 @@ pub fn write_report(
         ..AeroOptions::default()
     };
     let match_rms = |e: &Effects| {
-        crate::matching::rms_with_effects(db, run, rows, options, e, reduce, crit.skip_s)
+        crate::identify::matching::rms_with_effects(db, run, rows, options, e, reduce, crit.skip_s)
     };
     let (match_before, match_after) = (match_rms(&Effects::default())?, match_rms(&d.overlay)?);
     let spin_before = resimulate(db, run, rows, d.method, &Effects::default(), crit)?;
@@ -1099,7 +1147,7 @@ pub fn write_report(
     ] {
         let p = dir.join(file);
         let model = wind_model(corr);
-        crate::matching::plot_histories(
+        crate::identify::matching::plot_histories(
             &p,
             &format!(
                 "{}: measured and {label} ({}), first {PLOT_WINDOW_S:.0} s after the transient",
@@ -1126,11 +1174,11 @@ pub fn write_report(
             .filter(|r| r.t_s >= t_first)
             .step_by(3)
             .map(|r| {
-                let om = crate::sim::spin_rate_hat(&r.state(), b);
+                let om = crate::sim::run::spin_rate_hat(&r.state(), b);
                 (r.t_s, [r.alpha_deg, om, r.v_fps])
             })
             .collect();
-        let simulated = |res: &crate::sim::RunResult| -> Vec<(f64, [f64; 3])> {
+        let simulated = |res: &crate::sim::run::RunResult| -> Vec<(f64, [f64; 3])> {
             res.history
                 .iter()
                 .step_by(3)
@@ -1245,7 +1293,7 @@ pub fn write_report(
             AXES[k], match_before[k], match_after[k], before[k], after[k]
         );
     }
-    let f = |c: &crate::spin::SpinCharacteristics| {
+    let f = |c: &crate::sim::spin::SpinCharacteristics| {
         format!(
             "{} | {} | {} | {} | {}",
             c.mode.name(),

@@ -23,10 +23,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::blending::Method;
 use crate::error::{Error, Result};
-use crate::initial::InitialCondition;
-use crate::sim::RunSpec;
+use crate::model::blending::Method;
+use crate::sim::initial::InitialCondition;
+use crate::sim::run::RunSpec;
 
 /// `[sweep]`.
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -623,11 +623,14 @@ pub fn apply(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(
         }
         "effects.tether_lb" => {
             let f = num(key, v)?;
-            let t = s.effects.tether.get_or_insert(crate::effects::Tether {
-                rearward_lb: 0.0,
-                down_lb: 0.0,
-                arm_ft: 0.42,
-            });
+            let t = s
+                .effects
+                .tether
+                .get_or_insert(crate::model::effects::Tether {
+                    rearward_lb: 0.0,
+                    down_lb: 0.0,
+                    arm_ft: 0.42,
+                });
             t.rearward_lb = f;
         }
         "effects.asymmetry_cy0" | "effects.asymmetry_cl0" | "effects.asymmetry_cn0" => {

@@ -8,9 +8,10 @@ use std::path::Path;
 
 use matrw::MatVariable;
 
-use crate::database::{BUILTIN_MANIFEST, MANIFEST_FILE};
 use crate::error::{Error, Result};
-use crate::table::{Axis, GridTable};
+use crate::model::coeffs;
+use crate::model::database::{BUILTIN_MANIFEST, MANIFEST_FILE};
+use crate::model::table::{Axis, GridTable};
 
 /// One exported table: CSV name, MAT variable, breakpoint fields (None: an index axis 0, 1, ..),
 /// CSV axis column names, output names.
@@ -22,9 +23,9 @@ struct Export {
     outputs: &'static [&'static str],
 }
 
-const SIX: &[&str] = &["CX", "CY", "CZ", "Cl", "Cm", "Cn"];
-const LON: &[&str] = &["CX", "CZ", "Cm"];
-const LAT: &[&str] = &["CY", "Cl", "Cn"];
+const SIX: &[&str] = &coeffs::BODY;
+const LON: &[&str] = &coeffs::LONGITUDINAL;
+const LAT: &[&str] = &coeffs::LATERAL;
 
 const EXPORTS: &[Export] = &[
     Export {

@@ -2,7 +2,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::dynamics::{State, quat_from_euler};
+use crate::sim::dynamics::{State, quat_from_euler};
 
 /// How a run starts.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

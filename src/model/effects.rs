@@ -95,7 +95,7 @@ impl Effects {
 
     /// Checks that the overlay's Ixz (which replaces the airframe's) keeps the inertia tensor
     /// positive definite with `mass`'s Ixx and Izz.
-    pub fn check_ixz(&self, mass: &crate::airframe::MassProperties) -> Result<(), String> {
+    pub fn check_ixz(&self, mass: &crate::model::airframe::MassProperties) -> Result<(), String> {
         match self.ixz {
             Some(x) if x * x >= mass.ixx * mass.izz => Err(format!(
                 "effects.ixz = {x}: Ixz^2 must be below Ixx Izz = {:.3e}",

@@ -4,8 +4,8 @@
 //! Frames: body x forward, y right, z down; earth x, y horizontal, z down (flat,
 //! non-rotating). Still air, so the body velocity is also the air-relative velocity.
 
-use crate::aero::{AeroModel, AeroState};
-use crate::airframe::{Airframe, G_FTPS2};
+use crate::model::aero::{AeroModel, AeroState};
+use crate::model::airframe::{Airframe, G_FTPS2};
 
 /// The thesis' time step: 150 Hz.
 pub const DT_THESIS: f64 = 1.0 / 150.0;
@@ -202,7 +202,7 @@ pub struct AeroLoads<'a> {
     pub b_ft: f64,
     pub cbar_ft: f64,
     /// A tether's constant pull, if any (effects overlay).
-    pub tether: Option<crate::effects::Tether>,
+    pub tether: Option<crate::model::effects::Tether>,
 }
 
 impl<'a> AeroLoads<'a> {

@@ -4,15 +4,15 @@
 
 use std::fmt::Write as _;
 
-use crate::aero::{AeroModel, AeroOptions, AeroState, Controls};
-use crate::airframe::Preset;
-use crate::blending::Method;
-use crate::database::Database;
 use crate::error::Result;
 use crate::gpu::{GpuContext, GpuError, GpuTables};
-use crate::initial::InitialCondition;
-use crate::sim::RunSpec;
-use crate::spin::Mode;
+use crate::model::aero::{AeroModel, AeroOptions, AeroState, Controls};
+use crate::model::airframe::Preset;
+use crate::model::blending::Method;
+use crate::model::database::Database;
+use crate::sim::initial::InitialCondition;
+use crate::sim::run::RunSpec;
+use crate::sim::spin::Mode;
 
 /// Pass/fail limits, each with its unit.
 #[derive(Debug, Clone, Copy)]
@@ -118,18 +118,18 @@ fn random_config(rng: &mut Rng) -> (Preset, Controls, AeroOptions) {
 
 /// A random effects overlay (every aerodynamic effect at once; the tether and Ixz act in the
 /// dynamics, which the state checks cover).
-fn random_effects(rng: &mut Rng) -> crate::effects::Effects {
+fn random_effects(rng: &mut Rng) -> crate::model::effects::Effects {
     let mut asym = [0.0; 9];
     for a in &mut asym {
         *a = rng.uniform(-0.01, 0.01);
     }
-    crate::effects::Effects {
+    crate::model::effects::Effects {
         aileron_effectiveness: Some(rng.uniform(0.3, 1.5)),
         rudder_effectiveness: Some(rng.uniform(0.3, 1.5)),
         elevator_effectiveness: Some(rng.uniform(0.3, 1.5)),
         rate_damping: Some(rng.uniform(0.5, 1.5)),
         rotary_scale: Some(rng.uniform(0.5, 1.5)),
-        static_asymmetry: Some(crate::effects::StaticAsymmetry {
+        static_asymmetry: Some(crate::model::effects::StaticAsymmetry {
             cy: [asym[0], asym[1], asym[2]],
             cl: [asym[3], asym[4], asym[5]],
             cn: [asym[6], asym[7], asym[8]],
@@ -420,7 +420,7 @@ pub fn verify(
         Ok(g) => g,
         Err(e) => return Ok(Err(e)),
     };
-    let c_short = crate::backend::simulate_cpu(db, &short, 0)?;
+    let c_short = crate::sim::run::simulate_ensemble(db, &short, 0)?;
     let mut rel = Vec::new();
     for (c, g) in c_short.iter().zip(&g_short) {
         let (a, b) = (c.final_state.to_array(), g.final_state.to_array());
@@ -438,7 +438,7 @@ pub fn verify(
         Ok(g) => g,
         Err(e) => return Ok(Err(e)),
     };
-    let c_full = crate::backend::simulate_cpu(db, &full, 0)?;
+    let c_full = crate::sim::run::simulate_ensemble(db, &full, 0)?;
     let mut mode_pairs = Vec::new();
     let mut da = Vec::new();
     let mut dr = Vec::new();

@@ -1,13 +1,16 @@
 //! The CPU reference path: integrate one run, collect the window statistics and (optionally)
 //! a time history.
 
+use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::aero::{AeroModel, AeroOptions, Controls};
-use crate::airframe::{Airframe, RHO_SLUG_FT3};
-use crate::dynamics::{AeroLoads, DT_THESIS, RigidBody, State, norm3, rk4_step};
-use crate::initial::InitialCondition;
-use crate::spin::{ModeThresholds, Sample, SpinAccumulator, SpinCharacteristics};
+use crate::error::Result;
+use crate::model::aero::{AeroModel, AeroOptions, Controls};
+use crate::model::airframe::{Airframe, RHO_SLUG_FT3};
+use crate::model::database::Database;
+use crate::sim::dynamics::{AeroLoads, DT_THESIS, RigidBody, State, norm3, rk4_step};
+use crate::sim::initial::InitialCondition;
+use crate::sim::spin::{ModeThresholds, Sample, SpinAccumulator, SpinCharacteristics};
 
 /// Everything that defines one run.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -27,7 +30,7 @@ pub struct RunSpec {
     pub rho_slug_ft3: f64,
     pub thresholds: ModeThresholds,
     /// Effects beyond the database (none by default).
-    pub effects: crate::effects::Effects,
+    pub effects: crate::model::effects::Effects,
 }
 
 impl RunSpec {
@@ -50,8 +53,23 @@ impl RunSpec {
             dt_s: DT_THESIS,
             rho_slug_ft3: RHO_SLUG_FT3,
             thresholds: ModeThresholds::default(),
-            effects: crate::effects::Effects::default(),
+            effects: crate::model::effects::Effects::default(),
         }
+    }
+
+    /// The aerodynamic model of this run: its options, controls, airframe and effects.
+    pub fn aero_model(&self, db: &Database) -> Result<AeroModel> {
+        AeroModel::with_effects(db, self.aero, self.controls, &self.airframe, &self.effects)
+    }
+
+    /// Adds an effects overlay to this run (it replaces the run's own), refusing an Ixz that
+    /// breaks the run's inertia tensor; the message names the run.
+    pub fn set_effects(&mut self, effects: &crate::model::effects::Effects) -> Result<()> {
+        effects
+            .check_ixz(&self.airframe.mass)
+            .map_err(|m| crate::error::Error::Invalid(format!("{}: {m}", self.name)))?;
+        self.effects = effects.clone();
+        Ok(())
     }
 
     /// The airframe the dynamics see: with the effects' Ixz where it sets one.
@@ -119,7 +137,7 @@ impl HistoryRow {
 
 /// Omega b / (2V) with Omega = |omega|.
 pub fn spin_rate_hat(s: &State, b_ft: f64) -> f64 {
-    let v = s.speed().max(crate::aero::MIN_AIRSPEED_FPS);
+    let v = s.speed().max(crate::model::aero::MIN_AIRSPEED_FPS);
     norm3(s.omega) * b_ft / (2.0 * v)
 }
 
@@ -219,4 +237,19 @@ pub fn simulate_from(
         history,
         divergence: None,
     }
+}
+
+/// Simulates every run on the CPU reference path, in parallel.
+pub fn simulate_ensemble(
+    db: &Database,
+    specs: &[RunSpec],
+    history_every: usize,
+) -> Result<Vec<RunResult>> {
+    specs
+        .par_iter()
+        .map(|s| {
+            let model = s.aero_model(db)?;
+            Ok(simulate(&model, s, history_every))
+        })
+        .collect()
 }

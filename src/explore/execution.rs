@@ -4,13 +4,10 @@
 use std::fmt;
 use std::str::FromStr;
 
-use rayon::prelude::*;
-
-use crate::aero::AeroModel;
-use crate::database::Database;
 use crate::error::{Error, Result};
 use crate::gpu::{self, GpuContext};
-use crate::sim::{self, RunResult, RunSpec};
+use crate::model::database::Database;
+use crate::sim::run::{RunResult, RunSpec, simulate_ensemble};
 
 /// What the user asked for (`--backend`, else `$SPINX_BACKEND`, else auto).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -99,21 +96,6 @@ pub fn select(choice: BackendChoice) -> Result<(Backend, String)> {
     }
 }
 
-/// Simulates every run on the CPU reference path, in parallel.
-pub fn simulate_cpu(
-    db: &Database,
-    specs: &[RunSpec],
-    history_every: usize,
-) -> Result<Vec<RunResult>> {
-    specs
-        .par_iter()
-        .map(|s| {
-            let model = AeroModel::for_run(db, s)?;
-            Ok(sim::simulate(&model, s, history_every))
-        })
-        .collect()
-}
-
 /// Simulates `specs` on `backend`. A GPU failure (shader compile, lost device, a database the
 /// kernel cannot take) reruns everything on the CPU, after `notice` reports why.
 pub fn simulate(
@@ -152,7 +134,7 @@ impl<'a> Simulator<'a> {
     ) -> Result<Vec<RunResult>> {
         let db = self.db;
         match self.backend {
-            Backend::Cpu => simulate_cpu(db, specs, 0),
+            Backend::Cpu => simulate_ensemble(db, specs, 0),
             Backend::Gpu(ctx) => {
                 let tables = self.tables.get_or_insert_with(|| ctx.upload(db));
                 let attempt = match tables {
@@ -166,7 +148,7 @@ impl<'a> Simulator<'a> {
                             "{e}; running all {} runs on the CPU instead",
                             specs.len()
                         ));
-                        simulate_cpu(db, specs, 0)
+                        simulate_ensemble(db, specs, 0)
                     }
                 }
             }

@@ -16,14 +16,14 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
-use crate::initial::InitialCondition;
+use crate::explore::plan::{Plan, SweepRun};
 use crate::output::write_atomic;
-use crate::sim::RunResult;
-use crate::spin::Mode;
-use crate::sweep::{Plan, SweepRun};
+use crate::sim::initial::InitialCondition;
+use crate::sim::run::RunResult;
+use crate::sim::spin::Mode;
 
 /// The characteristic columns, in order.
-pub const CHARACTERISTICS: [&str; 11] = crate::spin::SpinCharacteristics::NAMES;
+pub const CHARACTERISTICS: [&str; 11] = crate::sim::spin::SpinCharacteristics::NAMES;
 
 const INPUTS: [&str; 26] = [
     "index",
@@ -129,14 +129,14 @@ pub fn row(run: &SweepRun, result: &RunResult) -> Vec<String> {
         num(s.duration_s),
     ];
     r.extend(run.values.iter().map(|v| match v {
-        crate::sweep::AxisValue::Num(x) => num(*x),
+        crate::explore::plan::AxisValue::Num(x) => num(*x),
         other => other.to_string(),
     }));
     r.extend(c.values().map(opt));
     r.push(c.mode.name().to_owned());
     r.push(match c.direction {
-        Some(crate::spin::Direction::Left) => "left".into(),
-        Some(crate::spin::Direction::Right) => "right".into(),
+        Some(crate::sim::spin::Direction::Left) => "left".into(),
+        Some(crate::sim::spin::Direction::Right) => "right".into(),
         None => String::new(),
     });
     r.push(result.divergence.clone().unwrap_or_default());
@@ -387,8 +387,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
 /// How to run a sweep.
 pub struct SweepJob<'a> {
     pub plan: &'a Plan,
-    pub db: &'a crate::database::Database,
-    pub backend: &'a crate::backend::Backend,
+    pub db: &'a crate::model::database::Database,
+    pub backend: &'a crate::explore::execution::Backend,
     pub steps_per_dispatch: u32,
     pub out: &'a Path,
     pub scenario_path: &'a Path,
@@ -458,10 +458,10 @@ pub fn run_sweep(job: &SweepJob, notice: &mut dyn FnMut(&str)) -> Result<Summary
             owned.len()
         ));
     }
-    let mut simulator = crate::backend::Simulator::new(job.backend, job.db);
+    let mut simulator = crate::explore::execution::Simulator::new(job.backend, job.db);
     for b in todo {
         let runs = plan.batch_runs(b);
-        let specs: Vec<crate::sim::RunSpec> = runs.iter().map(|r| r.spec.clone()).collect();
+        let specs: Vec<crate::sim::run::RunSpec> = runs.iter().map(|r| r.spec.clone()).collect();
         let results = simulator.simulate(&specs, job.steps_per_dispatch, notice)?;
         let rows: Vec<Vec<String>> = runs.iter().zip(&results).map(|(r, x)| row(r, x)).collect();
         write_batch(job.out, b, &header, &rows)?;

@@ -1,0 +1,302 @@
+//! `sweep`, `merge`, `map`, `reproduce`, `bench`, `devices` and `verify`: many runs, their
+//! results and pictures, and the backends that run them.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::{Result, bail};
+use clap::Args;
+
+use spinx::explore::execution::{self, BackendChoice};
+use spinx::explore::scenario::Scenario;
+use spinx::gpu::verify::{Tolerances, VerifySize};
+use spinx::model::blending::Method;
+
+use super::{BackendArg, DbArg, check_controls};
+
+#[derive(Args)]
+pub struct SweepArgs {
+    /// The sweep scenario (TOML with a [sweep] section).
+    scenario: PathBuf,
+    #[command(flatten)]
+    db: DbArg,
+    /// Output directory (default out/NAME).
+    #[arg(long)]
+    out: Option<PathBuf>,
+    /// Run only the deterministic slice K of N (batches b with b mod N = K - 1).
+    #[arg(long, value_name = "K/N")]
+    shard: Option<spinx::explore::results::Shard>,
+    /// Continue an interrupted sweep in --out, skipping finished batches.
+    #[arg(long)]
+    resume: bool,
+    /// Refuse controls outside the tables' range instead of warning.
+    #[arg(long)]
+    strict: bool,
+    /// An effects overlay (e.g. the effects.toml of `spinx discover`) for every run.
+    #[arg(long, value_name = "FILE")]
+    effects: Option<PathBuf>,
+    #[command(flatten)]
+    backend: BackendArg,
+}
+
+#[derive(Args)]
+pub struct MapArgs {
+    /// A sweep's results.csv.
+    results: PathBuf,
+    /// Column for the horizontal axis (an input, e.g. controls.aileron_with_spin or rudder).
+    #[arg(long)]
+    x: String,
+    /// Column for the vertical axis.
+    #[arg(long)]
+    y: String,
+    /// `mode`, or a numeric column such as mean_alpha_deg (mean per cell).
+    #[arg(long, default_value = "mode")]
+    color: String,
+    /// Keep only rows where COLUMN equals VALUE (repeatable).
+    #[arg(long, value_name = "COLUMN=VALUE", value_parser = parse_filter)]
+    filter: Vec<(String, String)>,
+    /// Bins per axis for an axis with many distinct values (Monte Carlo).
+    #[arg(long, default_value_t = 16)]
+    bins: usize,
+    /// Title (default: what is mapped over what).
+    #[arg(long)]
+    title: Option<String>,
+    /// Output PNG (default: beside RESULTS, named after the axes).
+    #[arg(long)]
+    out: Option<PathBuf>,
+}
+
+pub fn parse_filter(s: &str) -> Result<(String, String), String> {
+    s.split_once('=')
+        .map(|(k, v)| (k.trim().to_owned(), v.trim().to_owned()))
+        .filter(|(k, _)| !k.is_empty())
+        .ok_or_else(|| format!("`{s}`: expected COLUMN=VALUE"))
+}
+
+#[derive(Args)]
+pub struct ReproduceArgs {
+    #[command(flatten)]
+    db: DbArg,
+    /// Where the sweep scenarios are.
+    #[arg(long, default_value = "scenarios")]
+    scenarios: PathBuf,
+    /// Where to write the results.
+    #[arg(long, default_value = "results")]
+    out: PathBuf,
+    #[command(flatten)]
+    backend: BackendArg,
+}
+
+#[derive(Args)]
+pub struct BenchArgs {
+    #[command(flatten)]
+    db: DbArg,
+    /// Simulated seconds per trajectory.
+    #[arg(long, default_value_t = 60.0)]
+    seconds: f64,
+    /// Trajectories in the ensemble (spread over all cores).
+    #[arg(long, default_value_t = 64)]
+    ensemble: usize,
+    /// Blending method of the benchmarked model.
+    #[arg(long, default_value = "hykal")]
+    method: Method,
+    /// Compare the GPU with the CPU over ensembles of these sizes (simulated seconds from
+    /// --gpu-seconds).
+    #[arg(long)]
+    gpu: bool,
+    /// Ensemble sizes for --gpu.
+    #[arg(long, value_delimiter = ',', default_value = "1,256,4096,65536")]
+    sizes: Vec<usize>,
+    /// Simulated seconds per trajectory for --gpu.
+    #[arg(long, default_value_t = 2.0)]
+    gpu_seconds: f64,
+}
+
+#[derive(Args)]
+pub struct VerifyArgs {
+    #[command(flatten)]
+    db: DbArg,
+    /// Random states for the coefficient check.
+    #[arg(long, default_value_t = VerifySize::default().points)]
+    points: usize,
+    /// Trajectories for the short-horizon and full-run checks.
+    #[arg(long, default_value_t = VerifySize::default().runs)]
+    runs: usize,
+    /// Length of the full runs, s.
+    #[arg(long, default_value_t = VerifySize::default().run_s)]
+    seconds: f64,
+    /// Seed of the random states and runs.
+    #[arg(long, default_value_t = VerifySize::default().seed)]
+    seed: u64,
+}
+
+pub fn bench(a: BenchArgs) -> Result<()> {
+    if !a.seconds.is_finite() || a.seconds <= 0.0 || a.ensemble == 0 {
+        bail!("--seconds and --ensemble must be positive");
+    }
+    let db = a.db.load(None)?;
+    if a.gpu {
+        let table = spinx::explore::bench::gpu_table(&db, a.method, a.gpu_seconds, &a.sizes)?;
+        println!("{table}");
+        return Ok(());
+    }
+    let report = spinx::explore::bench::run(&db, a.method, a.seconds, a.ensemble)?;
+    println!("{report}");
+    Ok(())
+}
+
+pub fn sweep(a: SweepArgs) -> Result<()> {
+    use std::io::IsTerminal;
+    let sc = Scenario::load(&a.scenario)?;
+    let Some(spec) = &sc.sweep else {
+        bail!(
+            "{}: no [sweep] section (use `spinx run` for a plain scenario)",
+            a.scenario.display()
+        );
+    };
+    let mut cases = sc.runs.clone();
+    if let Some(path) = &a.effects {
+        let e = spinx::model::effects::Effects::load(path)?;
+        for c in &mut cases {
+            c.set_effects(&e)?;
+        }
+    }
+    let plan = spinx::explore::plan::plan(&a.scenario, spec, cases)?;
+    let db = a.db.load(sc.db.as_deref())?;
+    for case in &plan.cases {
+        check_controls(&db, &case.controls, a.strict, &case.name)?;
+    }
+    let out = a
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
+    let (chosen, line) = execution::select(BackendChoice::resolve_request(a.backend.backend)?)?;
+    let progress = std::io::stderr().is_terminal();
+    if progress {
+        eprintln!("{line}");
+        eprintln!(
+            "sweep {}: {} runs in {} batches of {}{}",
+            sc.name,
+            plan.len(),
+            plan.batches(),
+            plan.batch,
+            a.shard
+                .map_or(String::new(), |s| format!(", shard {}/{}", s.k, s.n))
+        );
+    }
+    let job = spinx::explore::results::SweepJob {
+        plan: &plan,
+        db: &db,
+        backend: &chosen,
+        steps_per_dispatch: a.backend.steps_per_dispatch,
+        out: &out,
+        scenario_path: &a.scenario,
+        scenario_text: &sc.text,
+        shard: a.shard,
+        resume: a.resume,
+        progress,
+    };
+    let summary = spinx::explore::results::run_sweep(&job, &mut |m| eprintln!("warning: {m}"))?;
+    print_summary(&summary, &out);
+    Ok(())
+}
+
+pub fn print_summary(s: &spinx::explore::results::Summary, out: &Path) {
+    println!("{} runs -> {}", s.runs, out.join("results.csv").display());
+    for (mode, m) in &s.modes {
+        let g = |k: &str| m.mean.get(k).map_or("-".to_owned(), |v| format!("{v:.2}"));
+        println!(
+            "  {mode:<21} {:>6} ({:>5.1}%)  mean alpha {:>6} deg  spin rate {:>5}  s/turn {:>5}",
+            m.count,
+            100.0 * m.fraction,
+            g("mean_alpha_deg"),
+            g("mean_spin_rate_hat"),
+            g("mean_sec_per_turn"),
+        );
+    }
+}
+
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<()> {
+    let summary = spinx::explore::results::merge(dirs, out)?;
+    print_summary(&summary, out);
+    Ok(())
+}
+
+pub fn map(a: MapArgs) -> Result<()> {
+    if a.bins == 0 {
+        bail!("--bins must be at least 1");
+    }
+    let out = a.out.clone().unwrap_or_else(|| {
+        let stem = format!("{}-{}-{}.png", a.color, a.x, a.y).replace(['/', ' '], "_");
+        a.results.with_file_name(stem)
+    });
+    let spec = spinx::plot::MapSpec {
+        x: a.x,
+        y: a.y,
+        color: a.color,
+        filters: a.filter,
+        bins: a.bins,
+        max_levels: 64,
+        title: a.title,
+    };
+    let summary = spinx::plot::draw_map(&a.results, &spec, &out)?;
+    println!("wrote {} ({summary})", out.display());
+    Ok(())
+}
+
+pub fn reproduce(a: ReproduceArgs) -> Result<()> {
+    let db = a.db.load(None)?;
+    // The committed results come from the CPU reference path (f64), so that they are the
+    // same on every machine; --backend (not $SPINX_BACKEND) chooses another.
+    let (chosen, line) = execution::select(a.backend.backend.unwrap_or(BackendChoice::Cpu))?;
+    eprintln!("{line}");
+    let written = spinx::explore::reproduce::reproduce(
+        &a.scenarios,
+        &a.out,
+        &db,
+        &chosen,
+        a.backend.steps_per_dispatch,
+        None,
+        &mut |m| eprintln!("{m}"),
+    )?;
+    for w in written {
+        println!("wrote {}", w.display());
+    }
+    Ok(())
+}
+
+pub fn devices() -> Result<()> {
+    let all = spinx::gpu::adapters();
+    if all.is_empty() {
+        println!(
+            "no Vulkan adapters (install a GPU driver, or Mesa's lavapipe: apt-get install \
+             mesa-vulkan-drivers); the CPU path does the work"
+        );
+    }
+    for a in &all {
+        println!("{}", a.describe());
+    }
+    match spinx::gpu::context() {
+        Ok(c) => println!("auto picks: {}", c.adapter.describe()),
+        Err(e) => println!("auto picks: cpu ({e})"),
+    }
+    Ok(())
+}
+
+pub fn verify(a: VerifyArgs) -> Result<()> {
+    let db = a.db.load(None)?;
+    let ctx = spinx::gpu::context()?;
+    let tables = ctx.upload(&db)?;
+    let size = VerifySize {
+        points: a.points.max(1),
+        runs: a.runs.max(1),
+        run_s: a.seconds,
+        seed: a.seed,
+        ..VerifySize::default()
+    };
+    let report = spinx::gpu::verify::verify(ctx, &tables, &db, &size, Tolerances::default())??;
+    println!("{}", report.table());
+    if !report.passed() {
+        bail!("GPU and CPU disagree beyond the stated tolerances");
+    }
+    Ok(())
+}

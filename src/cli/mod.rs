@@ -1,0 +1,175 @@
+//! The `spinx` command line: each command parses its arguments, calls one library function
+//! and prints. One file per command group, in the order of the pipeline.
+
+mod explore;
+mod identify;
+mod model;
+mod run;
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Result;
+use clap::{Args, Parser, Subcommand};
+
+use spinx::explore::execution::BackendChoice;
+use spinx::model::aero::{AeroOptions, Controls};
+use spinx::model::blending::Method;
+use spinx::model::database::{self, Database};
+
+#[derive(Parser)]
+#[command(
+    name = "spinx",
+    version,
+    about = "Six-degree-of-freedom spin explorer for the NASA Generic Transport Model"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Evaluate the aerodynamic model at one state and print one JSON object.
+    #[command(allow_negative_numbers = true)]
+    Coeffs(model::CoeffsArgs),
+    /// Simulate the runs of one or more scenario files and print their spin characteristics.
+    Run(run::RunArgs),
+    /// Convert NASA's T2_polynomial_aerodatabase.mat into spinx's CSV database layout.
+    ImportGtm {
+        /// The MAT file from the GTM DesignSim package.
+        mat: PathBuf,
+        /// Output directory (gets tables/*.csv and spinx-db.toml).
+        outdir: PathBuf,
+    },
+    /// Measure RK4 steps per second: one trajectory on one core, and an ensemble on all cores;
+    /// with --gpu, the GPU against the CPU over ensembles of 1 to 65536 trajectories.
+    Bench(explore::BenchArgs),
+    /// Run a sweep: a scenario's cases times grids and Monte Carlo samples over its inputs;
+    /// writes one CSV row per run and a JSON summary.
+    Sweep(explore::SweepArgs),
+    /// Join the output directories of a sweep's shards into one.
+    Merge {
+        /// Shard output directories.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Where to write the merged results.csv and summary.json.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Draw a PNG map of sweep results: spin modes (or one characteristic) over two inputs.
+    Map(explore::MapArgs),
+    /// Regenerate results/: the shipped sweeps (thesis runs, aileron sensitivity, maps) and
+    /// their summaries.
+    Reproduce(explore::ReproduceArgs),
+    /// Make a measured free-spin run (measured.csv, run.toml) from a simulated scenario.
+    Synth(identify::SynthArgs),
+    /// Reduce a measured run to states and total aerodynamic coefficients (thesis Appendix A).
+    Reduce(identify::ReduceArgs),
+    /// Evaluate the model along a measured run's states and report the per-axis RMS error of
+    /// each blending method (thesis Fig. 4.50), with time-history plots.
+    Match(identify::MatchArgs),
+    /// Find which effect of the catalog the model misses on a measured run, fit it, and show
+    /// the gap shrink (report.json, report.md, effects.toml, plots).
+    Discover(identify::DiscoverArgs),
+    /// List the GPU adapters wgpu sees.
+    Devices,
+    /// Run the same work on the GPU and on the CPU and report how well they agree.
+    Verify(explore::VerifyArgs),
+}
+
+/// Parses the command line, runs the command, and prints an error on one line.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Coeffs(a) => model::coeffs(a),
+        Command::Run(a) => run::run(a),
+        Command::ImportGtm { mat, outdir } => model::import(&mat, &outdir),
+        Command::Bench(a) => explore::bench(a),
+        Command::Sweep(a) => explore::sweep(a),
+        Command::Merge { dirs, out } => explore::merge(&dirs, &out),
+        Command::Map(a) => explore::map(a),
+        Command::Reproduce(a) => explore::reproduce(a),
+        Command::Synth(a) => identify::synth(a),
+        Command::Reduce(a) => identify::reduce(a),
+        Command::Match(a) => identify::match_run(a),
+        Command::Discover(a) => identify::discover_run(a),
+        Command::Devices => explore::devices(),
+        Command::Verify(a) => explore::verify(a),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {}", format!("{e:#}").replace('\n', " "));
+            ExitCode::FAILURE
+        }
+    }
+}
+
+#[derive(Args)]
+pub struct DbArg {
+    /// Database directory (else $SPINX_DB, ../shared/gtm-t2, ./data/gtm-t2).
+    #[arg(long, value_name = "DIR")]
+    pub db: Option<PathBuf>,
+}
+
+#[derive(Args)]
+pub struct BackendArg {
+    /// Where to simulate: auto (hardware GPU, else software adapter, else CPU), gpu or cpu.
+    /// Default: $SPINX_BACKEND, else auto.
+    #[arg(long, value_name = "auto|gpu|cpu")]
+    pub backend: Option<BackendChoice>,
+    /// RK4 steps per GPU dispatch.
+    #[arg(long, default_value_t = spinx::gpu::DEFAULT_STEPS_PER_DISPATCH, value_name = "N")]
+    pub steps_per_dispatch: u32,
+}
+
+#[derive(Args)]
+pub struct AeroArgs {
+    /// Blending method: dir, hykal, kal2d, exrr, foo, rbo.
+    #[arg(long)]
+    pub method: Method,
+    /// Thesis 6.1 lookup of the forced-oscillation tables.
+    #[arg(long)]
+    pub new_lookup: bool,
+    /// Thesis 6.3 symmetric rotary data.
+    #[arg(long)]
+    pub symmetric_rotary: bool,
+    /// Clamp table inputs to the breakpoint range instead of extrapolating.
+    #[arg(long)]
+    pub clamp: bool,
+    /// Force the forced-oscillation tables through zero at zero rate.
+    #[arg(long)]
+    pub osc_through_zero: bool,
+}
+
+impl AeroArgs {
+    fn options(&self) -> AeroOptions {
+        AeroOptions {
+            method: self.method,
+            new_lookup: self.new_lookup,
+            symmetric_rotary: self.symmetric_rotary,
+            clamp: self.clamp,
+            osc_through_zero: self.osc_through_zero,
+        }
+    }
+}
+
+impl DbArg {
+    /// The database: `--db`, else the scenario's `db`, else the search of `database::locate`.
+    pub fn load(&self, scenario_db: Option<&std::path::Path>) -> Result<Database> {
+        Ok(database::load(self.db.as_deref().or(scenario_db))?)
+    }
+}
+
+/// Warn about (or, with `strict`, refuse) controls outside the tables.
+pub fn check_controls(db: &Database, c: &Controls, strict: bool, what: &str) -> Result<()> {
+    for w in spinx::model::aero::check_controls(db, c, strict, what)? {
+        eprintln!("warning: {w}");
+    }
+    Ok(())
+}
+
+pub fn fmt_opt(v: Option<f64>, prec: usize) -> String {
+    v.map_or_else(|| "-".to_owned(), |x| format!("{x:.prec$}"))
+}

@@ -1,0 +1,136 @@
+//! `run`: the runs of scenario files, their spin characteristics as a table or JSON.
+
+use std::path::PathBuf;
+
+use anyhow::Result;
+use clap::Args;
+
+use spinx::explore::runs::{RunRequest, plan_runs, write_history};
+use spinx::sim::run::RunSpec;
+use spinx::sim::spin::SpinCharacteristics;
+
+use super::{BackendArg, DbArg, fmt_opt};
+
+#[derive(Args)]
+pub struct RunArgs {
+    /// Scenario files (TOML).
+    #[arg(required = true)]
+    scenarios: Vec<PathBuf>,
+    #[command(flatten)]
+    db: DbArg,
+    /// One JSON object per run instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Write each run's time history as CSV into this directory.
+    #[arg(long, value_name = "DIR")]
+    history: Option<PathBuf>,
+    /// Record every N-th step in the time history (1 = 150 Hz).
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    history_every: usize,
+    /// Refuse controls outside the tables' range instead of warning.
+    #[arg(long)]
+    strict: bool,
+    /// An effects overlay (e.g. the effects.toml of `spinx discover`) for every run.
+    #[arg(long, value_name = "FILE")]
+    effects: Option<PathBuf>,
+    #[command(flatten)]
+    backend: BackendArg,
+}
+
+pub fn run(a: RunArgs) -> Result<()> {
+    let req = RunRequest {
+        scenarios: a.scenarios.clone(),
+        db: a.db.db.clone(),
+        effects: a
+            .effects
+            .as_deref()
+            .map(spinx::model::effects::Effects::load)
+            .transpose()?,
+        strict: a.strict,
+        history_every: if a.history.is_some() {
+            a.history_every.max(1)
+        } else {
+            0
+        },
+        backend: a.backend.backend,
+        steps_per_dispatch: a.backend.steps_per_dispatch,
+    };
+    let plan = plan_runs(&req)?;
+    for w in &plan.warnings {
+        eprintln!("warning: {w}");
+    }
+    eprintln!("{}", plan.backend_line);
+    let runs = plan.simulate(&mut |m| eprintln!("warning: {m}"))?;
+    if let Some(dir) = &a.history {
+        for (spec, result) in &runs {
+            write_history(dir, spec, result)?;
+        }
+    }
+    if a.json {
+        for (spec, r) in &runs {
+            let mut obj = serde_json::to_value(r.characteristics)?;
+            obj["name"] = serde_json::Value::String(spec.name.clone());
+            obj["method"] = serde_json::Value::String(spec.aero.method.name().into());
+            if let Some(why) = &r.divergence {
+                obj["divergence"] = serde_json::Value::String(why.clone());
+            }
+            println!("{obj}");
+        }
+    } else {
+        let table: Vec<_> = runs
+            .iter()
+            .map(|(s, r)| (s.clone(), r.characteristics))
+            .collect();
+        print_table(&table);
+        for (spec, r) in &runs {
+            if let Some(why) = &r.divergence {
+                println!("{}: divergent: {why}", spec.name);
+            }
+        }
+    }
+    Ok(())
+}
+
+pub fn print_table(rows: &[(RunSpec, SpinCharacteristics)]) {
+    println!(
+        "{:<22} {:<7} {:<21} {:<5} {:>7} {:>6} {:>7} {:>6} {:>7} {:>6} {:>7} {:>6} {:>6} {:>5}",
+        "run",
+        "method",
+        "mode",
+        "dir",
+        "alpha",
+        "rms",
+        "beta",
+        "rms",
+        "Om^",
+        "rms",
+        "s/turn",
+        "rms",
+        "V fps",
+        "rms"
+    );
+    for (spec, c) in rows {
+        let dir = match c.direction {
+            Some(spinx::sim::spin::Direction::Left) => "left",
+            Some(spinx::sim::spin::Direction::Right) => "right",
+            None => "-",
+        };
+        println!(
+            "{:<22} {:<7} {:<21} {:<5} {:>7} {:>6} {:>7} {:>6} {:>7} {:>6} {:>7} {:>6} {:>6} {:>5}",
+            spec.name,
+            spec.aero.method.label(),
+            c.mode.name(),
+            dir,
+            fmt_opt(c.mean_alpha_deg, 1),
+            fmt_opt(c.rms_alpha_deg, 2),
+            fmt_opt(c.mean_beta_deg, 1),
+            fmt_opt(c.rms_beta_deg, 2),
+            fmt_opt(c.mean_spin_rate_hat, 3),
+            fmt_opt(c.rms_spin_rate_hat, 3),
+            fmt_opt(c.mean_sec_per_turn, 2),
+            fmt_opt(c.rms_sec_per_turn, 2),
+            fmt_opt(c.mean_v_fps, 1),
+            fmt_opt(c.rms_v_fps, 1),
+        );
+    }
+}

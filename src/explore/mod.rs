@@ -1,0 +1,18 @@
+//! Many runs: scenarios and sweeps expanded into runs, executed on a backend (the GPU kernels
+//! or the CPU reference), written as results with their summaries, and regenerated as the
+//! committed `results/`.
+//!
+//! ```text
+//! scenario (TOML) -> plan (cases x grid x Monte Carlo) -> execution (backend) -> results
+//! (CSV, shards, summary) -> reproduce (results/)
+//! ```
+//!
+//! `bench` measures the backends; `runs` is what `spinx run` does with a list of scenarios.
+
+pub mod bench;
+pub mod execution;
+pub mod plan;
+pub mod reproduce;
+pub mod results;
+pub mod runs;
+pub mod scenario;

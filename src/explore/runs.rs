@@ -1,0 +1,178 @@
+//! `spinx run`: the runs of a list of scenarios, each simulated once on one backend, with the
+//! rule that time histories are recorded on the CPU path.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::explore::execution::{self, Backend, BackendChoice};
+use crate::explore::scenario::Scenario;
+use crate::model::aero::check_controls;
+use crate::model::database::{self, Database};
+use crate::model::effects::Effects;
+use crate::sim::run::{RunResult, RunSpec, simulate_ensemble};
+
+/// What to simulate and how.
+#[derive(Debug, Clone, Default)]
+pub struct RunRequest {
+    /// The scenario files (none may be a sweep).
+    pub scenarios: Vec<PathBuf>,
+    /// `--db`: overrides every scenario's own `db`.
+    pub db: Option<PathBuf>,
+    /// An overlay for every run (it replaces the scenarios' own effects).
+    pub effects: Option<Effects>,
+    /// Refuse controls outside the tables instead of warning.
+    pub strict: bool,
+    /// Record every N-th step in the time history; 0: no history.
+    pub history_every: usize,
+    /// The backend asked for (None: `$SPINX_BACKEND`, else auto).
+    pub backend: Option<BackendChoice>,
+    /// RK4 steps per GPU dispatch.
+    pub steps_per_dispatch: u32,
+}
+
+/// The runs of a request, ready to simulate: each with the database it reads, the backend
+/// chosen, and what the user should hear first.
+pub struct RunPlan {
+    dbs: Vec<Database>,
+    /// (index into `dbs`, run), in the order of the scenarios and their cases.
+    jobs: Vec<(usize, RunSpec)>,
+    backend: Backend,
+    history_every: usize,
+    steps_per_dispatch: u32,
+    /// Which backend runs them and why, in one line.
+    pub backend_line: String,
+    /// Controls outside the tables (extrapolated), one line each.
+    pub warnings: Vec<String>,
+}
+
+/// Loads each scenario, refusing a sweep (it belongs to `spinx sweep`).
+pub fn load_scenarios(paths: &[PathBuf]) -> Result<Vec<Scenario>> {
+    paths
+        .iter()
+        .map(|path| {
+            let sc = Scenario::load(path)?;
+            if sc.sweep.is_some() {
+                return Err(Error::Invalid(format!(
+                    "{}: this scenario is a sweep (it has a [sweep] section): use `spinx sweep`",
+                    path.display()
+                )));
+            }
+            Ok(sc)
+        })
+        .collect()
+}
+
+/// Loads the scenarios and their databases (one per distinct directory, normally one),
+/// attaches the overlay, checks the controls and chooses the backend.
+pub fn plan_runs(req: &RunRequest) -> Result<RunPlan> {
+    let scenarios = load_scenarios(&req.scenarios)?;
+    let mut dirs: Vec<PathBuf> = Vec::new();
+    let mut dbs: Vec<Database> = Vec::new();
+    let mut jobs: Vec<(usize, RunSpec)> = Vec::new();
+    let mut warnings = Vec::new();
+    for sc in &scenarios {
+        let explicit = req.db.as_deref().or(sc.db.as_deref());
+        let dir = database::locate(explicit)
+            .map_err(|e| Error::Invalid(format!("scenario {}: {e}", sc.path.display())))?;
+        let idx = match dirs.iter().position(|d| *d == dir) {
+            Some(i) => i,
+            None => {
+                dbs.push(Database::load(&dir)?);
+                dirs.push(dir);
+                dbs.len() - 1
+            }
+        };
+        for spec in &sc.runs {
+            warnings.extend(check_controls(
+                &dbs[idx],
+                &spec.controls,
+                req.strict,
+                &spec.name,
+            )?);
+            let mut spec = spec.clone();
+            if let Some(e) = &req.effects {
+                spec.set_effects(e)?;
+            }
+            jobs.push((idx, spec));
+        }
+    }
+    let (backend, backend_line) = choose_backend(req.backend, req.history_every)?;
+    Ok(RunPlan {
+        dbs,
+        jobs,
+        backend,
+        history_every: req.history_every,
+        steps_per_dispatch: req.steps_per_dispatch,
+        backend_line,
+        warnings,
+    })
+}
+
+impl RunPlan {
+    /// Simulates every run, each database's runs in one call to the backend; `warn` hears GPU
+    /// fallbacks. The results are in the order of the runs.
+    pub fn simulate(self, warn: &mut dyn FnMut(&str)) -> Result<Vec<(RunSpec, RunResult)>> {
+        let mut results: Vec<Option<RunResult>> = vec![None; self.jobs.len()];
+        for (idx, db) in self.dbs.iter().enumerate() {
+            let (positions, specs): (Vec<usize>, Vec<RunSpec>) = self
+                .jobs
+                .iter()
+                .enumerate()
+                .filter(|(_, (d, _))| *d == idx)
+                .map(|(p, (_, s))| (p, s.clone()))
+                .unzip();
+            let out = if self.history_every > 0 {
+                simulate_ensemble(db, &specs, self.history_every)?
+            } else {
+                execution::simulate(&self.backend, db, &specs, self.steps_per_dispatch, warn)?
+            };
+            for (p, r) in positions.into_iter().zip(out) {
+                results[p] = Some(r);
+            }
+        }
+        self.jobs
+            .into_iter()
+            .zip(results)
+            .map(|((_, spec), result)| {
+                // Every job belongs to one database group above, so every slot was filled.
+                let result = result
+                    .ok_or_else(|| Error::Invalid(format!("{}: not simulated", spec.name)))?;
+                Ok((spec, result))
+            })
+            .collect()
+    }
+}
+
+/// The backend for `choice`; time histories are recorded on the CPU path only, so with
+/// `history_every > 0` it is the CPU, or an error if the GPU was demanded.
+pub fn choose_backend(
+    choice: Option<BackendChoice>,
+    history_every: usize,
+) -> Result<(Backend, String)> {
+    let choice = BackendChoice::resolve_request(choice)?;
+    if history_every == 0 {
+        return execution::select(choice);
+    }
+    if choice == BackendChoice::Gpu {
+        return Err(Error::Invalid(
+            "--history needs the CPU path; drop --backend gpu".into(),
+        ));
+    }
+    Ok((
+        Backend::Cpu,
+        "backend: cpu (time histories are recorded on the CPU path)".to_owned(),
+    ))
+}
+
+/// Writes a run's time history as CSV into `dir`, named after the run.
+pub fn write_history(dir: &Path, spec: &RunSpec, result: &RunResult) -> Result<PathBuf> {
+    let file = dir.join(format!("{}.csv", spec.name.replace('/', "_")));
+    crate::output::write_atomic(&file, |w| {
+        let mut csv = csv::Writer::from_writer(w);
+        for row in &result.history {
+            csv.serialize(row)?;
+        }
+        csv.flush()
+    })?;
+    Ok(file)
+}

@@ -1,0 +1,12 @@
+//! Time: the six-degree-of-freedom equations of motion integrated with RK4 (the CPU reference
+//! path), the initial conditions, and the spin characteristics of a run.
+//!
+//! ```text
+//! initial (launch or entry state) -> dynamics (6-DOF derivative, RK4) -> run (one run,
+//! its window statistics and history) -> spin (mode and characteristics)
+//! ```
+
+pub mod dynamics;
+pub mod initial;
+pub mod run;
+pub mod spin;
