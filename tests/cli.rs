@@ -65,12 +65,10 @@ fn run_prints_the_spin_characteristics_as_json() {
     let Some(_) = common::gtm() else { return };
     let dir = tempfile::tempdir().unwrap();
     let sc = dir.path().join("short.toml");
-    let text = std::fs::read_to_string(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/b29r11.toml"),
-    )
-    .unwrap()
-    .replace("duration_s = 60.0", "duration_s = 12.0")
-    .replace("window_s = 30.0", "window_s = 6.0");
+    let text = std::fs::read_to_string(common::b29r11_scenario())
+        .unwrap()
+        .replace("duration_s = 60.0", "duration_s = 12.0")
+        .replace("window_s = 30.0", "window_s = 6.0");
     std::fs::write(&sc, text).unwrap();
     let hist = dir.path().join("hist");
     let (code, out, err) = spinx(&[

@@ -4,32 +4,16 @@ mod common;
 
 use spinx::identify::discover::{Criterion, discover};
 use spinx::identify::measure::{self, ReduceOptions, Run, SynthOptions};
-use spinx::model::aero::{AeroOptions, Controls};
-use spinx::model::airframe::Preset;
+use spinx::model::aero::Controls;
 use spinx::model::blending::Method;
 use spinx::model::effects::{Effects, StaticAsymmetry, Tether};
 use spinx::sim::initial::InitialCondition;
 use spinx::sim::run::RunSpec;
 
 fn spec(controls: Controls, effects: Effects) -> RunSpec {
-    let mut s = RunSpec::new(
-        "t",
-        Preset::M2s2.airframe(),
-        controls,
-        AeroOptions {
-            method: Method::Hykal,
-            ..AeroOptions::default()
-        },
-        InitialCondition::Launch {
-            alpha_deg: 50.0,
-            beta_deg: 0.0,
-            v_fps: 60.0,
-            spin_rate_deg_s: -250.0,
-            heading_deg: 0.0,
-        },
-    );
-    s.duration_s = 20.0;
-    s.window_s = 10.0;
+    let mut s = common::b29r11(20.0);
+    s.name = "t".into();
+    s.controls = controls;
     s.effects = effects;
     s
 }
@@ -78,9 +62,13 @@ fn a_pull_whose_cx_and_cm_need_different_forces_is_not_a_clean_tether() {
         ),
         &noise,
     );
-    let tether = d.ranking.iter().find(|c| c.effect == "tether").unwrap();
+    let tether = d
+        .ranking
+        .iter()
+        .find(|c| c.effect.name() == "tether")
+        .unwrap();
     eprintln!("found {}; tether: {:?}", d.effect, tether.rejected);
-    assert_ne!(d.effect, "tether");
+    assert_ne!(d.effect.name(), "tether");
     assert!(
         tether
             .rejected
@@ -96,12 +84,10 @@ fn the_discover_command_writes_the_report_and_an_overlay_run_accepts() {
     }
     let dir = tempfile::tempdir().unwrap();
     let sc = dir.path().join("t.toml");
-    let text = std::fs::read_to_string(
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/b29r11.toml"),
-    )
-    .unwrap()
-    .replace("duration_s = 60.0", "duration_s = 16.0")
-    .replace("window_s = 30.0", "window_s = 8.0")
+    let text = std::fs::read_to_string(common::b29r11_scenario())
+        .unwrap()
+        .replace("duration_s = 60.0", "duration_s = 16.0")
+        .replace("window_s = 30.0", "window_s = 8.0")
         + "\n[effects]\nrate_damping = 1.4\n";
     std::fs::write(&sc, text).unwrap();
     let run = dir.path().join("run");
@@ -316,7 +302,7 @@ fn a_wrong_blending_method_is_not_taken_for_a_missing_effect() {
         &Criterion::default(),
     )
     .unwrap();
-    assert_eq!(d.effect, "none", "{:?}", d.parameters);
+    assert_eq!(d.effect.name(), "none", "{:?}", d.parameters);
     let forced = discover(db, &run, &rows, Method::Hykal, &opts, &Criterion::default()).unwrap();
     eprintln!(
         "baseline DIR (matched): {}; forced HY-KAL: {}",
@@ -380,13 +366,13 @@ fn runs_fitted_together_share_one_effect() {
     let rudder = d
         .ranking
         .iter()
-        .find(|c| c.effect == "rudder_effectiveness")
+        .find(|c| c.effect.name() == "rudder_effectiveness")
         .unwrap();
     eprintln!(
         "together: {} cn0 = {cn0:.5} (true 0.005); rudder effectiveness F {:.1} (critical {:.1})",
         d.effect, rudder.score, rudder.threshold
     );
-    assert_eq!(d.effect, "static_asymmetry");
+    assert_eq!(d.effect.name(), "static_asymmetry");
     assert!((cn0 - 0.005).abs() <= 0.1 * 0.005, "{cn0}");
     assert!(rudder.score < rudder.threshold);
     for d in &found {
@@ -400,7 +386,7 @@ fn runs_fitted_together_share_one_effect() {
 /// `none` and the catalog, as the tests draw them (a new catalog effect must get a draw).
 fn kinds() -> Vec<&'static str> {
     std::iter::once("none")
-        .chain(spinx::identify::discover::CATALOG)
+        .chain(spinx::identify::discover::Effect::ALL.map(|e| e.name()))
         .collect()
 }
 
@@ -500,17 +486,17 @@ fn discover_drawn(kind: &str, seed: u64) -> Outcome {
         spin_gap,
         match_before: matched(&Effects::default()),
         match_after: matched(&d.overlay),
-        estimate: (d.effect == kind && kind != "none")
+        estimate: (d.effect.name() == kind && kind != "none")
             .then(|| d.parameters.iter().find(|(n, _)| n == param).unwrap().1),
         truth,
         weighted_shrink: d
             .ranking
             .iter()
-            .find(|c| c.effect == d.effect)
+            .find(|c| Some(c.effect) == d.effect.effect())
             .map_or(0.0, |c| c.reduction),
         rms_before: total(&d.rms_before),
         rms_after: total(&d.rms_after),
-        found: d.effect,
+        found: d.effect.name().to_owned(),
     }
 }
 

@@ -5,8 +5,7 @@
 mod common;
 
 use spinx::gpu::{self, GpuContext, GpuTables};
-use spinx::model::aero::{AeroModel, AeroOptions, Controls};
-use spinx::model::airframe::Preset;
+use spinx::model::aero::{AeroModel, Controls};
 use spinx::model::blending::Method;
 use spinx::sim::initial::InitialCondition;
 use spinx::sim::run::{RunSpec, simulate};
@@ -53,29 +52,22 @@ fn the_context_opens() {
 }
 
 fn spec(method: Method, rudder: f64, ail: f64, seconds: f64) -> RunSpec {
-    let mut s = RunSpec::new(
-        "t",
-        Preset::M2s2.airframe(),
-        Controls {
-            rudder,
-            aileron_left: -ail,
-            aileron_right: ail,
-            elevator: 0.0,
-        },
-        AeroOptions {
-            method,
-            ..AeroOptions::default()
-        },
-        InitialCondition::Launch {
-            alpha_deg: 50.0,
-            beta_deg: 0.0,
-            v_fps: 60.0,
-            spin_rate_deg_s: -250.0 * rudder.signum(),
-            heading_deg: 0.0,
-        },
-    );
-    s.duration_s = seconds;
-    s.window_s = seconds / 2.0;
+    let mut s = common::b29r11(seconds);
+    s.name = "t".into();
+    s.aero.method = method;
+    s.controls = Controls {
+        rudder,
+        aileron_left: -ail,
+        aileron_right: ail,
+        elevator: 0.0,
+    };
+    if let InitialCondition::Launch {
+        spin_rate_deg_s, ..
+    } = &mut s.initial
+    {
+        // Launched spinning the way the rudder drives it.
+        *spin_rate_deg_s = -250.0 * rudder.signum();
+    }
     s
 }
 

@@ -4,37 +4,12 @@
 mod common;
 
 use spinx::identify::measure::{self, ReduceOptions, Run, SynthOptions};
-use spinx::model::aero::{AeroModel, AeroOptions, Controls};
-use spinx::model::airframe::Preset;
+use spinx::model::aero::AeroModel;
 use spinx::model::blending::Method;
-use spinx::sim::initial::InitialCondition;
 use spinx::sim::run::RunSpec;
 
 fn b29r11(seconds: f64) -> RunSpec {
-    let mut s = RunSpec::new(
-        "b29r11",
-        Preset::M2s2.airframe(),
-        Controls {
-            rudder: 30.0,
-            aileron_left: 0.0,
-            aileron_right: 0.0,
-            elevator: 0.0,
-        },
-        AeroOptions {
-            method: Method::Hykal,
-            ..AeroOptions::default()
-        },
-        InitialCondition::Launch {
-            alpha_deg: 50.0,
-            beta_deg: 0.0,
-            v_fps: 60.0,
-            spin_rate_deg_s: -250.0,
-            heading_deg: 0.0,
-        },
-    );
-    s.duration_s = seconds;
-    s.window_s = seconds / 2.0;
-    s
+    common::b29r11(seconds)
 }
 
 #[test]

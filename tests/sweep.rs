@@ -264,8 +264,7 @@ fn shards_merge_to_the_whole_and_resume_finishes_the_same_file() {
 
 #[test]
 fn effect_axes_set_the_overlay() {
-    let sc = Scenario::load(&Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/b29r11.toml"))
-        .unwrap();
+    let sc = Scenario::load(&common::b29r11_scenario()).unwrap();
     let mut s = sc.runs[0].clone();
     use plan::apply;
     apply(&mut s, "effects.tether_lb", &AxisValue::Num(0.3)).unwrap();

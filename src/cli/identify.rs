@@ -355,7 +355,7 @@ pub fn discover_run(a: DiscoverArgs) -> Result<()> {
                 d.pitot_error_fps.len()
             );
         }
-        if d.effect != "none" {
+        if d.effect != spinx::identify::discover::Found::None {
             // The gap, as `match` sees it, without and with the overlay written.
             let fmt = |v: &[f64; 6]| {
                 spinx::model::coeffs::WIND
@@ -379,7 +379,7 @@ pub fn discover_run(a: DiscoverArgs) -> Result<()> {
         };
         println!("spin measured:        {}", spin(&report.spin_measured));
         println!("spin, model:          {}", spin(&report.spin_before));
-        if d.effect != "none" {
+        if d.effect != spinx::identify::discover::Found::None {
             println!("spin, model + effect: {}", spin(&report.spin_after));
         }
         println!("wrote {}", out.display());

@@ -42,6 +42,11 @@ pub struct Tether {
 }
 
 impl Tether {
+    /// Where a tether is attached when nothing says otherwise (discovery's fit, the
+    /// `effects.tether_lb` sweep axis): 0.42 ft above the CG, the thesis' about 5 in on the
+    /// 1/49 model.
+    pub const DEFAULT_ARM_FT: f64 = 0.42;
+
     /// Force (lb) and moment about the CG (ft lb), body axes.
     pub fn loads(&self) -> ([f64; 3], [f64; 3]) {
         let f = [-self.rearward_lb, 0.0, self.down_lb];

@@ -51,3 +51,19 @@ pub fn spinx(args: &[&str]) -> (i32, String, String) {
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
 }
+
+/// The shipped b29r11 scenario (thesis Table 4.1: m2s2, rudder 30 +TEL, HY-KAL, launched at
+/// alpha 50 deg, 60 ft/s, -250 deg/s): the one source of the tests' b29r11.
+pub fn b29r11_scenario() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/b29r11.toml")
+}
+
+/// The b29r11 run, `seconds` long with statistics over the second half.
+pub fn b29r11(seconds: f64) -> spinx::sim::run::RunSpec {
+    let sc = spinx::explore::scenario::Scenario::load(&b29r11_scenario())
+        .expect("scenarios/b29r11.toml loads");
+    let mut s = sc.runs.into_iter().next().expect("one run");
+    s.duration_s = seconds;
+    s.window_s = seconds / 2.0;
+    s
+}

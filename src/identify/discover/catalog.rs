@@ -1,0 +1,389 @@
+//! The catalog: every effect discovery can name, each owning all its parts in one place: its
+//! name, its parameters, its regressors (how the six coefficients change with each parameter
+//! at a measured state), how its fit is tested, the overlay that adds it to the model, and
+//! the GPU parameters that overlay fills. The physics of each effect lives in the model
+//! (`model::effects`, applied in `model::aero` and `sim::dynamics`) and in its WGSL twin;
+//! `tests/catalog.rs` fails when an entry lacks any part.
+
+// Index loops over the six axes of parallel arrays read clearest as they are.
+#![allow(clippy::needless_range_loop)]
+
+use std::fmt;
+use std::ops::Range;
+use std::str::FromStr;
+
+use serde::Serialize;
+
+use super::regress::{Columns, Sample, fit, model_coeffs};
+use crate::error::Result;
+use crate::gpu::pack::{
+    P_ASYM, P_IXZ, P_K_AILERON, P_K_ELEVATOR, P_K_OSC, P_K_ROTARY, P_K_RUDDER, P_TETHER,
+};
+use crate::identify::measure::Run;
+use crate::model::aero::{AeroModel, AeroOptions};
+use crate::model::database::Database;
+use crate::model::effects::{Effects, StaticAsymmetry, Tether};
+
+/// An effect the database may leave out.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Effect {
+    /// A constant pull at a point above the CG: rearward and down forces, lb.
+    Tether,
+    /// A factor on both ailerons' increments.
+    AileronEffectiveness,
+    /// A factor on the rudder's increments.
+    RudderEffectiveness,
+    /// A factor on the elevator's increments.
+    ElevatorEffectiveness,
+    /// Offsets of CY, Cl and Cn quadratic in alpha (fitted stepwise: offsets first).
+    StaticAsymmetry,
+    /// The unmeasured product of inertia, slug ft^2 (it changes the measured moments).
+    Ixz,
+    /// A factor on the forced-oscillation increments.
+    RateDamping,
+    /// A factor on the rotary-balance increments.
+    RotaryScale,
+}
+
+impl Effect {
+    /// The catalog, in the order reports list it.
+    pub const ALL: [Effect; 8] = [
+        Effect::Tether,
+        Effect::AileronEffectiveness,
+        Effect::RudderEffectiveness,
+        Effect::ElevatorEffectiveness,
+        Effect::StaticAsymmetry,
+        Effect::Ixz,
+        Effect::RateDamping,
+        Effect::RotaryScale,
+    ];
+
+    /// The name in reports, `report.json` and the overlay (`effects.NAME`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Effect::Tether => "tether",
+            Effect::AileronEffectiveness => "aileron_effectiveness",
+            Effect::RudderEffectiveness => "rudder_effectiveness",
+            Effect::ElevatorEffectiveness => "elevator_effectiveness",
+            Effect::StaticAsymmetry => "static_asymmetry",
+            Effect::Ixz => "ixz",
+            Effect::RateDamping => "rate_damping",
+            Effect::RotaryScale => "rotary_scale",
+        }
+    }
+
+    /// The overlay's slot for a factor effect (a factor on a group of the database's
+    /// increments); None for the others.
+    fn factor_slot(self) -> Option<fn(&mut Effects) -> &mut Option<f64>> {
+        Some(match self {
+            Effect::AileronEffectiveness => |e| &mut e.aileron_effectiveness,
+            Effect::RudderEffectiveness => |e| &mut e.rudder_effectiveness,
+            Effect::ElevatorEffectiveness => |e| &mut e.elevator_effectiveness,
+            Effect::RateDamping => |e| &mut e.rate_damping,
+            Effect::RotaryScale => |e| &mut e.rotary_scale,
+            Effect::Tether | Effect::StaticAsymmetry | Effect::Ixz => return None,
+        })
+    }
+
+    /// Is it a factor on a group of the database's increments (fitted as k - 1)?
+    pub fn is_factor(self) -> bool {
+        self.factor_slot().is_some()
+    }
+
+    /// The names of its parameters, in the order of its regressor columns.
+    pub fn parameters(self) -> Vec<String> {
+        match self {
+            Effect::Tether => vec!["rearward_lb".into(), "down_lb".into()],
+            Effect::StaticAsymmetry => ["cy", "cl", "cn"]
+                .iter()
+                .flat_map(|axis| (0..3).map(move |j| format!("{axis}{j}")))
+                .collect(),
+            Effect::Ixz => vec!["ixz_slug_ft2".into()],
+            Effect::AileronEffectiveness
+            | Effect::RudderEffectiveness
+            | Effect::ElevatorEffectiveness
+            | Effect::RateDamping
+            | Effect::RotaryScale => vec!["factor".into()],
+        }
+    }
+
+    /// The parameter reported for a fitted coefficient `theta`: a factor is fitted as its
+    /// departure from 1 (the regressor is the change from k = 1 to k = 2), the others as they
+    /// are.
+    pub fn reported(self, theta: f64) -> f64 {
+        if self.is_factor() { 1.0 + theta } else { theta }
+    }
+
+    /// For an effect fitted stepwise, the columns of the smaller fit tried first (the static
+    /// asymmetry's offsets: a spin spans a narrow alpha band, which the alpha terms would
+    /// otherwise overfit); the others only enter if significant in turn.
+    pub fn stepwise_base(self, names: &[String]) -> Option<Vec<usize>> {
+        match self {
+            Effect::StaticAsymmetry => Some(
+                (0..names.len())
+                    .filter(|j| names[*j].ends_with('0'))
+                    .collect(),
+            ),
+            _ => None,
+        }
+    }
+
+    /// Regressor columns at every sample: `cols[j][i][k]` is d(coefficient k at sample i) /
+    /// d(parameter j), with the run's baseline model `options` and a tether at `arm_ft`.
+    pub fn regressors(
+        self,
+        db: &Database,
+        run: &Run,
+        options: AeroOptions,
+        samples: &[Sample],
+        arm_ft: f64,
+    ) -> Result<Columns> {
+        let info = &run.info;
+        let (b, c) = (info.geometry.b_ft, info.geometry.cbar_ft);
+        let base = AeroModel::new(db, options, info.controls, &info.airframe())?;
+        if let Some(slot) = self.factor_slot() {
+            // The model is linear in the factor k, so d/dk = C(k = 2) - C(k = 1).
+            let mut e = Effects::default();
+            *slot(&mut e) = Some(2.0);
+            let m = AeroModel::with_effects(db, options, info.controls, &info.airframe(), &e)?;
+            return Ok(vec![
+                samples
+                    .iter()
+                    .map(|s| {
+                        let (x, y) = (model_coeffs(&m, &s.r), model_coeffs(&base, &s.r));
+                        [0, 1, 2, 3, 4, 5].map(|k| x[k] - y[k])
+                    })
+                    .collect(),
+            ]);
+        }
+        Ok(match self {
+            Effect::Tether => vec![
+                samples
+                    .iter()
+                    .map(|s| [-1.0 / s.qs, 0.0, 0.0, 0.0, arm_ft / (s.qs * c), 0.0])
+                    .collect(),
+                samples
+                    .iter()
+                    .map(|s| [0.0, 0.0, 1.0 / s.qs, 0.0, 0.0, 0.0])
+                    .collect(),
+            ],
+            Effect::StaticAsymmetry => {
+                let mut cols = Vec::new();
+                for k in [1, 3, 5] {
+                    for j in 0..3 {
+                        cols.push(
+                            samples
+                                .iter()
+                                .map(|s| {
+                                    let mut v = [0.0; 6];
+                                    v[k] = StaticAsymmetry::basis(s.r.alpha_deg)[j];
+                                    v
+                                })
+                                .collect(),
+                        );
+                    }
+                }
+                cols
+            }
+            Effect::Ixz => {
+                // Moments reduced with Ixz = 0 exceed the true ones by Ixz (rdot + p q,
+                // r^2 - p^2, pdot - q r), the model matching the true ones. The angular
+                // accelerations here are the model's at the measured state, not the measured
+                // ones: the noise of the measured pdot and rdot (both from the same
+                // Euler-angle noise) is correlated with the noise of the reduced Cl and Cn,
+                // and would bias the estimate; the model's depend on the states only.
+                let mp = &info.mass;
+                vec![
+                    samples
+                        .iter()
+                        .map(|s| {
+                            let (p, q, r) = (
+                                s.r.p_deg_s.to_radians(),
+                                s.r.q_deg_s.to_radians(),
+                                s.r.r_deg_s.to_radians(),
+                            );
+                            let m = model_coeffs(&base, &s.r);
+                            let (l, n) = (m[3] * s.qs * b, m[5] * s.qs * b);
+                            // I domega/dt = M - omega x I omega with the run's inertia.
+                            let h = [mp.ixx * p - mp.ixz * r, mp.iyy * q, mp.izz * r - mp.ixz * p];
+                            let (gl, gn) = (l - (q * h[2] - r * h[1]), n - (p * h[1] - q * h[0]));
+                            let det = mp.ixx * mp.izz - mp.ixz * mp.ixz;
+                            let pd = (mp.izz * gl + mp.ixz * gn) / det;
+                            let rd = (mp.ixz * gl + mp.ixx * gn) / det;
+                            [
+                                0.0,
+                                0.0,
+                                0.0,
+                                (rd + p * q) / (s.qs * b),
+                                (r * r - p * p) / (s.qs * c),
+                                (pd - q * r) / (s.qs * b),
+                            ]
+                        })
+                        .collect(),
+                ]
+            }
+            Effect::AileronEffectiveness
+            | Effect::RudderEffectiveness
+            | Effect::ElevatorEffectiveness
+            | Effect::RateDamping
+            | Effect::RotaryScale => unreachable!("factor effects returned above"),
+        })
+    }
+
+    /// Why a significant fit cannot be this effect, if it cannot. A tether must explain CX
+    /// and Cm with one force: fitted to each alone, the rearward forces must agree within
+    /// `consistency` of their mean.
+    pub fn rejection(
+        self,
+        cols: &Columns,
+        res: &[[f64; 6]],
+        w: &[f64; 6],
+        consistency: f64,
+    ) -> Option<String> {
+        match self {
+            Effect::Tether => {
+                let (fx, _) = fit(&cols[..1], res, w, &[0]);
+                let (fm, _) = fit(&cols[..1], res, w, &[4]);
+                let mean = 0.5 * (fx[0] + fm[0]);
+                ((fx[0] - fm[0]).abs() > consistency * mean.abs().max(1e-9)).then(|| {
+                    format!(
+                        "CX implies a rearward force of {:.3} lb, Cm one of {:.3} lb: not one tether",
+                        fx[0], fm[0]
+                    )
+                })
+            }
+            _ => None,
+        }
+    }
+
+    /// The overlay that adds the effect with `parameters` (as reported, by name; a missing
+    /// one is 0) to a run whose own Ixz is `run_ixz` (an overlay's Ixz replaces the run's, so
+    /// it is the run's plus the fitted one), a tether at `arm_ft`.
+    pub fn overlay(self, parameters: &[(String, f64)], run_ixz: f64, arm_ft: f64) -> Effects {
+        let get = |name: &str| {
+            parameters
+                .iter()
+                .find(|(n, _)| n == name)
+                .map_or(0.0, |x| x.1)
+        };
+        let mut e = Effects::default();
+        if let Some(slot) = self.factor_slot() {
+            *slot(&mut e) = Some(get("factor"));
+            return e;
+        }
+        match self {
+            Effect::Tether => {
+                e.tether = Some(Tether {
+                    rearward_lb: get("rearward_lb"),
+                    down_lb: get("down_lb"),
+                    arm_ft,
+                })
+            }
+            Effect::StaticAsymmetry => {
+                e.static_asymmetry = Some(StaticAsymmetry {
+                    cy: [get("cy0"), get("cy1"), get("cy2")],
+                    cl: [get("cl0"), get("cl1"), get("cl2")],
+                    cn: [get("cn0"), get("cn1"), get("cn2")],
+                })
+            }
+            Effect::Ixz => e.ixz = Some(run_ixz + get("ixz_slug_ft2")),
+            Effect::AileronEffectiveness
+            | Effect::RudderEffectiveness
+            | Effect::ElevatorEffectiveness
+            | Effect::RateDamping
+            | Effect::RotaryScale => unreachable!("factor effects returned above"),
+        }
+        e
+    }
+
+    /// The per-trajectory GPU parameters (`P_*` of `gpu::pack`, `params` in common.wgsl) its
+    /// overlay fills; the kernel reads the effect from these.
+    pub fn gpu_params(self) -> Range<usize> {
+        let one = |p: usize| p..p + 1;
+        match self {
+            Effect::Tether => P_TETHER..P_TETHER + 3,
+            Effect::AileronEffectiveness => one(P_K_AILERON),
+            Effect::RudderEffectiveness => one(P_K_RUDDER),
+            Effect::ElevatorEffectiveness => one(P_K_ELEVATOR),
+            Effect::StaticAsymmetry => P_ASYM..P_ASYM + 9,
+            // The overlay's Ixz replaces the airframe's in the dynamics.
+            Effect::Ixz => one(P_IXZ),
+            Effect::RateDamping => one(P_K_OSC),
+            Effect::RotaryScale => one(P_K_ROTARY),
+        }
+    }
+}
+
+impl fmt::Display for Effect {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Effect {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Effect::ALL
+            .into_iter()
+            .find(|e| e.name() == s)
+            .ok_or_else(|| {
+                format!(
+                    "unknown effect `{s}` (expected one of {})",
+                    Effect::ALL.map(Effect::name).join(", ")
+                )
+            })
+    }
+}
+
+/// What discovery names: one effect of the catalog, or none. Written as the effect's name,
+/// or `none`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Found {
+    None,
+    Effect(Effect),
+}
+
+impl Found {
+    pub fn name(self) -> &'static str {
+        match self {
+            Found::None => "none",
+            Found::Effect(e) => e.name(),
+        }
+    }
+
+    pub fn effect(self) -> Option<Effect> {
+        match self {
+            Found::None => None,
+            Found::Effect(e) => Some(e),
+        }
+    }
+}
+
+impl fmt::Display for Found {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl Serialize for Effect {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl Serialize for Found {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl FromStr for Found {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        if s == "none" {
+            Ok(Found::None)
+        } else {
+            s.parse().map(Found::Effect)
+        }
+    }
+}

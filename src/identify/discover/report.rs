@@ -1,0 +1,507 @@
+//! What discovery writes: `report.json`, `report.md`, `effects.toml` and the plots, with the
+//! gap as `match` sees it and the spins re-simulated from the measured state without and with
+//! the effect found.
+
+// Index loops over the six axes of parallel arrays read clearest as they are.
+#![allow(clippy::needless_range_loop)]
+
+use crate::error::{Error, Result};
+use crate::identify::measure::{ReduceOptions, Reduced, Run};
+use crate::model::aero::AeroOptions;
+use crate::model::blending::Method;
+use crate::model::database::Database;
+use crate::model::effects::Effects;
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use super::catalog::Found;
+use super::select::{Candidate, Criterion, Discovery, parameters_as_map};
+use crate::sim::spin::SpinCharacteristics;
+
+/// Seconds of coefficient history the report's before/after plots show.
+const PLOT_WINDOW_S: f64 = 10.0;
+const BLACK_RGB: plotters::style::RGBColor = plotters::style::RGBColor(0, 0, 0);
+const BLUE_RGB: plotters::style::RGBColor = plotters::style::RGBColor(31, 119, 180);
+const RED_RGB: plotters::style::RGBColor = plotters::style::RGBColor(214, 39, 40);
+
+/// `name = value` pairs for messages, four decimals.
+pub fn format_parameters(p: &[(String, f64)]) -> String {
+    p.iter()
+        .map(|(k, v)| format!("{k} = {v:.4}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// Where the report of each run goes, refusing a run given twice (it would count twice):
+/// `out` itself for one run; with several, one subdirectory of `out` per run named as its
+/// run directory, with its position in front where two share a name; without `out`,
+/// `RUN_DIR/discover`.
+pub fn report_dirs(
+    dirs: &[std::path::PathBuf],
+    out: Option<&std::path::Path>,
+) -> Result<Vec<std::path::PathBuf>> {
+    let mut canon: Vec<std::path::PathBuf> = Vec::new();
+    for dir in dirs {
+        let c = dir
+            .canonicalize()
+            .map_err(|e| Error::Invalid(format!("{}: not a run directory: {e}", dir.display())))?;
+        if let Some(i) = canon.iter().position(|x| *x == c) {
+            return Err(Error::Invalid(format!(
+                "{} and {} are the same run: give each run once",
+                dirs[i].display(),
+                dir.display()
+            )));
+        }
+        canon.push(c);
+    }
+    let names: Vec<String> = canon
+        .iter()
+        .map(|c| {
+            c.file_name()
+                .map_or("run".into(), |n| n.to_string_lossy().into_owned())
+        })
+        .collect();
+    Ok(dirs
+        .iter()
+        .enumerate()
+        .map(|(i, dir)| match out {
+            Some(o) if dirs.len() == 1 => o.to_path_buf(),
+            Some(o) if names.iter().filter(|n| **n == names[i]).count() > 1 => {
+                o.join(format!("{}-{}", i + 1, names[i]))
+            }
+            Some(o) => o.join(&names[i]),
+            None => dir.join("discover"),
+        })
+        .collect())
+}
+
+/// Spin characteristics of the measured run over the second half of its reduced samples.
+pub fn measured_spin(run: &Run, rows: &[Reduced]) -> crate::sim::spin::SpinCharacteristics {
+    let b = run.info.geometry.b_ft;
+    let t_end = rows.last().map_or(0.0, |r| r.t_s);
+    let t0 = rows.first().map_or(0.0, |r| r.t_s);
+    let mid = 0.5 * (t0 + t_end);
+    let mut acc = crate::sim::spin::SpinAccumulator::new();
+    for r in rows.iter().filter(|r| r.t_s >= mid) {
+        let s = r.state();
+        acc.push(crate::sim::spin::Sample {
+            t: r.t_s,
+            alpha_deg: r.alpha_deg,
+            beta_deg: r.beta_deg,
+            spin_rate_hat: crate::sim::run::spin_rate_hat(&s, b),
+            v_fps: r.v_fps,
+            vertical_rate: s.vertical_rate(),
+        });
+    }
+    acc.finish(&crate::sim::spin::ModeThresholds::default())
+}
+
+/// Re-simulates the run from its first measured state (after the transient) with the
+/// baseline model plus `effects`; statistics over the second half, as for the measurement;
+/// the history at every step, its time counted from that state.
+pub fn resimulate(
+    db: &Database,
+    run: &Run,
+    rows: &[Reduced],
+    method: Method,
+    effects: &Effects,
+    crit: &Criterion,
+) -> Result<crate::sim::run::RunResult> {
+    let first = rows
+        .iter()
+        .find(|r| r.t_s >= crit.skip_s)
+        .ok_or_else(|| Error::Invalid("no samples after the transient".into()))?;
+    let t_end = rows.last().map_or(first.t_s, |r| r.t_s);
+    let mut spec = crate::sim::run::RunSpec::new(
+        run.info.name.clone(),
+        run.info.airframe(),
+        run.info.controls,
+        AeroOptions {
+            method,
+            ..AeroOptions::default()
+        },
+        crate::sim::initial::InitialCondition::Entry {
+            alpha_deg: 0.0,
+            v_fps: 1.0,
+            heading_deg: 0.0,
+        },
+    );
+    spec.duration_s = (t_end - first.t_s).max(1.0 / run.info.sample_rate_hz);
+    spec.window_s = 0.5 * spec.duration_s;
+    spec.dt_s = 1.0 / run.info.sample_rate_hz;
+    spec.rho_slug_ft3 = run.info.air.rho_slug_ft3;
+    spec.effects = effects.clone();
+    let model = spec.aero_model(db)?;
+    Ok(crate::sim::run::simulate_from(
+        &model,
+        &spec,
+        first.state(),
+        1,
+    ))
+}
+
+/// `report.json`: what discovery found on one run.
+#[derive(Serialize)]
+struct ReportJson<'a> {
+    run: &'a str,
+    method: Method,
+    effect: Found,
+    #[serde(serialize_with = "parameters_as_map")]
+    parameters: &'a [(String, f64)],
+    criterion: CriterionJson,
+    ranking: &'a [Candidate],
+    /// `match` RMS per axis (CL CD CY Cl Cm Cn) on every sample after the transient, without
+    /// and with the overlay as written.
+    rms_before: BTreeMap<&'static str, f64>,
+    rms_after: BTreeMap<&'static str, f64>,
+    /// The same in the fit (decimated samples, the pitot errors estimated).
+    fit_rms_before: BTreeMap<&'static str, f64>,
+    fit_rms_after: BTreeMap<&'static str, f64>,
+    spin_before: SpinCharacteristics,
+    spin_after: SpinCharacteristics,
+    spin_measured: SpinCharacteristics,
+    overlay: &'a Effects,
+    runs_fitted_together: &'a [String],
+    pitot_error_fps: Vec<PitotError>,
+}
+
+/// How the effect was chosen, and its F against the critical value.
+#[derive(Serialize)]
+struct CriterionJson {
+    name: String,
+    value: f64,
+    threshold: f64,
+}
+
+/// The pitot record's estimated error at one update.
+#[derive(Serialize)]
+struct PitotError {
+    t_s: f64,
+    error: f64,
+}
+
+/// What a written report says, in numbers.
+#[derive(Debug, Clone)]
+pub struct Report {
+    /// The files written.
+    pub files: Vec<std::path::PathBuf>,
+    /// `match` RMS per axis (CL CD CY Cl Cm Cn) without and with the overlay.
+    pub match_before: [f64; 6],
+    pub match_after: [f64; 6],
+    /// The measured spin, and the model's from the same state without and with the effect.
+    pub spin_measured: crate::sim::spin::SpinCharacteristics,
+    pub spin_before: crate::sim::spin::SpinCharacteristics,
+    pub spin_after: crate::sim::spin::SpinCharacteristics,
+}
+
+/// Writes `report.json`, `report.md`, `effects.toml` and the plots into `dir`.
+pub fn write_report(
+    dir: &std::path::Path,
+    db: &Database,
+    run: &Run,
+    rows: &[Reduced],
+    d: &Discovery,
+    reduce: &ReduceOptions,
+    crit: &Criterion,
+) -> Result<Report> {
+    use crate::identify::matching::wind_axes;
+    use crate::model::coeffs::WIND as AXES;
+    use crate::output::write_atomic;
+    use std::fmt::Write as _;
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    // Residuals in the axes the thesis matched (CL, CD, CY, Cl, Cm, Cn).
+    let wind_rms = |corr: bool| -> [f64; 6] {
+        let n = d.samples.len().max(1) as f64;
+        let mut s = [0.0; 6];
+        for (i, r) in d.samples.iter().enumerate() {
+            let mut e = d.residual_before[i];
+            if corr {
+                for k in 0..6 {
+                    e[k] -= d.correction[i][k];
+                }
+            }
+            let w = wind_axes(&e, r.alpha_deg);
+            for k in 0..6 {
+                s[k] += w[k] * w[k];
+            }
+        }
+        s.map(|x| (x / n).sqrt())
+    };
+    let (before, after) = (wind_rms(false), wind_rms(true));
+    // `match` again, on every sample after the transient, with the overlay as written.
+    let options = AeroOptions {
+        method: d.method,
+        ..AeroOptions::default()
+    };
+    let match_rms = |e: &Effects| {
+        crate::identify::matching::rms_with_effects(db, run, rows, options, e, reduce, crit.skip_s)
+    };
+    let (match_before, match_after) = (match_rms(&Effects::default())?, match_rms(&d.overlay)?);
+    let spin_before = resimulate(db, run, rows, d.method, &Effects::default(), crit)?;
+    let spin_after = resimulate(db, run, rows, d.method, &d.overlay, crit)?;
+    let spin_measured = measured_spin(run, rows);
+    let axes = |v: &[f64; 6]| -> BTreeMap<&'static str, f64> { AXES.into_iter().zip(*v).collect() };
+    let report = ReportJson {
+        run: &run.info.name,
+        method: d.method,
+        effect: d.effect,
+        parameters: &d.parameters,
+        criterion: CriterionJson {
+            name: format!(
+                "partial F of the effect against the baseline (model and regressors through the \
+                 reduction's low-pass), six body axes weighted by their residual RMS, samples at \
+                 {:.0} Hz, degrees of freedom from the effective observations; significant when F \
+                 exceeds the F distribution's {} quantile; named: of the significant effects \
+                 removing more than {:.0}% of the weighted residual, the lowest predicted squared \
+                 error",
+                run.info.sample_rate_hz / crit.decimation(run.info.sample_rate_hz) as f64,
+                1.0 - crit.significance,
+                100.0 * crit.min_reduction
+            ),
+            value: d.criterion_value,
+            threshold: d.criterion_threshold,
+        },
+        ranking: &d.ranking,
+        rms_before: axes(&match_before),
+        rms_after: axes(&match_after),
+        fit_rms_before: axes(&before),
+        fit_rms_after: axes(&after),
+        spin_before: spin_before.characteristics,
+        spin_after: spin_after.characteristics,
+        spin_measured,
+        overlay: &d.overlay,
+        runs_fitted_together: &d.runs,
+        pitot_error_fps: d
+            .pitot_error_fps
+            .iter()
+            .map(|&(t_s, error)| PitotError { t_s, error })
+            .collect(),
+    };
+    // Through a JSON value, so the keys come out sorted.
+    let report = serde_json::to_value(&report).map_err(|e| Error::Invalid(e.to_string()))?;
+    let mut written = Vec::new();
+    let p = dir.join("report.json");
+    let text = serde_json::to_string_pretty(&report).expect("plain data");
+    write_atomic(&p, |w| w.write_all(text.as_bytes()))?;
+    written.push(p);
+    let p = dir.join("effects.toml");
+    let text = format!(
+        "# Effects overlay found by `spinx discover` on {} (use with --effects)\n{}",
+        run.info.name,
+        toml::to_string(&d.overlay).map_err(|e| Error::Invalid(e.to_string()))?
+    );
+    write_atomic(&p, |w| w.write_all(text.as_bytes()))?;
+    written.push(p);
+    // Plots: measured against the model before and after.
+    let wind_model = |corr: bool| -> Vec<[f64; 6]> {
+        d.samples
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let m = r.coeffs();
+                let mut c = [0, 1, 2, 3, 4, 5].map(|k| m[k] - d.residual_before[i][k]);
+                if corr {
+                    for k in 0..6 {
+                        c[k] += d.correction[i][k];
+                    }
+                }
+                wind_axes(&c, r.alpha_deg)
+            })
+            .collect()
+    };
+    // The first ten seconds after the transient: a whole run is too dense to read.
+    let window: Vec<usize> = (0..d.samples.len())
+        .filter(|&i| d.samples[i].t_s < d.samples[0].t_s + PLOT_WINDOW_S)
+        .collect();
+    for (file, corr, label) in [
+        ("before.png", false, "model"),
+        ("after.png", true, "model + effect"),
+    ] {
+        let p = dir.join(file);
+        let model = wind_model(corr);
+        crate::identify::matching::plot_histories(
+            &p,
+            &format!(
+                "{}: measured and {label} ({}), first {PLOT_WINDOW_S:.0} s after the transient",
+                run.info.name,
+                d.method.label()
+            ),
+            &window.iter().map(|&i| d.samples[i]).collect::<Vec<_>>(),
+            &window.iter().map(|&i| model[i]).collect::<Vec<_>>(),
+            label,
+        )?;
+        written.push(p);
+    }
+    // The spins: measured, and re-simulated from the same state without and with the effect.
+    {
+        use crate::plot::{Panel, Series};
+        let b = run.info.geometry.b_ft;
+        // The re-simulations start at the first state after the transient.
+        let t_first = rows
+            .iter()
+            .find(|r| r.t_s >= crit.skip_s)
+            .map_or(0.0, |r| r.t_s);
+        let measured: Vec<(f64, [f64; 3])> = rows
+            .iter()
+            .filter(|r| r.t_s >= t_first)
+            .step_by(3)
+            .map(|r| {
+                let om = crate::sim::run::spin_rate_hat(&r.state(), b);
+                (r.t_s, [r.alpha_deg, om, r.v_fps])
+            })
+            .collect();
+        let simulated = |res: &crate::sim::run::RunResult| -> Vec<(f64, [f64; 3])> {
+            res.history
+                .iter()
+                .step_by(3)
+                .map(|h| {
+                    (
+                        t_first + h.t_s,
+                        [h.alpha_deg, h.spin_rate_hat, h.airspeed_fps],
+                    )
+                })
+                .collect()
+        };
+        let lines = [
+            ("measured", BLACK_RGB, measured),
+            ("model", BLUE_RGB, simulated(&spin_before)),
+            ("model + effect", RED_RGB, simulated(&spin_after)),
+        ];
+        let panels: Vec<Panel> = ["alpha, deg", "Omega b/2V", "V, ft/s"]
+            .iter()
+            .enumerate()
+            .map(|(k, ylabel)| Panel {
+                ylabel: (*ylabel).to_owned(),
+                series: lines
+                    .iter()
+                    .map(|(label, color, pts)| Series {
+                        label: (*label).to_owned(),
+                        color: *color,
+                        points: pts.iter().map(|(t, v)| (*t, v[k])).collect(),
+                    })
+                    .collect(),
+            })
+            .collect();
+        let p = dir.join("spin.png");
+        crate::plot::time_panels(
+            &p,
+            &format!(
+                "{}: the measured spin, and the model's from the same state",
+                run.info.name
+            ),
+            &panels,
+            (1200, 800),
+        )?;
+        written.push(p);
+    }
+    let mut md = String::new();
+    let _ = writeln!(md, "# Discovery on {}\n", run.info.name);
+    if d.runs.len() > 1 {
+        let _ = writeln!(
+            md,
+            "Fitted together with the other runs ({}): the effect, its parameters, the \
+             criterion and the ranking are theirs jointly; the RMS values, pitot errors, spins \
+             and plots are this run's.\n",
+            d.runs.join(", ")
+        );
+    }
+    let _ = writeln!(
+        md,
+        "Baseline: the model with {} blending. Missing effect: **{}**{}.\n",
+        d.method.label(),
+        d.effect,
+        if d.parameters.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", format_parameters(&d.parameters))
+        }
+    );
+    let _ = writeln!(
+        md,
+        "Criterion: partial F against the baseline at significance {} (critical value {:.1}), value {:.1}; \
+         of the significant effects removing more than {:.0}% of the residual, the lowest \
+         predicted squared error (PSE) is named.\n",
+        crit.significance,
+        d.criterion_threshold,
+        d.criterion_value,
+        100.0 * crit.min_reduction
+    );
+    if let Some(rms) = d.pitot_error_rms_fps() {
+        let _ = writeln!(
+            md,
+            "The pitot record's error was estimated at {} updates with every candidate (about \
+             their mean): RMS {rms:.2} ft/s. The RMS values below are those left after it.\n",
+            d.pitot_error_fps.len()
+        );
+    }
+    let _ = writeln!(
+        md,
+        "| effect | F | critical F | share of residual removed | PSE | note |\n|---|---|---|---|---|---|"
+    );
+    for c in &d.ranking {
+        let _ = writeln!(
+            md,
+            "| {} | {:.1} | {:.1} | {:.0}% | {:.4} | {} |",
+            c.effect,
+            c.score,
+            c.threshold,
+            100.0 * c.reduction,
+            c.pse,
+            c.rejected.clone().unwrap_or_default()
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nRMS of measured minus model: `match` on every sample after the transient, without and \
+         with the overlay written to effects.toml; and in the fit ({:.0} Hz samples, the pitot \
+         record's errors estimated).\n\n\
+         | axis | match before | match after | fit before | fit after |\n|---|---|---|---|---|",
+        run.info.sample_rate_hz / crit.decimation(run.info.sample_rate_hz) as f64
+    );
+    for k in 0..6 {
+        let _ = writeln!(
+            md,
+            "| {} | {:.4} | {:.4} | {:.4} | {:.4} |",
+            AXES[k], match_before[k], match_after[k], before[k], after[k]
+        );
+    }
+    let f = |c: &crate::sim::spin::SpinCharacteristics| {
+        format!(
+            "{} | {} | {} | {} | {}",
+            c.mode.name(),
+            c.mean_alpha_deg.map_or("-".into(), |v| format!("{v:.1}")),
+            c.mean_beta_deg.map_or("-".into(), |v| format!("{v:.1}")),
+            c.mean_spin_rate_hat
+                .map_or("-".into(), |v| format!("{v:.3}")),
+            c.mean_v_fps.map_or("-".into(), |v| format!("{v:.1}"))
+        )
+    };
+    let _ = writeln!(
+        md,
+        "\n| spin | mode | alpha | beta | Omega b/2V | V fps |\n|---|---|---|---|---|---|"
+    );
+    let _ = writeln!(md, "| measured | {} |", f(&spin_measured));
+    let _ = writeln!(md, "| model | {} |", f(&spin_before.characteristics));
+    let _ = writeln!(
+        md,
+        "| model + effect | {} |",
+        f(&spin_after.characteristics)
+    );
+    let _ = writeln!(
+        md,
+        "\n![spin](spin.png)\n\n![before](before.png)\n\n![after](after.png)"
+    );
+    let p = dir.join("report.md");
+    write_atomic(&p, |w| w.write_all(md.as_bytes()))?;
+    written.push(p);
+    Ok(Report {
+        files: written,
+        match_before,
+        match_after,
+        spin_measured,
+        spin_before: spin_before.characteristics,
+        spin_after: spin_after.characteristics,
+    })
+}
