@@ -56,7 +56,8 @@ fn split_rates(method: u32, w: vec3<f32>, alpha_deg: f32, ca: f32, sa: f32, cb: 
             s.osc.z = 0.0;
             return s;
         }
-        default: {
+        // HY-KAL; an unknown index takes it too (the switch needs a default).
+        case M_HYKAL, default: {
             return kalviste(w, d);
         }
     }

@@ -31,18 +31,92 @@ fn gpu() -> Option<(&'static GpuContext, &'static GpuTables)> {
     Some((ctx, tables))
 }
 
+/// The shader files, as they are on disk.
+fn shader_files() -> Vec<(String, String)> {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("shaders");
+    let mut out: Vec<(String, String)> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "wgsl"))
+        .map(|p| {
+            let name = p.file_name().unwrap().to_string_lossy().into_owned();
+            (name, std::fs::read_to_string(&p).unwrap())
+        })
+        .collect();
+    out.sort();
+    out
+}
+
 #[test]
-fn wgsl_constants_match_the_rust_packing() {
-    let src = gpu::shader_source();
-    for (name, value) in gpu::pack::SHARED_CONSTANTS {
-        let decl = format!("const {name}: u32 = {value}u;");
+fn the_shared_constants_come_only_from_the_rust_prelude() {
+    use gpu::prelude::{Value, constants, wgsl_prelude};
+    let shared = constants();
+    let files = shader_files();
+    let source = gpu::shader_source();
+    for (file, text) in &files {
+        let built = text.replace("WORKGROUP_SIZE", &gpu::workgroup_size().to_string());
         assert!(
-            src.contains(&decl),
-            "shaders/common.wgsl should declare `{decl}`"
+            source.contains(&built),
+            "{file} is not in the kernel source"
         );
+        // Every shared number comes from Rust: no module-scope constant of its own.
+        if let Some(line) = text.lines().find(|l| l.starts_with("const ")) {
+            panic!("{file}: `{line}`: shared constants belong in src/gpu/prelude.rs");
+        }
     }
+    let prelude = wgsl_prelude();
+    let mut unused = Vec::new();
+    for (name, v) in &shared {
+        let decl = match v {
+            Value::Index(i) => format!("const {name}: u32 = {i}u;"),
+            Value::Real(x) => format!("const {name}: f32 = {x:?};"),
+        };
+        assert!(prelude.contains(&decl), "the prelude lacks `{decl}`");
+        // A constant no stage reads has lost its twin (or is dead).
+        let used = files.iter().any(|(_, t)| {
+            t.match_indices(name.as_str()).any(|(i, _)| {
+                let next = t[i + name.len()..].chars().next();
+                let prev = t[..i].chars().next_back();
+                !next.is_some_and(|c| c.is_alphanumeric() || c == '_')
+                    && !prev.is_some_and(|c| c.is_alphanumeric() || c == '_')
+            })
+        });
+        // The buffers' sizes (`*_COUNT`) are the Rust side's to allocate.
+        if !used && !name.ends_with("_COUNT") {
+            unused.push(name.clone());
+        }
+    }
+    assert!(
+        unused.is_empty(),
+        "prelude constants no shader reads (a lost twin, or dead): {unused:?}"
+    );
+    // Every blending method and table has its constant; the parameter block is as long as
+    // the packing writes.
+    for m in Method::ALL {
+        let name = format!("M_{}", m.name().to_ascii_uppercase());
+        assert!(shared.iter().any(|(n, _)| *n == name), "no {name}");
+    }
+    let s = spec(Method::Hykal, 30.0, 0.0, 1.0);
+    let p_count = shared.iter().find(|(n, _)| n == "P_COUNT").unwrap().1;
+    assert_eq!(
+        Value::Index(gpu::pack::pack_params(&[s], 25.0).len() as u32),
+        p_count
+    );
     let layout = std::mem::size_of::<gpu::pack::TableDesc>();
     assert_eq!(layout, 3 * 32 + 16, "Table descriptor layout");
+}
+
+#[test]
+fn the_kernel_source_validates_without_a_gpu() {
+    use wgpu::naga;
+    let module = naga::front::wgsl::parse_str(&gpu::shader_source())
+        .unwrap_or_else(|e| panic!("WGSL: {}", e.emit_to_string(&gpu::shader_source())));
+    naga::valid::Validator::new(
+        naga::valid::ValidationFlags::all(),
+        naga::valid::Capabilities::all(),
+    )
+    .validate(&module)
+    .unwrap_or_else(|e| panic!("WGSL validation: {e:?}"));
 }
 
 #[test]

@@ -97,7 +97,7 @@ pub struct BenchArgs {
     #[arg(long, default_value_t = 64)]
     ensemble: usize,
     /// Blending method of the benchmarked model.
-    #[arg(long, default_value = "hykal")]
+    #[arg(long, default_value = "hykal", value_parser = super::MethodParser)]
     method: Method,
     /// Compare the GPU with the CPU over ensembles of these sizes (simulated seconds from
     /// --gpu-seconds).

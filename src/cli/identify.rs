@@ -91,8 +91,8 @@ pub struct MatchArgs {
     measured: MeasuredRunArg,
     #[command(flatten)]
     db: DbArg,
-    /// Only this method (default: DIR, HY-KAL, 2D-KAL, EXRR, FOO).
-    #[arg(long)]
+    /// Only this method (default: the five the thesis compared, `Method::THESIS`).
+    #[arg(long, value_parser = super::MethodParser)]
     method: Option<Method>,
     /// Where to write match.json and the plots (default RUN_DIR/match).
     #[arg(long)]
@@ -117,7 +117,7 @@ pub struct DiscoverArgs {
     /// run (each keeps its own pitot errors and gets its own report).
     more: Vec<PathBuf>,
     /// Baseline blending method (default: the one `match` ranks best, over all the runs).
-    #[arg(long)]
+    #[arg(long, value_parser = super::MethodParser)]
     method: Option<Method>,
     /// Output directory (default RUN_DIR/discover; with several runs, one subdirectory per run,
     /// named as its run directory).

@@ -126,8 +126,8 @@ pub struct BackendArg {
 
 #[derive(Args)]
 pub struct AeroArgs {
-    /// Blending method: dir, hykal, kal2d, exrr, foo, rbo.
-    #[arg(long)]
+    /// Blending method.
+    #[arg(long, value_parser = MethodParser)]
     pub method: Method,
     /// Thesis 6.1 lookup of the forced-oscillation tables.
     #[arg(long)]
@@ -172,4 +172,38 @@ pub fn check_controls(db: &Database, c: &Controls, strict: bool, what: &str) -> 
 
 pub fn fmt_opt(v: Option<f64>, prec: usize) -> String {
     v.map_or_else(|| "-".to_owned(), |x| format!("{x:.prec$}"))
+}
+
+/// Parses `--method` as `Method`'s `FromStr` does (any case, the thesis' labels too) and
+/// lists `Method::ALL` in the help, so a new method appears there by itself.
+#[derive(Clone)]
+pub struct MethodParser;
+
+impl clap::builder::TypedValueParser for MethodParser {
+    type Value = Method;
+
+    fn parse_ref(
+        &self,
+        cmd: &clap::Command,
+        arg: Option<&clap::Arg>,
+        value: &std::ffi::OsStr,
+    ) -> std::result::Result<Method, clap::Error> {
+        let s = value.to_string_lossy();
+        s.parse().map_err(|m: String| {
+            let arg = arg.map_or_else(|| "--method".to_owned(), |a| a.to_string());
+            clap::Error::raw(
+                clap::error::ErrorKind::InvalidValue,
+                format!("invalid value '{s}' for '{arg}': {m}\n"),
+            )
+            .with_cmd(cmd)
+        })
+    }
+
+    fn possible_values(
+        &self,
+    ) -> Option<Box<dyn Iterator<Item = clap::builder::PossibleValue> + '_>> {
+        Some(Box::new(Method::ALL.into_iter().map(|m| {
+            clap::builder::PossibleValue::new(m.name()).help(m.label())
+        })))
+    }
 }

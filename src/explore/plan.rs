@@ -629,7 +629,7 @@ pub fn apply(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(
                 .get_or_insert(crate::model::effects::Tether {
                     rearward_lb: 0.0,
                     down_lb: 0.0,
-                    arm_ft: 0.42,
+                    arm_ft: crate::model::effects::Tether::DEFAULT_ARM_FT,
                 });
             t.rearward_lb = f;
         }
@@ -645,4 +645,19 @@ pub fn apply(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(
         other => return Err(format!("unknown axis `{other}`")),
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_tether_axis_states_the_default_arm() {
+        let (_, help) = AXIS_KEYS
+            .iter()
+            .find(|(k, _)| *k == "effects.tether_lb")
+            .expect("the tether axis");
+        let arm = format!("{} ft", crate::model::effects::Tether::DEFAULT_ARM_FT);
+        assert!(help.contains(&arm), "`{help}` should state {arm}");
+    }
 }

@@ -7,6 +7,7 @@
 //! with the state kept on the device, and only the statistics come back.
 
 pub mod pack;
+pub mod prelude;
 pub mod verify;
 
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -44,9 +45,11 @@ pub const DEFAULT_STEPS_PER_DISPATCH: u32 = 150;
 /// and its four stages), so 2000 steps stay at 10000 iterations, well inside lavapipe's limit.
 pub const MAX_STEPS_PER_DISPATCH: u32 = 2000;
 
-/// The kernel source: the stages joined in dependency order.
+/// The kernel source: the generated prelude of shared constants, then the stages joined in
+/// dependency order.
 pub fn shader_source() -> String {
     [
+        prelude::wgsl_prelude().as_str(),
         include_str!("../../shaders/common.wgsl"),
         include_str!("../../shaders/table.wgsl"),
         include_str!("../../shaders/blending.wgsl"),

@@ -43,23 +43,27 @@ pub struct DispatchDesc {
     pub pad: u32,
 }
 
-/// Table order (T_* in common.wgsl).
-pub const TABLE_NAMES: [&str; 12] = [
-    "static",
-    "elevator",
-    "aileron_right",
-    "rudder",
-    "roll_osc",
-    "pitch_osc",
-    "yaw_osc",
-    "rotary",
-    "roll_osc (through zero)",
-    "pitch_osc (through zero)",
-    "yaw_osc (through zero)",
-    "rotary (symmetric)",
+/// The tables' descriptors in the order `PackedTables::new` packs them: the kernel's `T_*`
+/// index of each (written into the WGSL prelude).
+pub const TABLES: [&str; 12] = [
+    "T_STATIC",
+    "T_ELEVATOR",
+    // The right aileron's table; the left is its mirror.
+    "T_AILERON",
+    "T_RUDDER",
+    "T_ROLL",
+    "T_PITCH",
+    "T_YAW",
+    "T_ROTARY",
+    // The forced-oscillation tables forced through zero at zero rate (--osc-through-zero).
+    "T_ROLL_ZERO",
+    "T_PITCH_ZERO",
+    "T_YAW_ZERO",
+    // The rotary table made symmetric (--symmetric-rotary).
+    "T_ROTARY_SYM",
 ];
 
-// Parameters (P_* in common.wgsl).
+// Parameters (`params[P_* * n + i]` in common.wgsl).
 pub const P_RUDDER: usize = 0;
 pub const P_AILERON_LEFT: usize = 1;
 pub const P_AILERON_RIGHT: usize = 2;
@@ -74,7 +78,10 @@ pub const P_IXZ: usize = 10;
 pub const P_HALF_RHO_S: usize = 11;
 pub const P_B: usize = 12;
 pub const P_CBAR: usize = 13;
+/// The CG offset from the moment reference, ft, body axes.
 pub const P_CG_X: usize = 14;
+pub const P_CG_Y: usize = 15;
+pub const P_CG_Z: usize = 16;
 pub const P_DT: usize = 17;
 pub const P_WINDOW_START: usize = 18;
 pub const P_TOTAL_STEPS: usize = 19;
@@ -121,6 +128,10 @@ pub const S_COUNT: usize = 35;
 
 // Coefficient kernel (X_*, Y_* in common.wgsl).
 pub const X_ALPHA: usize = 0;
+pub const X_BETA: usize = 1;
+pub const X_P: usize = 2;
+pub const X_Q: usize = 3;
+pub const X_R: usize = 4;
 pub const X_V: usize = 5;
 pub const Y_COEFFS: usize = 6;
 pub const Y_OMEGA_HAT: usize = 12;
@@ -128,8 +139,8 @@ pub const Y_OSC_HAT: usize = 13;
 pub const Y_CASE: usize = 16;
 pub const XY_COUNT: usize = 17;
 
-/// Every constant above as (WGSL name, value), to check against the shader source.
-pub const SHARED_CONSTANTS: &[(&str, usize)] = &[
+/// Every index constant above as (WGSL name, value), written into the WGSL prelude.
+pub const INDEX_CONSTANTS: &[(&str, usize)] = &[
     ("P_RUDDER", P_RUDDER),
     ("P_AILERON_LEFT", P_AILERON_LEFT),
     ("P_AILERON_RIGHT", P_AILERON_RIGHT),
@@ -145,6 +156,8 @@ pub const SHARED_CONSTANTS: &[(&str, usize)] = &[
     ("P_B", P_B),
     ("P_CBAR", P_CBAR),
     ("P_CG_X", P_CG_X),
+    ("P_CG_Y", P_CG_Y),
+    ("P_CG_Z", P_CG_Z),
     ("P_DT", P_DT),
     ("P_WINDOW_START", P_WINDOW_START),
     ("P_TOTAL_STEPS", P_TOTAL_STEPS),
@@ -184,14 +197,16 @@ pub const SHARED_CONSTANTS: &[(&str, usize)] = &[
     ("S_STOP_STEP", S_STOP_STEP),
     ("S_COUNT", S_COUNT),
     ("X_ALPHA", X_ALPHA),
+    ("X_BETA", X_BETA),
+    ("X_P", X_P),
+    ("X_Q", X_Q),
+    ("X_R", X_R),
     ("X_V", X_V),
     ("Y_COEFFS", Y_COEFFS),
     ("Y_OMEGA_HAT", Y_OMEGA_HAT),
     ("Y_OSC_HAT", Y_OSC_HAT),
     ("Y_CASE", Y_CASE),
     ("XY_COUNT", XY_COUNT),
-    ("T_STATIC", 0),
-    ("T_ROTARY_SYM", 11),
 ];
 
 /// The database as the three table buffers.
@@ -304,17 +319,13 @@ impl PackedTables {
     }
 }
 
-/// The method index the kernel switches on (M_* in common.wgsl).
+/// The method index the kernel switches on (`M_*` in the WGSL prelude): its place in
+/// `Method::ALL`.
 pub fn method_index(m: crate::model::blending::Method) -> u32 {
-    use crate::model::blending::Method::*;
-    match m {
-        Dir => 0,
-        Hykal => 1,
-        Kal2d => 2,
-        Exrr => 3,
-        Foo => 4,
-        Rbo => 5,
-    }
+    crate::model::blending::Method::ALL
+        .iter()
+        .position(|x| *x == m)
+        .expect("every method is in Method::ALL") as u32
 }
 
 /// Structure-of-arrays parameters of `specs`: `out[k * n + i]` is parameter k of run i.
@@ -346,8 +357,8 @@ pub fn pack_params(specs: &[RunSpec], moment_ref_pct: f64) -> Vec<f32> {
         set(P_B, a.geometry.b_ft);
         set(P_CBAR, a.geometry.cbar_ft);
         let d = a.cg.offset_ft(moment_ref_pct, a.geometry.cbar_ft);
-        for (j, v) in d.iter().enumerate() {
-            set(P_CG_X + j, *v);
+        for (k, v) in [P_CG_X, P_CG_Y, P_CG_Z].into_iter().zip(d) {
+            set(k, v);
         }
         set(P_DT, s.dt_s);
         set(P_WINDOW_START, window_start_step(s) as f64);

@@ -91,7 +91,8 @@ impl FromStr for Method {
             .find(|m| m.name() == norm)
             .ok_or_else(|| {
                 format!(
-                    "unknown blending method `{s}` (expected one of dir, hykal, kal2d, exrr, foo, rbo)"
+                    "unknown blending method `{s}` (expected one of {})",
+                    Method::ALL.map(Method::name).join(", ")
                 )
             })
     }
