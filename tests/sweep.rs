@@ -6,8 +6,9 @@ use std::path::Path;
 
 use spinx::explore::execution::Backend;
 use spinx::explore::plan::{self, AxisValue, Plan};
-use spinx::explore::results::{self, Shard, SweepJob};
+use spinx::explore::results::Shard;
 use spinx::explore::scenario::Scenario;
+use spinx::explore::sweep::{self, SweepJob};
 
 const BASE: &str = r#"name = "t"
 [airframe]
@@ -213,7 +214,7 @@ fn shards_merge_to_the_whole_and_resume_finishes_the_same_file() {
     let p = plan_of(&text).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let whole = tmp.path().join("whole");
-    results::run_sweep(&job(&p, db, &whole, None, false, &text), &mut |_| {}).unwrap();
+    sweep::run_sweep(&job(&p, db, &whole, None, false, &text), &mut |_| {}).unwrap();
     let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
     assert_eq!(read(&whole, "results.csv").lines().count(), 1 + p.len());
 
@@ -223,21 +224,21 @@ fn shards_merge_to_the_whole_and_resume_finishes_the_same_file() {
         .collect();
     for (k, d) in dirs.iter().enumerate() {
         let s = Shard { k: k + 1, n: 3 };
-        results::run_sweep(&job(&p, db, d, Some(s), false, &text), &mut |_| {}).unwrap();
+        sweep::run_sweep(&job(&p, db, d, Some(s), false, &text), &mut |_| {}).unwrap();
     }
     let merged = tmp.path().join("merged");
-    results::merge(&dirs, &merged).unwrap();
+    sweep::merge(&dirs, &merged).unwrap();
     assert_eq!(read(&merged, "results.csv"), read(&whole, "results.csv"));
     assert_eq!(read(&merged, "summary.json"), read(&whole, "summary.json"));
     // A missing shard is named.
-    let e = results::merge(&dirs[..2], &tmp.path().join("m2"))
+    let e = sweep::merge(&dirs[..2], &tmp.path().join("m2"))
         .unwrap_err()
         .to_string();
     assert!(e.contains("batches missing"), "{e}");
 
     // An interrupted sweep: delete two finished batches and the outputs, then resume.
     let partial = tmp.path().join("partial");
-    results::run_sweep(&job(&p, db, &partial, None, false, &text), &mut |_| {}).unwrap();
+    sweep::run_sweep(&job(&p, db, &partial, None, false, &text), &mut |_| {}).unwrap();
     for f in [
         "batches/b000001.csv",
         "batches/b000004.csv",
@@ -247,16 +248,16 @@ fn shards_merge_to_the_whole_and_resume_finishes_the_same_file() {
         std::fs::remove_file(partial.join(f)).unwrap();
     }
     // Without --resume the directory is refused, with it the same file comes out.
-    let e = results::run_sweep(&job(&p, db, &partial, None, false, &text), &mut |_| {})
+    let e = sweep::run_sweep(&job(&p, db, &partial, None, false, &text), &mut |_| {})
         .unwrap_err()
         .to_string();
     assert!(e.contains("--resume"), "{e}");
-    results::run_sweep(&job(&p, db, &partial, None, true, &text), &mut |_| {}).unwrap();
+    sweep::run_sweep(&job(&p, db, &partial, None, true, &text), &mut |_| {}).unwrap();
     assert_eq!(read(&partial, "results.csv"), read(&whole, "results.csv"));
     // Resuming a changed sweep is refused.
     let changed = text.replace("seed = 11", "seed = 13");
     let p2 = plan_of(&changed).unwrap();
-    let e = results::run_sweep(&job(&p2, db, &partial, None, true, &changed), &mut |_| {})
+    let e = sweep::run_sweep(&job(&p2, db, &partial, None, true, &changed), &mut |_| {})
         .unwrap_err()
         .to_string();
     assert!(e.contains("different sweep"), "{e}");

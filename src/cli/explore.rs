@@ -183,7 +183,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
                 .map_or(String::new(), |s| format!(", shard {}/{}", s.k, s.n))
         );
     }
-    let job = spinx::explore::results::SweepJob {
+    let job = spinx::explore::sweep::SweepJob {
         plan: &plan,
         db: &db,
         backend: &chosen,
@@ -195,7 +195,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         resume: a.resume,
         progress,
     };
-    let summary = spinx::explore::results::run_sweep(&job, &mut |m| eprintln!("warning: {m}"))?;
+    let summary = spinx::explore::sweep::run_sweep(&job, &mut |m| eprintln!("warning: {m}"))?;
     print_summary(&summary, &out);
     Ok(())
 }
@@ -216,7 +216,7 @@ pub fn print_summary(s: &spinx::explore::results::Summary, out: &Path) {
 }
 
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<()> {
-    let summary = spinx::explore::results::merge(dirs, out)?;
+    let summary = spinx::explore::sweep::merge(dirs, out)?;
     print_summary(&summary, out);
     Ok(())
 }

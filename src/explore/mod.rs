@@ -3,8 +3,8 @@
 //! committed `results/`.
 //!
 //! ```text
-//! scenario (TOML) -> plan (cases x grid x Monte Carlo) -> execution (backend) -> results
-//! (CSV, shards, summary) -> reproduce (results/)
+//! scenario (TOML) -> plan (cases x grid x Monte Carlo) -> sweep (batches on a backend:
+//! execution) -> results (CSV rows, batch files, shards, summary) -> reproduce (results/)
 //! ```
 //!
 //! `bench` measures the backends; `runs` is what `spinx run` does with a list of scenarios.
@@ -16,3 +16,4 @@ pub mod reproduce;
 pub mod results;
 pub mod runs;
 pub mod scenario;
+pub mod sweep;

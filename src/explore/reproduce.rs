@@ -10,8 +10,8 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 use crate::explore::execution::Backend;
-use crate::explore::results::{SweepJob, run_sweep};
 use crate::explore::scenario::Scenario;
+use crate::explore::sweep::{SweepJob, run_sweep};
 use crate::model::database::Database;
 use crate::output::write_atomic;
 use crate::plot::{MapSpec, draw_map};

@@ -1,0 +1,291 @@
+//! The measured-run format: a run directory holds `measured.csv` (`t_s,x_ft,y_ft,z_ft,
+//! phi_deg,theta_deg,psi_deg,vtunnel_fps`: tunnel-frame position, z down, 3-2-1 Euler angles
+//! tunnel to body, and the pitot tunnel speed; the air rises at V_T, so the body's
+//! air-relative velocity in tunnel axes is (Xdot, Ydot, Zdot + V_T)) and `run.toml` (mass,
+//! CG, geometry, controls, air); and what the held pitot record says about the tunnel speed.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result, toml_error};
+use crate::model::aero::Controls;
+use crate::model::airframe::{Airframe, Cg, Geometry};
+use crate::output::write_atomic;
+
+/// The columns of `measured.csv`, in order.
+pub const MEASURED_COLUMNS: [&str; 8] = [
+    "t_s",
+    "x_ft",
+    "y_ft",
+    "z_ft",
+    "phi_deg",
+    "theta_deg",
+    "psi_deg",
+    "vtunnel_fps",
+];
+
+/// `run.toml`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunInfo {
+    pub name: String,
+    pub sample_rate_hz: f64,
+    pub mass: crate::model::airframe::MassProperties,
+    pub cg: Cg,
+    pub geometry: Geometry,
+    pub controls: Controls,
+    pub air: Air,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Air {
+    pub rho_slug_ft3: f64,
+}
+
+impl RunInfo {
+    pub fn airframe(&self) -> Airframe {
+        Airframe {
+            geometry: self.geometry,
+            mass: self.mass,
+            cg: self.cg,
+        }
+    }
+}
+
+/// The samples of `measured.csv`, one vector per column.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Measured {
+    pub t: Vec<f64>,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub z: Vec<f64>,
+    pub phi_deg: Vec<f64>,
+    pub theta_deg: Vec<f64>,
+    pub psi_deg: Vec<f64>,
+    pub vtunnel: Vec<f64>,
+}
+
+/// A loaded run directory.
+#[derive(Debug, Clone)]
+pub struct Run {
+    pub info: RunInfo,
+    pub data: Measured,
+}
+
+impl Run {
+    /// Loads and validates `dir/run.toml` and `dir/measured.csv`.
+    pub fn load(dir: &Path) -> Result<Run> {
+        let info_path = dir.join("run.toml");
+        let text = std::fs::read_to_string(&info_path).map_err(|e| Error::io(&info_path, e))?;
+        let info: RunInfo = toml::from_str(&text).map_err(|e| toml_error(&info_path, &text, &e))?;
+        let positive = |field: &str, v: f64| {
+            if v > 0.0 && v.is_finite() {
+                Ok(())
+            } else {
+                Err(Error::input(
+                    &info_path,
+                    None,
+                    Some(field),
+                    format!("must be positive, is {v}"),
+                ))
+            }
+        };
+        positive("sample_rate_hz", info.sample_rate_hz)?;
+        positive("mass.weight_lb", info.mass.weight_lb)?;
+        positive("mass.ixx", info.mass.ixx)?;
+        positive("mass.iyy", info.mass.iyy)?;
+        positive("mass.izz", info.mass.izz)?;
+        positive("geometry.s_ft2", info.geometry.s_ft2)?;
+        positive("geometry.b_ft", info.geometry.b_ft)?;
+        positive("geometry.cbar_ft", info.geometry.cbar_ft)?;
+        positive("air.rho_slug_ft3", info.air.rho_slug_ft3)?;
+        let data = read_measured(&dir.join("measured.csv"), info.sample_rate_hz)?;
+        Ok(Run { info, data })
+    }
+}
+
+fn read_measured(path: &Path, rate_hz: f64) -> Result<Measured> {
+    let mut r =
+        csv::Reader::from_path(path).map_err(|e| Error::input(path, None, None, e.to_string()))?;
+    let header = r
+        .headers()
+        .map_err(|e| Error::input(path, Some(1), None, e.to_string()))?
+        .clone();
+    let names: Vec<&str> = header.iter().collect();
+    if names != MEASURED_COLUMNS {
+        let missing: Vec<&str> = MEASURED_COLUMNS
+            .iter()
+            .copied()
+            .filter(|c| !names.contains(c))
+            .collect();
+        let extra: Vec<&str> = names
+            .iter()
+            .copied()
+            .filter(|c| !MEASURED_COLUMNS.contains(c))
+            .collect();
+        let field = missing.first().or(extra.first()).copied();
+        return Err(Error::input(
+            path,
+            Some(1),
+            field,
+            format!(
+                "header must be {} (missing: [{}], extra: [{}])",
+                MEASURED_COLUMNS.join(","),
+                missing.join(", "),
+                extra.join(", ")
+            ),
+        ));
+    }
+    let mut m = Measured::default();
+    for rec in r.records() {
+        let rec = rec.map_err(|e| {
+            Error::input(
+                path,
+                e.position().map(|p| p.line() as usize),
+                None,
+                format!("malformed row: {e}"),
+            )
+        })?;
+        let line = rec.position().map_or(0, |p| p.line() as usize);
+        let mut v = [0.0; 8];
+        for (k, cell) in rec.iter().enumerate() {
+            let x: f64 = cell.trim().parse().map_err(|_| {
+                Error::input(
+                    path,
+                    Some(line),
+                    Some(MEASURED_COLUMNS[k]),
+                    format!("not a number: {cell:?}"),
+                )
+            })?;
+            if !x.is_finite() {
+                return Err(Error::input(
+                    path,
+                    Some(line),
+                    Some(MEASURED_COLUMNS[k]),
+                    format!("non-finite value {cell:?}"),
+                ));
+            }
+            v[k] = x;
+        }
+        if let Some(&prev) = m.t.last() {
+            let dt = v[0] - prev;
+            let want = 1.0 / rate_hz;
+            if (dt - want).abs() > 1e-3 * want {
+                let what = if dt > 1.5 * want {
+                    "a gap in"
+                } else {
+                    "non-uniform"
+                };
+                return Err(Error::input(
+                    path,
+                    Some(line),
+                    Some("t_s"),
+                    format!(
+                        "{what} time stamps: step {dt:.6} s after t = {prev}, expected {want:.6} s ({rate_hz} Hz)"
+                    ),
+                ));
+            }
+        }
+        m.t.push(v[0]);
+        m.x.push(v[1]);
+        m.y.push(v[2]);
+        m.z.push(v[3]);
+        m.phi_deg.push(v[4]);
+        m.theta_deg.push(v[5]);
+        m.psi_deg.push(v[6]);
+        m.vtunnel.push(v[7]);
+    }
+    if m.t.len() < 64 {
+        return Err(Error::input(
+            path,
+            None,
+            None,
+            format!("{} samples: too few to reduce (at least 64)", m.t.len()),
+        ));
+    }
+    Ok(m)
+}
+
+/// Writes a run directory: `measured.csv` and `run.toml`, each atomically.
+pub fn write_run(dir: &Path, info: &RunInfo, m: &Measured) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    write_atomic(&dir.join("measured.csv"), |w| {
+        let mut csv = csv::Writer::from_writer(w);
+        csv.write_record(MEASURED_COLUMNS)?;
+        for i in 0..m.t.len() {
+            let row = [
+                m.t[i],
+                m.x[i],
+                m.y[i],
+                m.z[i],
+                m.phi_deg[i],
+                m.theta_deg[i],
+                m.psi_deg[i],
+                m.vtunnel[i],
+            ];
+            csv.write_record(row.iter().map(|v| format!("{v}")))?;
+        }
+        csv.flush()
+    })?;
+    let text = toml::to_string_pretty(info).map_err(|e| Error::Invalid(e.to_string()))?;
+    write_atomic(&dir.join("run.toml"), |w| w.write_all(text.as_bytes()))
+}
+
+/// The updates of a held pitot record, (time, value). The record does not say when it was
+/// updated, only when its value changed, and an update may repeat the value (always so on a
+/// noise-free record while the tunnel speed holds). So the update period is taken as the
+/// median spacing of the changes, and the updates as that regular grid through the first
+/// change, back to the start and on to the end; with fewer than two changes, the changes.
+pub fn pitot_updates(t: &[f64], held: &[f64]) -> Vec<(f64, f64)> {
+    let changes: Vec<usize> = (1..t.len()).filter(|&i| held[i] != held[i - 1]).collect();
+    let mut gaps: Vec<usize> = changes.windows(2).map(|w| w[1] - w[0]).collect();
+    if gaps.is_empty() {
+        return std::iter::once(0)
+            .chain(changes)
+            .map(|i| (t[i], held[i]))
+            .collect();
+    }
+    gaps.sort_unstable();
+    let period = gaps[gaps.len() / 2].max(1);
+    let first = changes[0] % period;
+    let mut out: Vec<(f64, f64)> = (first..t.len())
+        .step_by(period)
+        .map(|i| (t[i], held[i]))
+        .collect();
+    if first != 0 {
+        out.insert(0, (t[0], held[0]));
+    }
+    out
+}
+
+/// The tunnel speed at every sample from a held pitot record: the record's values taken at
+/// the instants they appear and joined linearly (held before the first change and after the
+/// last), so the estimate has no steps to differentiate.
+pub fn tunnel_speed(t: &[f64], held: &[f64]) -> Vec<f64> {
+    let knots = pitot_updates(t, held);
+    let times: Vec<f64> = knots.iter().map(|k| k.0).collect();
+    t.iter()
+        .map(|&ti| {
+            hat_weights(&times, ti)
+                .into_iter()
+                .map(|(k, w)| w * knots[k].1)
+                .sum()
+        })
+        .collect()
+}
+
+/// Linear interpolation between knots at `times` (held beyond the ends) as weights on the
+/// knots: one or two (knot index, weight) pairs that sum to 1.
+pub fn hat_weights(times: &[f64], t: f64) -> Vec<(usize, f64)> {
+    let k = times.partition_point(|&x| x <= t);
+    if k == 0 {
+        vec![(0, 1.0)]
+    } else if k == times.len() {
+        vec![(k - 1, 1.0)]
+    } else {
+        let f = (t - times[k - 1]) / (times[k] - times[k - 1]);
+        vec![(k - 1, 1.0 - f), (k, f)]
+    }
+}
