@@ -7,11 +7,11 @@ use anyhow::{Result, bail};
 use clap::Args;
 
 use spinx::explore::execution::{self, BackendChoice};
-use spinx::explore::scenario::Scenario;
+use spinx::explore::sweep::SweepRequest;
 use spinx::gpu::verify::{Tolerances, VerifySize};
 use spinx::model::blending::Method;
 
-use super::{BackendArg, DbArg, check_controls};
+use super::{BackendArg, DbArg};
 
 #[derive(Args)]
 pub struct SweepArgs {
@@ -146,57 +146,32 @@ pub fn bench(a: BenchArgs) -> Result<()> {
 
 pub fn sweep(a: SweepArgs) -> Result<()> {
     use std::io::IsTerminal;
-    let sc = Scenario::load(&a.scenario)?;
-    let Some(spec) = &sc.sweep else {
-        bail!(
-            "{}: no [sweep] section (use `spinx run` for a plain scenario)",
-            a.scenario.display()
-        );
-    };
-    let mut cases = sc.runs.clone();
-    if let Some(path) = &a.effects {
-        let e = spinx::model::effects::Effects::load(path)?;
-        for c in &mut cases {
-            c.set_effects(&e)?;
-        }
-    }
-    let plan = spinx::explore::plan::plan(&a.scenario, spec, cases)?;
-    let db = a.db.load(sc.db.as_deref())?;
-    for case in &plan.cases {
-        check_controls(&db, &case.controls, a.strict, &case.name)?;
-    }
-    let out = a
-        .out
-        .clone()
-        .unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
-    let (chosen, line) = execution::select(BackendChoice::resolve_request(a.backend.backend)?)?;
     let progress = std::io::stderr().is_terminal();
-    if progress {
-        eprintln!("{line}");
-        eprintln!(
-            "sweep {}: {} runs in {} batches of {}{}",
-            sc.name,
-            plan.len(),
-            plan.batches(),
-            plan.batch,
-            a.shard
-                .map_or(String::new(), |s| format!(", shard {}/{}", s.k, s.n))
-        );
-    }
-    let job = spinx::explore::sweep::SweepJob {
-        plan: &plan,
-        db: &db,
-        backend: &chosen,
-        steps_per_dispatch: a.backend.steps_per_dispatch,
-        out: &out,
-        scenario_path: &a.scenario,
-        scenario_text: &sc.text,
+    let sweep = spinx::explore::sweep::prepare_sweep(&SweepRequest {
+        scenario: a.scenario.clone(),
+        db: a.db.db.clone(),
+        out: a.out.clone(),
         shard: a.shard,
         resume: a.resume,
+        strict: a.strict,
+        effects: a
+            .effects
+            .as_deref()
+            .map(spinx::model::effects::Effects::load)
+            .transpose()?,
+        backend: a.backend.backend,
+        steps_per_dispatch: a.backend.steps_per_dispatch,
         progress,
-    };
-    let summary = spinx::explore::sweep::run_sweep(&job, &mut |m| eprintln!("warning: {m}"))?;
-    print_summary(&summary, &out);
+    })?;
+    for w in &sweep.warnings {
+        eprintln!("warning: {w}");
+    }
+    if progress {
+        eprintln!("{}", sweep.backend_line);
+        eprintln!("{}", sweep.header);
+    }
+    let summary = sweep.run(&mut |m| eprintln!("warning: {m}"))?;
+    print_summary(&summary, &sweep.out);
     Ok(())
 }
 

@@ -2,11 +2,9 @@
 
 use std::path::PathBuf;
 
-use anyhow::{Result, bail};
+use anyhow::Result;
 use clap::Args;
 
-use spinx::explore::scenario::Scenario;
-use spinx::model::aero::AeroOptions;
 use spinx::model::blending::Method;
 
 use super::{DbArg, fmt_opt};
@@ -57,17 +55,6 @@ pub struct MeasuredRunArg {
 
 impl MeasuredRunArg {
     /// Loads the run and reduces it (thesis Appendix A).
-    fn load_reduced(
-        &self,
-    ) -> Result<(
-        spinx::identify::measure::Run,
-        Vec<spinx::identify::measure::Reduced>,
-    )> {
-        let run = spinx::identify::measure::Run::load(&self.run_dir)?;
-        let rows = spinx::identify::measure::reduce(&run, &self.options())?;
-        Ok((run, rows))
-    }
-
     fn options(&self) -> spinx::identify::measure::ReduceOptions {
         spinx::identify::measure::ReduceOptions {
             cutoff_hz: self.cutoff_hz,
@@ -126,31 +113,9 @@ pub struct DiscoverArgs {
 }
 
 pub fn synth(a: SynthArgs) -> Result<()> {
-    let sc = Scenario::load(&a.scenario)?;
-    if sc.runs.len() != 1 || sc.sweep.is_some() {
-        bail!(
-            "{}: synth takes a scenario with exactly one run (it has {}{})",
-            a.scenario.display(),
-            sc.runs.len(),
-            if sc.sweep.is_some() {
-                " and a sweep"
-            } else {
-                ""
-            }
-        );
-    }
-    let db = a.db.load(sc.db.as_deref())?;
-    for (flag, v) in [
-        ("--tunnel-lag-s", a.tunnel_lag_s),
-        ("--tunnel-max-accel-fps2", a.tunnel_max_accel_fps2),
-        ("--pitot-period-s", a.pitot_period_s),
-    ] {
-        if !(v > 0.0 && v.is_finite()) {
-            bail!("{flag} {v}: must be positive");
-        }
-    }
+    use spinx::identify::measure::SynthOptions;
     // The tunnel and the pitot's update period hold with or without noise.
-    let tunnel = spinx::identify::measure::SynthOptions {
+    let tunnel = SynthOptions {
         tunnel_lag_s: a.tunnel_lag_s,
         tunnel_max_accel_fps2: a.tunnel_max_accel_fps2,
         pitot_period_s: a.pitot_period_s,
@@ -160,19 +125,18 @@ pub fn synth(a: SynthArgs) -> Result<()> {
     let opts = if a.noise_free {
         tunnel
     } else {
-        spinx::identify::measure::SynthOptions {
+        SynthOptions {
             position_noise_ft: a.position_noise_ft,
             angle_noise_deg: a.angle_noise_deg,
             pitot_noise_fps: a.pitot_noise_fps,
             ..tunnel
         }
     };
-    let (info, m, _) = spinx::identify::measure::synthesize(&db, &sc.runs[0], &opts)?;
-    spinx::identify::measure::write_run(&a.out_dir, &info, &m)?;
+    let (info, samples) =
+        spinx::explore::runs::synth_scenario(&a.scenario, &a.out_dir, a.db.db.as_deref(), &opts)?;
     println!(
-        "wrote {} ({} samples at {} Hz) and {}",
+        "wrote {} ({samples} samples at {} Hz) and {}",
         a.out_dir.join("measured.csv").display(),
-        m.t.len(),
         info.sample_rate_hz,
         a.out_dir.join("run.toml").display()
     );
@@ -180,7 +144,8 @@ pub fn synth(a: SynthArgs) -> Result<()> {
 }
 
 pub fn reduce(a: ReduceArgs) -> Result<()> {
-    let (_, rows) = a.measured.load_reduced()?;
+    let (_, rows) =
+        spinx::identify::measure::load_reduced(&a.measured.run_dir, &a.measured.options())?;
     let out = a
         .out
         .unwrap_or_else(|| a.measured.run_dir.join("reduced.csv"));
@@ -190,33 +155,21 @@ pub fn reduce(a: ReduceArgs) -> Result<()> {
 }
 
 pub fn match_run(a: MatchArgs) -> Result<()> {
-    use spinx::identify::matching;
-    if !(a.plot_window_s >= 0.0 && a.plot_window_s.is_finite()) {
-        bail!("--plot-window-s {}: must be 0 or more", a.plot_window_s);
-    }
-    let (mut run, mut rows) = a.measured.load_reduced()?;
-    let effects = a
-        .effects
-        .as_deref()
-        .map(spinx::model::effects::Effects::load)
-        .transpose()?
-        .unwrap_or_default();
-    if let Some(again) = matching::reduced_with(&run, &effects, &a.measured.options())? {
-        (run, rows) = again;
-    }
-    if rows.len() < 2 {
-        bail!(
-            "{}: fewer than two reduced samples",
-            a.measured.run_dir.display()
-        );
-    }
-    let db = a.db.load(None)?;
-    let methods: Vec<Method> = match a.method {
-        Some(m) => vec![m],
-        None => Method::THESIS.to_vec(),
-    };
-    let ranked = matching::match_methods_with(&db, &run, &rows, &methods, &effects)?;
-    let out = a.out.unwrap_or_else(|| a.measured.run_dir.join("match"));
+    use spinx::identify::matching::{MatchRequest, match_run};
+    let found = match_run(&MatchRequest {
+        run_dir: a.measured.run_dir.clone(),
+        reduce: a.measured.options(),
+        db: a.db.db.clone(),
+        methods: a.method.into_iter().collect(),
+        out: a.out.clone(),
+        plot_window_s: a.plot_window_s,
+        effects: a
+            .effects
+            .as_deref()
+            .map(spinx::model::effects::Effects::load)
+            .transpose()?
+            .unwrap_or_default(),
+    })?;
     println!(
         "{:<8} {}  {:>9}",
         "method",
@@ -225,7 +178,7 @@ pub fn match_run(a: MatchArgs) -> Result<()> {
             .join(""),
         "mean"
     );
-    for m in &ranked {
+    for m in &found.ranked {
         println!(
             "{:<8} {}  {:>9.4}",
             m.method.label(),
@@ -233,91 +186,37 @@ pub fn match_run(a: MatchArgs) -> Result<()> {
             m.mean_rms
         );
     }
-    for m in &ranked {
-        let model = matching::model_with_effects_along(
-            &db,
-            &run,
-            AeroOptions {
-                method: m.method,
-                ..AeroOptions::default()
-            },
-            &effects,
-            &rows,
-        )?;
-        let png = out.join(format!("{}.png", m.method.name()));
-        let t0 = rows[0].t_s;
-        // At least two samples: a plot needs a time span.
-        let shown = rows
-            .iter()
-            .take_while(|r| a.plot_window_s == 0.0 || r.t_s < t0 + a.plot_window_s)
-            .count()
-            .max(2);
-        matching::plot_histories(
-            &png,
-            &format!(
-                "{}: measured and model ({}) coefficients, {:.1}-{:.1} s",
-                run.info.name,
-                m.method.label(),
-                t0,
-                rows[shown - 1].t_s
-            ),
-            &rows[..shown],
-            &model[..shown],
-            &format!("model, {}", m.method.label()),
-        )?;
-    }
-    let json = serde_json::to_string_pretty(&serde_json::json!({
-        "run": run.info.name,
-        "axes": spinx::model::coeffs::WIND,
-        "effects": effects,
-        "ranking": ranked,
-    }))?;
-    spinx::output::write_atomic(&out.join("match.json"), |w| w.write_all(json.as_bytes()))?;
     println!(
         "best: {}; wrote {}",
-        ranked[0].method.label(),
-        out.display()
+        found.ranked[0].method.label(),
+        found.out.display()
     );
     Ok(())
 }
 
 pub fn discover_run(a: DiscoverArgs) -> Result<()> {
-    let reduce = a.measured.options();
-    let mut dirs = vec![a.measured.run_dir.clone()];
-    dirs.extend(a.more.iter().cloned());
-    let outs = spinx::identify::discover::report_dirs(&dirs, a.out.as_deref())?;
-    let mut runs = Vec::new();
-    for dir in &dirs {
-        let arg = MeasuredRunArg {
-            run_dir: dir.clone(),
-            cutoff_hz: a.measured.cutoff_hz,
-        };
-        runs.push(arg.load_reduced()?);
+    use spinx::identify::discover::{DiscoverRequest, Found, discover_dirs, format_parameters};
+    let mut run_dirs = vec![a.measured.run_dir.clone()];
+    run_dirs.extend(a.more.iter().cloned());
+    let found = discover_dirs(&DiscoverRequest {
+        run_dirs,
+        reduce: a.measured.options(),
+        db: a.db.db.clone(),
+        method: a.method,
+        out: a.out.clone(),
+        criterion: spinx::identify::discover::Criterion::default(),
+    })?;
+    if let Some((best, mean_rms)) = found.baseline {
+        println!(
+            "baseline: {} (best of {} by coefficient matching, mean RMS {mean_rms:.4})",
+            best.label(),
+            Method::THESIS.len(),
+        );
     }
-    let db = a.db.load(None)?;
-    let method = match a.method {
-        Some(m) => m,
-        None => {
-            let pairs: Vec<_> = runs.iter().map(|(r, rows)| (r, &rows[..])).collect();
-            let methods = Method::THESIS;
-            let (best, mean_rms) = spinx::identify::matching::best_method(&db, &pairs, &methods)?;
-            println!(
-                "baseline: {} (best of {} by coefficient matching, mean RMS {mean_rms:.4})",
-                best.label(),
-                methods.len(),
-            );
-            best
-        }
-    };
-    let crit = spinx::identify::discover::Criterion::default();
-    let pairs: Vec<(
-        &spinx::identify::measure::Run,
-        &[spinx::identify::measure::Reduced],
-    )> = runs.iter().map(|(r, rows)| (r, &rows[..])).collect();
-    let found = spinx::identify::discover::discover_runs(&db, &pairs, method, &reduce, &crit)?;
-    let d = &found[0];
-    if runs.len() > 1 {
-        println!("{} runs, fitted together", runs.len());
+    let several = found.runs.len() > 1;
+    let d = &found.runs[0].discovery;
+    if several {
+        println!("{} runs, fitted together", found.runs.len());
     }
     println!(
         "missing effect: {}{}",
@@ -325,10 +224,7 @@ pub fn discover_run(a: DiscoverArgs) -> Result<()> {
         if d.parameters.is_empty() {
             String::new()
         } else {
-            format!(
-                " ({})",
-                spinx::identify::discover::format_parameters(&d.parameters)
-            )
+            format!(" ({})", format_parameters(&d.parameters))
         }
     );
     for c in d.ranking.iter().take(4) {
@@ -343,11 +239,10 @@ pub fn discover_run(a: DiscoverArgs) -> Result<()> {
                 .map_or(String::new(), |r| format!("  rejected: {r}"))
         );
     }
-    for ((((run, rows), d), dir), out) in runs.iter().zip(&found).zip(&dirs).zip(&outs) {
-        let report =
-            spinx::identify::discover::write_report(out, &db, run, rows, d, &reduce, &crit)?;
-        if runs.len() > 1 {
-            println!("{} ({}):", dir.display(), run.info.name);
+    for r in &found.runs {
+        let (d, report) = (&r.discovery, &r.report);
+        if several {
+            println!("{} ({}):", r.run_dir.display(), r.name);
         }
         if let Some(rms) = d.pitot_error_rms_fps() {
             println!(
@@ -355,7 +250,7 @@ pub fn discover_run(a: DiscoverArgs) -> Result<()> {
                 d.pitot_error_fps.len()
             );
         }
-        if d.effect != spinx::identify::discover::Found::None {
+        if d.effect != Found::None {
             // The gap, as `match` sees it, without and with the overlay written.
             let fmt = |v: &[f64; 6]| {
                 spinx::model::coeffs::WIND
@@ -379,10 +274,10 @@ pub fn discover_run(a: DiscoverArgs) -> Result<()> {
         };
         println!("spin measured:        {}", spin(&report.spin_measured));
         println!("spin, model:          {}", spin(&report.spin_before));
-        if d.effect != spinx::identify::discover::Found::None {
+        if d.effect != Found::None {
             println!("spin, model + effect: {}", spin(&report.spin_after));
         }
-        println!("wrote {}", out.display());
+        println!("wrote {}", r.out.display());
     }
     Ok(())
 }

@@ -13,7 +13,7 @@ use anyhow::Result;
 use clap::{Args, Parser, Subcommand};
 
 use spinx::explore::execution::BackendChoice;
-use spinx::model::aero::{AeroOptions, Controls};
+use spinx::model::aero::AeroOptions;
 use spinx::model::blending::Method;
 use spinx::model::database::{self, Database};
 
@@ -160,14 +160,6 @@ impl DbArg {
     pub fn load(&self, scenario_db: Option<&std::path::Path>) -> Result<Database> {
         Ok(database::load(self.db.as_deref().or(scenario_db))?)
     }
-}
-
-/// Warn about (or, with `strict`, refuse) controls outside the tables.
-pub fn check_controls(db: &Database, c: &Controls, strict: bool, what: &str) -> Result<()> {
-    for w in spinx::model::aero::check_controls(db, c, strict, what)? {
-        eprintln!("warning: {w}");
-    }
-    Ok(())
 }
 
 pub fn fmt_opt(v: Option<f64>, prec: usize) -> String {

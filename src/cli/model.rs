@@ -2,13 +2,14 @@
 
 use std::path::Path;
 
-use anyhow::{Result, bail};
+use anyhow::Result;
 use clap::Args;
 
-use spinx::model::aero::{AeroModel, AeroState, Controls};
+use spinx::model::aero::{Controls, StateDeg, coefficients_at};
 use spinx::model::airframe::{Cg, Preset};
+use spinx::model::coeffs::BODY;
 
-use super::{AeroArgs, DbArg, check_controls};
+use super::{AeroArgs, DbArg};
 
 #[derive(Args)]
 pub struct CoeffsArgs {
@@ -71,21 +72,6 @@ pub fn parse_cg(s: &str) -> Result<Cg, String> {
 }
 
 pub fn coeffs(a: CoeffsArgs) -> Result<()> {
-    for (name, v) in [
-        ("alpha", a.alpha),
-        ("beta", a.beta),
-        ("p", a.p),
-        ("q", a.q),
-        ("r", a.r),
-        ("v", a.v),
-    ] {
-        if !v.is_finite() {
-            bail!("--{name}: must be finite, got {v}");
-        }
-    }
-    if a.v <= 0.0 {
-        bail!("--v: airspeed must be positive, got {}", a.v);
-    }
     let db = a.db.load(None)?;
     let mut airframe = a.model.unwrap_or(Preset::Target).airframe();
     if let Some(cg) = a.cg {
@@ -97,29 +83,30 @@ pub fn coeffs(a: CoeffsArgs) -> Result<()> {
         aileron_right: a.aileron_right,
         elevator: a.elevator,
     };
-    check_controls(&db, &controls, a.strict, "controls")?;
-    let model = AeroModel::new_direct(&db, a.aero.options(), controls, &airframe)?;
-    let out = model.eval(&AeroState::from_angles(
-        a.alpha,
-        a.beta,
-        a.p.to_radians(),
-        a.q.to_radians(),
-        a.r.to_radians(),
-        a.v,
-    ));
-    let c = out.coeffs;
-    let json = serde_json::json!({
-        "CX": c[0], "CY": c[1], "CZ": c[2], "Cl": c[3], "Cm": c[4], "Cn": c[5],
-        "omega_ss_hat": out.omega_ss_hat,
-        "p_osc_hat": out.p_osc_hat,
-        "q_osc_hat": out.q_osc_hat,
-        "r_osc_hat": out.r_osc_hat,
-        "kalviste_case": out.kalviste_case,
-    });
-    if c.iter().any(|v| !v.is_finite()) {
-        bail!("the model gave a non-finite coefficient at this state");
+    let state = StateDeg {
+        alpha_deg: a.alpha,
+        beta_deg: a.beta,
+        p_deg_s: a.p,
+        q_deg_s: a.q,
+        r_deg_s: a.r,
+        v_fps: a.v,
+    };
+    let (out, warnings) =
+        coefficients_at(&db, a.aero.options(), controls, &airframe, &state, a.strict)?;
+    for w in warnings {
+        eprintln!("warning: {w}");
     }
-    println!("{json}");
+    let mut json: serde_json::Map<String, serde_json::Value> = BODY
+        .iter()
+        .zip(out.coeffs)
+        .map(|(k, v)| (k.to_string(), v.into()))
+        .collect();
+    json.insert("omega_ss_hat".into(), out.omega_ss_hat.into());
+    json.insert("p_osc_hat".into(), out.p_osc_hat.into());
+    json.insert("q_osc_hat".into(), out.q_osc_hat.into());
+    json.insert("r_osc_hat".into(), out.r_osc_hat.into());
+    json.insert("kalviste_case".into(), out.kalviste_case.into());
+    println!("{}", serde_json::Value::Object(json));
     Ok(())
 }
 

@@ -1,5 +1,6 @@
 //! `spinx run`: the runs of a list of scenarios, each simulated once on one backend, with the
-//! rule that time histories are recorded on the CPU path.
+//! rule that time histories are recorded on the CPU path; and `spinx synth`, a scenario's one
+//! run flown in the tunnel and measured.
 
 use std::path::{Path, PathBuf};
 
@@ -175,4 +176,33 @@ pub fn write_history(dir: &Path, spec: &RunSpec, result: &RunResult) -> Result<P
         csv.flush()
     })?;
     Ok(file)
+}
+
+/// `spinx synth`: the one run of `scenario` synthesized with `opts` and written to `out_dir`
+/// (`measured.csv`, `run.toml`); the database is `db`, else the scenario's, else the search of
+/// `database::locate`. Returns the run's description and its number of samples.
+pub fn synth_scenario(
+    scenario: &std::path::Path,
+    out_dir: &std::path::Path,
+    db: Option<&std::path::Path>,
+    opts: &crate::identify::measure::SynthOptions,
+) -> Result<(crate::identify::measure::RunInfo, usize)> {
+    let sc = Scenario::load(scenario)?;
+    if sc.runs.len() != 1 || sc.sweep.is_some() {
+        return Err(Error::Invalid(format!(
+            "{}: synth takes a scenario with exactly one run (it has {}{})",
+            scenario.display(),
+            sc.runs.len(),
+            if sc.sweep.is_some() {
+                " and a sweep"
+            } else {
+                ""
+            }
+        )));
+    }
+    let db = database::load(db.or(sc.db.as_deref()))?;
+    opts.validate()?;
+    let (info, m, _) = crate::identify::measure::synthesize(&db, &sc.runs[0], opts)?;
+    crate::identify::measure::write_run(out_dir, &info, &m)?;
+    Ok((info, m.t.len()))
 }

@@ -153,3 +153,119 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
     write_meta(out, &meta)?;
     Ok(summary)
 }
+
+/// A sweep as the command line (or a Python caller) asks for it.
+#[derive(Debug, Clone, Default)]
+pub struct SweepRequest {
+    /// The sweep scenario (TOML with a `[sweep]` section).
+    pub scenario: PathBuf,
+    /// `--db`: overrides the scenario's own `db`.
+    pub db: Option<PathBuf>,
+    /// Output directory (default `out/NAME`).
+    pub out: Option<PathBuf>,
+    /// Only this deterministic slice of the batches.
+    pub shard: Option<Shard>,
+    /// Continue an interrupted sweep in `out`, skipping finished batches.
+    pub resume: bool,
+    /// Refuse controls outside the tables instead of warning.
+    pub strict: bool,
+    /// An overlay for every run (it replaces the scenario's own effects).
+    pub effects: Option<crate::model::effects::Effects>,
+    /// The backend asked for (None: `$SPINX_BACKEND`, else auto).
+    pub backend: Option<crate::explore::execution::BackendChoice>,
+    /// RK4 steps per GPU dispatch.
+    pub steps_per_dispatch: u32,
+    /// Show a progress bar.
+    pub progress: bool,
+}
+
+/// A sweep ready to run: its plan, database and backend, and what the user should hear first.
+pub struct PreparedSweep {
+    req: SweepRequest,
+    plan: Plan,
+    db: Database,
+    backend: Backend,
+    scenario_text: String,
+    /// Where the results go.
+    pub out: PathBuf,
+    /// Which backend runs it and why, in one line.
+    pub backend_line: String,
+    /// `sweep NAME: N runs in B batches of K[, shard k/n]`.
+    pub header: String,
+    /// Controls outside the tables (extrapolated), one line each.
+    pub warnings: Vec<String>,
+}
+
+/// Loads the scenario, attaches the overlay, expands the plan, loads the database, checks the
+/// controls and chooses the backend.
+pub fn prepare_sweep(req: &SweepRequest) -> Result<PreparedSweep> {
+    use crate::explore::execution::{BackendChoice, select};
+    let sc = crate::explore::scenario::Scenario::load(&req.scenario)?;
+    let Some(spec) = &sc.sweep else {
+        return Err(Error::Invalid(format!(
+            "{}: no [sweep] section (use `spinx run` for a plain scenario)",
+            req.scenario.display()
+        )));
+    };
+    let mut cases = sc.runs.clone();
+    if let Some(e) = &req.effects {
+        for c in &mut cases {
+            c.set_effects(e)?;
+        }
+    }
+    let plan = crate::explore::plan::plan(&req.scenario, spec, cases)?;
+    let db = crate::model::database::load(req.db.as_deref().or(sc.db.as_deref()))?;
+    let mut warnings = Vec::new();
+    for case in &plan.cases {
+        warnings.extend(crate::model::aero::check_controls(
+            &db,
+            &case.controls,
+            req.strict,
+            &case.name,
+        )?);
+    }
+    let out = req
+        .out
+        .clone()
+        .unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
+    let (backend, backend_line) = select(BackendChoice::resolve_request(req.backend)?)?;
+    let header = format!(
+        "sweep {}: {} runs in {} batches of {}{}",
+        sc.name,
+        plan.len(),
+        plan.batches(),
+        plan.batch,
+        req.shard
+            .map_or(String::new(), |s| format!(", shard {}/{}", s.k, s.n))
+    );
+    Ok(PreparedSweep {
+        req: req.clone(),
+        plan,
+        db,
+        backend,
+        scenario_text: sc.text,
+        out,
+        backend_line,
+        header,
+        warnings,
+    })
+}
+
+impl PreparedSweep {
+    /// Runs it (see [`run_sweep`]); `notice` hears GPU fallbacks.
+    pub fn run(&self, notice: &mut dyn FnMut(&str)) -> Result<Summary> {
+        let job = SweepJob {
+            plan: &self.plan,
+            db: &self.db,
+            backend: &self.backend,
+            steps_per_dispatch: self.req.steps_per_dispatch,
+            out: &self.out,
+            scenario_path: &self.req.scenario,
+            scenario_text: &self.scenario_text,
+            shard: self.req.shard,
+            resume: self.req.resume,
+            progress: self.req.progress,
+        };
+        run_sweep(&job, notice)
+    }
+}

@@ -7,7 +7,7 @@ use plotters::prelude::*;
 use serde::Serialize;
 
 use crate::error::Result;
-use crate::identify::measure::{Reduced, Run, lift_drag};
+use crate::identify::measure::{ReduceOptions, Reduced, Run, lift_drag};
 use crate::model::aero::{AeroModel, AeroOptions};
 use crate::model::blending::Method;
 use crate::model::database::Database;
@@ -243,4 +243,110 @@ pub fn plot_histories(
         })
         .collect();
     crate::plot::time_panels(path, title, &panels, (1200, 1300))
+}
+
+/// `spinx match` on one run directory.
+#[derive(Debug, Clone)]
+pub struct MatchRequest {
+    pub run_dir: std::path::PathBuf,
+    pub reduce: ReduceOptions,
+    /// The database (`--db`, else the search of `database::locate`).
+    pub db: Option<std::path::PathBuf>,
+    /// Only these methods (default: `Method::THESIS`).
+    pub methods: Vec<Method>,
+    /// Where `match.json` and the plots go (default `RUN_DIR/match`).
+    pub out: Option<std::path::PathBuf>,
+    /// Seconds of history the plots show from the start (0: all of it).
+    pub plot_window_s: f64,
+    /// An overlay for the model; its Ixz, if any, replaces the run's in the reduction.
+    pub effects: Effects,
+}
+
+/// What `spinx match` found and wrote.
+#[derive(Debug, Clone)]
+pub struct MatchOutcome {
+    /// The methods, best (lowest mean RMS) first.
+    pub ranked: Vec<MethodMatch>,
+    pub out: std::path::PathBuf,
+}
+
+/// Reduces the run (again with the overlay's Ixz, if it sets one), matches every method,
+/// and writes `match.json` and one time-history PNG per method into the output directory.
+pub fn match_run(req: &MatchRequest) -> Result<MatchOutcome> {
+    use crate::error::Error;
+    if !(req.plot_window_s >= 0.0 && req.plot_window_s.is_finite()) {
+        return Err(Error::Invalid(format!(
+            "--plot-window-s {}: must be 0 or more",
+            req.plot_window_s
+        )));
+    }
+    let (mut run, mut rows) = crate::identify::measure::load_reduced(&req.run_dir, &req.reduce)?;
+    if let Some(again) = reduced_with(&run, &req.effects, &req.reduce)? {
+        (run, rows) = again;
+    }
+    if rows.len() < 2 {
+        return Err(Error::Invalid(format!(
+            "{}: fewer than two reduced samples",
+            req.run_dir.display()
+        )));
+    }
+    let db = crate::model::database::load(req.db.as_deref())?;
+    let methods = if req.methods.is_empty() {
+        Method::THESIS.to_vec()
+    } else {
+        req.methods.clone()
+    };
+    let ranked = match_methods_with(&db, &run, &rows, &methods, &req.effects)?;
+    let out = req.out.clone().unwrap_or_else(|| req.run_dir.join("match"));
+    for m in &ranked {
+        let model = model_with_effects_along(
+            &db,
+            &run,
+            AeroOptions {
+                method: m.method,
+                ..AeroOptions::default()
+            },
+            &req.effects,
+            &rows,
+        )?;
+        let png = out.join(format!("{}.png", m.method.name()));
+        let t0 = rows[0].t_s;
+        // At least two samples: a plot needs a time span.
+        let shown = rows
+            .iter()
+            .take_while(|r| req.plot_window_s == 0.0 || r.t_s < t0 + req.plot_window_s)
+            .count()
+            .max(2);
+        plot_histories(
+            &png,
+            &format!(
+                "{}: measured and model ({}) coefficients, {:.1}-{:.1} s",
+                run.info.name,
+                m.method.label(),
+                t0,
+                rows[shown - 1].t_s
+            ),
+            &rows[..shown],
+            &model[..shown],
+            &format!("model, {}", m.method.label()),
+        )?;
+    }
+    #[derive(Serialize)]
+    struct MatchJson<'a> {
+        run: &'a str,
+        axes: [&'static str; 6],
+        effects: &'a Effects,
+        ranking: &'a [MethodMatch],
+    }
+    // Through a JSON value, so the keys come out sorted.
+    let json = serde_json::to_value(MatchJson {
+        run: &run.info.name,
+        axes: AXES,
+        effects: &req.effects,
+        ranking: &ranked,
+    })
+    .and_then(|v| serde_json::to_string_pretty(&v))
+    .map_err(|e| Error::Invalid(e.to_string()))?;
+    crate::output::write_atomic(&out.join("match.json"), |w| w.write_all(json.as_bytes()))?;
+    Ok(MatchOutcome { ranked, out })
 }

@@ -32,5 +32,8 @@ pub mod select;
 
 pub use catalog::{Effect, Found};
 pub use regress::effective_count;
-pub use report::{Report, format_parameters, measured_spin, report_dirs, resimulate, write_report};
+pub use report::{
+    DiscoverOutcome, DiscoverRequest, Report, RunReport, discover_dirs, format_parameters,
+    measured_spin, report_dirs, resimulate, write_report,
+};
 pub use select::{Candidate, Criterion, Discovery, discover, discover_runs};

@@ -505,3 +505,81 @@ pub fn write_report(
         spin_after: spin_after.characteristics,
     })
 }
+
+/// `spinx discover` on one or more run directories.
+#[derive(Debug, Clone)]
+pub struct DiscoverRequest {
+    /// The runs; with several, one effect with the same parameters must explain them all.
+    pub run_dirs: Vec<std::path::PathBuf>,
+    pub reduce: ReduceOptions,
+    /// The database (`--db`, else the search of `database::locate`).
+    pub db: Option<std::path::PathBuf>,
+    /// The baseline (default: the method `match` ranks best over all the runs).
+    pub method: Option<Method>,
+    /// Where the reports go (see [`report_dirs`]).
+    pub out: Option<std::path::PathBuf>,
+    pub criterion: Criterion,
+}
+
+/// One run's discovery and the report written for it.
+#[derive(Debug, Clone)]
+pub struct RunReport {
+    pub run_dir: std::path::PathBuf,
+    /// The run's name (from its `run.toml`).
+    pub name: String,
+    pub out: std::path::PathBuf,
+    pub discovery: Discovery,
+    pub report: Report,
+}
+
+/// What `spinx discover` found and wrote.
+#[derive(Debug, Clone)]
+pub struct DiscoverOutcome {
+    /// The baseline chosen by matching and its mean RMS over the runs (None when the request
+    /// named the method), of `Method::THESIS`.
+    pub baseline: Option<(Method, f64)>,
+    /// One per run, in order: the same effect, parameters and ranking.
+    pub runs: Vec<RunReport>,
+}
+
+/// Loads and reduces every run, chooses the baseline, discovers the effect on all the runs
+/// together and writes each run's report.
+pub fn discover_dirs(req: &DiscoverRequest) -> Result<DiscoverOutcome> {
+    let outs = report_dirs(&req.run_dirs, req.out.as_deref())?;
+    let runs = req
+        .run_dirs
+        .iter()
+        .map(|d| crate::identify::measure::load_reduced(d, &req.reduce))
+        .collect::<Result<Vec<_>>>()?;
+    let db = crate::model::database::load(req.db.as_deref())?;
+    let pairs: Vec<(&Run, &[Reduced])> = runs.iter().map(|(r, rows)| (r, &rows[..])).collect();
+    let baseline = match req.method {
+        Some(_) => None,
+        None => Some(crate::identify::matching::best_method(
+            &db,
+            &pairs,
+            &Method::THESIS,
+        )?),
+    };
+    let method = req
+        .method
+        .or(baseline.map(|b| b.0))
+        .expect("one or the other");
+    let crit = &req.criterion;
+    let found = super::select::discover_runs(&db, &pairs, method, &req.reduce, crit)?;
+    let mut out = Vec::with_capacity(runs.len());
+    for ((((run, rows), d), dir), o) in runs.iter().zip(found).zip(&req.run_dirs).zip(outs) {
+        let report = write_report(&o, &db, run, rows, &d, &req.reduce, crit)?;
+        out.push(RunReport {
+            run_dir: dir.clone(),
+            name: run.info.name.clone(),
+            out: o,
+            discovery: d,
+            report,
+        });
+    }
+    Ok(DiscoverOutcome {
+        baseline,
+        runs: out,
+    })
+}

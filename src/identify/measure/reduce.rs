@@ -250,6 +250,13 @@ pub fn reduce(run: &Run, opts: &ReduceOptions) -> Result<Vec<Reduced>> {
     Ok(out)
 }
 
+/// Loads the run directory `dir` and reduces it.
+pub fn load_reduced(dir: &Path, opts: &ReduceOptions) -> Result<(Run, Vec<Reduced>)> {
+    let run = Run::load(dir)?;
+    let rows = reduce(&run, opts)?;
+    Ok((run, rows))
+}
+
 /// Writes the reduced samples as CSV, atomically.
 pub fn write_reduced(path: &Path, rows: &[Reduced]) -> Result<()> {
     write_atomic(path, |w| {

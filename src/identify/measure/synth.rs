@@ -52,6 +52,31 @@ impl SynthOptions {
             ..SynthOptions::default()
         }
     }
+
+    /// Checks the options are usable: periods, lag and acceleration positive, noise levels
+    /// zero or more; the message names the command-line flag.
+    pub fn validate(&self) -> Result<()> {
+        for (flag, v) in [
+            ("--tunnel-lag-s", self.tunnel_lag_s),
+            ("--tunnel-max-accel-fps2", self.tunnel_max_accel_fps2),
+            ("--pitot-period-s", self.pitot_period_s),
+            ("operator period", self.operator_period_s),
+        ] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(Error::Invalid(format!("{flag} {v}: must be positive")));
+            }
+        }
+        for (flag, v) in [
+            ("--position-noise-ft", self.position_noise_ft),
+            ("--angle-noise-deg", self.angle_noise_deg),
+            ("--pitot-noise-fps", self.pitot_noise_fps),
+        ] {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(Error::Invalid(format!("{flag} {v}: must be 0 or more")));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Deterministic Gaussian noise.
