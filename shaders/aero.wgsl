@@ -1,4 +1,4 @@
-// The aerodynamic buildup: the twin of src/aero.rs (AeroModel::eval) in f32. On the GPU the
+// The aerodynamic buildup: the twin of src/model/aero.rs (AeroModel::eval) in f32. On the GPU the
 // static and control terms are summed directly (each trajectory has its own controls), which
 // the CPU folds into one table; the two are equal (tested on the CPU, and here via verify).
 

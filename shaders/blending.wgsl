@@ -1,4 +1,4 @@
-// Blending: the twin of src/blending.rs. Splits body rates (rad/s) into the steady part along
+// Blending: the twin of src/model/blending.rs. Splits body rates (rad/s) into the steady part along
 // the velocity direction d = (ca cb, sb, sa cb) and the oscillatory rest.
 
 struct Split {

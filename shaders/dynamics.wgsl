@@ -1,4 +1,4 @@
-// Rigid-body equations and RK4: the twin of src/dynamics.rs (derivative, rk4_step) in f32.
+// Rigid-body equations and RK4: the twin of src/sim/dynamics.rs (derivative, rk4_step) in f32.
 
 struct St {
     pos: vec3<f32>,

@@ -1,4 +1,4 @@
-// Window statistics: the twin of src/spin.rs (SpinAccumulator::push) in f32. Running means and
+// Window statistics: the twin of src/sim/spin.rs (SpinAccumulator::push) in f32. Running means and
 // variances (Welford), spin heading by the trapezoid rule, durations of complete turns.
 
 struct Acc {

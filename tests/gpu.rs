@@ -327,3 +327,65 @@ fn a_database_the_kernel_cannot_take_falls_back_to_the_cpu() {
         "all runs redone on the CPU"
     );
 }
+
+#[test]
+fn each_catalog_effect_runs_the_same_on_the_gpu() {
+    // The discovery catalog's overlays one at a time (a new entry is covered by itself): the
+    // GPU twin against the CPU after 1 s, and the effect must move the state well beyond
+    // their difference.
+    use spinx::identify::discover::Effect;
+    let Some((ctx, tables)) = gpu() else { return };
+    let db = common::gtm().unwrap();
+    let mut base = spec(Method::Hykal, -30.0, 15.0, 1.0);
+    base.controls.elevator = -10.0;
+    let specs: Vec<RunSpec> = Effect::ALL
+        .iter()
+        .map(|e| {
+            let p: Vec<(String, f64)> = e
+                .parameters()
+                .into_iter()
+                .map(|n| {
+                    let v = match (e, n.as_str()) {
+                        (_, "factor") => 1.5,
+                        (Effect::Ixz, _) => 0.003,
+                        (Effect::StaticAsymmetry, _) => 0.01,
+                        _ => 0.5,
+                    };
+                    (n, v)
+                })
+                .collect();
+            let mut s = base.clone();
+            s.name = e.name().into();
+            s.set_effects(&e.overlay(&p, s.airframe.mass.ixz, 0.42))
+                .unwrap();
+            s
+        })
+        .collect();
+    let g = ctx.simulate(tables, &specs, 150).unwrap();
+    let plain = simulate(&base.aero_model(db).unwrap(), &base, 0)
+        .final_state
+        .to_array();
+    let rel = |x: &[f64], y: &[f64]| {
+        x.iter()
+            .zip(y)
+            .map(|(x, y)| (x - y).abs() / x.abs().max(1.0))
+            .fold(0.0, f64::max)
+    };
+    for (s, gr) in specs.iter().zip(&g) {
+        let c = simulate(&s.aero_model(db).unwrap(), s, 0)
+            .final_state
+            .to_array();
+        let err = rel(&c, &gr.final_state.to_array());
+        let moved = rel(&c, &plain);
+        eprintln!(
+            "{}: GPU vs CPU after 1 s {err:.2e}; the effect moved it {moved:.2e}",
+            s.name
+        );
+        assert!(err < 1e-3, "{}: GPU and CPU disagree by {err:.2e}", s.name);
+        assert!(
+            moved > 10.0 * err,
+            "{}: the effect must matter here",
+            s.name
+        );
+    }
+}

@@ -660,4 +660,32 @@ mod tests {
         let arm = format!("{} ft", crate::model::effects::Tether::DEFAULT_ARM_FT);
         assert!(help.contains(&arm), "`{help}` should state {arm}");
     }
+
+    #[test]
+    fn the_method_axis_lists_method_all() {
+        let (_, help) = AXIS_KEYS.iter().find(|(k, _)| *k == "aero.method").unwrap();
+        let all = crate::model::blending::Method::ALL
+            .map(|m| m.name())
+            .join(" | ");
+        assert_eq!(*help, all);
+    }
+
+    #[test]
+    fn every_listed_axis_applies() {
+        let sc = crate::explore::scenario::Scenario::load(std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/scenarios/b29r11.toml"
+        )))
+        .unwrap();
+        for (key, help) in AXIS_KEYS {
+            let mut s = sc.runs[0].clone();
+            let v = match (*key, *help) {
+                (_, "bool") => AxisValue::Bool(true),
+                ("aero.method", _) => AxisValue::Text("dir".into()),
+                ("initial.type", _) => AxisValue::Text("launch".into()),
+                _ => AxisValue::Num(0.001),
+            };
+            apply(&mut s, key, &v).unwrap_or_else(|e| panic!("{key}: {e}"));
+        }
+    }
 }

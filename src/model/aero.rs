@@ -511,7 +511,7 @@ impl AeroModel {
             r_osc_hat: osc[2],
             kalviste_case: match self.options.method {
                 Method::Hykal | Method::Kal2d | Method::Exrr => split.kalviste_case,
-                _ => None,
+                Method::Dir | Method::Foo | Method::Rbo => None,
             },
         }
     }
