@@ -7,7 +7,7 @@ mod common;
 
 use std::collections::BTreeSet;
 
-use spinx::explore::plan::{AXIS_KEYS, AxisValue, apply};
+use spinx::explore::axes::{AXIS_KEYS, AxisValue, apply};
 use spinx::gpu::pack::pack_params;
 use spinx::identify::discover::Effect;
 use spinx::identify::discover::regress::Sample;

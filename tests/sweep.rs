@@ -4,8 +4,9 @@ mod common;
 
 use std::path::Path;
 
+use spinx::explore::axes::AxisValue;
 use spinx::explore::execution::Backend;
-use spinx::explore::plan::{self, AxisValue, Plan};
+use spinx::explore::plan::{self, Plan};
 use spinx::explore::results::Shard;
 use spinx::explore::scenario::Scenario;
 use spinx::explore::sweep::{self, SweepJob};
@@ -267,7 +268,7 @@ fn shards_merge_to_the_whole_and_resume_finishes_the_same_file() {
 fn effect_axes_set_the_overlay() {
     let sc = Scenario::load(&common::b29r11_scenario()).unwrap();
     let mut s = sc.runs[0].clone();
-    use plan::apply;
+    use spinx::explore::axes::apply;
     apply(&mut s, "effects.tether_lb", &AxisValue::Num(0.3)).unwrap();
     apply(&mut s, "effects.asymmetry_cn0", &AxisValue::Num(-0.004)).unwrap();
     apply(

@@ -5,9 +5,10 @@ use std::path::Path;
 use anyhow::Result;
 use clap::Args;
 
-use spinx::model::aero::{Controls, StateDeg, coefficients_at};
+use spinx::model::aero::Controls;
 use spinx::model::airframe::{Cg, Preset};
 use spinx::model::coeffs::BODY;
+use spinx::model::point::{StateDeg, coefficients_at};
 
 use super::{AeroArgs, DbArg};
 

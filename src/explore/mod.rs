@@ -7,8 +7,10 @@
 //! execution) -> results (CSV rows, batch files, shards, summary) -> reproduce (results/)
 //! ```
 //!
-//! `bench` measures the backends; `runs` is what `spinx run` does with a list of scenarios.
+//! `axes` lists what a sweep axis may set; `bench` measures the backends; `runs` is what
+//! `spinx run` and `spinx synth` do with scenario files.
 
+pub mod axes;
 pub mod bench;
 pub mod execution;
 pub mod plan;

@@ -129,7 +129,7 @@ pub fn row(run: &SweepRun, result: &RunResult) -> Vec<String> {
         num(s.duration_s),
     ];
     r.extend(run.values.iter().map(|v| match v {
-        crate::explore::plan::AxisValue::Num(x) => num(*x),
+        crate::explore::axes::AxisValue::Num(x) => num(*x),
         other => other.to_string(),
     }));
     r.extend(c.values().map(opt));

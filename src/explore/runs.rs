@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use crate::error::{Error, Result};
 use crate::explore::execution::{self, Backend, BackendChoice};
 use crate::explore::scenario::Scenario;
-use crate::model::aero::check_controls;
+use crate::model::controls::check_controls;
 use crate::model::database::{self, Database};
 use crate::model::effects::Effects;
 use crate::sim::run::{RunResult, RunSpec, simulate_ensemble};

@@ -20,23 +20,18 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::model::airframe::Airframe;
 use crate::model::blending::{self, Flow, Method, Split};
-use crate::model::database::{Database, Mirror, TermTable};
-use crate::model::effects::{ControlScales, Effects, StaticAsymmetry};
+use crate::model::database::{Database, TermTable};
+use crate::model::effects::{Effects, StaticAsymmetry};
+use crate::model::fold::{DirectTerms, StaticControlSum, fold_static_controls};
 use crate::model::table::{Axis, AxisUnion, Bounds, Cell, GridTable};
 
 /// Airspeeds below this (ft/s) are held at it when nondimensionalizing rates, so a body at
 /// rest gives finite (zero) nondimensional rates instead of a division by zero.
 pub const MIN_AIRSPEED_FPS: f64 = 1.0;
 
-/// Control deflections, degrees: rudder +TEL (trailing edge left), ailerons and elevator +TED.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct Controls {
-    pub rudder: f64,
-    pub aileron_left: f64,
-    pub aileron_right: f64,
-    pub elevator: f64,
-}
+// The controls have their own module (folding needs them too); named here as well, since a
+// configuration is controls plus options.
+pub use crate::model::controls::Controls;
 
 /// Modelling options. Defaults: HY-KAL, traditional lookup, rotary data as measured,
 /// linear extrapolation, forced-oscillation tables as given.
@@ -158,110 +153,6 @@ enum StaticControl {
     Folded(GridTable),
     /// The five lookups, as written in the buildup (when the grids do not allow folding).
     Direct(Box<DirectTerms>),
-}
-
-/// The static and control tables of a database, owned (the unfolded model keeps them).
-#[derive(Debug, Clone)]
-struct DirectTerms {
-    static_: TermTable,
-    elevator: TermTable,
-    aileron_right: TermTable,
-    rudder: TermTable,
-    aileron_left: Mirror,
-    rudder_positive: Mirror,
-    controls: Controls,
-    scales: ControlScales,
-}
-
-impl DirectTerms {
-    fn view(&self) -> StaticControlSum<'_> {
-        StaticControlSum {
-            static_: &self.static_,
-            elevator: &self.elevator,
-            aileron_right: &self.aileron_right,
-            rudder: &self.rudder,
-            aileron_left: &self.aileron_left,
-            rudder_positive: &self.rudder_positive,
-            controls: self.controls,
-            scales: self.scales,
-        }
-    }
-}
-
-/// The static and control terms of the buildup, summed directly from the tables.
-struct StaticControlSum<'a> {
-    static_: &'a TermTable,
-    elevator: &'a TermTable,
-    aileron_right: &'a TermTable,
-    rudder: &'a TermTable,
-    aileron_left: &'a Mirror,
-    rudder_positive: &'a Mirror,
-    controls: Controls,
-    /// Effectiveness factors on the control increments (1 without effects).
-    scales: ControlScales,
-}
-
-impl<'a> StaticControlSum<'a> {
-    fn of(db: &'a Database, controls: Controls, scales: ControlScales) -> Self {
-        StaticControlSum {
-            static_: &db.static_,
-            elevator: &db.elevator,
-            aileron_right: &db.aileron_right,
-            rudder: &db.rudder,
-            aileron_left: &db.aileron_left,
-            rudder_positive: &db.rudder_positive,
-            controls,
-            scales,
-        }
-    }
-
-    /// C_static + dC_de + dC_aR + dC_aL (mirrored) + dC_dr (mirrored when positive) at
-    /// (alpha, beta), added into `acc`.
-    fn eval(&self, alpha: f64, beta: f64, bounds: Bounds, acc: &mut [f64; 6]) {
-        let c = &self.controls;
-        let k = &self.scales;
-        self.static_.add_into(&[alpha, beta], bounds, 1.0, acc);
-        self.elevator
-            .add_into(&[alpha, beta, c.elevator], bounds, k.elevator, acc);
-        self.aileron_right
-            .add_into(&[alpha, beta, c.aileron_right], bounds, k.aileron, acc);
-        add_mirrored(
-            self.aileron_right,
-            self.aileron_left,
-            [alpha, beta, c.aileron_left],
-            bounds,
-            k.aileron,
-            acc,
-        );
-        if c.rudder <= 0.0 {
-            self.rudder
-                .add_into(&[alpha, beta, c.rudder], bounds, k.rudder, acc);
-        } else {
-            add_mirrored(
-                self.rudder,
-                self.rudder_positive,
-                [alpha, beta, c.rudder],
-                bounds,
-                k.rudder,
-                acc,
-            );
-        }
-    }
-}
-
-/// Adds `scale` S . T(mirrored inputs) into `acc`.
-fn add_mirrored(
-    t: &TermTable,
-    m: &Mirror,
-    x: [f64; 3],
-    bounds: Bounds,
-    scale: f64,
-    acc: &mut [f64; 6],
-) {
-    let v = t.eval6(&m.map_inputs(x), bounds);
-    for k in 0..6 {
-        acc[k] += scale * m.signs[k] * v[k];
-    }
 }
 
 /// The aerodynamic model of one configuration: database, options, controls and airframe.
@@ -548,81 +439,6 @@ fn interp6<const N: usize>(t: &GridTable, cells: &[Cell; N], scale: f64, acc: &m
     }
 }
 
-/// Folds the static and control terms into one (alpha, beta) table, or `None` when the tables
-/// do not share the static grid with a symmetric beta axis (then folding would not be exact).
-/// Node by node: each control table is interpolated along its deflection axis at the fixed
-/// deflection (the mirrored ones at the mirrored node, -beta_j = beta_(n-1-j)) and added to
-/// the static node. This equals the direct sum evaluated at the nodes, which is what
-/// `tests/model.rs` checks, at a small fraction of its cost.
-fn fold_static_controls(d: &StaticControlSum, bounds: Bounds) -> Option<GridTable> {
-    let grid = &d.static_.table.axes;
-    let same_grid = |t: &TermTable| {
-        t.table.ndim() == 3 && t.table.axes[0] == grid[0] && t.table.axes[1] == grid[1]
-    };
-    let beta = &grid[1].breakpoints;
-    let symmetric = beta.iter().zip(beta.iter().rev()).all(|(a, b)| *a == -*b);
-    let mirrors_ok = [d.aileron_left, d.rudder_positive]
-        .iter()
-        .all(|m| m.negate.contains(&1) && m.negate.iter().all(|&a| a == 1 || a == 2));
-    if !(same_grid(d.elevator)
-        && same_grid(d.aileron_right)
-        && same_grid(d.rudder)
-        && symmetric
-        && mirrors_ok)
-    {
-        return None;
-    }
-    let (na, nb) = (grid[0].len(), grid[1].len());
-    let mut values = d.static_.wide.values.clone();
-    // Adds T(alpha_i, beta_j, x) (mirrored: S T(alpha_i, -beta_j, +-x)) at every node.
-    let mut add = |t: &TermTable, x: f64, mirror: Option<&Mirror>, scale: f64| {
-        let w = &t.wide;
-        let x = match mirror {
-            Some(m) if m.negate.contains(&2) => -x,
-            _ => x,
-        };
-        let c = w.axes[2].locate(x, bounds);
-        let s = w.strides();
-        let signs = mirror.map_or([1.0; 6], |m| m.signs).map(|sg| sg * scale);
-        for i in 0..na {
-            for j in 0..nb {
-                let jj = if mirror.is_some() { nb - 1 - j } else { j };
-                let lo = (i * s[0] + jj * s[1] + c.index * s[2]) * 6;
-                let hi = lo + s[2] * 6;
-                for k in 0..6 {
-                    let (a, b) = (w.values[lo + k], w.values[hi + k]);
-                    values[(i * nb + j) * 6 + k] += signs[k] * ((1.0 - c.frac) * a + c.frac * b);
-                }
-            }
-        }
-    };
-    let (c, k) = (&d.controls, &d.scales);
-    add(d.elevator, c.elevator, None, k.elevator);
-    add(d.aileron_right, c.aileron_right, None, k.aileron);
-    add(
-        d.aileron_right,
-        c.aileron_left,
-        Some(d.aileron_left),
-        k.aileron,
-    );
-    if c.rudder <= 0.0 {
-        add(d.rudder, c.rudder, None, k.rudder);
-    } else {
-        add(d.rudder, c.rudder, Some(d.rudder_positive), k.rudder);
-    }
-    GridTable::new(
-        "static+controls",
-        d.static_.table.source.clone(),
-        grid.clone(),
-        crate::model::coeffs::BODY
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
-        values,
-    )
-    .ok()
-}
-
 /// Subtracts the zero-rate value at each alpha: T(a, x) - T(a, 0).
 pub(crate) fn force_through_zero(t: &mut GridTable) {
     let orig = t.clone();
@@ -652,120 +468,4 @@ pub(crate) fn symmetrize_rotary(t: &mut TermTable, signs: &[f64; 6]) {
             *v = 0.5 * (*v + signs[slots[k]] * mirror[k]);
         }
     });
-}
-
-/// A state as a person gives it: angles in degrees, body rates in deg/s, airspeed in ft/s.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct StateDeg {
-    /// Angle of attack, deg.
-    pub alpha_deg: f64,
-    /// Sideslip, deg.
-    pub beta_deg: f64,
-    /// Body roll, pitch and yaw rates, deg/s.
-    pub p_deg_s: f64,
-    pub q_deg_s: f64,
-    pub r_deg_s: f64,
-    /// Airspeed, ft/s (positive).
-    pub v_fps: f64,
-}
-
-/// `spinx coeffs`: the model at one state, the static and control terms summed directly (the
-/// reference the folded table is tested against). Refuses a non-finite state, a speed that is
-/// not positive and a non-finite answer; controls outside the tables are refused under
-/// `strict`, else returned as warnings.
-pub fn coefficients_at(
-    db: &Database,
-    options: AeroOptions,
-    controls: Controls,
-    airframe: &Airframe,
-    state: &StateDeg,
-    strict: bool,
-) -> Result<(AeroOutput, Vec<String>)> {
-    let s = state;
-    for (name, v) in [
-        ("alpha", s.alpha_deg),
-        ("beta", s.beta_deg),
-        ("p", s.p_deg_s),
-        ("q", s.q_deg_s),
-        ("r", s.r_deg_s),
-        ("v", s.v_fps),
-    ] {
-        if !v.is_finite() {
-            return Err(Error::Invalid(format!("--{name}: must be finite, got {v}")));
-        }
-    }
-    if s.v_fps <= 0.0 {
-        return Err(Error::Invalid(format!(
-            "--v: airspeed must be positive, got {}",
-            s.v_fps
-        )));
-    }
-    let warnings = check_controls(db, &controls, strict, "controls")?;
-    let model = AeroModel::new_direct(db, options, controls, airframe)?;
-    let out = model.eval(&AeroState::from_angles(
-        s.alpha_deg,
-        s.beta_deg,
-        s.p_deg_s.to_radians(),
-        s.q_deg_s.to_radians(),
-        s.r_deg_s.to_radians(),
-        s.v_fps,
-    ));
-    if out.coeffs.iter().any(|v| !v.is_finite()) {
-        return Err(Error::Invalid(
-            "the model gave a non-finite coefficient at this state".into(),
-        ));
-    }
-    Ok((out, warnings))
-}
-
-/// Controls outside the tables for the run (or state) named `what`: under `strict` an error,
-/// else one warning each (the table is then extrapolated), for the caller to show.
-pub fn check_controls(
-    db: &Database,
-    c: &Controls,
-    strict: bool,
-    what: &str,
-) -> Result<Vec<String>> {
-    let msgs = controls_outside_tables(db, c);
-    if strict && !msgs.is_empty() {
-        return Err(Error::Invalid(format!(
-            "{what}: {} (refused under --strict)",
-            msgs.join("; ")
-        )));
-    }
-    Ok(msgs
-        .into_iter()
-        .map(|m| format!("{what}: {m}; the table is extrapolated"))
-        .collect())
-}
-
-/// Control deflections outside the range the tables cover (mirrors included), as messages.
-pub fn controls_outside_tables(db: &Database, c: &Controls) -> Vec<String> {
-    let range = |t: &TermTable| {
-        let a = t
-            .table
-            .axes
-            .last()
-            .expect("control tables have a deflection axis");
-        (a.min(), a.max())
-    };
-    let (e0, e1) = range(&db.elevator);
-    let (a0, a1) = range(&db.aileron_right);
-    let (r0, r1) = range(&db.rudder);
-    // The rudder mirror covers -r where the table covers r.
-    let (r0, r1) = (r0.min(-r1), r1.max(-r0));
-    let mut out = Vec::new();
-    for (name, v, lo, hi) in [
-        ("elevator", c.elevator, e0, e1),
-        ("aileron_left", c.aileron_left, a0, a1),
-        ("aileron_right", c.aileron_right, a0, a1),
-        ("rudder", c.rudder, r0, r1),
-    ] {
-        if v < lo || v > hi {
-            out.push(format!(
-                "control `{name}` = {v} deg is outside the table range [{lo}, {hi}] deg"
-            ));
-        }
-    }
-    out
 }

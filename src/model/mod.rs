@@ -6,14 +6,19 @@
 //! split between rotary and forced-oscillation data) -> aero (the coefficients at one state)
 //! ```
 //!
-//! `airframe` holds the mass properties and geometry the coefficients are scaled with,
-//! `effects` the overlay of effects missing from the tables, `import` NASA's MAT file.
+//! `controls` holds the deflections and their range check, `fold` turns the static and
+//! control tables into one table per configuration, `point` evaluates the model at one state
+//! as a person gives it, `airframe` holds the mass properties and geometry, `effects` the
+//! overlay of effects missing from the tables, `import` NASA's MAT file.
 
 pub mod aero;
 pub mod airframe;
 pub mod blending;
 pub mod coeffs;
+pub mod controls;
 pub mod database;
 pub mod effects;
+pub mod fold;
 pub mod import;
+pub mod point;
 pub mod table;

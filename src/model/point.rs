@@ -1,0 +1,72 @@
+//! The model at one state, as a person asks for it (`spinx coeffs`, and the checks every
+//! command makes of the controls against the tables' range).
+
+use crate::error::{Error, Result};
+use crate::model::aero::{AeroModel, AeroOptions, AeroOutput, AeroState};
+use crate::model::airframe::Airframe;
+use crate::model::controls::{Controls, check_controls};
+use crate::model::database::Database;
+
+/// A state as a person gives it: angles in degrees, body rates in deg/s, airspeed in ft/s.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StateDeg {
+    /// Angle of attack, deg.
+    pub alpha_deg: f64,
+    /// Sideslip, deg.
+    pub beta_deg: f64,
+    /// Body roll, pitch and yaw rates, deg/s.
+    pub p_deg_s: f64,
+    pub q_deg_s: f64,
+    pub r_deg_s: f64,
+    /// Airspeed, ft/s (positive).
+    pub v_fps: f64,
+}
+
+/// `spinx coeffs`: the model at one state, the static and control terms summed directly (the
+/// reference the folded table is tested against). Refuses a non-finite state, a speed that is
+/// not positive and a non-finite answer; controls outside the tables are refused under
+/// `strict`, else returned as warnings.
+pub fn coefficients_at(
+    db: &Database,
+    options: AeroOptions,
+    controls: Controls,
+    airframe: &Airframe,
+    state: &StateDeg,
+    strict: bool,
+) -> Result<(AeroOutput, Vec<String>)> {
+    let s = state;
+    for (name, v) in [
+        ("alpha", s.alpha_deg),
+        ("beta", s.beta_deg),
+        ("p", s.p_deg_s),
+        ("q", s.q_deg_s),
+        ("r", s.r_deg_s),
+        ("v", s.v_fps),
+    ] {
+        if !v.is_finite() {
+            return Err(Error::Invalid(format!("--{name}: must be finite, got {v}")));
+        }
+    }
+    if s.v_fps <= 0.0 {
+        return Err(Error::Invalid(format!(
+            "--v: airspeed must be positive, got {}",
+            s.v_fps
+        )));
+    }
+    let warnings = check_controls(db, &controls, strict, "controls")?;
+    let model = AeroModel::new_direct(db, options, controls, airframe)?;
+    let out = model.eval(&AeroState::from_angles(
+        s.alpha_deg,
+        s.beta_deg,
+        s.p_deg_s.to_radians(),
+        s.q_deg_s.to_radians(),
+        s.r_deg_s.to_radians(),
+        s.v_fps,
+    ));
+    if out.coeffs.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Invalid(
+            "the model gave a non-finite coefficient at this state".into(),
+        ));
+    }
+    Ok((out, warnings))
+}
