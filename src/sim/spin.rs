@@ -53,6 +53,31 @@ impl Mode {
             Mode::Divergent => "divergent",
         }
     }
+
+    /// The mode named `name` (as [`Mode::name`] writes it).
+    pub fn parse(name: &str) -> Option<Mode> {
+        Mode::ALL.into_iter().find(|m| m.name() == name)
+    }
+
+    /// Is it a developed spin (oscillatory, steep nonoscillatory or flat)?
+    pub fn is_spin(self) -> bool {
+        matches!(
+            self,
+            Mode::Oscillatory | Mode::SteepNonoscillatory | Mode::Flat
+        )
+    }
+
+    /// A short name for tables.
+    pub fn short(self) -> &'static str {
+        match self {
+            Mode::None => "none",
+            Mode::SteepNonoscillatory => "steep",
+            Mode::Oscillatory => "osc",
+            Mode::Flat => "flat",
+            Mode::Erratic => "erratic",
+            Mode::Divergent => "div",
+        }
+    }
 }
 
 /// Sense of the rotation about the vertical: right (clockwise seen from above, r > 0) or left.

@@ -1,0 +1,266 @@
+//! `spinx reproduce`: regenerates everything under `results/` from the shipped sweep
+//! scenarios: the thesis' twelve runs for five blending methods, the with-spin aileron
+//! sensitivity, the maps, and the Markdown summaries that read them; and two discovery demos,
+//! each a measured run synthesized with an effect hidden in it and what `spinx discover`
+//! makes of it.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::explore::execution::Backend;
+use crate::explore::scenario::Scenario;
+use crate::explore::sweep::{SweepJob, run_sweep};
+use crate::model::database::Database;
+use crate::output::write_atomic;
+use crate::plot::{MapSpec, draw_map};
+
+mod demos;
+mod summaries;
+
+use demos::{DISCOVERIES, discovery_demo};
+use summaries::{aileron_summary, thesis_summary};
+
+/// A map to draw from a product's results.
+struct MapJob {
+    file: &'static str,
+    x: &'static str,
+    y: &'static str,
+    color: &'static str,
+    filter: Option<(&'static str, &'static str)>,
+    title: &'static str,
+}
+
+const fn map(
+    file: &'static str,
+    x: &'static str,
+    y: &'static str,
+    filter: Option<(&'static str, &'static str)>,
+    title: &'static str,
+) -> MapJob {
+    MapJob {
+        file,
+        x,
+        y,
+        color: "mode",
+        filter,
+        title,
+    }
+}
+
+/// The shipped sweeps and their maps.
+fn products() -> Vec<(&'static str, Vec<MapJob>)> {
+    vec![
+        ("thesis-runs", vec![]),
+        (
+            "aileron-sensitivity",
+            vec![
+                map(
+                    "b32r2.png",
+                    "controls.aileron_with_spin",
+                    "initial.alpha_deg",
+                    Some(("case", "aileron-sensitivity/b32r2")),
+                    "b32r2 (m2s2, CG 15%, right spin): mode over with-spin aileron and launch alpha",
+                ),
+                map(
+                    "b33r4.png",
+                    "controls.aileron_with_spin",
+                    "initial.alpha_deg",
+                    Some(("case", "aileron-sensitivity/b33r4")),
+                    "b33r4 (m2s2, CG 15%, left spin): mode over with-spin aileron and launch alpha",
+                ),
+                map(
+                    "b42r7.png",
+                    "controls.aileron_with_spin",
+                    "initial.alpha_deg",
+                    Some(("case", "aileron-sensitivity/b42r7")),
+                    "b42r7 (m2s4, CG 25%, right spin): mode over with-spin aileron and launch alpha",
+                ),
+            ],
+        ),
+        (
+            "map-rudder-aileron",
+            vec![
+                map(
+                    "cg15.png",
+                    "controls.aileron_with_spin",
+                    "rudder",
+                    Some(("cg_x", "15")),
+                    "CG 15% MAC: spin mode over rudder and with-spin aileron (HY-KAL)",
+                ),
+                map(
+                    "cg25.png",
+                    "controls.aileron_with_spin",
+                    "rudder",
+                    Some(("cg_x", "25")),
+                    "CG 25% MAC: spin mode over rudder and with-spin aileron (HY-KAL)",
+                ),
+            ],
+        ),
+        (
+            "map-aileron-effectiveness",
+            vec![map(
+                "modes.png",
+                "controls.aileron_with_spin",
+                "effects.aileron_effectiveness",
+                None,
+                "b32r2: spin mode over with-spin aileron and aileron effectiveness (HY-KAL)",
+            )],
+        ),
+        (
+            "map-elevator-cg",
+            vec![
+                map(
+                    "modes.png",
+                    "controls.elevator",
+                    "cg.x",
+                    None,
+                    "Rudder 30 TEL: spin mode over elevator and CG (HY-KAL)",
+                ),
+                MapJob {
+                    file: "mean-alpha.png",
+                    x: "controls.elevator",
+                    y: "cg.x",
+                    color: "mean_alpha_deg",
+                    filter: None,
+                    title: "Rudder 30 TEL: mean angle of attack over elevator and CG",
+                },
+            ],
+        ),
+        (
+            "map-basin-b29r11",
+            vec![map(
+                "basin.png",
+                "initial.alpha_deg",
+                "initial.spin_rate_deg_s",
+                None,
+                "b29r11: spin mode by launch alpha and launch spin rate (HY-KAL)",
+            )],
+        ),
+    ]
+}
+
+/// Options for a reduced run (CI): shorter runs and at most `max_runs` per sweep.
+#[derive(Debug, Clone, Copy)]
+pub struct Reduced {
+    pub duration_s: f64,
+    pub max_runs: usize,
+}
+
+/// Regenerates `out` (normally `results/`) from `scenarios`.
+pub fn reproduce(
+    scenarios: &Path,
+    out: &Path,
+    db: &Database,
+    backend: &Backend,
+    steps_per_dispatch: u32,
+    reduced: Option<Reduced>,
+    log: &mut dyn FnMut(&str),
+) -> Result<Vec<PathBuf>> {
+    let mut written = Vec::new();
+    for (name, maps) in products() {
+        let path = scenarios.join(format!("{name}.toml"));
+        let sc = Scenario::load(&path)?;
+        let spec = sc
+            .sweep
+            .as_ref()
+            .ok_or_else(|| Error::Invalid(format!("{}: not a sweep", path.display())))?;
+        let mut plan = crate::explore::plan::plan(&path, spec, sc.runs.clone())?;
+        if let Some(r) = reduced {
+            for c in &mut plan.cases {
+                c.duration_s = r.duration_s;
+                c.window_s = r.duration_s / 2.0;
+            }
+        }
+        let dir = out.join(name);
+        // A fresh run each time: the work directory holds the batches, the product only
+        // the results.
+        let work = out.join(format!(".{name}.work"));
+        let _ = std::fs::remove_dir_all(&work);
+        log(&format!("{name}: {} runs", plan.len()));
+        let text = sc.text.clone();
+        let job = SweepJob {
+            plan: &plan,
+            db,
+            backend,
+            steps_per_dispatch,
+            out: &work,
+            scenario_path: &path,
+            scenario_text: &text,
+            shard: None,
+            resume: false,
+            progress: false,
+        };
+        let runs = if let Some(r) = reduced {
+            // The first batches only, as a shard of the sweep would.
+            let mut p = plan.clone();
+            p.batch = r.max_runs.max(1);
+            let n = p.batches();
+            let shard = crate::explore::results::Shard { k: 1, n: n.max(1) };
+            run_sweep(
+                &SweepJob {
+                    plan: &p,
+                    shard: Some(shard),
+                    ..job
+                },
+                &mut |m| log(m),
+            )?
+        } else {
+            run_sweep(&job, &mut |m| log(m))?
+        };
+        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        for f in ["results.csv", "summary.json", "sweep.json"] {
+            std::fs::rename(work.join(f), dir.join(f)).map_err(|e| Error::io(dir.join(f), e))?;
+            written.push(dir.join(f));
+        }
+        let _ = std::fs::remove_dir_all(&work);
+        let results = dir.join("results.csv");
+        for m in &maps {
+            let spec = MapSpec {
+                x: m.x.into(),
+                y: m.y.into(),
+                color: m.color.into(),
+                filters: m
+                    .filter
+                    .iter()
+                    .map(|(k, v)| (k.to_string(), v.to_string()))
+                    .collect(),
+                bins: 16,
+                max_levels: 64,
+                title: Some(m.title.into()),
+            };
+            let png = dir.join(m.file);
+            match draw_map(&results, &spec, &png) {
+                Ok(s) => {
+                    log(&format!("{}: {s}", png.display()));
+                    written.push(png);
+                }
+                // A reduced run may leave a slice empty.
+                Err(e) if reduced.is_some() => log(&format!("{}: skipped: {e}", png.display())),
+                Err(e) => return Err(e),
+            }
+        }
+        let md = match name {
+            "thesis-runs" => Some(thesis_summary(&results, runs.runs)?),
+            "aileron-sensitivity" => Some(aileron_summary(&results)?),
+            _ => None,
+        };
+        if let Some(md) = md {
+            let p = dir.join("summary.md");
+            write_atomic(&p, |w| w.write_all(md.as_bytes()))?;
+            written.push(p);
+        }
+        let _ = runs;
+    }
+    for (name, scenario) in DISCOVERIES {
+        let dir = out.join(name);
+        let (line, files) = discovery_demo(
+            &scenarios.join(format!("{scenario}.toml")),
+            &dir,
+            db,
+            reduced,
+        )?;
+        log(&format!("{name}: {line}"));
+        written.extend(files);
+    }
+    Ok(written)
+}
