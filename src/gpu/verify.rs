@@ -347,18 +347,11 @@ pub fn verify(
         Ok(g) => g,
         Err(e) => return Ok(Err(e)),
     };
-    const NAMES: [&str; 10] = [
-        "CX",
-        "CY",
-        "CZ",
-        "Cl",
-        "Cm",
-        "Cn",
-        "omega_ss_hat",
-        "p_osc_hat",
-        "q_osc_hat",
-        "r_osc_hat",
-    ];
+    // The six coefficients, then the blending split.
+    let names: Vec<&'static str> = crate::model::coeffs::BODY
+        .into_iter()
+        .chain(["omega_ss_hat", "p_osc_hat", "q_osc_hat", "r_osc_hat"])
+        .collect();
     let mut errs: Vec<Vec<f64>> = vec![Vec::new(); 10];
     let mut case_mismatches = 0;
     for (c, g) in cpu.iter().zip(&gpu) {
@@ -397,7 +390,7 @@ pub fn verify(
                 s[((s.len() - 1) as f64 * 0.99) as usize]
             };
             Agreement {
-                name: NAMES[k],
+                name: names[k],
                 max_abs: max,
                 p99_abs: p99,
                 limit: if k < 6 { tol.coeff_abs } else { tol.rate_abs },
