@@ -233,21 +233,32 @@ pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
         if !keep {
             continue;
         }
+        // The axes must be finite: an infinite one has no cell (and hung the drawing), a NaN
+        // one would be left out of the picture while the legend still counted it.
         let parse = |c: usize, name: &str| -> Result<f64> {
-            rec[c].parse::<f64>().map_err(|_| {
-                Error::input(
+            match rec[c].trim().parse::<f64>() {
+                Ok(x) if x.is_finite() => Ok(x),
+                _ => Err(Error::input(
                     results,
                     Some(i + 2),
                     Some(name),
-                    format!("not a number: {:?}", &rec[c]),
-                )
-            })
+                    format!("not a finite number: {:?}", &rec[c]),
+                )),
+            }
         };
-        pts.push((
-            parse(cx, &spec.x)?,
-            parse(cy, &spec.y)?,
-            rec[ccolor].to_owned(),
-        ));
+        let color = rec[ccolor].to_owned();
+        if spec.color == "mode" && Mode::parse(&color).is_none() {
+            return Err(Error::input(
+                results,
+                Some(i + 2),
+                Some("mode"),
+                format!(
+                    "unknown mode {color:?} (expected one of {})",
+                    Mode::ALL.map(Mode::name).join(", ")
+                ),
+            ));
+        }
+        pts.push((parse(cx, &spec.x)?, parse(cy, &spec.y)?, color));
     }
     if pts.is_empty() {
         return Err(Error::Invalid(format!(
@@ -258,6 +269,15 @@ pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
             } else {
                 " after the filters"
             }
+        )));
+    }
+    if spec.color != "mode" && !pts.iter().any(|p| finite_value(&p.2).is_some()) {
+        return Err(Error::Invalid(format!(
+            "{}: column `{}` has no finite value in the {} rows to map (a divergent run has \
+             none): map another column, or filter those rows out",
+            results.display(),
+            spec.color,
+            pts.len()
         )));
     }
     let xs = Cells::new(
@@ -299,6 +319,12 @@ pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
     })?;
     std::fs::rename(&tmp, out).map_err(|e| Error::io(out, e))?;
     Ok(summary)
+}
+
+/// A colour cell's value: a finite number, or nothing (empty, NaN and infinite cells are left
+/// blank rather than given a colour).
+fn finite_value(cell: &str) -> Option<f64> {
+    cell.trim().parse::<f64>().ok().filter(|x| x.is_finite())
 }
 
 type DrawResult<T> = std::result::Result<T, Box<dyn std::error::Error>>;
@@ -394,7 +420,7 @@ fn render(
         let means: BTreeMap<(usize, usize), f64> = cells
             .iter()
             .filter_map(|(k, v)| {
-                let vals: Vec<f64> = v.iter().filter_map(|s| s.parse().ok()).collect();
+                let vals: Vec<f64> = v.iter().filter_map(|s| finite_value(s)).collect();
                 (!vals.is_empty()).then(|| (*k, vals.iter().sum::<f64>() / vals.len() as f64))
             })
             .collect();
@@ -436,7 +462,16 @@ fn render(
             (10, bottom + 30),
             ("sans-serif", 13),
         ))?;
-        summary = format!("{} from {lo:.3} to {hi:.3}", spec.color);
+        let blank = pts.iter().filter(|p| finite_value(&p.2).is_none()).count();
+        summary = format!(
+            "{} from {lo:.3} to {hi:.3}{}",
+            spec.color,
+            if blank > 0 {
+                format!("; {blank} runs without a finite value left out")
+            } else {
+                String::new()
+            }
+        );
     }
     root.present()?;
     Ok(summary)

@@ -92,3 +92,123 @@ fn bad_map_requests_are_refused_without_a_partial_file() {
         .collect();
     assert!(leftovers.is_empty());
 }
+
+/// The results file with `edit` applied to data line `line` (1-based, after the header).
+fn edited(dir: &std::path::Path, line: usize, edit: impl Fn(&str) -> String) -> std::path::PathBuf {
+    let p = results(dir);
+    let text = std::fs::read_to_string(&p).unwrap();
+    let out: Vec<String> = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| if i == line { edit(l) } else { l.to_owned() })
+        .collect();
+    std::fs::write(&p, out.join("\n") + "\n").unwrap();
+    p
+}
+
+/// No temporary file is left in `dir` (only the results and any finished PNG).
+fn no_leftovers(dir: &std::path::Path) {
+    for e in std::fs::read_dir(dir).unwrap() {
+        let name = e.unwrap().file_name().to_string_lossy().into_owned();
+        assert!(!name.starts_with('.'), "left behind: {name}");
+    }
+}
+
+#[test]
+fn map_whose_colour_column_has_no_finite_value_is_an_error_not_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = results(dir.path());
+    let text = std::fs::read_to_string(&p).unwrap();
+    // A divergent slice: no characteristic has a value.
+    let text: String = text
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i == 0 {
+                l.to_owned()
+            } else {
+                let f: Vec<&str> = l.split(',').collect();
+                format!("{},{},{},NaN,divergent", f[0], f[1], f[2])
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    std::fs::write(&p, text + "\n").unwrap();
+    let out = dir.path().join("alpha.png");
+    let e = draw_map(&p, &spec("mean_alpha_deg"), &out)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("has no finite value") && e.contains("mean_alpha_deg"),
+        "{e}"
+    );
+    assert!(!out.exists());
+    no_leftovers(dir.path());
+}
+
+#[test]
+fn map_with_a_nan_or_inf_colour_cell_leaves_it_blank() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = results(dir.path());
+    let text = std::fs::read_to_string(&p)
+        .unwrap()
+        .replacen(",35,", ",inf,", 1)
+        .replacen(",36,", ",NaN,", 1);
+    std::fs::write(&p, text).unwrap();
+    let out = dir.path().join("alpha.png");
+    let summary = draw_map(&p, &spec("mean_alpha_deg"), &out).unwrap();
+    assert!(is_png(&out));
+    assert!(
+        summary.contains("2 runs without a finite value left out"),
+        "{summary}"
+    );
+    no_leftovers(dir.path());
+}
+
+#[test]
+fn map_with_inf_in_x_is_an_error_not_a_hang() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = edited(dir.path(), 4, |l| {
+        let f: Vec<&str> = l.split(',').collect();
+        format!("{},{},inf,{},{}", f[0], f[1], f[3], f[4])
+    });
+    let e = draw_map(&p, &spec("mode"), &dir.path().join("m.png"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("results.csv:5")
+            && e.contains("controls.aileron_with_spin")
+            && e.contains("finite"),
+        "{e}"
+    );
+    no_leftovers(dir.path());
+}
+
+#[test]
+fn map_with_a_nan_x_cell_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = edited(dir.path(), 3, |l| {
+        let f: Vec<&str> = l.split(',').collect();
+        format!("{},{},NaN,{},{}", f[0], f[1], f[3], f[4])
+    });
+    let e = draw_map(&p, &spec("mode"), &dir.path().join("m.png"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("results.csv:4") && e.contains("not a finite number"),
+        "{e}"
+    );
+}
+
+#[test]
+fn map_with_an_unknown_mode_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = edited(dir.path(), 2, |l| l.replace("oscillatory", "wobbly"));
+    let e = draw_map(&p, &spec("mode"), &dir.path().join("m.png"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("results.csv:3") && e.contains("unknown mode \"wobbly\""),
+        "{e}"
+    );
+}
