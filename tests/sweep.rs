@@ -285,3 +285,63 @@ fn effect_axes_set_the_overlay() {
     assert!(err.contains("takes a number"), "{err}");
     assert!(apply(&mut s, "effects.nonsense", &AxisValue::Num(1.0)).is_err());
 }
+
+/// The sweep of SWEEP with its first grid axis replaced by `axis` (TOML lines).
+fn with_first_axis(axis: &str) -> Result<Plan, String> {
+    let sweep = SWEEP.replace("start = 0.0\nstop = 10.0\nstep = 5.0", axis);
+    plan_of(&format!("{BASE}{sweep}"))
+}
+
+#[test]
+fn a_grid_step_of_1e_19_is_too_many_points_not_zero_runs() {
+    let e = with_first_axis("start = 0.0\nstop = 20.0\nstep = 1e-19").unwrap_err();
+    assert!(
+        e.contains("sweep.axis[0].step") && e.contains("grid points") && e.contains("more than"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_stop_of_inf_names_stop() {
+    let e = with_first_axis("start = 0.0\nstop = inf\nstep = 1.0").unwrap_err();
+    assert!(
+        e.contains("sweep.axis[0].stop") && e.contains("stop must be finite, is inf"),
+        "{e}"
+    );
+}
+
+#[test]
+fn four_axes_of_1e5_points_exceed_the_run_limit_without_overflow() {
+    let mut text = format!("{BASE}\n[sweep]\nbatch = 256\n");
+    for key in [
+        "controls.aileron_with_spin",
+        "controls.elevator",
+        "initial.alpha_deg",
+        "initial.spin_rate_deg_s",
+    ] {
+        text.push_str(&format!(
+            "[[sweep.axis]]\nkey = \"{key}\"\nstart = -50.0\nstop = 49.999\nstep = 0.001\n"
+        ));
+    }
+    let e = plan_of(&text).unwrap_err();
+    // 2 cases x (1e5)^4: the true count, and the limit.
+    assert!(
+        e.contains("200000000000000000000 runs") && e.contains("more than the limit of 100000000"),
+        "{e}"
+    );
+    // The limit is the scenario's to raise (or --max-runs).
+    let small = format!(
+        "{BASE}\n[sweep]\nmax_runs = 5\n[[sweep.axis]]\nkey = \"controls.rudder\"\nvalues = [10.0, 20.0, 30.0]\n"
+    );
+    let e = plan_of(&small).unwrap_err();
+    assert!(e.contains("6 runs") && e.contains("limit of 5"), "{e}");
+}
+
+#[test]
+fn the_max_runs_help_states_the_default() {
+    let (_, out, _) = common::spinx(&["sweep", "--help"]);
+    assert!(
+        out.contains(&plan::DEFAULT_MAX_RUNS.to_string()),
+        "sweep --help should state the default run limit: {out}"
+    );
+}

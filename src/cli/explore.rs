@@ -34,6 +34,10 @@ pub struct SweepArgs {
     /// An effects overlay (e.g. the effects.toml of `spinx discover`) for every run.
     #[arg(long, value_name = "FILE")]
     effects: Option<PathBuf>,
+    /// The most runs the sweep may have (default: the scenario's [sweep] max_runs, else
+    /// 100000000).
+    #[arg(long, value_name = "N")]
+    max_runs: Option<u64>,
     #[command(flatten)]
     backend: BackendArg,
 }
@@ -162,6 +166,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         backend: a.backend.backend,
         steps_per_dispatch: a.backend.steps_per_dispatch,
         progress,
+        max_runs: a.max_runs,
     })?;
     for w in &sweep.warnings {
         eprintln!("warning: {w}");

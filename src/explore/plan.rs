@@ -34,9 +34,19 @@ pub struct SweepSpec {
     pub seed: Option<u64>,
     pub samples: Option<usize>,
     pub batch: Option<usize>,
+    /// The most runs the sweep may have (`--max-runs` overrides it). Default
+    /// [`DEFAULT_MAX_RUNS`].
+    pub max_runs: Option<u64>,
     #[serde(default)]
     pub axis: Vec<AxisSpec>,
 }
+
+/// The most runs a sweep may have unless it says otherwise: 10^8 (about a day of a
+/// data-centre GPU at the present speed, and 20 GB of results.csv).
+pub const DEFAULT_MAX_RUNS: u64 = 100_000_000;
+
+/// The most points one grid axis may have.
+pub const MAX_GRID_POINTS: usize = 1_000_000;
 
 /// One `[[sweep.axis]]`.
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -139,12 +149,13 @@ pub fn plan(file: &std::path::Path, spec: &SweepSpec, cases: Vec<RunSpec>) -> Re
             let (Some(start), Some(stop), Some(step)) = (a.start, a.stop, a.step) else {
                 return Err(bad(i, "step", "a grid needs start, stop and step".into()));
             };
-            if !(start.is_finite() && stop.is_finite() && step.is_finite()) || step == 0.0 {
-                return Err(bad(
-                    i,
-                    "step",
-                    format!("step must be finite and non-zero, is {step}"),
-                ));
+            for (field, v) in [("start", start), ("stop", stop), ("step", step)] {
+                if !v.is_finite() {
+                    return Err(bad(i, field, format!("{field} must be finite, is {v}")));
+                }
+            }
+            if step == 0.0 {
+                return Err(bad(i, "step", "step must be non-zero".into()));
             }
             if (stop - start) * step < 0.0 {
                 return Err(bad(
@@ -153,10 +164,19 @@ pub fn plan(file: &std::path::Path, spec: &SweepSpec, cases: Vec<RunSpec>) -> Re
                     format!("step {step} has the wrong sign to go from {start} to {stop}"),
                 ));
             }
-            let n = ((stop - start) / step + 1e-9).floor() as usize + 1;
-            if n > 1_000_000 {
-                return Err(bad(i, "step", format!("{n} grid points: too many")));
+            // Counted in floating point first: a tiny step would overflow an integer count.
+            let points = ((stop - start) / step + 1e-9).floor() + 1.0;
+            if points > MAX_GRID_POINTS as f64 {
+                return Err(bad(
+                    i,
+                    "step",
+                    format!(
+                        "{points:.3e} grid points from {start} to {stop} in steps of {step}: \
+                         more than {MAX_GRID_POINTS}"
+                    ),
+                ));
             }
+            let n = points as usize;
             Axis::Grid {
                 key: a.key.clone(),
                 values: (0..n)
@@ -248,6 +268,31 @@ pub fn plan(file: &std::path::Path, spec: &SweepSpec, cases: Vec<RunSpec>) -> Re
             Some("sweep.batch"),
             "must be at least 1",
         ));
+    }
+    // Counted without overflow before anything is sized by it.
+    let total = axes
+        .iter()
+        .map(|a| match a {
+            Axis::Grid { values, .. } => values.len() as u128,
+            _ => 1,
+        })
+        .fold(cases.len() as u128 * samples as u128, u128::saturating_mul);
+    let max_runs = spec.max_runs.unwrap_or(DEFAULT_MAX_RUNS);
+    if total > max_runs as u128 {
+        return Err(Error::input(
+            file,
+            None,
+            Some("sweep"),
+            format!(
+                "{total} runs ({} cases x grid points x {samples} samples): more than the limit \
+                 of {max_runs}; raise it with --max-runs or [sweep] max_runs, or make the grid \
+                 coarser",
+                cases.len()
+            ),
+        ));
+    }
+    if total == 0 {
+        return Err(Error::input(file, None, Some("sweep"), "no runs"));
     }
     let p = Plan {
         cases,

@@ -177,6 +177,9 @@ pub struct SweepRequest {
     pub steps_per_dispatch: u32,
     /// Show a progress bar.
     pub progress: bool,
+    /// The most runs the sweep may have (overrides `[sweep] max_runs`; default
+    /// `plan::DEFAULT_MAX_RUNS`).
+    pub max_runs: Option<u64>,
 }
 
 /// A sweep ready to run: its plan, database and backend, and what the user should hear first.
@@ -201,7 +204,7 @@ pub struct PreparedSweep {
 pub fn prepare_sweep(req: &SweepRequest) -> Result<PreparedSweep> {
     use crate::explore::execution::{BackendChoice, select};
     let sc = crate::explore::scenario::Scenario::load(&req.scenario)?;
-    let Some(spec) = &sc.sweep else {
+    let Some(mut spec) = sc.sweep.clone() else {
         return Err(Error::Invalid(format!(
             "{}: no [sweep] section (use `spinx run` for a plain scenario)",
             req.scenario.display()
@@ -213,7 +216,10 @@ pub fn prepare_sweep(req: &SweepRequest) -> Result<PreparedSweep> {
             c.set_effects(e)?;
         }
     }
-    let plan = crate::explore::plan::plan(&req.scenario, spec, cases)?;
+    if let Some(m) = req.max_runs {
+        spec.max_runs = Some(m);
+    }
+    let plan = crate::explore::plan::plan(&req.scenario, &spec, cases)?;
     let db = crate::model::database::load(req.db.as_deref().or(sc.db.as_deref()))?;
     let mut warnings = Vec::new();
     for case in &plan.cases {
