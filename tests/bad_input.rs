@@ -231,3 +231,153 @@ fn the_cli_refuses_a_bad_scenario_without_panicking() {
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     assert_names(&err, &["bad.toml", "`initial.v_fps`", "missing"]);
 }
+
+// Issue 10: inputs that had been accepted, and should not be.
+
+#[test]
+fn inertias_that_break_the_triangle_inequality_are_refused() {
+    // m2s2's Ixx and Iyy are far below this Izz: no rigid body has Izz > Ixx + Iyy.
+    let m = scenario_err(&SCENARIO.replace("preset = \"m2s2\"", "preset = \"m2s2\"\nizz = 1.0"));
+    assert_names(
+        &m,
+        &[
+            "sc/t.toml",
+            "`airframe.izz`",
+            "exceeds the sum of the other two",
+        ],
+    );
+}
+
+#[test]
+fn a_launch_at_zero_or_negative_airspeed_is_refused() {
+    for v in ["0.0", "-60.0"] {
+        let m = scenario_err(&SCENARIO.replace("v_fps = 60.0", &format!("v_fps = {v}")));
+        assert_names(&m, &["sc/t.toml", "`initial.v_fps`", "must be positive"]);
+    }
+}
+
+#[test]
+fn a_duration_of_1e12_or_a_step_of_1e_300_is_refused_not_run_for_ever() {
+    let m = scenario_err(&SCENARIO.replace("duration_s = 10.0", "duration_s = 1e12"));
+    assert_names(&m, &["`run.duration_s`", "RK4 steps", "max_steps"]);
+    let m = scenario_err(&SCENARIO.replace("window_s = 5.0", "window_s = 5.0\ndt_s = 1e-300"));
+    assert_names(&m, &["`run.duration_s`", "RK4 steps", "max_steps"]);
+    // The limit is the scenario's to raise.
+    let long = SCENARIO.replace(
+        "duration_s = 10.0",
+        "duration_s = 1e6\nmax_steps = 200000000",
+    );
+    assert!(Scenario::parse(Path::new("t.toml"), &long).is_ok());
+}
+
+#[test]
+fn two_cases_of_one_name_are_refused() {
+    let m = scenario_err(&format!(
+        "{SCENARIO}[[case]]\nname = \"x\"\n[[case]]\nname = \"y\"\n[[case]]\nname = \"x\"\n"
+    ));
+    assert_names(&m, &["sc/t.toml", "`case.name`", "cases 1 and 3", "t/x"]);
+}
+
+#[test]
+fn history_that_would_not_fit_in_memory_is_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("long.toml");
+    std::fs::write(
+        &p,
+        SCENARIO.replace("duration_s = 10.0", "duration_s = 40000.0"),
+    )
+    .unwrap();
+    let hist = dir.path().join("h");
+    let (code, _, err) = spinx(&[
+        "run",
+        p.to_str().unwrap(),
+        "--history",
+        hist.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert_names(
+        &err,
+        &["--history", "rows of time history", "--history-every"],
+    );
+}
+
+#[test]
+fn two_runs_of_one_name_under_history_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    std::fs::create_dir_all(&a).unwrap();
+    std::fs::create_dir_all(&b).unwrap();
+    // Two files, one scenario name: both runs would write t.csv.
+    for d in [&a, &b] {
+        std::fs::write(
+            d.join("t.toml"),
+            SCENARIO
+                .replace("duration_s = 10.0", "duration_s = 1.0")
+                .replace("window_s = 5.0", "window_s = 0.5"),
+        )
+        .unwrap();
+    }
+    let hist = dir.path().join("h");
+    let (code, _, err) = spinx(&[
+        "run",
+        a.join("t.toml").to_str().unwrap(),
+        b.join("t.toml").to_str().unwrap(),
+        "--history",
+        hist.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 1, "{err}");
+    assert_names(&err, &["--history", "would both write t.csv"]);
+    assert!(!hist.exists());
+}
+
+#[test]
+fn coeffs_at_alpha_400_warns_and_strict_refuses() {
+    let Some(_) = common::gtm() else { return };
+    let db = common::gtm_dir();
+    let db = db.to_str().unwrap();
+    let args = |extra: &[&'static str]| -> Vec<String> {
+        let mut v: Vec<String> = coeffs_args(db, &[]).into_iter().map(String::from).collect();
+        let i = v.iter().position(|a| a == "--alpha").unwrap();
+        v[i + 1] = "400".into();
+        v.extend(extra.iter().map(|x| x.to_string()));
+        v
+    };
+    let run = |v: Vec<String>| spinx(&v.iter().map(String::as_str).collect::<Vec<_>>());
+    let (code, out, err) = run(args(&[]));
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("\"CX\""));
+    assert_names(
+        &err,
+        &["warning", "alpha = 400 deg", "outside the table range"],
+    );
+    let (code, _, err) = run(args(&["--strict"]));
+    assert_eq!(code, 1);
+    assert_names(&err, &["alpha = 400 deg", "--strict"]);
+}
+
+#[test]
+fn verify_with_negative_or_nan_seconds_is_refused() {
+    for s in ["-1", "NaN", "0"] {
+        let arg = format!("--seconds={s}");
+        let (code, out, err) = spinx(&["verify", &arg]);
+        assert_eq!(code, 1, "{s}: {out}{err}");
+        assert_names(&err, &["--seconds", "must be positive"]);
+        assert!(!out.contains("PASS"));
+    }
+}
+
+#[test]
+fn synth_with_nan_or_negative_noise_is_refused() {
+    let Some(_) = common::gtm() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("t.toml");
+    std::fs::write(&p, SCENARIO).unwrap();
+    let out = dir.path().join("run");
+    for (flag, v) in [("--angle-noise-deg", "nan"), ("--position-noise-ft", "-1")] {
+        let arg = format!("{flag}={v}");
+        let (code, _, err) = spinx(&["synth", p.to_str().unwrap(), out.to_str().unwrap(), &arg]);
+        assert_eq!(code, 1, "{err}");
+        assert_names(&err, &[flag, "must be 0 or more"]);
+        assert!(!out.exists());
+    }
+}

@@ -345,3 +345,24 @@ fn the_max_runs_help_states_the_default() {
         "sweep --help should state the default run limit: {out}"
     );
 }
+
+#[test]
+fn the_truncated_normal_on_3_to_5_sd_never_falls_back_to_the_bound() {
+    // Rejection had drawn 98 of 400 values exactly at 3.0. By the inverse CDF every draw lies
+    // inside, and their mean is the truncated normal's: (phi(3) - phi(5)) / (Phi(5) - Phi(3))
+    // = 3.2831 (sd of one draw 0.27, of the mean of 400 0.014).
+    let n = 400;
+    let draws: Vec<f64> = (0..n)
+        .map(|i| plan::truncated_normal(0.0, 1.0, 3.0, 5.0, (i as f64 + 0.5) / n as f64))
+        .collect();
+    assert!(draws.iter().all(|x| *x > 3.0 && *x < 5.0));
+    let mean = draws.iter().sum::<f64>() / n as f64;
+    assert!((mean - 3.2831).abs() < 0.01, "mean {mean}");
+    // Far in the tail, where the CDF underflows, still inside and near the lower bound.
+    let far = plan::truncated_normal(0.0, 1.0, 40.0, 41.0, 0.5);
+    assert!(far > 40.0 && far < 40.1, "{far}");
+    // Below the mean, the mirror image.
+    let low = plan::truncated_normal(0.0, 1.0, -5.0, -3.0, 0.5);
+    let high = plan::truncated_normal(0.0, 1.0, 3.0, 5.0, 0.5);
+    assert!((low + high).abs() < 1e-9, "{low} {high}");
+}

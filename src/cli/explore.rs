@@ -263,16 +263,18 @@ pub fn devices() -> Result<()> {
 }
 
 pub fn verify(a: VerifyArgs) -> Result<()> {
-    let db = a.db.load(None)?;
-    let ctx = spinx::gpu::context()?;
-    let tables = ctx.upload(&db)?;
     let size = VerifySize {
-        points: a.points.max(1),
-        runs: a.runs.max(1),
+        points: a.points,
+        runs: a.runs,
         run_s: a.seconds,
         seed: a.seed,
         ..VerifySize::default()
     };
+    // The sizes first: a bad one needs neither the database nor a GPU to be refused.
+    size.check()?;
+    let db = a.db.load(None)?;
+    let ctx = spinx::gpu::context()?;
+    let tables = ctx.upload(&db)?;
     let report = spinx::gpu::verify::verify(ctx, &tables, &db, &size, Tolerances::default())??;
     println!("{}", report.table());
     if !report.passed() {

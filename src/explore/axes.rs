@@ -155,10 +155,18 @@ pub fn apply(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(
         }
         "airframe.ixz" => {
             let x = num(key, v)?;
-            let m = &s.airframe.mass;
-            if x * x >= m.ixx * m.izz {
-                return Err(format!("`{key}` = {x}: Ixz^2 must be below Ixx Izz"));
-            }
+            let m = crate::model::airframe::MassProperties {
+                ixz: x,
+                ..s.airframe.mass
+            };
+            m.check_inertia().map_err(|e| {
+                if x * x >= m.ixx * m.izz {
+                    // The message the sweep has always given for this case.
+                    format!("`{key}` = {x}: Ixz^2 must be below Ixx Izz")
+                } else {
+                    format!("`{key}` = {x}: {e}")
+                }
+            })?;
             s.airframe.mass.ixz = x;
         }
         "aero.method" => {

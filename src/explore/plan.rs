@@ -369,20 +369,8 @@ impl Plan {
                 Axis::Normal {
                     mean, sd, min, max, ..
                 } => {
-                    // Truncated normal by rejection; the bounds are part of the distribution.
-                    let mut x = f64::NAN;
-                    for _ in 0..1000 {
-                        let y = mean + sd * rng.standard_normal();
-                        if (*min..=*max).contains(&y) {
-                            x = y;
-                            break;
-                        }
-                    }
-                    values[k] = AxisValue::Num(if x.is_nan() {
-                        mean.clamp(*min, *max)
-                    } else {
-                        x
-                    });
+                    values[k] =
+                        AxisValue::Num(truncated_normal(*mean, *sd, *min, *max, rng.unit()));
                 }
             }
             apply(&mut spec, a.key(), &values[k]).expect("every axis value was checked in plan()");
@@ -405,6 +393,34 @@ impl Plan {
 }
 
 /// A small counter-based generator: SplitMix64 seeded from (seed, run, axis).
+/// The truncated normal's quantile at `u` in [0, 1): the normal (mean, sd) restricted to
+/// [min, max], by inverting its CDF, so every draw lies inside and none sits on a bound
+/// (rejection had fallen back to the bound when the interval lay far in a tail). Worked on
+/// the side of the mean where the tail probabilities are small numbers, which keeps them
+/// precise; where even those underflow (bounds beyond about 37 sd) the tail is exponential,
+/// x = a + E / a to within 1/a^2.
+pub fn truncated_normal(mean: f64, sd: f64, min: f64, max: f64, u: f64) -> f64 {
+    use statrs::distribution::{ContinuousCDF, Normal};
+    let n = Normal::standard();
+    let (mut a, mut b) = ((min - mean) / sd, (max - mean) / sd);
+    // Reflect an interval above the mean below it.
+    let flip = a > 0.0;
+    if flip {
+        (a, b) = (-b, -a);
+    }
+    let (pa, pb) = (n.cdf(a), n.cdf(b));
+    let z = if pb > pa {
+        n.inverse_cdf(pa + (pb - pa) * u).clamp(a, b)
+    } else {
+        // Both bounds far below the mean: the density falls as exp(-|b| t) from b inward.
+        let rate = b.abs().max(1e-300);
+        let w = b - a;
+        b - (-(1.0 - u * (1.0 - (-rate * w).exp())).ln() / rate).min(w)
+    };
+    let z = if flip { -z } else { z };
+    (mean + sd * z).clamp(min, max)
+}
+
 struct SplitMix(u64);
 
 impl SplitMix {
@@ -428,11 +444,5 @@ impl SplitMix {
     /// Uniform on [0, 1).
     fn unit(&mut self) -> f64 {
         (self.next() >> 11) as f64 / (1u64 << 53) as f64
-    }
-    /// Box-Muller.
-    fn standard_normal(&mut self) -> f64 {
-        let u1 = 1.0 - self.unit(); // (0, 1]
-        let u2 = self.unit();
-        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
     }
 }

@@ -46,6 +46,10 @@ pub struct RunPlan {
     pub warnings: Vec<String>,
 }
 
+/// The most time-history rows one `spinx run` may hold (all its runs together): 4 million,
+/// about 600 MB.
+pub const MAX_HISTORY_ROWS: usize = 4_000_000;
+
 /// Loads each scenario, refusing a sweep (it belongs to `spinx sweep`).
 pub fn load_scenarios(paths: &[PathBuf]) -> Result<Vec<Scenario>> {
     paths
@@ -95,6 +99,35 @@ pub fn plan_runs(req: &RunRequest) -> Result<RunPlan> {
                 spec.set_effects(e)?;
             }
             jobs.push((idx, spec));
+        }
+    }
+    if req.history_every > 0 {
+        // One file per run, named after it: two runs of one name (in two scenarios) would
+        // overwrite each other's.
+        let mut files: Vec<(String, &str)> = Vec::new();
+        for (_, s) in &jobs {
+            let f = history_file_name(s);
+            if let Some((_, other)) = files.iter().find(|(g, _)| *g == f) {
+                return Err(Error::Invalid(format!(
+                    "--history: runs `{other}` and `{}` would both write {f}: give them distinct \
+                     names",
+                    s.name
+                )));
+            }
+            files.push((f, &s.name));
+        }
+        // Histories are held in memory until written: refuse what would not fit.
+        let rows: f64 = jobs
+            .iter()
+            .map(|(_, s)| (s.steps() / req.history_every + 1) as f64)
+            .sum();
+        if rows > MAX_HISTORY_ROWS as f64 {
+            return Err(Error::Invalid(format!(
+                "--history: {rows:.3e} rows of time history (about {:.0} MB) over {} runs: more \
+                 than {MAX_HISTORY_ROWS}; record every N-th step with --history-every N",
+                rows * std::mem::size_of::<crate::sim::run::HistoryRow>() as f64 / 1e6,
+                jobs.len()
+            )));
         }
     }
     let (backend, backend_line) = choose_backend(req.backend, req.history_every)?;
@@ -165,9 +198,14 @@ pub fn choose_backend(
     ))
 }
 
+/// The file a run's history goes to: its name, `/` made `_`, `.csv`.
+fn history_file_name(spec: &RunSpec) -> String {
+    format!("{}.csv", spec.name.replace('/', "_"))
+}
+
 /// Writes a run's time history as CSV into `dir`, named after the run.
 pub fn write_history(dir: &Path, spec: &RunSpec, result: &RunResult) -> Result<PathBuf> {
-    let file = dir.join(format!("{}.csv", spec.name.replace('/', "_")));
+    let file = dir.join(history_file_name(spec));
     crate::output::write_atomic(&file, |w| {
         let mut csv = csv::Writer::from_writer(w);
         for row in &result.history {

@@ -106,14 +106,24 @@ partial!(
     }
 );
 partial!(
-    /// `[run]`: durations (s) and air density (slug/ft^3).
+    /// `[run]`: durations (s), air density (slug/ft^3), and the most RK4 steps a run may
+    /// take (default [`DEFAULT_MAX_STEPS`]).
     RunSection {
         duration_s: f64,
         window_s: f64,
         dt_s: f64,
         rho_slug_ft3: f64,
+        max_steps: u64,
     }
 );
+
+/// The most cases one scenario may have: 100000 (a sweep's grid is the place for more).
+pub const MAX_CASES: usize = 100_000;
+
+/// The most RK4 steps one run may take unless `[run] max_steps` says otherwise: 10^7, 18.5
+/// hours of flight at the thesis' 150 Hz, about 10 s of one core; a duration of 1e12 s or a
+/// step of 1e-300 s would otherwise run for ever.
+pub const DEFAULT_MAX_STEPS: u64 = 10_000_000;
 
 /// A `[[case]]` entry: a name and overrides of any section.
 #[derive(Debug, Clone, Default, Deserialize)]
@@ -216,6 +226,17 @@ impl Scenario {
             .db
             .as_ref()
             .map(|d| path.parent().unwrap_or(Path::new(".")).join(d));
+        if file.case.len() > MAX_CASES {
+            return Err(Error::input(
+                path,
+                None,
+                Some("case"),
+                format!(
+                    "{} cases: more than {MAX_CASES} (use a [sweep] axis for many values)",
+                    file.case.len()
+                ),
+            ));
+        }
         let cases = if file.case.is_empty() {
             vec![CaseSection::default()]
         } else {
@@ -234,6 +255,19 @@ impl Scenario {
             } else {
                 format!(" (case {})", i + 1)
             };
+            if let Some(j) = runs.iter().position(|r: &RunSpec| r.name == case_name) {
+                // Two runs of one name would share their history file and their rows' name.
+                return Err(Error::input(
+                    path,
+                    None,
+                    Some("case.name"),
+                    format!(
+                        "cases {} and {} are both named `{case_name}`: give each case its own name",
+                        j + 1,
+                        i + 1
+                    ),
+                ));
+            }
             let run = resolve(&base, case, case_name, path, &where_)?;
             runs.push(run);
         }
@@ -392,6 +426,37 @@ fn resolve(
         "airframe.ixz",
         m.ixz * m.ixz < m.ixx * m.izz,
         "Ixz^2 must be below Ixx Izz (inertia tensor positive definite)",
+    )?;
+    if let Err(msg) = m.check_inertia() {
+        check("airframe.izz", false, &msg)?;
+    }
+    let (v0, a0) = match initial {
+        InitialCondition::Launch {
+            v_fps, alpha_deg, ..
+        }
+        | InitialCondition::Entry {
+            v_fps, alpha_deg, ..
+        } => (v_fps, alpha_deg),
+    };
+    check(
+        "initial.v_fps",
+        v0 > 0.0 && v0.is_finite(),
+        &format!("must be positive, is {v0}"),
+    )?;
+    check(
+        "initial.alpha_deg",
+        a0.is_finite(),
+        &format!("must be finite, is {a0}"),
+    )?;
+    let max_steps = r.max_steps.unwrap_or(DEFAULT_MAX_STEPS);
+    let steps = duration_s / dt_s;
+    check(
+        "run.duration_s",
+        steps <= max_steps as f64,
+        &format!(
+            "{steps:.3e} RK4 steps of {dt_s} s over {duration_s} s: more than the limit of \
+             {max_steps} per run (raise it with [run] max_steps)"
+        ),
     )?;
     Ok(RunSpec {
         name,

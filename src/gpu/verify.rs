@@ -66,6 +66,26 @@ pub struct VerifySize {
     pub steps_per_dispatch: u32,
 }
 
+impl VerifySize {
+    /// Checks the sizes make a test: at least one point and one run, and positive, finite
+    /// times (a negative or NaN length had compared nothing and reported PASS).
+    pub fn check(&self) -> Result<()> {
+        if self.points == 0 || self.runs == 0 {
+            return Err(crate::error::Error::Invalid(
+                "--points and --runs must be at least 1".into(),
+            ));
+        }
+        for (flag, v) in [("--seconds", self.run_s), ("horizon", self.horizon_s)] {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(crate::error::Error::Invalid(format!(
+                    "{flag} {v}: must be positive"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
 impl Default for VerifySize {
     fn default() -> Self {
         VerifySize {
@@ -305,6 +325,7 @@ pub fn verify(
     size: &VerifySize,
     tol: Tolerances,
 ) -> Result<std::result::Result<VerifyReport, GpuError>> {
+    size.check()?;
     // (a) Coefficients at random states, over every method and option.
     let mut rng = Rng(size.seed);
     // Every other point with an effects overlay, from a stream of its own.

@@ -48,6 +48,42 @@ impl MassProperties {
     pub fn mass_slug(&self) -> f64 {
         self.weight_lb / G_FTPS2
     }
+
+    /// The principal moments of inertia, slug ft^2: Iyy, and the two of the x-z block
+    /// (Ixx + Izz)/2 -+ sqrt(((Ixx - Izz)/2)^2 + Ixz^2).
+    pub fn principal_moments(&self) -> [f64; 3] {
+        let mean = 0.5 * (self.ixx + self.izz);
+        let r = (0.25 * (self.ixx - self.izz).powi(2) + self.ixz * self.ixz).sqrt();
+        [mean - r, self.iyy, mean + r]
+    }
+
+    /// Checks that these are the inertias of a rigid body: positive definite (Ixz^2 below
+    /// Ixx Izz), and no principal moment larger than the sum of the other two (a body's mass
+    /// lies at some distance from each axis; Izz > Ixx + Iyy would need negative mass).
+    pub fn check_inertia(&self) -> Result<(), String> {
+        if self.ixz * self.ixz >= self.ixx * self.izz {
+            return Err(format!(
+                "Ixz = {}: Ixz^2 must be below Ixx Izz = {:.3e} (inertia tensor positive definite)",
+                self.ixz,
+                self.ixx * self.izz
+            ));
+        }
+        let p = self.principal_moments();
+        // A relative tolerance: a flat body has I3 = I1 + I2 exactly, and rounding may cross it.
+        let slack = 1e-9 * (p[0] + p[1] + p[2]);
+        for k in 0..3 {
+            let (a, b) = (p[(k + 1) % 3], p[(k + 2) % 3]);
+            if p[k] > a + b + slack {
+                return Err(format!(
+                    "principal moments of inertia {:.4}, {:.4}, {:.4} slug ft^2 (Ixx {}, Iyy {}, \
+                     Izz {}, Ixz {}): {:.4} exceeds the sum of the other two, which no rigid body \
+                     has",
+                    p[0], p[1], p[2], self.ixx, self.iyy, self.izz, self.ixz, p[k]
+                ));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// CG position in percent MAC, measured from the leading edge of the MAC for x and as offsets

@@ -106,7 +106,10 @@ impl Effects {
                 "effects.ixz = {x}: Ixz^2 must be below Ixx Izz = {:.3e}",
                 mass.ixx * mass.izz
             )),
-            _ => Ok(()),
+            Some(x) => crate::model::airframe::MassProperties { ixz: x, ..*mass }
+                .check_inertia()
+                .map_err(|e| format!("effects.ixz = {x}: {e}")),
+            None => Ok(()),
         }
     }
 

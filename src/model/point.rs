@@ -53,7 +53,19 @@ pub fn coefficients_at(
             s.v_fps
         )));
     }
-    let warnings = check_controls(db, &controls, strict, "controls")?;
+    let mut warnings = check_controls(db, &controls, strict, "controls")?;
+    let angles = angles_outside_tables(db, s.alpha_deg, s.beta_deg);
+    if strict && !angles.is_empty() {
+        return Err(Error::Invalid(format!(
+            "{} (refused under --strict)",
+            angles.join("; ")
+        )));
+    }
+    warnings.extend(
+        angles
+            .into_iter()
+            .map(|m| format!("{m}; the tables are extrapolated")),
+    );
     let model = AeroModel::new_direct(db, options, controls, airframe)?;
     let out = model.eval(&AeroState::from_angles(
         s.alpha_deg,
@@ -69,4 +81,20 @@ pub fn coefficients_at(
         ));
     }
     Ok((out, warnings))
+}
+
+/// Angles of attack and sideslip outside the static table's breakpoints, as messages.
+pub fn angles_outside_tables(db: &Database, alpha_deg: f64, beta_deg: f64) -> Vec<String> {
+    let axes = &db.static_.table.axes;
+    [("alpha", alpha_deg, &axes[0]), ("beta", beta_deg, &axes[1])]
+        .into_iter()
+        .filter(|(_, v, a)| *v < a.min() || *v > a.max())
+        .map(|(name, v, a)| {
+            format!(
+                "{name} = {v} deg is outside the table range [{}, {}] deg",
+                a.min(),
+                a.max()
+            )
+        })
+        .collect()
 }
