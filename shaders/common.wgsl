@@ -50,7 +50,7 @@ struct Dispatch {
 
 // The index constants (T_* tables, P_* parameters, F_* option bits, M_* blending methods,
 // S_* state and statistics, X_*/Y_* of the coefficient kernel) and the physical constants
-// (PI, TAU, DEG, G_FTPS2, MIN_AIRSPEED_FPS, DIVISION_GUARD, EXRR_MIN_ALPHA_DEG) come from the
+// (TAU, DEG, G_FTPS2, MIN_AIRSPEED_FPS, DIVISION_GUARD, EXRR_MIN_ALPHA_DEG) come from the
 // prelude that src/gpu/prelude.rs generates from the Rust definitions and puts in front of
 // these files. The effects overlay's parameters: factors on the control, forced-oscillation
 // and rotary increments (P_K_*); static asymmetry coefficients (P_ASYM: CY, Cl, Cn, each

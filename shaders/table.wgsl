@@ -1,4 +1,4 @@
-// Table lookup: the twin of src/model/table.rs (Axis::locate, GridTable::interpolate_cells), in f32,
+// Table lookup: the twin of src/model/table/ (Axis::locate, GridTable::interpolate_cells), in f32,
 // with the cell search unrolled (lavapipe counts loop iterations per dispatch).
 
 struct Cell {

@@ -45,19 +45,51 @@ fn library_files() -> BTreeMap<String, String> {
     out
 }
 
-/// The modules (of `known`) a source refers to as `crate::a` or `crate::a::b`.
-fn uses(text: &str, known: &BTreeSet<String>) -> BTreeSet<String> {
-    let mut out = BTreeSet::new();
+/// The modules (of `known`) that `text`, the source of module `me`, refers to: by
+/// `crate::a::b::...` (also inside a `use crate::{...}` group) or by `super::...`, resolved
+/// to the longest prefix that names a file.
+fn uses(me: &str, text: &str, known: &BTreeSet<String>) -> BTreeSet<String> {
+    let ident = |c: char| c.is_ascii_alphanumeric() || c == '_' || c == ':';
+    let mut paths: Vec<Vec<String>> = Vec::new();
     for (i, _) in text.match_indices("crate::") {
         let rest = &text[i + "crate::".len()..];
-        let path: String = rest
-            .chars()
-            .take_while(|c| c.is_ascii_alphanumeric() || *c == '_' || *c == ':')
-            .collect();
-        let parts: Vec<&str> = path.split("::").filter(|p| !p.is_empty()).collect();
-        // The longest prefix that names a file.
-        for n in (1..=parts.len().min(2)).rev() {
-            let m = parts[..n].join("::");
+        if let Some(group) = rest.strip_prefix('{') {
+            let inner = &group[..group.find('}').unwrap_or(group.len())];
+            for item in inner.split(',') {
+                let path: String = item.trim().chars().take_while(|c| ident(*c)).collect();
+                paths.push(path.split("::").map(str::to_owned).collect());
+            }
+        } else {
+            let path: String = rest.chars().take_while(|c| ident(*c)).collect();
+            paths.push(path.split("::").map(str::to_owned).collect());
+        }
+    }
+    // `super::` from module a::b::c (file a/b/c.rs) is a::b; from a::b (a/b/mod.rs), a.
+    let parent: Vec<String> = {
+        let mut p: Vec<String> = me.split("::").map(str::to_owned).collect();
+        p.pop();
+        p
+    };
+    for (i, _) in text.match_indices("super::") {
+        // Not the end of a longer word.
+        if text[..i].ends_with(|c: char| c.is_ascii_alphanumeric() || c == '_') {
+            continue;
+        }
+        let rest = &text[i + "super::".len()..];
+        let path: String = rest.chars().take_while(|c| ident(*c)).collect();
+        let mut full = parent.clone();
+        full.extend(path.split("::").map(str::to_owned));
+        paths.push(full);
+    }
+    let mut out = BTreeSet::new();
+    for parts in paths {
+        let parts: Vec<&String> = parts.iter().filter(|p| !p.is_empty()).collect();
+        for n in (1..=parts.len()).rev() {
+            let m = parts[..n]
+                .iter()
+                .map(|s| s.as_str())
+                .collect::<Vec<_>>()
+                .join("::");
             if known.contains(&m) {
                 out.insert(m);
                 break;
@@ -80,7 +112,7 @@ fn every_import_points_down_the_pipeline() {
     let known: BTreeSet<String> = files.keys().cloned().collect();
     let mut wrong = Vec::new();
     for (m, text) in &files {
-        for d in uses(text, &known) {
+        for d in uses(m, text, &known) {
             if layer(&d) > layer(m) {
                 wrong.push(format!("{m} uses {d}"));
             }
@@ -99,7 +131,7 @@ fn no_import_circle_between_files() {
     let graph: BTreeMap<String, BTreeSet<String>> = files
         .iter()
         .map(|(m, t)| {
-            let mut d = uses(t, &known);
+            let mut d = uses(m, t, &known);
             d.remove(m);
             // A folder's mod.rs naming its own files is not an import of them.
             d.retain(|x| !x.starts_with(&format!("{m}::")));

@@ -47,7 +47,11 @@ fn overlay(e: Effect, s: &RunSpec) -> Effects {
             (n, v)
         })
         .collect();
-    e.overlay(&p, s.airframe.mass.ixz, 0.42)
+    e.overlay(
+        &p,
+        s.airframe.mass.ixz,
+        spinx::model::effects::Tether::DEFAULT_ARM_FT,
+    )
 }
 
 /// Indices where two packed parameter blocks differ.
@@ -130,7 +134,15 @@ fn each_effect_has_one_nonzero_regressor_per_parameter() {
         ..AeroOptions::default()
     };
     for e in Effect::ALL {
-        let cols = e.regressors(db, &run, options, &samples, 0.42).unwrap();
+        let cols = e
+            .regressors(
+                db,
+                &run,
+                options,
+                &samples,
+                spinx::model::effects::Tether::DEFAULT_ARM_FT,
+            )
+            .unwrap();
         assert_eq!(
             cols.len(),
             e.parameters().len(),

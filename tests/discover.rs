@@ -199,7 +199,7 @@ fn draw(kind: &str, seed: u64) -> (Controls, Effects, &'static str, f64) {
             tether: Some(Tether {
                 rearward_lb: 0.2 + 0.3 * u(),
                 down_lb: 0.0,
-                arm_ft: 0.42,
+                arm_ft: spinx::model::effects::Tether::DEFAULT_ARM_FT,
             }),
             ..Default::default()
         },

@@ -65,6 +65,15 @@ fn the_shared_constants_come_only_from_the_rust_prelude() {
         }
     }
     let prelude = wgsl_prelude();
+    let code: Vec<String> = files
+        .iter()
+        .map(|(_, t)| {
+            t.lines()
+                .map(|l| l.split("//").next().unwrap_or(""))
+                .collect::<Vec<_>>()
+                .join("\n")
+        })
+        .collect();
     let mut unused = Vec::new();
     for (name, v) in &shared {
         let decl = match v {
@@ -72,8 +81,8 @@ fn the_shared_constants_come_only_from_the_rust_prelude() {
             Value::Real(x) => format!("const {name}: f32 = {x:?};"),
         };
         assert!(prelude.contains(&decl), "the prelude lacks `{decl}`");
-        // A constant no stage reads has lost its twin (or is dead).
-        let used = files.iter().any(|(_, t)| {
+        // A constant no stage reads has lost its twin (or is dead); comments do not count.
+        let used = code.iter().any(|t| {
             t.match_indices(name.as_str()).any(|(i, _)| {
                 let next = t[i + name.len()..].chars().next();
                 let prev = t[..i].chars().next_back();
@@ -183,7 +192,7 @@ fn the_effects_overlay_runs_the_same_on_the_gpu() {
             tether: Some(Tether {
                 rearward_lb: 0.3,
                 down_lb: 0.05,
-                arm_ft: 0.42,
+                arm_ft: spinx::model::effects::Tether::DEFAULT_ARM_FT,
             }),
             ixz: Some(0.002),
             rate_damping: Some(1.3),
@@ -356,8 +365,12 @@ fn each_catalog_effect_runs_the_same_on_the_gpu() {
                 .collect();
             let mut s = base.clone();
             s.name = e.name().into();
-            s.set_effects(&e.overlay(&p, s.airframe.mass.ixz, 0.42))
-                .unwrap();
+            s.set_effects(&e.overlay(
+                &p,
+                s.airframe.mass.ixz,
+                spinx::model::effects::Tether::DEFAULT_ARM_FT,
+            ))
+            .unwrap();
             s
         })
         .collect();

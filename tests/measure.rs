@@ -244,7 +244,7 @@ fn hidden_effects_show_in_the_reduced_coefficients_and_the_overlay_explains_them
                 tether: Some(Tether {
                     rearward_lb: 0.4,
                     down_lb: 0.0,
-                    arm_ft: 0.42,
+                    arm_ft: spinx::model::effects::Tether::DEFAULT_ARM_FT,
                 }),
                 ..Default::default()
             },

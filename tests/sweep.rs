@@ -278,7 +278,10 @@ fn effect_axes_set_the_overlay() {
     )
     .unwrap();
     let t = s.effects.tether.unwrap();
-    assert_eq!((t.rearward_lb, t.down_lb, t.arm_ft), (0.3, 0.0, 0.42));
+    assert_eq!(
+        (t.rearward_lb, t.down_lb, t.arm_ft),
+        (0.3, 0.0, spinx::model::effects::Tether::DEFAULT_ARM_FT)
+    );
     assert_eq!(s.effects.static_asymmetry.unwrap().cn, [-0.004, 0.0, 0.0]);
     assert_eq!(s.effects.aileron_effectiveness, Some(0.5));
     let err = apply(&mut s, "effects.ixz", &AxisValue::Bool(true)).unwrap_err();

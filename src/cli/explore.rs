@@ -158,11 +158,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         shard: a.shard,
         resume: a.resume,
         strict: a.strict,
-        effects: a
-            .effects
-            .as_deref()
-            .map(spinx::model::effects::Effects::load)
-            .transpose()?,
+        effects_file: a.effects.clone(),
         backend: a.backend.backend,
         steps_per_dispatch: a.backend.steps_per_dispatch,
         progress,

@@ -54,7 +54,7 @@ pub struct MeasuredRunArg {
 }
 
 impl MeasuredRunArg {
-    /// Loads the run and reduces it (thesis Appendix A).
+    /// The reduction's settings (thesis Appendix A) with this cutoff.
     fn options(&self) -> spinx::identify::measure::ReduceOptions {
         spinx::identify::measure::ReduceOptions {
             cutoff_hz: self.cutoff_hz,
@@ -163,12 +163,7 @@ pub fn match_run(a: MatchArgs) -> Result<()> {
         methods: a.method.into_iter().collect(),
         out: a.out.clone(),
         plot_window_s: a.plot_window_s,
-        effects: a
-            .effects
-            .as_deref()
-            .map(spinx::model::effects::Effects::load)
-            .transpose()?
-            .unwrap_or_default(),
+        effects_file: a.effects.clone(),
     })?;
     println!(
         "{:<8} {}  {:>9}",

@@ -180,15 +180,9 @@ impl clap::builder::TypedValueParser for MethodParser {
         arg: Option<&clap::Arg>,
         value: &std::ffi::OsStr,
     ) -> std::result::Result<Method, clap::Error> {
-        let s = value.to_string_lossy();
-        s.parse().map_err(|m: String| {
-            let arg = arg.map_or_else(|| "--method".to_owned(), |a| a.to_string());
-            clap::Error::raw(
-                clap::error::ErrorKind::InvalidValue,
-                format!("invalid value '{s}' for '{arg}': {m}\n"),
-            )
-            .with_cmd(cmd)
-        })
+        // Through clap's own parser for a `FromStr` function, so a refusal reads as clap
+        // words every other bad value.
+        (|s: &str| s.parse::<Method>()).parse_ref(cmd, arg, value)
     }
 
     fn possible_values(

@@ -7,7 +7,7 @@ use clap::Args;
 
 use spinx::model::aero::Controls;
 use spinx::model::airframe::{Cg, Preset};
-use spinx::model::coeffs::BODY;
+use spinx::model::coeffs::{BODY, SPLIT};
 use spinx::model::point::{StateDeg, coefficients_at};
 
 use super::{AeroArgs, DbArg};
@@ -73,6 +73,16 @@ pub fn parse_cg(s: &str) -> Result<Cg, String> {
 }
 
 pub fn coeffs(a: CoeffsArgs) -> Result<()> {
+    let state = StateDeg {
+        alpha_deg: a.alpha,
+        beta_deg: a.beta,
+        p_deg_s: a.p,
+        q_deg_s: a.q,
+        r_deg_s: a.r,
+        v_fps: a.v,
+    };
+    // The state first: a bad one needs no database to be refused.
+    state.check()?;
     let db = a.db.load(None)?;
     let mut airframe = a.model.unwrap_or(Preset::Target).airframe();
     if let Some(cg) = a.cg {
@@ -84,14 +94,6 @@ pub fn coeffs(a: CoeffsArgs) -> Result<()> {
         aileron_right: a.aileron_right,
         elevator: a.elevator,
     };
-    let state = StateDeg {
-        alpha_deg: a.alpha,
-        beta_deg: a.beta,
-        p_deg_s: a.p,
-        q_deg_s: a.q,
-        r_deg_s: a.r,
-        v_fps: a.v,
-    };
     let (out, warnings) =
         coefficients_at(&db, a.aero.options(), controls, &airframe, &state, a.strict)?;
     for w in warnings {
@@ -102,10 +104,15 @@ pub fn coeffs(a: CoeffsArgs) -> Result<()> {
         .zip(out.coeffs)
         .map(|(k, v)| (k.to_string(), v.into()))
         .collect();
-    json.insert("omega_ss_hat".into(), out.omega_ss_hat.into());
-    json.insert("p_osc_hat".into(), out.p_osc_hat.into());
-    json.insert("q_osc_hat".into(), out.q_osc_hat.into());
-    json.insert("r_osc_hat".into(), out.r_osc_hat.into());
+    let split = [
+        out.omega_ss_hat,
+        out.p_osc_hat,
+        out.q_osc_hat,
+        out.r_osc_hat,
+    ];
+    for (k, v) in SPLIT.iter().zip(split) {
+        json.insert(k.to_string(), v.into());
+    }
     json.insert("kalviste_case".into(), out.kalviste_case.into());
     println!("{}", serde_json::Value::Object(json));
     Ok(())

@@ -41,11 +41,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     let req = RunRequest {
         scenarios: a.scenarios.clone(),
         db: a.db.db.clone(),
-        effects: a
-            .effects
-            .as_deref()
-            .map(spinx::model::effects::Effects::load)
-            .transpose()?,
+        effects_file: a.effects.clone(),
         strict: a.strict,
         history_every: if a.history.is_some() {
             a.history_every.max(1)

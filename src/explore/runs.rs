@@ -19,8 +19,8 @@ pub struct RunRequest {
     pub scenarios: Vec<PathBuf>,
     /// `--db`: overrides every scenario's own `db`.
     pub db: Option<PathBuf>,
-    /// An overlay for every run (it replaces the scenarios' own effects).
-    pub effects: Option<Effects>,
+    /// An effects overlay file for every run (it replaces the scenarios' own effects).
+    pub effects_file: Option<PathBuf>,
     /// Refuse controls outside the tables instead of warning.
     pub strict: bool,
     /// Record every N-th step in the time history; 0: no history.
@@ -51,7 +51,7 @@ pub struct RunPlan {
 pub const MAX_HISTORY_ROWS: usize = 4_000_000;
 
 /// Loads each scenario, refusing a sweep (it belongs to `spinx sweep`).
-pub fn load_scenarios(paths: &[PathBuf]) -> Result<Vec<Scenario>> {
+fn load_scenarios(paths: &[PathBuf]) -> Result<Vec<Scenario>> {
     paths
         .iter()
         .map(|path| {
@@ -71,6 +71,7 @@ pub fn load_scenarios(paths: &[PathBuf]) -> Result<Vec<Scenario>> {
 /// attaches the overlay, checks the controls and chooses the backend.
 pub fn plan_runs(req: &RunRequest) -> Result<RunPlan> {
     let scenarios = load_scenarios(&req.scenarios)?;
+    let effects = req.effects_file.as_deref().map(Effects::load).transpose()?;
     let mut dirs: Vec<PathBuf> = Vec::new();
     let mut dbs: Vec<Database> = Vec::new();
     let mut jobs: Vec<(usize, RunSpec)> = Vec::new();
@@ -95,7 +96,7 @@ pub fn plan_runs(req: &RunRequest) -> Result<RunPlan> {
                 &spec.name,
             )?);
             let mut spec = spec.clone();
-            if let Some(e) = &req.effects {
+            if let Some(e) = &effects {
                 spec.set_effects(e)?;
             }
             jobs.push((idx, spec));
@@ -179,7 +180,7 @@ impl RunPlan {
 
 /// The backend for `choice`; time histories are recorded on the CPU path only, so with
 /// `history_every > 0` it is the CPU, or an error if the GPU was demanded.
-pub fn choose_backend(
+fn choose_backend(
     choice: Option<BackendChoice>,
     history_every: usize,
 ) -> Result<(Backend, String)> {

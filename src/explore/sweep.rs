@@ -169,8 +169,8 @@ pub struct SweepRequest {
     pub resume: bool,
     /// Refuse controls outside the tables instead of warning.
     pub strict: bool,
-    /// An overlay for every run (it replaces the scenario's own effects).
-    pub effects: Option<crate::model::effects::Effects>,
+    /// An effects overlay file for every run (it replaces the scenario's own effects).
+    pub effects_file: Option<PathBuf>,
     /// The backend asked for (None: `$SPINX_BACKEND`, else auto).
     pub backend: Option<crate::explore::execution::BackendChoice>,
     /// RK4 steps per GPU dispatch.
@@ -211,7 +211,12 @@ pub fn prepare_sweep(req: &SweepRequest) -> Result<PreparedSweep> {
         )));
     };
     let mut cases = sc.runs.clone();
-    if let Some(e) = &req.effects {
+    let effects = req
+        .effects_file
+        .as_deref()
+        .map(crate::model::effects::Effects::load)
+        .transpose()?;
+    if let Some(e) = &effects {
         for c in &mut cases {
             c.set_effects(e)?;
         }

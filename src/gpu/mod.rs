@@ -506,18 +506,30 @@ impl GpuContext {
             let specs: Vec<RunSpec> = batch.iter().map(|(s, _)| s.clone()).collect();
             let params = pack_params(&specs, tables.moment_ref_pct);
             let mut xy = vec![0.0f32; XY_COUNT * n];
+            // Each input and output by its own constant, so that moving one in the layout
+            // moves it here too.
+            const INPUTS: [usize; 6] = [X_ALPHA, X_BETA, X_P, X_Q, X_R, X_V];
+            const OUTPUTS: [usize; 11] = [
+                Y_COEFFS,
+                Y_COEFFS + 1,
+                Y_COEFFS + 2,
+                Y_COEFFS + 3,
+                Y_COEFFS + 4,
+                Y_COEFFS + 5,
+                Y_OMEGA_HAT,
+                Y_OSC_HAT,
+                Y_OSC_HAT + 1,
+                Y_OSC_HAT + 2,
+                Y_CASE,
+            ];
             for (i, (_, x)) in batch.iter().enumerate() {
-                for (k, v) in x.iter().enumerate() {
-                    xy[(X_ALPHA + k) * n + i] = *v as f32;
+                for (k, v) in INPUTS.iter().zip(x) {
+                    xy[k * n + i] = *v as f32;
                 }
             }
             let buf = self.execute(tables, &self.coefficients, n, &params, &xy, &[(0, 0)])?;
             for i in 0..n {
-                let mut r = [0.0; 11];
-                for (k, slot) in r.iter_mut().enumerate() {
-                    *slot = column(&buf, n, i, Y_COEFFS + k);
-                }
-                out.push(r);
+                out.push(OUTPUTS.map(|k| column(&buf, n, i, k)));
             }
         }
         Ok(out)

@@ -1,6 +1,7 @@
 //! Packing for the GPU: the database's tables into three storage buffers (values and
 //! breakpoints, cell-search guesses, descriptors), and runs into structure-of-arrays
-//! parameter and state buffers. The index constants mirror `shaders/common.wgsl`.
+//! parameter and state buffers. The index constants are written into the WGSL prelude
+//! (`prelude.rs`), which the shaders read them from.
 
 use bytemuck::{Pod, Zeroable};
 
@@ -63,7 +64,7 @@ pub const TABLES: [&str; 12] = [
     "T_ROTARY_SYM",
 ];
 
-// Parameters (`params[P_* * n + i]` in common.wgsl).
+// Parameters (`params[P_* * n + i]` in the shaders).
 pub const P_RUDDER: usize = 0;
 pub const P_AILERON_LEFT: usize = 1;
 pub const P_AILERON_RIGHT: usize = 2;
@@ -103,7 +104,7 @@ pub const F_CLAMP: u32 = 2;
 pub const F_OSC_THROUGH_ZERO: u32 = 4;
 pub const F_SYMMETRIC_ROTARY: u32 = 8;
 
-// State and statistics (S_* in common.wgsl).
+// State and statistics (`state[S_* * n + i]` in the shaders).
 pub const S_POS: usize = 0;
 pub const S_VEL: usize = 3;
 pub const S_QUAT: usize = 6;
@@ -126,7 +127,7 @@ pub const S_STATUS: usize = 33;
 pub const S_STOP_STEP: usize = 34;
 pub const S_COUNT: usize = 35;
 
-// Coefficient kernel (X_*, Y_* in common.wgsl).
+// Coefficient kernel (its inputs X_* and outputs Y_* in `state`).
 pub const X_ALPHA: usize = 0;
 pub const X_BETA: usize = 1;
 pub const X_P: usize = 2;

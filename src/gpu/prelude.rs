@@ -41,7 +41,6 @@ pub fn constants() -> Vec<(String, Value)> {
         )
     }));
     for (name, v) in [
-        ("PI", std::f64::consts::PI),
         ("TAU", std::f64::consts::TAU),
         ("DEG", 180.0 / std::f64::consts::PI),
         ("G_FTPS2", G_FTPS2),

@@ -371,7 +371,7 @@ pub fn verify(
     // The six coefficients, then the blending split.
     let names: Vec<&'static str> = crate::model::coeffs::BODY
         .into_iter()
-        .chain(["omega_ss_hat", "p_osc_hat", "q_osc_hat", "r_osc_hat"])
+        .chain(crate::model::coeffs::SPLIT)
         .collect();
     let mut errs: Vec<Vec<f64>> = vec![Vec::new(); 10];
     let mut case_mismatches = 0;

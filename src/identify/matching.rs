@@ -258,8 +258,9 @@ pub struct MatchRequest {
     pub out: Option<std::path::PathBuf>,
     /// Seconds of history the plots show from the start (0: all of it).
     pub plot_window_s: f64,
-    /// An overlay for the model; its Ixz, if any, replaces the run's in the reduction.
-    pub effects: Effects,
+    /// An effects overlay file for the model; its Ixz, if any, replaces the run's in the
+    /// reduction.
+    pub effects_file: Option<std::path::PathBuf>,
 }
 
 /// What `spinx match` found and wrote.
@@ -281,7 +282,13 @@ pub fn match_run(req: &MatchRequest) -> Result<MatchOutcome> {
         )));
     }
     let (mut run, mut rows) = crate::identify::measure::load_reduced(&req.run_dir, &req.reduce)?;
-    if let Some(again) = reduced_with(&run, &req.effects, &req.reduce)? {
+    let effects = req
+        .effects_file
+        .as_deref()
+        .map(Effects::load)
+        .transpose()?
+        .unwrap_or_default();
+    if let Some(again) = reduced_with(&run, &effects, &req.reduce)? {
         (run, rows) = again;
     }
     if rows.len() < 2 {
@@ -296,7 +303,7 @@ pub fn match_run(req: &MatchRequest) -> Result<MatchOutcome> {
     } else {
         req.methods.clone()
     };
-    let ranked = match_methods_with(&db, &run, &rows, &methods, &req.effects)?;
+    let ranked = match_methods_with(&db, &run, &rows, &methods, &effects)?;
     let out = req.out.clone().unwrap_or_else(|| req.run_dir.join("match"));
     for m in &ranked {
         let model = model_with_effects_along(
@@ -306,7 +313,7 @@ pub fn match_run(req: &MatchRequest) -> Result<MatchOutcome> {
                 method: m.method,
                 ..AeroOptions::default()
             },
-            &req.effects,
+            &effects,
             &rows,
         )?;
         let png = out.join(format!("{}.png", m.method.name()));
@@ -342,7 +349,7 @@ pub fn match_run(req: &MatchRequest) -> Result<MatchOutcome> {
     let json = serde_json::to_value(MatchJson {
         run: &run.info.name,
         axes: AXES,
-        effects: &req.effects,
+        effects: &effects,
         ranking: &ranked,
     })
     .and_then(|v| serde_json::to_string_pretty(&v))

@@ -16,6 +16,10 @@ pub const LATERAL: [&str; 3] = ["CY", "Cl", "Cn"];
 /// plane of symmetry), then side force and the three body moments.
 pub const WIND: [&str; 6] = ["CL", "CD", "CY", "Cl", "Cm", "Cn"];
 
+/// The blending split the model reports beside the coefficients, nondimensional: the steady
+/// (rotary) rate Omega^ss b/2V and the oscillatory rates p b/2V, q cbar/2V, r b/2V.
+pub const SPLIT: [&str; 4] = ["omega_ss_hat", "p_osc_hat", "q_osc_hat", "r_osc_hat"];
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -38,7 +38,7 @@ pub fn check_controls(
 }
 
 /// Control deflections outside the range the tables cover (mirrors included), as messages.
-pub fn controls_outside_tables(db: &Database, c: &Controls) -> Vec<String> {
+fn controls_outside_tables(db: &Database, c: &Controls) -> Vec<String> {
     let range = |t: &TermTable| {
         let a = t
             .table

@@ -22,6 +22,33 @@ pub struct StateDeg {
     pub v_fps: f64,
 }
 
+impl StateDeg {
+    /// Checks the state is usable: every value finite, the airspeed positive (the messages
+    /// name the `spinx coeffs` flags).
+    pub fn check(&self) -> Result<()> {
+        let s = self;
+        for (name, v) in [
+            ("alpha", s.alpha_deg),
+            ("beta", s.beta_deg),
+            ("p", s.p_deg_s),
+            ("q", s.q_deg_s),
+            ("r", s.r_deg_s),
+            ("v", s.v_fps),
+        ] {
+            if !v.is_finite() {
+                return Err(Error::Invalid(format!("--{name}: must be finite, got {v}")));
+            }
+        }
+        if s.v_fps <= 0.0 {
+            return Err(Error::Invalid(format!(
+                "--v: airspeed must be positive, got {}",
+                s.v_fps
+            )));
+        }
+        Ok(())
+    }
+}
+
 /// `spinx coeffs`: the model at one state, the static and control terms summed directly (the
 /// reference the folded table is tested against). Refuses a non-finite state, a speed that is
 /// not positive and a non-finite answer; controls outside the tables are refused under
@@ -34,25 +61,8 @@ pub fn coefficients_at(
     state: &StateDeg,
     strict: bool,
 ) -> Result<(AeroOutput, Vec<String>)> {
+    state.check()?;
     let s = state;
-    for (name, v) in [
-        ("alpha", s.alpha_deg),
-        ("beta", s.beta_deg),
-        ("p", s.p_deg_s),
-        ("q", s.q_deg_s),
-        ("r", s.r_deg_s),
-        ("v", s.v_fps),
-    ] {
-        if !v.is_finite() {
-            return Err(Error::Invalid(format!("--{name}: must be finite, got {v}")));
-        }
-    }
-    if s.v_fps <= 0.0 {
-        return Err(Error::Invalid(format!(
-            "--v: airspeed must be positive, got {}",
-            s.v_fps
-        )));
-    }
     let mut warnings = check_controls(db, &controls, strict, "controls")?;
     let angles = angles_outside_tables(db, s.alpha_deg, s.beta_deg);
     if strict && !angles.is_empty() {

@@ -154,7 +154,7 @@ pub struct RunResult {
 }
 
 /// Integrates `spec` with the aerodynamic `model` (built for the same run:
-/// [`AeroModel::for_run`]); the effects' tether and Ixz act here.
+/// [`RunSpec::aero_model`]); the effects' tether and Ixz act here.
 /// `history_every`: record every n-th step (and the initial state); 0 records nothing.
 pub fn simulate(model: &AeroModel, spec: &RunSpec, history_every: usize) -> RunResult {
     simulate_from(model, spec, spec.initial.state(), history_every)

@@ -249,7 +249,6 @@ pub fn reproduce(
             write_atomic(&p, |w| w.write_all(md.as_bytes()))?;
             written.push(p);
         }
-        let _ = runs;
     }
     for (name, scenario) in DISCOVERIES {
         let dir = out.join(name);

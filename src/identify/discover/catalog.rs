@@ -86,7 +86,7 @@ impl Effect {
     }
 
     /// Is it a factor on a group of the database's increments (fitted as k - 1)?
-    pub fn is_factor(self) -> bool {
+    fn is_factor(self) -> bool {
         self.factor_slot().is_some()
     }
 
@@ -316,7 +316,8 @@ impl Effect {
 
 impl fmt::Display for Effect {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
+        // `pad`, so that widths and alignment (`{:<24}`) apply.
+        f.pad(self.name())
     }
 }
 
@@ -361,7 +362,7 @@ impl Found {
 
 impl fmt::Display for Found {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.name())
+        f.pad(self.name())
     }
 }
 

@@ -54,7 +54,7 @@ impl SynthOptions {
     }
 
     /// Checks the options are usable: periods, lag and acceleration positive, noise levels
-    /// zero or more; the message names the command-line flag.
+    /// zero or more; the message names the command-line flag where there is one.
     pub fn validate(&self) -> Result<()> {
         for (flag, v) in [
             ("--tunnel-lag-s", self.tunnel_lag_s),
