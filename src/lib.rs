@@ -3,7 +3,8 @@
 //! down it (ARCHITECTURE.md):
 //!
 //! ```text
-//! error, output    the error type and atomic file writes, used by all
+//! error, output,   the error type, atomic file writes, a stable hash: used by all
+//!   hash
 //! model            tables, database, blending, aero, effects, airframe
 //! sim              dynamics, initial conditions, one run, spin characteristics
 //! gpu              the WGSL twin of model + sim, and its verification against the CPU
@@ -17,6 +18,7 @@
 pub mod error;
 pub mod explore;
 pub mod gpu;
+pub mod hash;
 pub mod identify;
 pub mod model;
 pub mod output;

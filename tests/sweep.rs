@@ -205,6 +205,7 @@ fn job<'a>(
         shard,
         resume,
         progress: false,
+        effects_hash: None,
     }
 }
 
@@ -368,4 +369,172 @@ fn the_truncated_normal_on_3_to_5_sd_never_falls_back_to_the_bound() {
     let low = plan::truncated_normal(0.0, 1.0, -5.0, -3.0, 0.5);
     let high = plan::truncated_normal(0.0, 1.0, 3.0, 5.0, 0.5);
     assert!((low + high).abs() < 1e-9, "{low} {high}");
+}
+
+/// A finished small sweep in `dir`: its plan, the scenario text and the whole results.csv.
+fn finished(db: &'static spinx::model::database::Database, dir: &Path) -> (Plan, String, String) {
+    let text = format!("{BASE}{SWEEP}");
+    let p = plan_of(&text).unwrap();
+    sweep::run_sweep(&job(&p, db, dir, None, false, &text), &mut |_| {}).unwrap();
+    let whole = std::fs::read_to_string(dir.join("results.csv")).unwrap();
+    (p, text, whole)
+}
+
+#[test]
+fn resume_redoes_a_batch_file_that_lost_a_row() {
+    let Some(db) = common::gtm() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path().join("s");
+    let (p, text, whole) = finished(db, &d);
+    // Batch 2 loses its last row; a leftover temporary file lies beside it.
+    let b = d.join("batches/b000002.csv");
+    let t = std::fs::read_to_string(&b).unwrap();
+    let lines: Vec<&str> = t.lines().collect();
+    std::fs::write(&b, lines[..lines.len() - 1].join("\n") + "\n").unwrap();
+    std::fs::write(d.join("batches/.b000003.csv.tmp999"), "partial").unwrap();
+    let mut notes = Vec::new();
+    sweep::run_sweep(&job(&p, db, &d, None, true, &text), &mut |m| {
+        notes.push(m.to_owned())
+    })
+    .unwrap();
+    assert!(
+        notes
+            .iter()
+            .any(|n| n.contains("b000002.csv") && n.contains("running batch 2 again")),
+        "{notes:?}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(d.join("results.csv")).unwrap(),
+        whole
+    );
+    assert!(!d.join("batches/.b000003.csv.tmp999").exists());
+    // Merging a shard whose batch lost a row is refused, naming the file.
+    std::fs::write(&b, lines[..lines.len() - 1].join("\n") + "\n").unwrap();
+    let e = sweep::merge(std::slice::from_ref(&d), &tmp.path().join("m"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("b000002.csv") && e.contains("damaged"), "{e}");
+}
+
+#[test]
+fn resume_or_merge_refuses_another_backend_effects_or_database() {
+    let Some(db) = common::gtm() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path().join("s");
+    let (p, text, _) = finished(db, &d);
+    let meta = std::fs::read_to_string(d.join("sweep.json")).unwrap();
+    for key in [
+        "\"backend\": \"cpu\"",
+        "\"precision\": \"f64\"",
+        "\"database_hash\"",
+        "\"spinx_version\"",
+    ] {
+        assert!(meta.contains(key), "sweep.json should record {key}: {meta}");
+    }
+    // Begun on a GPU (f32), resumed on the CPU (f64): refused, naming what differs.
+    let gpu = meta
+        .replace("\"backend\": \"cpu\"", "\"backend\": \"gpu\"")
+        .replace("\"precision\": \"f64\"", "\"precision\": \"f32\"");
+    std::fs::write(d.join("sweep.json"), &gpu).unwrap();
+    let e = sweep::run_sweep(&job(&p, db, &d, None, true, &text), &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("backend: gpu -> cpu") && e.contains("precision: f32 -> f64"),
+        "{e}"
+    );
+    // Begun with --effects, resumed without.
+    let with_effects = meta.replace(
+        "\"effects_hash\": null",
+        "\"effects_hash\": \"0123456789abcdef\"",
+    );
+    std::fs::write(d.join("sweep.json"), &with_effects).unwrap();
+    let e = sweep::run_sweep(&job(&p, db, &d, None, true, &text), &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("effects: 0123456789abcdef -> none"), "{e}");
+    // Another database.
+    std::fs::write(
+        d.join("sweep.json"),
+        meta.replace("\"database_hash\": \"", "\"database_hash\": \"x"),
+    )
+    .unwrap();
+    let e = sweep::run_sweep(&job(&p, db, &d, None, true, &text), &mut |_| {})
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("database:"), "{e}");
+    // A GPU shard does not merge with a CPU one.
+    std::fs::write(d.join("sweep.json"), &meta).unwrap();
+    let d2 = tmp.path().join("s2");
+    finished(db, &d2);
+    std::fs::write(d2.join("sweep.json"), &gpu).unwrap();
+    let e = sweep::merge(&[d.clone(), d2.clone()], &tmp.path().join("m"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("backend: cpu -> gpu"), "{e}");
+}
+
+#[test]
+fn merge_refuses_an_out_that_is_one_of_its_inputs() {
+    let Some(db) = common::gtm() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path().join("s");
+    finished(db, &d);
+    let before = std::fs::read_to_string(d.join("sweep.json")).unwrap();
+    let e = sweep::merge(std::slice::from_ref(&d), &d).unwrap_err().to_string();
+    assert!(e.contains("is one of the shards being merged"), "{e}");
+    assert_eq!(
+        std::fs::read_to_string(d.join("sweep.json")).unwrap(),
+        before
+    );
+}
+
+#[test]
+fn missing_batches_are_counted_and_numbered() {
+    let Some(db) = common::gtm() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let text = format!("{BASE}{SWEEP}");
+    let p = plan_of(&text).unwrap();
+    let d = tmp.path().join("shard1");
+    let s = Shard { k: 1, n: 3 };
+    sweep::run_sweep(&job(&p, db, &d, Some(s), false, &text), &mut |_| {}).unwrap();
+    let e = sweep::merge(&[d], &tmp.path().join("m"))
+        .unwrap_err()
+        .to_string();
+    // 36 runs in batches of 7: 6 batches, shard 1 of 3 holds 0 and 3.
+    assert!(
+        e.contains("4 of the sweep's 6 batches missing") && e.contains("batch 1, 2, 4, 5"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_damaged_header_is_blamed_on_its_own_batch() {
+    let Some(db) = common::gtm() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path().join("s");
+    let (p, text, _) = finished(db, &d);
+    let b = d.join("batches/b000000.csv");
+    let t = std::fs::read_to_string(&b).unwrap();
+    std::fs::write(&b, t.replacen("index,case,", "index,", 1)).unwrap();
+    std::fs::remove_file(d.join("results.csv")).unwrap();
+    let e = sweep::merge(std::slice::from_ref(&d), &tmp.path().join("m"))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("b000000.csv") || e.contains("b000001.csv"),
+        "{e}"
+    );
+    // Resumed, the sweep knows its header: batch 0 is the damaged one, and is done again.
+    let mut notes = Vec::new();
+    sweep::run_sweep(&job(&p, db, &d, None, true, &text), &mut |m| {
+        notes.push(m.to_owned())
+    })
+    .unwrap();
+    assert!(
+        notes
+            .iter()
+            .any(|n| n.contains("b000000.csv") && n.contains("header")),
+        "{notes:?}"
+    );
 }

@@ -61,6 +61,33 @@ impl fmt::Debug for Backend {
     }
 }
 
+impl Backend {
+    /// `cpu` or `gpu`, as `sweep.json` records it.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Backend::Cpu => "cpu",
+            Backend::Gpu(_) => "gpu",
+        }
+    }
+
+    /// The GPU adapter's name (None on the CPU).
+    pub fn adapter(&self) -> Option<String> {
+        match self {
+            Backend::Cpu => None,
+            Backend::Gpu(c) => Some(c.adapter.name.clone()),
+        }
+    }
+
+    /// The arithmetic the runs are integrated in: `f64` on the CPU reference path, `f32` on
+    /// the GPU.
+    pub fn precision(&self) -> &'static str {
+        match self {
+            Backend::Cpu => "f64",
+            Backend::Gpu(_) => "f32",
+        }
+    }
+}
+
 /// Chooses the backend; the string is the one-line explanation to show the user.
 pub fn select(choice: BackendChoice) -> Result<(Backend, String)> {
     let threads = rayon::current_num_threads();
@@ -122,6 +149,25 @@ impl<'a> Simulator<'a> {
             backend,
             db,
             tables: None,
+        }
+    }
+
+    /// As [`Simulator::simulate`], but a GPU failure is an error instead of a rerun on the
+    /// CPU (a sweep whose earlier batches are f32 must not go on in f64).
+    pub fn simulate_without_fallback(
+        &mut self,
+        specs: &[RunSpec],
+        steps_per_dispatch: u32,
+    ) -> Result<Vec<RunResult>> {
+        let db = self.db;
+        match self.backend {
+            Backend::Cpu => simulate_ensemble(db, specs, 0),
+            Backend::Gpu(ctx) => {
+                let tables = self.tables.get_or_insert_with(|| ctx.upload(db));
+                let tables = tables.as_ref().map_err(|e| Error::Gpu(e.clone()))?;
+                ctx.simulate(tables, specs, steps_per_dispatch)
+                    .map_err(Error::Gpu)
+            }
         }
     }
 

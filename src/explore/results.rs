@@ -143,27 +143,82 @@ pub fn row(run: &SweepRun, result: &RunResult) -> Vec<String> {
     r
 }
 
-/// What an output directory holds.
+/// What an output directory holds, and where its rows came from: a resume or a merge refuses
+/// a directory whose sweep, inputs or backend differ, and says which.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SweepMeta {
     pub scenario: String,
-    /// FNV-1a hash of the scenario text: a resume or merge refuses a different sweep.
+    /// FNV-1a hash of the scenario text.
     pub scenario_hash: String,
     pub runs: usize,
     pub batch: usize,
     pub batches: usize,
     /// `K/N` when this directory holds one shard.
     pub shard: Option<String>,
+    /// FNV-1a hash of the `--effects` overlay (its parsed content), if one was given.
+    #[serde(default)]
+    pub effects_hash: Option<String>,
+    /// `Database::fingerprint` of the database the runs read.
+    #[serde(default)]
+    pub database_hash: Option<String>,
+    /// The version of spinx that wrote the rows.
+    #[serde(default)]
+    pub spinx_version: Option<String>,
+    /// `cpu` or `gpu`.
+    #[serde(default)]
+    pub backend: Option<String>,
+    /// The GPU adapter (none on the CPU).
+    #[serde(default)]
+    pub adapter: Option<String>,
+    /// `f64` (the CPU reference path) or `f32` (the GPU).
+    #[serde(default)]
+    pub precision: Option<String>,
 }
 
-pub fn fnv1a(text: &str) -> String {
-    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
-    for b in text.bytes() {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x0100_0000_01b3);
+impl SweepMeta {
+    /// The fields in which `other` differs from this one, as `name: this -> other` (the shard
+    /// left out when `with_shard` is false, as merging shards compares everything else).
+    pub fn differences(&self, other: &SweepMeta, with_shard: bool) -> Vec<String> {
+        let show = |v: &Option<String>| v.clone().unwrap_or_else(|| "none".into());
+        let mut out = Vec::new();
+        let mut cmp = |name: &str, a: String, b: String| {
+            if a != b {
+                out.push(format!("{name}: {a} -> {b}"));
+            }
+        };
+        cmp(
+            "scenario",
+            self.scenario_hash.clone(),
+            other.scenario_hash.clone(),
+        );
+        cmp("runs", self.runs.to_string(), other.runs.to_string());
+        cmp("batch", self.batch.to_string(), other.batch.to_string());
+        if with_shard {
+            cmp("shard", show(&self.shard), show(&other.shard));
+        }
+        cmp(
+            "effects",
+            show(&self.effects_hash),
+            show(&other.effects_hash),
+        );
+        cmp(
+            "database",
+            show(&self.database_hash),
+            show(&other.database_hash),
+        );
+        cmp(
+            "spinx version",
+            show(&self.spinx_version),
+            show(&other.spinx_version),
+        );
+        cmp("backend", show(&self.backend), show(&other.backend));
+        cmp("adapter", show(&self.adapter), show(&other.adapter));
+        cmp("precision", show(&self.precision), show(&other.precision));
+        out
     }
-    format!("{h:016x}")
 }
+
+pub use crate::hash::fnv1a;
 
 fn batch_path(dir: &Path, b: usize) -> PathBuf {
     dir.join("batches").join(format!("b{b:06}.csv"))
@@ -179,6 +234,78 @@ pub fn write_batch(dir: &Path, b: usize, header: &[String], rows: &[Vec<String>]
         }
         csv.flush()
     })
+}
+
+/// Checks that batch `b`'s file in `dir` holds exactly that batch's runs of the sweep `meta`
+/// describes, in order (by the `index` column), under `header` (any header when empty): a file
+/// that lost a row would otherwise end a sweep short without a word.
+pub fn check_batch(dir: &Path, b: usize, meta: &SweepMeta, header: &[String]) -> Result<()> {
+    let p = batch_path(dir, b);
+    let mut r =
+        csv::Reader::from_path(&p).map_err(|e| Error::input(&p, None, None, e.to_string()))?;
+    let h = r
+        .headers()
+        .map_err(|e| Error::input(&p, Some(1), None, e.to_string()))?
+        .clone();
+    if !header.is_empty() && h.iter().ne(header.iter().map(String::as_str)) {
+        return Err(Error::input(
+            &p,
+            Some(1),
+            None,
+            "header differs from this sweep's",
+        ));
+    }
+    let Some(ix) = h.iter().position(|c| c == "index") else {
+        return Err(Error::input(&p, Some(1), Some("index"), "missing column"));
+    };
+    let first = b * meta.batch;
+    let end = ((b + 1) * meta.batch).min(meta.runs);
+    let mut want = first;
+    for (i, rec) in r.records().enumerate() {
+        let rec = rec.map_err(|e| Error::input(&p, Some(i + 2), None, e.to_string()))?;
+        if rec.get(ix) != Some(want.to_string().as_str()) || want >= end {
+            return Err(Error::input(
+                &p,
+                Some(i + 2),
+                Some("index"),
+                format!(
+                    "expected run {want} of batch {b} (runs {first} to {}), found {:?}",
+                    end.saturating_sub(1),
+                    rec.get(ix).unwrap_or("")
+                ),
+            ));
+        }
+        want += 1;
+    }
+    if want != end {
+        return Err(Error::input(
+            &p,
+            None,
+            None,
+            format!(
+                "holds {} of batch {b}'s {} runs: the file is damaged",
+                want - first,
+                end - first
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Removes the temporary files an interrupted run left in `dir` and its `batches/` (they are
+/// named `.NAME.tmpPID` by `output::write_atomic`).
+pub fn remove_leftovers(dir: &Path) {
+    for d in [dir.to_path_buf(), dir.join("batches")] {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with('.') && name.contains(".tmp") {
+                let _ = std::fs::remove_file(e.path());
+            }
+        }
+    }
 }
 
 /// The batches already finished in `dir`.
@@ -203,11 +330,19 @@ pub fn write_meta(dir: &Path, meta: &SweepMeta) -> Result<()> {
     write_atomic(&dir.join("sweep.json"), |w| w.write_all(text.as_bytes()))
 }
 
-/// Joins the batch files `(dir, b)` in order into `out/results.csv` and writes the summary.
-pub fn assemble(parts: &[(PathBuf, usize)], out: &Path) -> Result<Summary> {
-    let mut header: Option<csv::StringRecord> = None;
+/// Joins the batch files `(dir, b)` of the sweep `meta` in order into `out/results.csv` and
+/// writes the summary; each file must hold exactly its batch's runs.
+/// `header`: the sweep's, when known; otherwise the batches must agree with the first.
+pub fn assemble(
+    parts: &[(PathBuf, usize)],
+    out: &Path,
+    meta: &SweepMeta,
+    header_of_sweep: &[String],
+) -> Result<Summary> {
+    let mut header: Option<(csv::StringRecord, PathBuf)> = None;
     let mut rows: Vec<csv::StringRecord> = Vec::new();
     for (dir, b) in parts {
+        check_batch(dir, *b, meta, header_of_sweep)?;
         let p = batch_path(dir, *b);
         let mut r =
             csv::Reader::from_path(&p).map_err(|e| Error::input(&p, None, None, e.to_string()))?;
@@ -216,13 +351,16 @@ pub fn assemble(parts: &[(PathBuf, usize)], out: &Path) -> Result<Summary> {
             .map_err(|e| Error::input(&p, Some(1), None, e.to_string()))?
             .clone();
         match &header {
-            None => header = Some(h),
-            Some(x) if *x != h => {
+            None => header = Some((h, p.clone())),
+            Some((x, first)) if *x != h => {
                 return Err(Error::input(
                     &p,
                     Some(1),
                     None,
-                    "header differs from the other batches",
+                    format!(
+                        "header differs from that of {} (one of the two is damaged)",
+                        first.display()
+                    ),
                 ));
             }
             _ => {}
@@ -231,7 +369,7 @@ pub fn assemble(parts: &[(PathBuf, usize)], out: &Path) -> Result<Summary> {
             rows.push(rec.map_err(|e| Error::input(&p, None, None, e.to_string()))?);
         }
     }
-    let header = header.unwrap_or_default();
+    let header = header.map(|h| h.0).unwrap_or_default();
     write_atomic(&out.join("results.csv"), |w| {
         let mut csv = csv::Writer::from_writer(w);
         csv.write_record(&header)?;

@@ -9,8 +9,8 @@ use crate::error::{Error, Result};
 use crate::explore::execution::{Backend, Simulator};
 use crate::explore::plan::Plan;
 use crate::explore::results::{
-    Shard, Summary, SweepMeta, assemble, finished_batches, fnv1a, header, read_meta, row,
-    write_batch, write_meta,
+    Shard, Summary, SweepMeta, assemble, check_batch, finished_batches, fnv1a, header, read_meta,
+    remove_leftovers, row, write_batch, write_meta,
 };
 use crate::model::database::Database;
 use crate::sim::run::RunSpec;
@@ -28,6 +28,8 @@ pub struct SweepJob<'a> {
     pub resume: bool,
     /// Show a progress bar (on a terminal).
     pub progress: bool,
+    /// `fnv1a` of the `--effects` overlay, if one was given (recorded in `sweep.json`).
+    pub effects_hash: Option<String>,
 }
 
 /// Runs the batches this job owns that are not finished yet, then assembles `results.csv`
@@ -41,6 +43,12 @@ pub fn run_sweep(job: &SweepJob, notice: &mut dyn FnMut(&str)) -> Result<Summary
         batch: plan.batch,
         batches: plan.batches(),
         shard: job.shard.map(|s| format!("{}/{}", s.k, s.n)),
+        effects_hash: job.effects_hash.clone(),
+        database_hash: Some(job.db.fingerprint()),
+        spinx_version: Some(env!("CARGO_PKG_VERSION").to_owned()),
+        backend: Some(job.backend.name().to_owned()),
+        adapter: job.backend.adapter(),
+        precision: Some(job.backend.precision().to_owned()),
     };
     match read_meta(job.out)? {
         Some(old) if !job.resume => {
@@ -50,13 +58,19 @@ pub fn run_sweep(job: &SweepJob, notice: &mut dyn FnMut(&str)) -> Result<Summary
                 old.scenario
             )));
         }
-        Some(old) if old != meta => {
-            return Err(Error::Invalid(format!(
-                "{} holds a different sweep (scenario, size or shard changed): cannot resume it",
-                job.out.display()
-            )));
+        Some(old) => {
+            // One sweep never mixes inputs, backends or precisions.
+            let diff = old.differences(&meta, true);
+            if !diff.is_empty() {
+                return Err(Error::Invalid(format!(
+                    "{} holds a different sweep, so it cannot be resumed with this one ({}): \
+                     resume it as it was begun, or start this one in another --out",
+                    job.out.display(),
+                    diff.join("; ")
+                )));
+            }
         }
-        _ => {}
+        None => {}
     }
     std::fs::create_dir_all(job.out.join("batches"))
         .map_err(|e| Error::io(job.out.join("batches"), e))?;
@@ -65,7 +79,18 @@ pub fn run_sweep(job: &SweepJob, notice: &mut dyn FnMut(&str)) -> Result<Summary
     let owned: Vec<usize> = (0..plan.batches())
         .filter(|b| job.shard.is_none_or(|s| s.owns(*b)))
         .collect();
-    let done = finished_batches(job.out, plan.batches());
+    let mut done = finished_batches(job.out, plan.batches());
+    // A batch file that lost rows (or is otherwise damaged) is done again.
+    for &b in &owned {
+        if done[b]
+            && let Err(e) = check_batch(job.out, b, &meta, &header)
+        {
+            notice(&format!("{e}; running batch {b} again"));
+            done[b] = false;
+        }
+    }
+    // Temporary files of an interrupted run.
+    remove_leftovers(job.out);
     let todo: Vec<usize> = owned.iter().copied().filter(|b| !done[*b]).collect();
     let todo_runs: usize = todo
         .iter()
@@ -93,18 +118,39 @@ pub fn run_sweep(job: &SweepJob, notice: &mut dyn FnMut(&str)) -> Result<Summary
     for b in todo {
         let runs = plan.batch_runs(b);
         let specs: Vec<RunSpec> = runs.iter().map(|r| r.spec.clone()).collect();
-        let results = simulator.simulate(&specs, job.steps_per_dispatch, notice)?;
+        // No fallback to the CPU here: the rows already written are f32, and one sweep never
+        // mixes precisions.
+        let results = simulator
+            .simulate_without_fallback(&specs, job.steps_per_dispatch)
+            .map_err(|e| {
+                Error::Invalid(format!(
+                    "batch {b} of {}: {e}; the finished batches are kept: go on with --resume \
+                     once the GPU works, or run the sweep with --backend cpu into another --out",
+                    plan.batches()
+                ))
+            })?;
         let rows: Vec<Vec<String>> = runs.iter().zip(&results).map(|(r, x)| row(r, x)).collect();
         write_batch(job.out, b, &header, &rows)?;
         bar.inc(runs.len() as u64);
     }
     bar.finish_and_clear();
     let parts: Vec<(PathBuf, usize)> = owned.iter().map(|&b| (job.out.to_path_buf(), b)).collect();
-    assemble(&parts, job.out)
+    assemble(&parts, job.out, &meta, &header)
 }
 
 /// Merges shard directories into `out`: every batch of the sweep must be present once.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
+    // Writing into one of the inputs would overwrite its sweep.json (and its results).
+    if let Ok(o) = out.canonicalize() {
+        for d in dirs {
+            if d.canonicalize().is_ok_and(|c| c == o) {
+                return Err(Error::Invalid(format!(
+                    "--out {} is one of the shards being merged: merge into another directory",
+                    out.display()
+                )));
+            }
+        }
+    }
     let mut meta: Option<SweepMeta> = None;
     let mut parts: BTreeMap<usize, PathBuf> = BTreeMap::new();
     for d in dirs {
@@ -115,22 +161,23 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
             ))
         })?;
         if let Some(first) = &meta {
-            if first.scenario_hash != m.scenario_hash
-                || first.runs != m.runs
-                || first.batch != m.batch
-            {
+            // Shards of one sweep: the same inputs, backend and precision.
+            let diff = first.differences(&m, false);
+            if !diff.is_empty() {
                 return Err(Error::Invalid(format!(
-                    "{}: holds a different sweep than {}",
+                    "{}: holds a different sweep than {} ({})",
                     d.display(),
-                    dirs[0].display()
+                    dirs[0].display(),
+                    diff.join("; ")
                 )));
             }
         } else {
             meta = Some(m.clone());
         }
         for (b, done) in finished_batches(d, m.batches).into_iter().enumerate() {
-            if done {
-                parts.entry(b).or_insert_with(|| d.clone());
+            if done && !parts.contains_key(&b) {
+                check_batch(d, b, &m, &[])?;
+                parts.insert(b, d.clone());
             }
         }
     }
@@ -141,15 +188,16 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
         .collect();
     if !missing.is_empty() {
         return Err(Error::Invalid(format!(
-            "batches missing from the shards: {} (of {})",
-            missing.join(", "),
-            meta.batches
+            "{} of the sweep's {} batches missing from the shards: batch {} (numbered from 0)",
+            missing.len(),
+            meta.batches,
+            missing.join(", ")
         )));
     }
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     let list: Vec<(PathBuf, usize)> = parts.into_iter().map(|(b, d)| (d, b)).collect();
-    let summary = assemble(&list, out)?;
     meta.shard = None;
+    let summary = assemble(&list, out, &meta, &[])?;
     write_meta(out, &meta)?;
     Ok(summary)
 }
@@ -189,6 +237,7 @@ pub struct PreparedSweep {
     db: Database,
     backend: Backend,
     scenario_text: String,
+    effects_hash: Option<String>,
     /// Where the results go.
     pub out: PathBuf,
     /// Which backend runs it and why, in one line.
@@ -255,6 +304,7 @@ pub fn prepare_sweep(req: &SweepRequest) -> Result<PreparedSweep> {
         db,
         backend,
         scenario_text: sc.text,
+        effects_hash: effects.as_ref().map(|e| fnv1a(&format!("{e:?}"))),
         out,
         backend_line,
         header,
@@ -276,6 +326,7 @@ impl PreparedSweep {
             shard: self.req.shard,
             resume: self.req.resume,
             progress: self.req.progress,
+            effects_hash: self.effects_hash.clone(),
         };
         run_sweep(&job, notice)
     }

@@ -216,6 +216,37 @@ pub struct Database {
 }
 
 impl Database {
+    /// A fingerprint of everything the model reads from the database: the manifest (terms,
+    /// reference geometry, mirror rules) and every table's axes, outputs and values; not where
+    /// it lies. Two databases with the same fingerprint give the same model.
+    pub fn fingerprint(&self) -> String {
+        let mut h = crate::hash::Fnv1a::default();
+        h.str(&format!("{:?}", self.manifest));
+        for t in [
+            &self.static_,
+            &self.elevator,
+            &self.aileron_right,
+            &self.rudder,
+            &self.roll_osc,
+            &self.pitch_osc,
+            &self.yaw_osc,
+            &self.rotary,
+        ] {
+            h.str(&t.table.name);
+            for a in &t.table.axes {
+                h.str(&a.name).f64s(&a.breakpoints);
+            }
+            for o in &t.table.outputs {
+                h.str(o);
+            }
+            h.f64s(&t.table.values);
+        }
+        for m in [&self.aileron_left, &self.rudder_positive] {
+            h.str(&format!("{:?} {:?}", m.negate, m.signs));
+        }
+        h.hex()
+    }
+
     /// Loads the database in `dir`, using its `spinx-db.toml` or else the built-in manifest.
     pub fn load(dir: &Path) -> Result<Database> {
         let own = dir.join(MANIFEST_FILE);

@@ -179,6 +179,7 @@ pub fn reproduce(
         log(&format!("{name}: {} runs", plan.len()));
         let text = sc.text.clone();
         let job = SweepJob {
+            effects_hash: None,
             plan: &plan,
             db,
             backend,
