@@ -370,3 +370,61 @@ fn a_pitot_update_that_repeats_the_value_is_still_an_update() {
     assert!((v[140] - 60.0).abs() < 1e-12, "{}", v[140]);
     assert!((v[225] - 60.4).abs() < 1e-9, "{}", v[225]);
 }
+
+/// A noise-free 2 s run's files, for editing.
+fn run_files() -> Option<(String, String)> {
+    let db = common::gtm()?;
+    let (info, m, _) = measure::synthesize(db, &b29r11(2.0), &SynthOptions::default()).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    measure::write_run(dir.path(), &info, &m).unwrap();
+    Some((
+        std::fs::read_to_string(dir.path().join("measured.csv")).unwrap(),
+        std::fs::read_to_string(dir.path().join("run.toml")).unwrap(),
+    ))
+}
+
+fn load(csv: &str, toml: &str) -> spinx::error::Result<Run> {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("measured.csv"), csv).unwrap();
+    std::fs::write(d.path().join("run.toml"), toml).unwrap();
+    Run::load(d.path())
+}
+
+#[test]
+fn one_x_ft_of_1e300_is_refused_not_reduced_to_inf() {
+    let Some((csv, toml)) = run_files() else {
+        return;
+    };
+    let mut lines: Vec<String> = csv.lines().map(String::from).collect();
+    let mut cells: Vec<String> = lines[40].split(',').map(String::from).collect();
+    cells[1] = "1e300".into();
+    lines[40] = cells.join(",");
+    let e = load(&lines.join("\n"), &toml).unwrap_err().to_string();
+    assert!(
+        e.contains("measured.csv:41") && e.contains("x_ft") && e.contains("far off its neighbours"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_reordered_header_is_read_by_name() {
+    let Some((csv, toml)) = run_files() else {
+        return;
+    };
+    // Swap the columns x_ft and psi_deg in the header and in every row.
+    let swap = |l: &str| {
+        let mut c: Vec<&str> = l.split(',').collect();
+        c.swap(1, 6);
+        c.join(",")
+    };
+    let reordered: Vec<String> = csv.lines().map(swap).collect();
+    let a = load(&csv, &toml).unwrap();
+    let b = load(&reordered.join("\n"), &toml).unwrap();
+    assert_eq!(a.data.x, b.data.x);
+    assert_eq!(a.data.psi_deg, b.data.psi_deg);
+    // A missing column is named, with the columns it needs.
+    let e = load(&csv.replacen("theta_deg", "theta", 1), &toml)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("measured.csv:1") && e.contains("theta"), "{e}");
+}

@@ -481,7 +481,9 @@ fn merge_refuses_an_out_that_is_one_of_its_inputs() {
     let d = tmp.path().join("s");
     finished(db, &d);
     let before = std::fs::read_to_string(d.join("sweep.json")).unwrap();
-    let e = sweep::merge(std::slice::from_ref(&d), &d).unwrap_err().to_string();
+    let e = sweep::merge(std::slice::from_ref(&d), &d)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("is one of the shards being merged"), "{e}");
     assert_eq!(
         std::fs::read_to_string(d.join("sweep.json")).unwrap(),

@@ -13,7 +13,11 @@ use crate::model::aero::Controls;
 use crate::model::airframe::{Airframe, Cg, Geometry};
 use crate::output::write_atomic;
 
-/// The columns of `measured.csv`, in order.
+/// The fastest a photogrammetry position may move from one sample to the next, ft/s: ten
+/// times any free-spin model's airspeed in a spin tunnel.
+pub const MAX_SAMPLE_SPEED_FPS: f64 = 1000.0;
+
+/// The columns of `measured.csv` (read by name, in any order; written in this one).
 pub const MEASURED_COLUMNS: [&str; 8] = [
     "t_s",
     "x_ft",
@@ -113,31 +117,46 @@ fn read_measured(path: &Path, rate_hz: f64) -> Result<Measured> {
         .headers()
         .map_err(|e| Error::input(path, Some(1), None, e.to_string()))?
         .clone();
-    let names: Vec<&str> = header.iter().collect();
-    if names != MEASURED_COLUMNS {
-        let missing: Vec<&str> = MEASURED_COLUMNS
-            .iter()
-            .copied()
-            .filter(|c| !names.contains(c))
-            .collect();
-        let extra: Vec<&str> = names
-            .iter()
-            .copied()
-            .filter(|c| !MEASURED_COLUMNS.contains(c))
-            .collect();
-        let field = missing.first().or(extra.first()).copied();
+    // Columns by name, in any order.
+    let names: Vec<&str> = header.iter().map(str::trim).collect();
+    if let Some(extra) = names.iter().find(|n| !MEASURED_COLUMNS.contains(n)) {
         return Err(Error::input(
             path,
             Some(1),
-            field,
+            Some(extra),
             format!(
-                "header must be {} (missing: [{}], extra: [{}])",
-                MEASURED_COLUMNS.join(","),
-                missing.join(", "),
-                extra.join(", ")
+                "unexpected column (the columns are {})",
+                MEASURED_COLUMNS.join(",")
             ),
         ));
     }
+    let mut cols = [0usize; 8];
+    for (k, want) in MEASURED_COLUMNS.iter().enumerate() {
+        let at: Vec<usize> = (0..names.len()).filter(|&i| names[i] == *want).collect();
+        match at[..] {
+            [i] => cols[k] = i,
+            [] => {
+                return Err(Error::input(
+                    path,
+                    Some(1),
+                    Some(want),
+                    format!(
+                        "missing column (the columns are {})",
+                        MEASURED_COLUMNS.join(",")
+                    ),
+                ));
+            }
+            _ => {
+                return Err(Error::input(
+                    path,
+                    Some(1),
+                    Some(want),
+                    "column given twice",
+                ));
+            }
+        }
+    }
+    let mut lines: Vec<usize> = Vec::new();
     let mut m = Measured::default();
     for rec in r.records() {
         let rec = rec.map_err(|e| {
@@ -150,7 +169,15 @@ fn read_measured(path: &Path, rate_hz: f64) -> Result<Measured> {
         })?;
         let line = rec.position().map_or(0, |p| p.line() as usize);
         let mut v = [0.0; 8];
-        for (k, cell) in rec.iter().enumerate() {
+        if rec.len() != names.len() {
+            return Err(Error::input(
+                path,
+                Some(line),
+                None,
+                format!("{} fields, the header has {}", rec.len(), names.len()),
+            ));
+        }
+        for (k, cell) in cols.iter().map(|&i| &rec[i]).enumerate() {
             let x: f64 = cell.trim().parse().map_err(|_| {
                 Error::input(
                     path,
@@ -196,6 +223,28 @@ fn read_measured(path: &Path, rate_hz: f64) -> Result<Measured> {
         m.theta_deg.push(v[5]);
         m.psi_deg.push(v[6]);
         m.vtunnel.push(v[7]);
+        lines.push(line);
+    }
+    // A sample far off its neighbours (a stray digit, 1e300 for 1.3) would be smoothed into
+    // every other and make the whole reduction wrong: refuse a position that moves faster
+    // than anything in a spin tunnel.
+    for (name, x) in [("x_ft", &m.x), ("y_ft", &m.y), ("z_ft", &m.z)] {
+        for i in 1..x.len() {
+            let speed = (x[i] - x[i - 1]).abs() * rate_hz;
+            if speed > MAX_SAMPLE_SPEED_FPS {
+                return Err(Error::input(
+                    path,
+                    Some(lines[i]),
+                    Some(name),
+                    format!(
+                        "{} ft after {} ft on the line before: {speed:.3e} ft/s, faster than \
+                         {MAX_SAMPLE_SPEED_FPS} ft/s; a sample far off its neighbours?",
+                        x[i],
+                        x[i - 1]
+                    ),
+                ));
+            }
+        }
     }
     if m.t.len() < 64 {
         return Err(Error::input(

@@ -247,6 +247,16 @@ pub fn reduce(run: &Run, opts: &ReduceOptions) -> Result<Vec<Reduced>> {
             drag,
         });
     }
+    // Never a silent NaN: a reduction that went non-finite says where.
+    if let Some(r) = out.iter().find(|r| {
+        let c = r.coeffs();
+        !(r.v_fps.is_finite() && r.alpha_deg.is_finite() && c.iter().all(|x| x.is_finite()))
+    }) {
+        return Err(Error::Invalid(format!(
+            "{}: the reduction is not finite at t = {} s (V {} ft/s): check the samples there",
+            run.info.name, r.t_s, r.v_fps
+        )));
+    }
     Ok(out)
 }
 
