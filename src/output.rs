@@ -1,40 +1,71 @@
-//! Writing output files atomically: into a temporary file beside the target, then renamed, so
-//! an interrupted run never leaves a partial file under the final name.
+//! Writing output files atomically: into a temporary file with a unique name beside the target
+//! (`.NAME.XXXXXX.tmp`), then renamed over it, so an interrupted run never leaves a partial
+//! file under the final name; on any error the temporary file is removed. A temporary file a
+//! killed process leaves behind is removed by the next `--resume`
+//! (`explore::results::remove_leftovers`).
 
 use std::io::{BufWriter, Write};
 use std::path::Path;
 
 use crate::error::{Error, Result};
 
-/// Writes `path` through `fill`; the file appears complete or not at all.
-pub fn write_atomic(
-    path: &Path,
-    fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
-) -> Result<()> {
+/// The directory `path` goes into (`.` for a bare file name), created if need be.
+fn target_dir(path: &Path) -> Result<&Path> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    Ok(dir)
+}
+
+/// A temporary file beside `path` whose name ends in `suffix`.
+fn temp_beside(path: &Path, suffix: &str) -> Result<tempfile::NamedTempFile> {
+    let dir = target_dir(path)?;
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "out".into());
-    let tmp = dir.join(format!(".{name}.tmp{}", std::process::id()));
+    tempfile::Builder::new()
+        .prefix(&format!(".{name}."))
+        .suffix(suffix)
+        .tempfile_in(dir)
+        .map_err(|e| Error::io(dir, e))
+}
+
+/// Writes `path` through `fill`; the file appears complete or not at all.
+pub fn write_atomic(
+    path: &Path,
+    fill: impl FnOnce(&mut dyn Write) -> std::io::Result<()>,
+) -> Result<()> {
+    let tmp = temp_beside(path, ".tmp")?;
     let result = (|| -> std::io::Result<()> {
-        let f = std::fs::File::create(&tmp)?;
-        let mut w = BufWriter::new(f);
+        let mut w = BufWriter::new(tmp.as_file());
         fill(&mut w)?;
         w.flush()?;
-        w.get_ref().sync_all()?;
-        Ok(())
+        drop(w);
+        tmp.as_file().sync_all()
     })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(Error::io(path, e));
-    }
-    std::fs::rename(&tmp, path).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::io(path, e)
-    })
+    // On error the temporary file goes with `tmp`.
+    result.map_err(|e| Error::io(path, e))?;
+    tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
+    Ok(())
+}
+
+/// Writes `path` through `draw`, which gets a temporary path (ending in `.tmp.EXT`, EXT the
+/// target's extension, for libraries that choose the format by it) to write to; the file
+/// appears complete or not at all.
+pub fn write_atomic_with_path<E: std::fmt::Display>(
+    path: &Path,
+    draw: impl FnOnce(&Path) -> std::result::Result<(), E>,
+) -> Result<()> {
+    let ext = path
+        .extension()
+        .map(|e| format!(".tmp.{}", e.to_string_lossy()))
+        .unwrap_or_else(|| ".tmp".into());
+    let tmp = temp_beside(path, &ext)?;
+    draw(tmp.path())
+        .map_err(|e| Error::Invalid(format!("{}: writing failed: {e}", path.display())))?;
+    tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
+    Ok(())
 }

@@ -299,12 +299,6 @@ pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
             out.display()
         )));
     }
-    let dir = out
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let tmp = dir.join(format!(".map-{}.tmp.png", std::process::id()));
     let title = spec.title.clone().unwrap_or_else(|| {
         let what = if spec.color == "mode" {
             "spin mode".to_owned()
@@ -313,11 +307,10 @@ pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
         };
         format!("{what} over {} and {}", spec.x, spec.y)
     });
-    let summary = render(&tmp, &title, spec, &xs, &ys, &pts).map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::Invalid(format!("{}: drawing failed: {e}", out.display()))
+    let mut summary = String::new();
+    crate::output::write_atomic_with_path(out, |tmp| {
+        render(tmp, &title, spec, &xs, &ys, &pts).map(|s| summary = s)
     })?;
-    std::fs::rename(&tmp, out).map_err(|e| Error::io(out, e))?;
     Ok(summary)
 }
 
@@ -495,12 +488,6 @@ pub struct Panel {
 /// drawn in the first panel).
 pub fn time_panels(path: &Path, title: &str, panels: &[Panel], size: (u32, u32)) -> Result<()> {
     ensure_font()?;
-    let dir = path
-        .parent()
-        .filter(|d| !d.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
-    let tmp = dir.join(format!(".panels-{}.tmp.png", std::process::id()));
     let points = || {
         panels
             .iter()
@@ -517,8 +504,8 @@ pub fn time_panels(path: &Path, title: &str, panels: &[Panel], size: (u32, u32))
             path.display()
         )));
     }
-    let draw = || -> std::result::Result<(), Box<dyn std::error::Error>> {
-        let root = BitMapBackend::new(&tmp, size).into_drawing_area();
+    let draw = |tmp: &Path| -> std::result::Result<(), Box<dyn std::error::Error>> {
+        let root = BitMapBackend::new(tmp, size).into_drawing_area();
         root.fill(&WHITE)?;
         let root = root.titled(title, ("sans-serif", 22))?;
         let areas = root.split_evenly((panels.len(), 1));
@@ -564,9 +551,5 @@ pub fn time_panels(path: &Path, title: &str, panels: &[Panel], size: (u32, u32))
         root.present()?;
         Ok(())
     };
-    draw().map_err(|e| {
-        let _ = std::fs::remove_file(&tmp);
-        Error::Invalid(format!("{}: drawing failed: {e}", path.display()))
-    })?;
-    std::fs::rename(&tmp, path).map_err(|e| Error::io(path, e))
+    crate::output::write_atomic_with_path(path, draw)
 }

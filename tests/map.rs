@@ -212,3 +212,32 @@ fn map_with_an_unknown_mode_is_an_error() {
         "{e}"
     );
 }
+
+#[cfg(unix)]
+#[test]
+fn a_file_size_limit_is_an_error_with_no_leftover_not_a_silent_death() {
+    // Under `ulimit -f` a write past the limit used to kill spinx with SIGXFSZ, leaving its
+    // temporary file. Now the write fails, spinx says so, and the temporary file goes.
+    let dir = tempfile::tempdir().unwrap();
+    let csv = results(dir.path());
+    let out = dir.path().join("modes.png");
+    let cmd = format!(
+        "ulimit -f 2; exec '{}' map '{}' --x controls.aileron_with_spin --y rudder --out '{}'",
+        env!("CARGO_BIN_EXE_spinx"),
+        csv.display(),
+        out.display()
+    );
+    let o = std::process::Command::new("sh")
+        .arg("-c")
+        .arg(&cmd)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("modes.png") && err.to_lowercase().contains("too large"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    no_leftovers(dir.path());
+}
