@@ -263,7 +263,11 @@ pub fn reduce(run: &Run, opts: &ReduceOptions) -> Result<Vec<Reduced>> {
 /// Loads the run directory `dir` and reduces it.
 pub fn load_reduced(dir: &Path, opts: &ReduceOptions) -> Result<(Run, Vec<Reduced>)> {
     let run = Run::load(dir)?;
-    let rows = reduce(&run, opts)?;
+    // The reduction's refusals are about the record: name it.
+    let rows = reduce(&run, opts).map_err(|e| match e {
+        Error::Invalid(m) => Error::input(dir.join("measured.csv"), None, None, m),
+        other => other,
+    })?;
     Ok((run, rows))
 }
 
