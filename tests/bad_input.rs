@@ -381,3 +381,29 @@ fn synth_with_nan_or_negative_noise_is_refused() {
         assert!(!out.exists());
     }
 }
+
+#[test]
+fn a_mistyped_breakpoint_is_blamed_on_its_own_line() {
+    // Issue 10: an edit at line 3 of a table was reported at line 30 as "breakpoints not
+    // increasing". The grid the other rows agree on names the row that leaves it.
+    let mut text = String::from("alpha_deg,beta_deg,CX,Cm\n");
+    for a in [0, 10, 20] {
+        for b in [-10, -5, 0, 5, 10] {
+            text.push_str(&format!("{a},{b},1,2\n"));
+        }
+    }
+    let typo = text.replacen("0,-5,1,2", "0,-6,1,2", 1);
+    let m = load(&typo);
+    assert_names(
+        &m,
+        &["dir/static.csv:3", "`beta_deg`", "-6", "next row has -5"],
+    );
+    // A row missing: the first row that is not the grid's next one.
+    let missing = text.replacen("0,-5,1,2\n", "", 1);
+    let m = load(&missing);
+    assert_names(&m, &["dir/static.csv:3", "`beta_deg`", "next row has -5"]);
+    // A row doubled.
+    let doubled = text.replacen("10,0,1,2\n", "10,0,1,2\n10,0,1,2\n", 1);
+    let m = load(&doubled);
+    assert_names(&m, &["dir/static.csv:10", "`beta_deg`", "next row has 5"]);
+}

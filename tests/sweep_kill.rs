@@ -86,7 +86,10 @@ fn a_sweep_killed_at_random_points_and_resumed_equals_one_run_straight_through()
         let _ = child.kill();
         let _ = child.wait();
     }
-    assert!(killed >= 3, "only {killed} of 5 runs were killed before they ended");
+    assert!(
+        killed >= 3,
+        "only {killed} of 5 runs were killed before they ended"
+    );
     // Until it finishes (a kill may have come after the end).
     let mut done = false;
     for _ in 0..3 {
