@@ -407,3 +407,31 @@ fn a_mistyped_breakpoint_is_blamed_on_its_own_line() {
     let m = load(&doubled);
     assert_names(&m, &["dir/static.csv:10", "`beta_deg`", "next row has 5"]);
 }
+
+#[test]
+fn an_initial_angle_beyond_the_tables_warns_and_strict_refuses() {
+    let Some(_) = common::gtm() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("t.toml");
+    std::fs::write(
+        &p,
+        SCENARIO
+            .replace("alpha_deg = 50.0", "alpha_deg = 95.0")
+            .replace("duration_s = 10.0", "duration_s = 0.5")
+            .replace("window_s = 5.0", "window_s = 0.25"),
+    )
+    .unwrap();
+    let (code, _, err) = spinx(&["run", p.to_str().unwrap(), "--backend", "cpu"]);
+    assert_eq!(code, 0, "{err}");
+    assert_names(
+        err.lines().next().unwrap_or(""),
+        &[
+            "warning",
+            "initial alpha = 95 deg",
+            "outside the table range",
+        ],
+    );
+    let (code, _, err) = spinx(&["run", p.to_str().unwrap(), "--strict"]);
+    assert_eq!(code, 1);
+    assert_names(&err, &["initial alpha = 95 deg", "--strict"]);
+}

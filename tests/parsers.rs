@@ -161,6 +161,43 @@ fn good_run() -> Option<&'static (String, String)> {
     .as_ref()
 }
 
+/// A finished two-batch sweep's directory (b29r11, 8 runs of 0.5 s), made once.
+fn good_sweep() -> Option<&'static Path> {
+    use std::sync::OnceLock;
+    static DIR: OnceLock<Option<tempfile::TempDir>> = OnceLock::new();
+    DIR.get_or_init(|| {
+        let db = common::gtm()?;
+        let dir = tempfile::tempdir().ok()?;
+        let sc = dir.path().join("s.toml");
+        let text = std::fs::read_to_string(common::b29r11_scenario())
+            .ok()?
+            .replace("duration_s = 60.0", "duration_s = 0.5")
+            .replace("window_s = 30.0", "window_s = 0.25")
+            + "[sweep]\nbatch = 4\n[[sweep.axis]]\nkey = \"controls.rudder\"\nvalues = [10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0]\n";
+        std::fs::write(&sc, &text).ok()?;
+        let s = Scenario::load(&sc).ok()?;
+        let plan = spinx::explore::plan::plan(&sc, s.sweep.as_ref()?, s.runs).ok()?;
+        let out = dir.path().join("out");
+        let job = spinx::explore::sweep::SweepJob {
+            plan: &plan,
+            db,
+            backend: &spinx::explore::execution::Backend::Cpu,
+            steps_per_dispatch: 150,
+            out: &out,
+            scenario_path: &sc,
+            scenario_text: &text,
+            shard: None,
+            resume: false,
+            progress: false,
+            effects_hash: None,
+        };
+        spinx::explore::sweep::run_sweep(&job, &mut |_| {}).ok()?;
+        Some(dir)
+    })
+    .as_ref()
+    .map(|d| Box::leak(Box::new(d.path().join("out"))).as_path())
+}
+
 fn measured(csv: &str, toml: &str) -> Result<(), TestCaseError> {
     let d = tempfile::tempdir().unwrap();
     std::fs::write(d.path().join("measured.csv"), csv).unwrap();
@@ -259,6 +296,26 @@ proptest! {
     fn run_toml_mutations(m in proptest::collection::vec(mutation(), 1..3)) {
         let Some((csv, toml)) = good_run() else { return Ok(()) };
         measured(csv, &m.iter().fold(toml.clone(), |t, m| mutate(&t, m)))?;
+    }
+
+    #[test]
+    fn batch_file_mutations(m in proptest::collection::vec(mutation(), 1..3)) {
+        let Some(dir) = good_sweep() else {
+            prop_assert!(common::gtm().is_none(), "the sweep to mutate could not be made");
+            return Ok(());
+        };
+        let d = tempfile::tempdir().unwrap();
+        let shard = d.path().join("s");
+        std::fs::create_dir_all(shard.join("batches")).unwrap();
+        for f in ["sweep.json", "batches/b000000.csv", "batches/b000001.csv"] {
+            std::fs::copy(dir.join(f), shard.join(f)).unwrap();
+        }
+        let b = shard.join("batches/b000000.csv");
+        let text = std::fs::read_to_string(&b).unwrap();
+        std::fs::write(&b, m.iter().fold(text, |t, m| mutate(&t, m))).unwrap();
+        if let Err(e) = spinx::explore::sweep::merge(&[shard], &d.path().join("m")) {
+            prop_assert!(e.to_string().contains("b000000.csv"), "{e}");
+        }
     }
 
     #[test]

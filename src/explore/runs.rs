@@ -89,12 +89,7 @@ pub fn plan_runs(req: &RunRequest) -> Result<RunPlan> {
             }
         };
         for spec in &sc.runs {
-            warnings.extend(check_controls(
-                &dbs[idx],
-                &spec.controls,
-                req.strict,
-                &spec.name,
-            )?);
+            warnings.extend(check_run_inputs(&dbs[idx], spec, req.strict)?);
             let mut spec = spec.clone();
             if let Some(e) = &effects {
                 spec.set_effects(e)?;
@@ -176,6 +171,35 @@ impl RunPlan {
             })
             .collect()
     }
+}
+
+/// Controls, and the initial angles of attack and sideslip, outside the tables: under
+/// `strict` an error, else one warning each (the tables are then extrapolated).
+pub fn check_run_inputs(db: &Database, spec: &RunSpec, strict: bool) -> Result<Vec<String>> {
+    use crate::sim::initial::InitialCondition;
+    let mut out = check_controls(db, &spec.controls, strict, &spec.name)?;
+    let (alpha, beta) = match spec.initial {
+        InitialCondition::Launch {
+            alpha_deg,
+            beta_deg,
+            ..
+        } => (alpha_deg, beta_deg),
+        InitialCondition::Entry { alpha_deg, .. } => (alpha_deg, 0.0),
+    };
+    let angles = crate::model::point::angles_outside_tables(db, alpha, beta);
+    if strict && !angles.is_empty() {
+        return Err(Error::Invalid(format!(
+            "{}: initial {} (refused under --strict)",
+            spec.name,
+            angles.join("; ")
+        )));
+    }
+    out.extend(
+        angles
+            .into_iter()
+            .map(|m| format!("{}: initial {m}; the tables are extrapolated", spec.name)),
+    );
+    Ok(out)
 }
 
 /// The backend for `choice`; time histories are recorded on the CPU path only, so with

@@ -277,11 +277,8 @@ pub fn prepare_sweep(req: &SweepRequest) -> Result<PreparedSweep> {
     let db = crate::model::database::load(req.db.as_deref().or(sc.db.as_deref()))?;
     let mut warnings = Vec::new();
     for case in &plan.cases {
-        warnings.extend(crate::model::controls::check_controls(
-            &db,
-            &case.controls,
-            req.strict,
-            &case.name,
+        warnings.extend(crate::explore::runs::check_run_inputs(
+            &db, case, req.strict,
         )?);
     }
     let out = req
