@@ -402,3 +402,23 @@ fn each_catalog_effect_runs_the_same_on_the_gpu() {
         );
     }
 }
+
+#[test]
+fn auto_picks_a_hardware_gpu_else_the_cpu_never_the_software_adapter() {
+    use spinx::explore::execution::{Backend, BackendChoice, select};
+    let (b, line) = select(BackendChoice::Auto).unwrap();
+    match spinx::gpu::context() {
+        Ok(c) if c.adapter.is_hardware() => assert!(matches!(b, Backend::Gpu(_)), "{line}"),
+        Ok(c) => {
+            // The software adapter runs at about 0.2x the CPU path: only when asked for.
+            assert!(matches!(b, Backend::Cpu), "{line}");
+            assert!(
+                line.contains(&c.adapter.name) && line.contains("--backend gpu"),
+                "{line}"
+            );
+            let (b, _) = select(BackendChoice::Gpu).unwrap();
+            assert!(matches!(b, Backend::Gpu(_)));
+        }
+        Err(_) => assert!(matches!(b, Backend::Cpu), "{line}"),
+    }
+}

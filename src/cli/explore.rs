@@ -251,10 +251,9 @@ pub fn devices() -> Result<()> {
     for a in &all {
         println!("{}", a.describe());
     }
-    match spinx::gpu::context() {
-        Ok(c) => println!("auto picks: {}", c.adapter.describe()),
-        Err(e) => println!("auto picks: cpu ({e})"),
-    }
+    // The one line `auto` gives, from the same rule.
+    let (_, line) = execution::select(BackendChoice::Auto)?;
+    println!("auto picks: {}", line.trim_start_matches("backend: "));
     Ok(())
 }
 

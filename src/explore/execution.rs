@@ -108,11 +108,14 @@ pub fn select(choice: BackendChoice) -> Result<(Backend, String)> {
                 Backend::Gpu(c),
                 format!("backend: gpu on {}", c.adapter.describe()),
             )),
+            // A software adapter (Mesa's lavapipe) runs at about 0.2x the CPU path: only
+            // when asked for.
             Ok(c) => Ok((
-                Backend::Gpu(c),
+                Backend::Cpu,
                 format!(
-                    "backend: gpu on {}: no hardware GPU found, using the software adapter",
-                    c.adapter.describe()
+                    "backend: cpu ({threads} threads): no hardware GPU, and the software \
+                     adapter {} is slower than the CPU path (--backend gpu uses it anyway)",
+                    c.adapter.name
                 ),
             )),
             Err(e) => Ok((
