@@ -151,7 +151,10 @@ fn bad_runs_are_refused_clearly() {
     cells[0] = format!("{}", t + 0.002);
     lines[30] = cells.join(",");
     let e = err(&lines.join("\n"), &toml);
-    assert!(e.contains("non-uniform"), "{e}");
+    assert!(
+        e.contains("measured.csv:31") && e.contains("departs from the 150 Hz grid"),
+        "{e}"
+    );
     let no_mass =
         toml.split("[mass]").next().unwrap().to_owned() + &toml[toml.find("[cg]").unwrap()..];
     let e = err(&csv, &no_mass);
@@ -427,4 +430,69 @@ fn a_reordered_header_is_read_by_name() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("measured.csv:1") && e.contains("theta"), "{e}");
+}
+
+#[test]
+fn a_record_printed_to_5_decimals_is_read() {
+    // Issue 12: another program printed time to 10 us, so a 150 Hz record's steps alternate
+    // between 6.66 and 6.67 ms; spinx had refused it at line 4.
+    let Some((csv, toml)) = run_files() else {
+        return;
+    };
+    let rounded: Vec<String> = csv
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i == 0 {
+                return l.to_owned();
+            }
+            let mut c: Vec<String> = l.split(',').map(String::from).collect();
+            c[0] = format!("{:.5}", c[0].parse::<f64>().unwrap());
+            c.join(",")
+        })
+        .collect();
+    let a = load(&csv, &toml).unwrap();
+    let b = load(&rounded.join("\n"), &toml).unwrap();
+    assert_eq!(a.data.x, b.data.x);
+    assert!(
+        a.data
+            .t
+            .iter()
+            .zip(&b.data.t)
+            .all(|(x, y)| (x - y).abs() <= 5e-6 + 1e-12)
+    );
+}
+
+#[test]
+fn comment_lines_a_units_row_and_crlf_are_read() {
+    let Some((csv, toml)) = run_files() else {
+        return;
+    };
+    let mut lines: Vec<String> = csv.lines().map(String::from).collect();
+    lines.insert(1, "s,ft,ft,ft,deg,deg,deg,ft/s".into());
+    lines.insert(0, "# exported by another program".into());
+    lines.insert(5, "# a note in the middle".into());
+    let text = lines.join("\r\n") + "\r\n";
+    let a = load(&csv, &toml).unwrap();
+    let b = load(&text, &toml).unwrap();
+    assert_eq!(a.data.t, b.data.t);
+    assert_eq!(a.data.psi_deg, b.data.psi_deg);
+}
+
+#[test]
+fn a_time_stamp_beyond_the_tolerance_names_its_line_and_departure() {
+    let Some((csv, toml)) = run_files() else {
+        return;
+    };
+    let mut lines: Vec<String> = csv.lines().map(String::from).collect();
+    let mut c: Vec<String> = lines[12].split(',').map(String::from).collect();
+    // A tenth of a step late: beyond 0.05 of a step.
+    let t: f64 = c[0].parse().unwrap();
+    c[0] = format!("{}", t + 0.1 / 150.0);
+    lines[12] = c.join(",");
+    let e = load(&lines.join("\n"), &toml).unwrap_err().to_string();
+    assert!(
+        e.contains("measured.csv:13") && e.contains("0.100 of a step") && e.contains("tolerance"),
+        "{e}"
+    );
 }

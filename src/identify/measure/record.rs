@@ -13,6 +13,21 @@ use crate::model::aero::Controls;
 use crate::model::airframe::{Airframe, Cg, Geometry};
 use crate::output::write_atomic;
 
+/// How far a time stamp may depart from t0 + i / rate, as a share of a step, when its printed
+/// digits allow less: 0.05 (the jitter of an acquisition system's clock).
+pub const TIME_TOLERANCE_STEPS: f64 = 0.05;
+
+/// Half the unit of the last digit printed in a number (`0.00667` -> 0.000005; `1.5e-3` ->
+/// 0.00005; `12` -> 0.5).
+fn half_last_digit(cell: &str) -> f64 {
+    let (mantissa, exp) = match cell.find(['e', 'E']) {
+        Some(i) => (&cell[..i], cell[i + 1..].parse::<i32>().unwrap_or(0)),
+        None => (cell, 0),
+    };
+    let decimals = mantissa.find('.').map_or(0, |i| mantissa.len() - i - 1) as i32;
+    0.5 * 10f64.powi(exp - decimals)
+}
+
 /// The fastest a photogrammetry position may move from one sample to the next, ft/s: ten
 /// times any free-spin model's airspeed in a spin tunnel.
 pub const MAX_SAMPLE_SPEED_FPS: f64 = 1000.0;
@@ -112,7 +127,11 @@ impl Run {
 
 fn read_measured(path: &Path, rate_hz: f64) -> Result<Measured> {
     let mut r =
-        csv::Reader::from_path(path).map_err(|e| Error::input(path, None, None, e.to_string()))?;
+        // `#` comment lines are skipped; CR LF line ends are read as LF.
+        csv::ReaderBuilder::new()
+            .comment(Some(b'#'))
+            .from_path(path)
+            .map_err(|e| Error::input(path, None, None, e.to_string()))?;
     let header = r
         .headers()
         .map_err(|e| Error::input(path, Some(1), None, e.to_string()))?
@@ -158,6 +177,8 @@ fn read_measured(path: &Path, rate_hz: f64) -> Result<Measured> {
     }
     let mut lines: Vec<usize> = Vec::new();
     let mut m = Measured::default();
+    let mut units_seen = false;
+    let step = 1.0 / rate_hz;
     for rec in r.records() {
         let rec = rec.map_err(|e| {
             Error::input(
@@ -168,6 +189,11 @@ fn read_measured(path: &Path, rate_hz: f64) -> Result<Measured> {
             )
         })?;
         let line = rec.position().map_or(0, |p| p.line() as usize);
+        // A units row under the header (`s,ft,ft,...`): no cell of it is a number.
+        if m.t.is_empty() && !units_seen && rec.iter().all(|c| c.trim().parse::<f64>().is_err()) {
+            units_seen = true;
+            continue;
+        }
         let mut v = [0.0; 8];
         if rec.len() != names.len() {
             return Err(Error::input(
@@ -196,23 +222,33 @@ fn read_measured(path: &Path, rate_hz: f64) -> Result<Measured> {
             }
             v[k] = x;
         }
-        if let Some(&prev) = m.t.last() {
-            let dt = v[0] - prev;
-            let want = 1.0 / rate_hz;
-            if (dt - want).abs() > 1e-3 * want {
-                let what = if dt > 1.5 * want {
-                    "a gap in"
-                } else {
-                    "non-uniform"
-                };
-                return Err(Error::input(
-                    path,
-                    Some(line),
-                    Some("t_s"),
+        // Sample i lies within a tolerance of t0 + i / rate: the larger of half the last
+        // digit printed and a share of a step (a record printed to 10 us at 150 Hz has steps
+        // of 6.66 and 6.67 ms).
+        let t_cell = rec[cols[0]].trim();
+        // Capped at half a step: a stamp printed as `0` or `12` says nothing of its digits.
+        let half_digit = half_last_digit(t_cell).min(0.5 * step);
+        if let Some(&t0) = m.t.first() {
+            let want = t0 + m.t.len() as f64 * step;
+            let off = v[0] - want;
+            let tol = half_digit.max(TIME_TOLERANCE_STEPS * step);
+            if off.abs() > tol {
+                let missing = (off / step).round();
+                let msg = if missing >= 1.0 {
                     format!(
-                        "{what} time stamps: step {dt:.6} s after t = {prev}, expected {want:.6} s ({rate_hz} Hz)"
-                    ),
-                ));
+                        "a gap in the time stamps: {missing} samples missing before t = {} s \
+                         ({rate_hz} Hz from t = {t0} s)",
+                        v[0]
+                    )
+                } else {
+                    format!(
+                        "time stamp {} s departs from the {rate_hz} Hz grid from t = {t0} s by \
+                         {off:.3e} s ({:.3} of a step; tolerance {tol:.3e} s)",
+                        v[0],
+                        off / step
+                    )
+                };
+                return Err(Error::input(path, Some(line), Some("t_s"), msg));
             }
         }
         m.t.push(v[0]);
