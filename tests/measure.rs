@@ -496,3 +496,38 @@ fn a_time_stamp_beyond_the_tolerance_names_its_line_and_departure() {
         "{e}"
     );
 }
+
+#[test]
+fn start_s_and_end_s_choose_the_window() {
+    let Some((csv, toml)) = run_files() else {
+        return;
+    };
+    let run = load(&csv, &toml).unwrap();
+    let opts = ReduceOptions {
+        start_s: Some(0.3),
+        end_s: Some(1.7),
+        ..ReduceOptions::default()
+    };
+    let rows = measure::reduce(&run, &opts).unwrap();
+    // The window, less the reduction's trim (0.5 s) at each end.
+    assert!(!rows.is_empty());
+    assert!(
+        rows.iter()
+            .all(|r| r.t_s >= 0.3 + 0.5 - 1e-9 && r.t_s <= 1.7 - 0.5 + 1e-9)
+    );
+    let whole = measure::reduce(&run, &ReduceOptions::default()).unwrap();
+    assert!(rows.len() < whole.len());
+    for (start, end, what) in [
+        (Some(1.5), Some(1.0), "is not before"),
+        (Some(1.9), None, "too few"),
+        (Some(f64::NAN), None, "must be finite"),
+    ] {
+        let opts = ReduceOptions {
+            start_s: start,
+            end_s: end,
+            ..ReduceOptions::default()
+        };
+        let e = measure::reduce(&run, &opts).unwrap_err().to_string();
+        assert!(e.contains(what), "{e}");
+    }
+}

@@ -51,6 +51,12 @@ pub struct MeasuredRunArg {
     /// Fourier low-pass cutoff of the reduction, Hz.
     #[arg(long, default_value_t = spinx::identify::measure::ReduceOptions::default().cutoff_hz)]
     cutoff_hz: f64,
+    /// Only the samples from this time on, s (e.g. after release).
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    start_s: Option<f64>,
+    /// Only the samples up to this time, s.
+    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    end_s: Option<f64>,
 }
 
 impl MeasuredRunArg {
@@ -58,6 +64,8 @@ impl MeasuredRunArg {
     fn options(&self) -> spinx::identify::measure::ReduceOptions {
         spinx::identify::measure::ReduceOptions {
             cutoff_hz: self.cutoff_hz,
+            start_s: self.start_s,
+            end_s: self.end_s,
             ..Default::default()
         }
     }

@@ -94,6 +94,51 @@ pub struct Run {
 }
 
 impl Run {
+    /// The samples with `start_s <= t <= end_s` (either bound open when None).
+    pub fn window(&self, start_s: Option<f64>, end_s: Option<f64>) -> Result<Run> {
+        let (a, b) = (
+            start_s.unwrap_or(f64::NEG_INFINITY),
+            end_s.unwrap_or(f64::INFINITY),
+        );
+        for (flag, v) in [("--start-s", start_s), ("--end-s", end_s)] {
+            if let Some(x) = v
+                && !x.is_finite()
+            {
+                return Err(Error::Invalid(format!("{flag} {x}: must be finite")));
+            }
+        }
+        if a >= b {
+            return Err(Error::Invalid(format!(
+                "--start-s {a} is not before --end-s {b}"
+            )));
+        }
+        let keep: Vec<usize> = (0..self.data.t.len())
+            .filter(|&i| (a..=b).contains(&self.data.t[i]))
+            .collect();
+        if keep.len() < 64 {
+            return Err(Error::Invalid(format!(
+                "{}: {} samples between {a} and {b} s: too few to reduce (at least 64)",
+                self.info.name,
+                keep.len()
+            )));
+        }
+        let pick = |v: &[f64]| keep.iter().map(|&i| v[i]).collect::<Vec<_>>();
+        let d = &self.data;
+        Ok(Run {
+            info: self.info.clone(),
+            data: Measured {
+                t: pick(&d.t),
+                x: pick(&d.x),
+                y: pick(&d.y),
+                z: pick(&d.z),
+                phi_deg: pick(&d.phi_deg),
+                theta_deg: pick(&d.theta_deg),
+                psi_deg: pick(&d.psi_deg),
+                vtunnel: pick(&d.vtunnel),
+            },
+        })
+    }
+
     /// Loads and validates `dir/run.toml` and `dir/measured.csv`.
     pub fn load(dir: &Path) -> Result<Run> {
         let info_path = dir.join("run.toml");

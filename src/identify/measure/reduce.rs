@@ -104,6 +104,11 @@ pub struct ReduceOptions {
     pub degree: usize,
     /// Samples dropped at each end (filter and fit edge effects), s.
     pub trim_s: f64,
+    /// Only the samples from this time on, s (`--start-s`; None: from the first). The
+    /// samples before release, say.
+    pub start_s: Option<f64>,
+    /// Only the samples up to this time, s (`--end-s`; None: to the last).
+    pub end_s: Option<f64>,
 }
 
 impl Default for ReduceOptions {
@@ -113,6 +118,8 @@ impl Default for ReduceOptions {
             half_window: 4,
             degree: 4,
             trim_s: 0.5,
+            start_s: None,
+            end_s: None,
         }
     }
 }
@@ -120,6 +127,13 @@ impl Default for ReduceOptions {
 /// The Appendix A pipeline: smooth, differentiate, body rates and velocities, alpha and beta,
 /// and the coefficients from the rigid-body equations.
 pub fn reduce(run: &Run, opts: &ReduceOptions) -> Result<Vec<Reduced>> {
+    let windowed;
+    let run = if opts.start_s.is_some() || opts.end_s.is_some() {
+        windowed = run.window(opts.start_s, opts.end_s)?;
+        &windowed
+    } else {
+        run
+    };
     let m = &run.data;
     let info = &run.info;
     let rate = info.sample_rate_hz;
