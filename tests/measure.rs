@@ -130,8 +130,9 @@ fn bad_runs_are_refused_clearly() {
         e.contains("measured.csv:1") && e.contains("vtunnel_fps"),
         "{e}"
     );
+    // A column in the header that the rows lack: the first row is refused.
     let e = err(&csv.replacen("vtunnel_fps", "vtunnel_fps,extra", 1), &toml);
-    assert!(e.contains("extra"), "{e}");
+    assert!(e.contains("measured.csv:2") && e.contains("fields"), "{e}");
     let saved = lines[10].clone();
     let mut cells: Vec<String> = saved.split(',').map(String::from).collect();
     cells[4] = "NaN".into();
@@ -530,4 +531,32 @@ fn start_s_and_end_s_choose_the_window() {
         let e = measure::reduce(&run, &opts).unwrap_err().to_string();
         assert!(e.contains(what), "{e}");
     }
+}
+
+#[test]
+fn extra_columns_are_ignored_with_one_note() {
+    let Some((csv, toml)) = run_files() else {
+        return;
+    };
+    let with: Vec<String> = csv
+        .lines()
+        .enumerate()
+        .map(|(i, l)| {
+            if i == 0 {
+                format!("frame,{l},camera_temp_c")
+            } else {
+                format!("{i},{l},21.5")
+            }
+        })
+        .collect();
+    let a = load(&csv, &toml).unwrap();
+    let b = load(&with.join("\n"), &toml).unwrap();
+    assert_eq!(a.data.x, b.data.x);
+    assert!(a.notes.is_empty());
+    assert_eq!(b.notes.len(), 1, "{:?}", b.notes);
+    assert!(
+        b.notes[0].contains("frame, camera_temp_c") && b.notes[0].contains("ignored"),
+        "{:?}",
+        b.notes
+    );
 }

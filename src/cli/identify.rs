@@ -152,8 +152,11 @@ pub fn synth(a: SynthArgs) -> Result<()> {
 }
 
 pub fn reduce(a: ReduceArgs) -> Result<()> {
-    let (_, rows) =
+    let (run, rows) =
         spinx::identify::measure::load_reduced(&a.measured.run_dir, &a.measured.options())?;
+    for n in &run.notes {
+        eprintln!("note: {n}");
+    }
     let out = a
         .out
         .unwrap_or_else(|| a.measured.run_dir.join("reduced.csv"));
@@ -173,6 +176,9 @@ pub fn match_run(a: MatchArgs) -> Result<()> {
         plot_window_s: a.plot_window_s,
         effects_file: a.effects.clone(),
     })?;
+    for n in &found.notes {
+        eprintln!("note: {n}");
+    }
     println!(
         "{:<8} {}  {:>9}",
         "method",
@@ -209,6 +215,9 @@ pub fn discover_run(a: DiscoverArgs) -> Result<()> {
         out: a.out.clone(),
         criterion: spinx::identify::discover::Criterion::default(),
     })?;
+    for n in found.runs.iter().flat_map(|r| &r.notes) {
+        eprintln!("note: {n}");
+    }
     if let Some((best, mean_rms)) = found.baseline {
         println!(
             "baseline: {} (best of {} by coefficient matching, mean RMS {mean_rms:.4})",

@@ -269,6 +269,8 @@ pub struct MatchOutcome {
     /// The methods, best (lowest mean RMS) first.
     pub ranked: Vec<MethodMatch>,
     pub out: std::path::PathBuf,
+    /// How the record was read (columns ignored, say).
+    pub notes: Vec<String>,
 }
 
 /// Reduces the run (again with the overlay's Ixz, if it sets one), matches every method,
@@ -355,5 +357,9 @@ pub fn match_run(req: &MatchRequest) -> Result<MatchOutcome> {
     .and_then(|v| serde_json::to_string_pretty(&v))
     .map_err(|e| Error::Invalid(e.to_string()))?;
     crate::output::write_atomic(&out.join("match.json"), |w| w.write_all(json.as_bytes()))?;
-    Ok(MatchOutcome { ranked, out })
+    Ok(MatchOutcome {
+        ranked,
+        out,
+        notes: run.notes.clone(),
+    })
 }

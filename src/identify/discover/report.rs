@@ -530,6 +530,8 @@ pub struct RunReport {
     pub out: std::path::PathBuf,
     pub discovery: Discovery,
     pub report: Report,
+    /// How the record was read (columns ignored, say).
+    pub notes: Vec<String>,
 }
 
 /// What `spinx discover` found and wrote.
@@ -576,6 +578,7 @@ pub fn discover_dirs(req: &DiscoverRequest) -> Result<DiscoverOutcome> {
             out: o,
             discovery: d,
             report,
+            notes: run.notes.clone(),
         });
     }
     Ok(DiscoverOutcome {

@@ -91,6 +91,8 @@ pub struct Measured {
 pub struct Run {
     pub info: RunInfo,
     pub data: Measured,
+    /// What the user should hear about how the record was read (columns ignored, say).
+    pub notes: Vec<String>,
 }
 
 impl Run {
@@ -125,6 +127,7 @@ impl Run {
         let pick = |v: &[f64]| keep.iter().map(|&i| v[i]).collect::<Vec<_>>();
         let d = &self.data;
         Ok(Run {
+            notes: self.notes.clone(),
             info: self.info.clone(),
             data: Measured {
                 t: pick(&d.t),
@@ -165,12 +168,12 @@ impl Run {
         positive("geometry.b_ft", info.geometry.b_ft)?;
         positive("geometry.cbar_ft", info.geometry.cbar_ft)?;
         positive("air.rho_slug_ft3", info.air.rho_slug_ft3)?;
-        let data = read_measured(&dir.join("measured.csv"), info.sample_rate_hz)?;
-        Ok(Run { info, data })
+        let (data, notes) = read_measured(&dir.join("measured.csv"), info.sample_rate_hz)?;
+        Ok(Run { info, data, notes })
     }
 }
 
-fn read_measured(path: &Path, rate_hz: f64) -> Result<Measured> {
+fn read_measured(path: &Path, rate_hz: f64) -> Result<(Measured, Vec<String>)> {
     let mut r =
         // `#` comment lines are skipped; CR LF line ends are read as LF.
         csv::ReaderBuilder::new()
@@ -183,15 +186,20 @@ fn read_measured(path: &Path, rate_hz: f64) -> Result<Measured> {
         .clone();
     // Columns by name, in any order.
     let names: Vec<&str> = header.iter().map(str::trim).collect();
-    if let Some(extra) = names.iter().find(|n| !MEASURED_COLUMNS.contains(n)) {
-        return Err(Error::input(
-            path,
-            Some(1),
-            Some(extra),
-            format!(
-                "unexpected column (the columns are {})",
-                MEASURED_COLUMNS.join(",")
-            ),
+    // Columns of other names (an acquisition system's extras) are ignored, with one note.
+    let extra: Vec<&str> = names
+        .iter()
+        .copied()
+        .filter(|n| !MEASURED_COLUMNS.contains(n))
+        .collect();
+    let mut notes = Vec::new();
+    if !extra.is_empty() {
+        notes.push(format!(
+            "{}: column{} {} ignored (spinx reads {})",
+            path.display(),
+            if extra.len() > 1 { "s" } else { "" },
+            extra.join(", "),
+            MEASURED_COLUMNS.join(",")
         ));
     }
     let mut cols = [0usize; 8];
@@ -335,7 +343,7 @@ fn read_measured(path: &Path, rate_hz: f64) -> Result<Measured> {
             format!("{} samples: too few to reduce (at least 64)", m.t.len()),
         ));
     }
-    Ok(m)
+    Ok((m, notes))
 }
 
 /// Writes a run directory: `measured.csv` and `run.toml`, each atomically.
