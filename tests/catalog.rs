@@ -121,14 +121,7 @@ fn each_effect_has_one_nonzero_regressor_per_parameter() {
     measure::write_run(dir.path(), &info, &m).unwrap();
     let run = Run::load(dir.path()).unwrap();
     let rows = measure::reduce(&run, &ReduceOptions::default()).unwrap();
-    let samples: Vec<Sample> = rows
-        .iter()
-        .map(|r| Sample {
-            res: [0.0; 6],
-            qs: 0.5 * info.air.rho_slug_ft3 * r.v_fps * r.v_fps * info.geometry.s_ft2,
-            r: *r,
-        })
-        .collect();
+    let samples: Vec<Sample> = rows.iter().map(|r| Sample::at(&info, r)).collect();
     let options = AeroOptions {
         method: s.aero.method,
         ..AeroOptions::default()

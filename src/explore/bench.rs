@@ -134,12 +134,12 @@ pub fn run(db: &Database, method: Method, seconds: f64, ensemble: usize) -> Resu
         .history
         .iter()
         .map(|h| {
-            crate::model::aero::AeroState::from_angles(
+            crate::model::aero::AeroState::from_degrees(
                 h.alpha_deg,
                 h.beta_deg,
-                h.p_deg_s.to_radians(),
-                h.q_deg_s.to_radians(),
-                h.r_deg_s.to_radians(),
+                h.p_deg_s,
+                h.q_deg_s,
+                h.r_deg_s,
                 h.airspeed_fps,
             )
         })

@@ -176,16 +176,8 @@ impl RunPlan {
 /// Controls, and the initial angles of attack and sideslip, outside the tables: under
 /// `strict` an error, else one warning each (the tables are then extrapolated).
 pub fn check_run_inputs(db: &Database, spec: &RunSpec, strict: bool) -> Result<Vec<String>> {
-    use crate::sim::initial::InitialCondition;
     let mut out = check_controls(db, &spec.controls, strict, &spec.name)?;
-    let (alpha, beta) = match spec.initial {
-        InitialCondition::Launch {
-            alpha_deg,
-            beta_deg,
-            ..
-        } => (alpha_deg, beta_deg),
-        InitialCondition::Entry { alpha_deg, .. } => (alpha_deg, 0.0),
-    };
+    let (alpha, beta, _) = spec.initial.alpha_beta_v();
     let angles = crate::model::point::angles_outside_tables(db, alpha, beta);
     if strict && !angles.is_empty() {
         return Err(Error::Invalid(format!(

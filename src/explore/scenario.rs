@@ -430,14 +430,7 @@ fn resolve(
     if let Err(msg) = m.check_inertia() {
         check("airframe.izz", false, &msg)?;
     }
-    let (v0, a0) = match initial {
-        InitialCondition::Launch {
-            v_fps, alpha_deg, ..
-        }
-        | InitialCondition::Entry {
-            v_fps, alpha_deg, ..
-        } => (v_fps, alpha_deg),
-    };
+    let (a0, _, v0) = initial.alpha_beta_v();
     check(
         "initial.v_fps",
         v0 > 0.0 && v0.is_finite(),

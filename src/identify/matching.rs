@@ -59,7 +59,7 @@ pub fn model_with_effects_along(
         .map(|r| {
             let mut c = model.eval(&r.aero_state()).coeffs;
             if let Some(t) = &effects.tether {
-                let qs = 0.5 * info.air.rho_slug_ft3 * r.v_fps * r.v_fps * g.s_ft2;
+                let qs = info.qbar_s(r.v_fps);
                 let (f, m) = t.loads();
                 let lengths = [1.0, 1.0, 1.0, g.b_ft, g.cbar_ft, g.b_ft];
                 for k in 0..6 {

@@ -101,6 +101,25 @@ impl AeroState {
         }
     }
 
+    /// As [`AeroState::from_angles`], with the body rates in deg/s.
+    pub fn from_degrees(
+        alpha_deg: f64,
+        beta_deg: f64,
+        p_deg_s: f64,
+        q_deg_s: f64,
+        r_deg_s: f64,
+        v: f64,
+    ) -> Self {
+        Self::from_angles(
+            alpha_deg,
+            beta_deg,
+            p_deg_s.to_radians(),
+            q_deg_s.to_radians(),
+            r_deg_s.to_radians(),
+            v,
+        )
+    }
+
     /// From the air-relative velocity in body axes (ft/s) and body rates (rad/s). Uses the
     /// velocity components for the direction cosines, so no trigonometry beyond alpha, beta.
     #[inline]

@@ -77,12 +77,12 @@ pub fn coefficients_at(
             .map(|m| format!("{m}; the tables are extrapolated")),
     );
     let model = AeroModel::new_direct(db, options, controls, airframe)?;
-    let out = model.eval(&AeroState::from_angles(
+    let out = model.eval(&AeroState::from_degrees(
         s.alpha_deg,
         s.beta_deg,
-        s.p_deg_s.to_radians(),
-        s.q_deg_s.to_radians(),
-        s.r_deg_s.to_radians(),
+        s.p_deg_s,
+        s.q_deg_s,
+        s.r_deg_s,
         s.v_fps,
     ));
     if out.coeffs.iter().any(|v| !v.is_finite()) {

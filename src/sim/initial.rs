@@ -31,6 +31,21 @@ pub enum InitialCondition {
 }
 
 impl InitialCondition {
+    /// The angle of attack and sideslip (deg; an entry has none) and the airspeed (ft/s).
+    pub fn alpha_beta_v(&self) -> (f64, f64, f64) {
+        match *self {
+            InitialCondition::Launch {
+                alpha_deg,
+                beta_deg,
+                v_fps,
+                ..
+            } => (alpha_deg, beta_deg, v_fps),
+            InitialCondition::Entry {
+                alpha_deg, v_fps, ..
+            } => (alpha_deg, 0.0, v_fps),
+        }
+    }
+
     /// The angle of attack (deg), airspeed (ft/s) and heading (deg) both kinds have.
     pub fn common_mut(&mut self) -> (&mut f64, &mut f64, &mut f64) {
         match self {

@@ -10,7 +10,7 @@ use statrs::distribution::{ContinuousCDF, FisherSnedecor};
 
 use crate::error::{Error, Result};
 use crate::identify::measure::{
-    ReduceOptions, Reduced, Run, fourier_lowpass, hat_weights, pitot_updates,
+    ReduceOptions, Reduced, Run, RunInfo, fourier_lowpass, hat_weights, pitot_updates,
 };
 use crate::model::aero::AeroModel;
 
@@ -21,6 +21,17 @@ pub struct Sample {
     /// qbar S, lb per unit coefficient.
     pub qs: f64,
     pub r: Reduced,
+}
+
+impl Sample {
+    /// A reduced sample of the run described by `info`, before any residual is known.
+    pub fn at(info: &RunInfo, r: &Reduced) -> Sample {
+        Sample {
+            res: [0.0; 6],
+            qs: info.qbar_s(r.v_fps),
+            r: *r,
+        }
+    }
 }
 
 /// The baseline model's coefficients at a reduced sample.

@@ -185,14 +185,7 @@ fn prepare(
     // reduction's low-pass, so that it is compared with the measurement like with like: the
     // cutoff removes real content from the measured accelerations, and filtering both sides
     // of a linear regression alike leaves its parameters unchanged.
-    let all: Vec<Sample> = rows
-        .iter()
-        .map(|r| Sample {
-            res: [0.0; 6],
-            qs: 0.5 * info.air.rho_slug_ft3 * r.v_fps * r.v_fps * info.geometry.s_ft2,
-            r: *r,
-        })
-        .collect();
+    let all: Vec<Sample> = rows.iter().map(|r| Sample::at(info, r)).collect();
     let model = lowpass6(
         &all.iter()
             .map(|s| model_coeffs(&base, &s.r))

@@ -64,6 +64,12 @@ pub struct Air {
 }
 
 impl RunInfo {
+    /// Dynamic pressure times the reference area at airspeed `v_fps`, lb per unit
+    /// coefficient: the force one unit of a force coefficient is in this run's air.
+    pub fn qbar_s(&self, v_fps: f64) -> f64 {
+        0.5 * self.air.rho_slug_ft3 * v_fps * v_fps * self.geometry.s_ft2
+    }
+
     pub fn airframe(&self) -> Airframe {
         Airframe {
             geometry: self.geometry,

@@ -72,12 +72,12 @@ impl Reduced {
 
     /// The aerodynamic model's inputs at this sample.
     pub fn aero_state(&self) -> crate::model::aero::AeroState {
-        crate::model::aero::AeroState::from_angles(
+        crate::model::aero::AeroState::from_degrees(
             self.alpha_deg,
             self.beta_deg,
-            self.p_deg_s.to_radians(),
-            self.q_deg_s.to_radians(),
-            self.r_deg_s.to_radians(),
+            self.p_deg_s,
+            self.q_deg_s,
+            self.r_deg_s,
             self.v_fps,
         )
     }
@@ -200,7 +200,7 @@ pub fn reduce(run: &Run, opts: &ReduceOptions) -> Result<Vec<Reduced>> {
         let w = omega[i];
         let v = vel[i];
         let speed = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-        let qs = 0.5 * info.air.rho_slug_ft3 * speed * speed * g.s_ft2;
+        let qs = info.qbar_s(speed);
         if qs <= 0.0 {
             continue;
         }
