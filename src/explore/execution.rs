@@ -174,33 +174,23 @@ impl<'a> Simulator<'a> {
         }
     }
 
-    /// As [`simulate`], reusing the uploaded tables.
+    /// As [`simulate`], reusing the uploaded tables: on a GPU failure, `notice` hears why and
+    /// the CPU runs them all.
     pub fn simulate(
         &mut self,
         specs: &[RunSpec],
         steps_per_dispatch: u32,
         notice: &mut dyn FnMut(&str),
     ) -> Result<Vec<RunResult>> {
-        let db = self.db;
-        match self.backend {
-            Backend::Cpu => simulate_ensemble(db, specs, 0),
-            Backend::Gpu(ctx) => {
-                let tables = self.tables.get_or_insert_with(|| ctx.upload(db));
-                let attempt = match tables {
-                    Ok(t) => ctx.simulate(t, specs, steps_per_dispatch),
-                    Err(e) => Err(e.clone()),
-                };
-                match attempt {
-                    Ok(r) => Ok(r),
-                    Err(e) => {
-                        notice(&format!(
-                            "{e}; running all {} runs on the CPU instead",
-                            specs.len()
-                        ));
-                        simulate_ensemble(db, specs, 0)
-                    }
-                }
+        match self.simulate_without_fallback(specs, steps_per_dispatch) {
+            Err(Error::Gpu(e)) => {
+                notice(&format!(
+                    "{e}; running all {} runs on the CPU instead",
+                    specs.len()
+                ));
+                simulate_ensemble(self.db, specs, 0)
             }
+            other => other,
         }
     }
 }

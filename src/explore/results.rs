@@ -218,8 +218,6 @@ impl SweepMeta {
     }
 }
 
-pub use crate::hash::fnv1a;
-
 fn batch_path(dir: &Path, b: usize) -> PathBuf {
     dir.join("batches").join(format!("b{b:06}.csv"))
 }
@@ -240,6 +238,16 @@ pub fn write_batch(dir: &Path, b: usize, header: &[String], rows: &[Vec<String>]
 /// describes, in order (by the `index` column), under `header` (any header when empty): a file
 /// that lost a row would otherwise end a sweep short without a word.
 pub fn check_batch(dir: &Path, b: usize, meta: &SweepMeta, header: &[String]) -> Result<()> {
+    read_batch(dir, b, meta, header).map(|_| ())
+}
+
+/// Batch `b`'s file in `dir`, checked as [`check_batch`] does: its header and its rows.
+fn read_batch(
+    dir: &Path,
+    b: usize,
+    meta: &SweepMeta,
+    header: &[String],
+) -> Result<(csv::StringRecord, Vec<csv::StringRecord>)> {
     let p = batch_path(dir, b);
     let mut r =
         csv::Reader::from_path(&p).map_err(|e| Error::input(&p, None, None, e.to_string()))?;
@@ -261,6 +269,7 @@ pub fn check_batch(dir: &Path, b: usize, meta: &SweepMeta, header: &[String]) ->
     let first = b * meta.batch;
     let end = ((b + 1) * meta.batch).min(meta.runs);
     let mut want = first;
+    let mut rows = Vec::with_capacity(end.saturating_sub(first));
     for (i, rec) in r.records().enumerate() {
         let rec = rec.map_err(|e| Error::input(&p, Some(i + 2), None, e.to_string()))?;
         if rec.get(ix) != Some(want.to_string().as_str()) || want >= end {
@@ -276,6 +285,7 @@ pub fn check_batch(dir: &Path, b: usize, meta: &SweepMeta, header: &[String]) ->
             ));
         }
         want += 1;
+        rows.push(rec);
     }
     if want != end {
         return Err(Error::input(
@@ -289,7 +299,7 @@ pub fn check_batch(dir: &Path, b: usize, meta: &SweepMeta, header: &[String]) ->
             ),
         ));
     }
-    Ok(())
+    Ok((h, rows))
 }
 
 /// Removes the temporary files an interrupted run left in `dir` and its `batches/` (they are
@@ -342,16 +352,11 @@ pub fn assemble(
     let mut header: Option<(csv::StringRecord, PathBuf)> = None;
     let mut rows: Vec<csv::StringRecord> = Vec::new();
     for (dir, b) in parts {
-        check_batch(dir, *b, meta, header_of_sweep)?;
+        // Read once: checked and kept.
+        let (h, recs) = read_batch(dir, *b, meta, header_of_sweep)?;
         let p = batch_path(dir, *b);
-        let mut r =
-            csv::Reader::from_path(&p).map_err(|e| Error::input(&p, None, None, e.to_string()))?;
-        let h = r
-            .headers()
-            .map_err(|e| Error::input(&p, Some(1), None, e.to_string()))?
-            .clone();
         match &header {
-            None => header = Some((h, p.clone())),
+            None => header = Some((h, p)),
             Some((x, first)) if *x != h => {
                 return Err(Error::input(
                     &p,
@@ -365,9 +370,7 @@ pub fn assemble(
             }
             _ => {}
         }
-        for rec in r.records() {
-            rows.push(rec.map_err(|e| Error::input(&p, None, None, e.to_string()))?);
-        }
+        rows.extend(recs);
     }
     let header = header.map(|h| h.0).unwrap_or_default();
     write_atomic(&out.join("results.csv"), |w| {

@@ -9,9 +9,10 @@ use crate::error::{Error, Result};
 use crate::explore::execution::{Backend, Simulator};
 use crate::explore::plan::Plan;
 use crate::explore::results::{
-    Shard, Summary, SweepMeta, assemble, check_batch, finished_batches, fnv1a, header, read_meta,
+    Shard, Summary, SweepMeta, assemble, check_batch, finished_batches, header, read_meta,
     remove_leftovers, row, write_batch, write_meta,
 };
+use crate::hash::fnv1a;
 use crate::model::database::Database;
 use crate::sim::run::RunSpec;
 
@@ -175,8 +176,8 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
             meta = Some(m.clone());
         }
         for (b, done) in finished_batches(d, m.batches).into_iter().enumerate() {
+            // The first shard that has it (assemble checks the file).
             if done && !parts.contains_key(&b) {
-                check_batch(d, b, &m, &[])?;
                 parts.insert(b, d.clone());
             }
         }
