@@ -159,14 +159,8 @@ pub fn apply(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(
                 ixz: x,
                 ..s.airframe.mass
             };
-            m.check_inertia().map_err(|e| {
-                if x * x >= m.ixx * m.izz {
-                    // The message the sweep has always given for this case.
-                    format!("`{key}` = {x}: Ixz^2 must be below Ixx Izz")
-                } else {
-                    format!("`{key}` = {x}: {e}")
-                }
-            })?;
+            m.check_inertia()
+                .map_err(|e| format!("`{key}` = {x}: {e}"))?;
             s.airframe.mass.ixz = x;
         }
         "aero.method" => {

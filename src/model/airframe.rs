@@ -63,8 +63,7 @@ impl MassProperties {
     pub fn check_inertia(&self) -> Result<(), String> {
         if self.ixz * self.ixz >= self.ixx * self.izz {
             return Err(format!(
-                "Ixz = {}: Ixz^2 must be below Ixx Izz = {:.3e} (inertia tensor positive definite)",
-                self.ixz,
+                "Ixz^2 must be below Ixx Izz = {:.3e} (inertia tensor positive definite)",
                 self.ixx * self.izz
             ));
         }

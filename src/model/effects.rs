@@ -102,10 +102,6 @@ impl Effects {
     /// positive definite with `mass`'s Ixx and Izz.
     pub fn check_ixz(&self, mass: &crate::model::airframe::MassProperties) -> Result<(), String> {
         match self.ixz {
-            Some(x) if x * x >= mass.ixx * mass.izz => Err(format!(
-                "effects.ixz = {x}: Ixz^2 must be below Ixx Izz = {:.3e}",
-                mass.ixx * mass.izz
-            )),
             Some(x) => crate::model::airframe::MassProperties { ixz: x, ..*mass }
                 .check_inertia()
                 .map_err(|e| format!("effects.ixz = {x}: {e}")),
