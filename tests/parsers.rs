@@ -84,24 +84,11 @@ fn mutate(text: &str, m: &Mutation) -> String {
     }
 }
 
-const SCENARIO: &str = r#"name = "p"
-[airframe]
-preset = "m2s2"
-[controls]
-rudder = 30.0
-aileron_left = 0.0
-aileron_right = 0.0
-elevator = 0.0
-[aero]
-method = "hykal"
-[initial]
-type = "launch"
-alpha_deg = 50.0
-v_fps = 60.0
-spin_rate_deg_s = -250.0
-[run]
-duration_s = 2.0
-window_s = 1.0
+/// A sweep of b29r11 (2 s) over a grid and a normal distribution.
+fn scenario_text() -> String {
+    common::b29r11_text(
+        2.0,
+        r#"
 [sweep]
 batch = 4
 [[sweep.axis]]
@@ -116,7 +103,9 @@ mean = 60.0
 sd = 10.0
 min = 55.0
 max = 62.0
-"#;
+"#,
+    )
+}
 
 const TABLE: &str = "alpha_deg,beta_deg,CX,Cm\n0,-5,1,2\n0,5,3,4\n10,-5,5,6\n10,5,7,8\n";
 
@@ -169,11 +158,10 @@ fn good_sweep() -> Option<&'static Path> {
         let db = common::gtm()?;
         let dir = tempfile::tempdir().ok()?;
         let sc = dir.path().join("s.toml");
-        let text = std::fs::read_to_string(common::b29r11_scenario())
-            .ok()?
-            .replace("duration_s = 60.0", "duration_s = 0.5")
-            .replace("window_s = 30.0", "window_s = 0.25")
-            + "[sweep]\nbatch = 4\n[[sweep.axis]]\nkey = \"controls.rudder\"\nvalues = [10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0]\n";
+        let text = common::b29r11_text(
+            0.5,
+            "[sweep]\nbatch = 4\n[[sweep.axis]]\nkey = \"controls.rudder\"\nvalues = [10.0, 15.0, 20.0, 25.0, 30.0, 35.0, 40.0, 45.0]\n",
+        );
         std::fs::write(&sc, &text).ok()?;
         let s = Scenario::load(&sc).ok()?;
         let plan = spinx::explore::plan::plan(&sc, s.sweep.as_ref()?, s.runs).ok()?;
@@ -257,7 +245,7 @@ proptest! {
 
     #[test]
     fn scenario_mutations(m in proptest::collection::vec(mutation(), 1..4)) {
-        let text = m.iter().fold(SCENARIO.to_owned(), |t, m| mutate(&t, m));
+        let text = m.iter().fold(scenario_text(), |t, m| mutate(&t, m));
         scenario(&text)?;
     }
 

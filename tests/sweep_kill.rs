@@ -6,24 +6,8 @@ mod common;
 use std::process::{Command, Stdio};
 use std::time::Duration;
 
-const SCENARIO: &str = r#"name = "kill"
-[airframe]
-preset = "m2s2"
-[controls]
-rudder = 30.0
-aileron_left = 0.0
-aileron_right = 0.0
-elevator = 0.0
-[aero]
-method = "hykal"
-[initial]
-type = "launch"
-alpha_deg = 50.0
-v_fps = 60.0
-spin_rate_deg_s = -250.0
-[run]
-duration_s = 10.0
-window_s = 5.0
+/// b29r11, 10 s, over three with-spin aileron settings and eight launch angles.
+const SWEEP: &str = r#"
 [sweep]
 batch = 4
 seed = 3
@@ -62,7 +46,7 @@ fn a_sweep_killed_at_random_points_and_resumed_equals_one_run_straight_through()
     let Some(_) = common::gtm() else { return };
     let dir = tempfile::tempdir().unwrap();
     let sc = dir.path().join("kill.toml");
-    std::fs::write(&sc, SCENARIO).unwrap();
+    std::fs::write(&sc, common::b29r11_text(10.0, SWEEP)).unwrap();
     let whole = dir.path().join("whole");
     let t0 = std::time::Instant::now();
     assert!(sweep(&sc, &whole, false).status().unwrap().success());

@@ -58,6 +58,23 @@ pub fn b29r11_scenario() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/b29r11.toml")
 }
 
+/// The text of the b29r11 scenario, `seconds` long with statistics over the second half,
+/// followed by `more` (a `[sweep]` section, say).
+pub fn b29r11_text(seconds: f64, more: &str) -> String {
+    let text = std::fs::read_to_string(b29r11_scenario()).expect("scenarios/b29r11.toml");
+    let text = text
+        .replace("duration_s = 60.0", &format!("duration_s = {seconds:?}"))
+        .replace(
+            "window_s = 30.0",
+            &format!("window_s = {:?}", seconds / 2.0),
+        );
+    assert!(
+        text.contains(&format!("duration_s = {seconds:?}")),
+        "b29r11.toml changed"
+    );
+    format!("{}\n{more}", text.trim_end())
+}
+
 /// The b29r11 run, `seconds` long with statistics over the second half.
 pub fn b29r11(seconds: f64) -> spinx::sim::run::RunSpec {
     let sc = spinx::explore::scenario::Scenario::load(&b29r11_scenario())
