@@ -178,6 +178,7 @@ fn good_sweep() -> Option<&'static Path> {
             resume: false,
             progress: false,
             effects_hash: None,
+            stop: None,
         };
         spinx::explore::sweep::run_sweep(&job, &mut |_| {}).ok()?;
         Some(dir)

@@ -206,6 +206,7 @@ fn job<'a>(
         resume,
         progress: false,
         effects_hash: None,
+        stop: None,
     }
 }
 

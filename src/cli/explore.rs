@@ -38,6 +38,10 @@ pub struct SweepArgs {
     /// 100000000).
     #[arg(long, value_name = "N")]
     max_runs: Option<u64>,
+    /// When every run ends (overrides [run] stop): `duration` (the whole run) or `settled`
+    /// (once its mode is decided; CPU path).
+    #[arg(long, value_name = "WHEN", value_parser = ["duration", "settled"])]
+    stop: Option<String>,
     #[command(flatten)]
     backend: BackendArg,
 }
@@ -163,6 +167,10 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         steps_per_dispatch: a.backend.steps_per_dispatch,
         progress,
         max_runs: a.max_runs,
+        stop: a.stop.as_deref().map(|w| match w {
+            "settled" => spinx::sim::settle::Stop::Settled,
+            _ => spinx::sim::settle::Stop::Duration,
+        }),
     })?;
     for w in &sweep.warnings {
         eprintln!("warning: {w}");

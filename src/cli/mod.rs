@@ -115,7 +115,7 @@ pub struct DbArg {
 
 #[derive(Args)]
 pub struct BackendArg {
-    /// Where to simulate: auto (hardware GPU, else software adapter, else CPU), gpu or cpu.
+    /// Where to simulate: auto (a hardware GPU, else the CPU), gpu (any adapter, software included) or cpu.
     /// Default: $SPINX_BACKEND, else auto.
     #[arg(long, value_name = "auto|gpu|cpu")]
     pub backend: Option<BackendChoice>,

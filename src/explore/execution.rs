@@ -12,7 +12,7 @@ use crate::sim::run::{RunResult, RunSpec, simulate_ensemble};
 /// What the user asked for (`--backend`, else `$SPINX_BACKEND`, else auto).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum BackendChoice {
-    /// A hardware GPU if there is one, else a software adapter (lavapipe), else the CPU.
+    /// A hardware GPU if there is one, else the CPU (a software adapter only when asked for).
     #[default]
     Auto,
     Gpu,
@@ -123,6 +123,31 @@ pub fn select(choice: BackendChoice) -> Result<(Backend, String)> {
                 format!("backend: cpu ({threads} threads): {e}"),
             )),
         },
+    }
+}
+
+/// As [`select`], for these runs: `stop = "settled"` runs on the CPU path only, so `auto`
+/// takes the CPU for them and `gpu` is refused.
+pub fn select_for(choice: BackendChoice, specs: &[RunSpec]) -> Result<(Backend, String)> {
+    let Some(settled) = specs
+        .iter()
+        .find(|s| s.stop == crate::sim::settle::Stop::Settled)
+    else {
+        return select(choice);
+    };
+    let threads = rayon::current_num_threads();
+    match choice {
+        BackendChoice::Gpu => Err(Error::Invalid(format!(
+            "--backend gpu: {} has [run] stop = \"settled\", which runs on the CPU path only: \
+             use --backend cpu, or stop = \"duration\"",
+            settled.name
+        ))),
+        _ => Ok((
+            Backend::Cpu,
+            format!(
+                "backend: cpu ({threads} threads): [run] stop = \"settled\" runs on the CPU path"
+            ),
+        )),
     }
 }
 

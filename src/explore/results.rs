@@ -25,7 +25,7 @@ use crate::sim::spin::Mode;
 /// The characteristic columns, in order.
 pub const CHARACTERISTICS: [&str; 11] = crate::sim::spin::SpinCharacteristics::NAMES;
 
-const INPUTS: [&str; 26] = [
+const INPUTS: [&str; 27] = [
     "index",
     "case",
     "method",
@@ -52,6 +52,7 @@ const INPUTS: [&str; 26] = [
     "spin_rate0_deg_s",
     "heading0_deg",
     "duration_s",
+    "stop",
 ];
 
 /// The CSV header of a plan's rows.
@@ -61,7 +62,7 @@ pub fn header(plan: &Plan) -> Vec<String> {
         .map(|s| s.to_string())
         .chain(plan.axes.iter().map(|a| a.key().to_owned()))
         .chain(CHARACTERISTICS.iter().map(|s| s.to_string()))
-        .chain(["mode", "direction", "divergence"].map(String::from))
+        .chain(["mode", "direction", "divergence", "t_end_s"].map(String::from))
         .collect()
 }
 
@@ -127,6 +128,7 @@ pub fn row(run: &SweepRun, result: &RunResult) -> Vec<String> {
         num(w0),
         num(h0),
         num(s.duration_s),
+        s.stop.name().to_owned(),
     ];
     r.extend(run.values.iter().map(|v| match v {
         crate::explore::axes::AxisValue::Num(x) => num(*x),
@@ -140,6 +142,9 @@ pub fn row(run: &SweepRun, result: &RunResult) -> Vec<String> {
         None => String::new(),
     });
     r.push(result.divergence.clone().unwrap_or_default());
+    // The simulated time at which the run ended (below duration_s when it diverged or settled).
+    // Rounded to the microsecond: 9000 steps of 1/150 s is 60, not 60.00000000000001.
+    r.push(num((result.steps as f64 * s.dt_s * 1e6).round() / 1e6));
     r
 }
 
@@ -173,6 +178,9 @@ pub struct SweepMeta {
     /// `f64` (the CPU reference path) or `f32` (the GPU).
     #[serde(default)]
     pub precision: Option<String>,
+    /// `--stop` when it overrode the scenario's `[run] stop` (none: as the scenario says).
+    #[serde(default)]
+    pub stop: Option<String>,
 }
 
 impl SweepMeta {
@@ -214,6 +222,7 @@ impl SweepMeta {
         cmp("backend", show(&self.backend), show(&other.backend));
         cmp("adapter", show(&self.adapter), show(&other.adapter));
         cmp("precision", show(&self.precision), show(&other.precision));
+        cmp("--stop", show(&self.stop), show(&other.stop));
         out
     }
 }

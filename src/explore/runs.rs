@@ -126,7 +126,8 @@ pub fn plan_runs(req: &RunRequest) -> Result<RunPlan> {
             )));
         }
     }
-    let (backend, backend_line) = choose_backend(req.backend, req.history_every)?;
+    let specs: Vec<RunSpec> = jobs.iter().map(|(_, s)| s.clone()).collect();
+    let (backend, backend_line) = choose_backend(req.backend, req.history_every, &specs)?;
     Ok(RunPlan {
         dbs,
         jobs,
@@ -199,10 +200,11 @@ pub fn check_run_inputs(db: &Database, spec: &RunSpec, strict: bool) -> Result<V
 fn choose_backend(
     choice: Option<BackendChoice>,
     history_every: usize,
+    specs: &[RunSpec],
 ) -> Result<(Backend, String)> {
     let choice = BackendChoice::resolve_request(choice)?;
     if history_every == 0 {
-        return execution::select(choice);
+        return execution::select_for(choice, specs);
     }
     if choice == BackendChoice::Gpu {
         return Err(Error::Invalid(

@@ -21,6 +21,9 @@
 //! [run]
 //! duration_s = 60.0
 //! window_s = 30.0
+//! stop = "settled"       # optional: end once the mode is decided (default "duration")
+//! [settle]               # optional: the rules of "settled" (sim::settle::SettleRules)
+//! block_s = 5.0
 //! [[case]]               # optional: each case overrides any of the sections above
 //! name = "dir"
 //! aero = { method = "dir" }
@@ -39,6 +42,7 @@ use crate::model::blending::Method;
 use crate::sim::dynamics::DT_THESIS;
 use crate::sim::initial::InitialCondition;
 use crate::sim::run::RunSpec;
+use crate::sim::settle::{SettleRules, Stop};
 use crate::sim::spin::ModeThresholds;
 
 /// Field-by-field "this, else that" for the partial sections.
@@ -114,6 +118,8 @@ partial!(
         dt_s: f64,
         rho_slug_ft3: f64,
         max_steps: u64,
+        /// `"duration"` (default) or `"settled"`: end once the mode is decided (`[settle]`).
+        stop: Stop,
     }
 );
 
@@ -143,6 +149,8 @@ pub struct CaseSection {
     #[serde(default)]
     pub run: RunSection,
     pub modes: Option<ModeThresholds>,
+    /// The rules of `stop = "settled"` (defaults: [`SettleRules`]).
+    pub settle: Option<SettleRules>,
     /// Replaces the base's effects overlay for this case.
     pub effects: Option<crate::model::effects::Effects>,
 }
@@ -170,6 +178,8 @@ pub struct ScenarioFile {
     #[serde(default)]
     pub run: RunSection,
     pub modes: Option<ModeThresholds>,
+    /// The rules of `stop = "settled"` (defaults: [`SettleRules`]).
+    pub settle: Option<SettleRules>,
     /// Effects beyond the database (see `effects`).
     pub effects: Option<crate::model::effects::Effects>,
     #[serde(default)]
@@ -190,6 +200,7 @@ impl ScenarioFile {
             initial: self.initial.clone(),
             run: self.run.clone(),
             modes: self.modes,
+            settle: self.settle,
             effects: self.effects.clone(),
         }
     }
@@ -451,6 +462,10 @@ fn resolve(
              {max_steps} per run (raise it with [run] max_steps)"
         ),
     )?;
+    let settle = case.settle.or(base.settle).unwrap_or_default();
+    if let Err((key, msg)) = settle.check() {
+        check(key, false, &msg)?;
+    }
     Ok(RunSpec {
         name,
         airframe,
@@ -462,6 +477,8 @@ fn resolve(
         dt_s,
         rho_slug_ft3: rho,
         thresholds: case.modes.or(base.modes).unwrap_or_default(),
+        stop: r.stop.unwrap_or_default(),
+        settle,
         effects: {
             let e = case
                 .effects

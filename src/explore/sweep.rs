@@ -31,6 +31,8 @@ pub struct SweepJob<'a> {
     pub progress: bool,
     /// `fnv1a` of the `--effects` overlay, if one was given (recorded in `sweep.json`).
     pub effects_hash: Option<String>,
+    /// `--stop`, if it overrode the scenario's `[run] stop` (recorded in `sweep.json`).
+    pub stop: Option<crate::sim::settle::Stop>,
 }
 
 /// Runs the batches this job owns that are not finished yet, then assembles `results.csv`
@@ -50,6 +52,7 @@ pub fn run_sweep(job: &SweepJob, notice: &mut dyn FnMut(&str)) -> Result<Summary
         backend: Some(job.backend.name().to_owned()),
         adapter: job.backend.adapter(),
         precision: Some(job.backend.precision().to_owned()),
+        stop: job.stop.map(|s| s.name().to_owned()),
     };
     match read_meta(job.out)? {
         Some(old) if !job.resume => {
@@ -229,6 +232,8 @@ pub struct SweepRequest {
     /// The most runs the sweep may have (overrides `[sweep] max_runs`; default
     /// `plan::DEFAULT_MAX_RUNS`).
     pub max_runs: Option<u64>,
+    /// When every run ends (overrides the scenario's `[run] stop`).
+    pub stop: Option<crate::sim::settle::Stop>,
 }
 
 /// A sweep ready to run: its plan, database and backend, and what the user should hear first.
@@ -252,7 +257,7 @@ pub struct PreparedSweep {
 /// Loads the scenario, attaches the overlay, expands the plan, loads the database, checks the
 /// controls and chooses the backend.
 pub fn prepare_sweep(req: &SweepRequest) -> Result<PreparedSweep> {
-    use crate::explore::execution::{BackendChoice, select};
+    use crate::explore::execution::{BackendChoice, select_for};
     let sc = crate::explore::scenario::Scenario::load(&req.scenario)?;
     let Some(mut spec) = sc.sweep.clone() else {
         return Err(Error::Invalid(format!(
@@ -271,6 +276,11 @@ pub fn prepare_sweep(req: &SweepRequest) -> Result<PreparedSweep> {
             c.set_effects(e)?;
         }
     }
+    if let Some(stop) = req.stop {
+        for c in &mut cases {
+            c.stop = stop;
+        }
+    }
     if let Some(m) = req.max_runs {
         spec.max_runs = Some(m);
     }
@@ -286,7 +296,8 @@ pub fn prepare_sweep(req: &SweepRequest) -> Result<PreparedSweep> {
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
-    let (backend, backend_line) = select(BackendChoice::resolve_request(req.backend)?)?;
+    let (backend, backend_line) =
+        select_for(BackendChoice::resolve_request(req.backend)?, &plan.cases)?;
     let header = format!(
         "sweep {}: {} runs in {} batches of {}{}",
         sc.name,
@@ -325,6 +336,7 @@ impl PreparedSweep {
             resume: self.req.resume,
             progress: self.req.progress,
             effects_hash: self.effects_hash.clone(),
+            stop: self.req.stop,
         };
         run_sweep(&job, notice)
     }

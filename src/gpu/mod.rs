@@ -415,6 +415,16 @@ impl GpuContext {
         specs: &[RunSpec],
         steps_per_dispatch: u32,
     ) -> Result<Vec<RunResult>, GpuError> {
+        if let Some(s) = specs
+            .iter()
+            .find(|s| s.stop == crate::sim::settle::Stop::Settled)
+        {
+            return Err(GpuError(format!(
+                "{}: [run] stop = \"settled\" runs on the CPU path only (the kernel integrates \
+                 whole durations): use --backend cpu, or stop = \"duration\"",
+                s.name
+            )));
+        }
         let mut out = Vec::with_capacity(specs.len());
         for batch in specs.chunks(self.max_batch()) {
             let spd = steps_per_dispatch.clamp(1, MAX_STEPS_PER_DISPATCH);

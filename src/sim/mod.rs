@@ -3,10 +3,12 @@
 //!
 //! ```text
 //! initial (launch or entry state) -> dynamics (6-DOF derivative, RK4) -> run (one run,
-//! its window statistics and history) -> spin (mode and characteristics)
+//! its window statistics and history) -> spin (mode and characteristics); settle (when a
+//! `stop = "settled"` run has decided its mode)
 //! ```
 
 pub mod dynamics;
 pub mod initial;
 pub mod run;
+pub mod settle;
 pub mod spin;

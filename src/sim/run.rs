@@ -10,6 +10,7 @@ use crate::model::airframe::{Airframe, RHO_SLUG_FT3};
 use crate::model::database::Database;
 use crate::sim::dynamics::{AeroLoads, DT_THESIS, RigidBody, State, norm3, rk4_step};
 use crate::sim::initial::InitialCondition;
+use crate::sim::settle::{SettleRules, Settler, Stop};
 use crate::sim::spin::{ModeThresholds, Sample, SpinAccumulator, SpinCharacteristics};
 
 /// Everything that defines one run.
@@ -29,6 +30,10 @@ pub struct RunSpec {
     /// Air density, slug/ft^3.
     pub rho_slug_ft3: f64,
     pub thresholds: ModeThresholds,
+    /// When the run ends: its whole duration, or once its mode is decided.
+    pub stop: Stop,
+    /// The rules of `stop = "settled"`.
+    pub settle: SettleRules,
     /// Effects beyond the database (none by default).
     pub effects: crate::model::effects::Effects,
 }
@@ -53,6 +58,8 @@ impl RunSpec {
             dt_s: DT_THESIS,
             rho_slug_ft3: RHO_SLUG_FT3,
             thresholds: ModeThresholds::default(),
+            stop: Stop::Duration,
+            settle: SettleRules::default(),
             effects: crate::model::effects::Effects::default(),
         }
     }
@@ -146,7 +153,7 @@ pub fn spin_rate_hat(s: &State, b_ft: f64) -> f64 {
 pub struct RunResult {
     pub characteristics: SpinCharacteristics,
     pub final_state: State,
-    /// Steps actually taken (fewer than asked when the run diverged).
+    /// Steps actually taken (fewer than asked when the run diverged or settled).
     pub steps: usize,
     pub history: Vec<HistoryRow>,
     /// Why the run was stopped as divergent, with the time.
@@ -198,6 +205,7 @@ pub fn simulate_from(
     let n = spec.steps();
     let window_start = ((spec.duration_s - spec.window_s).max(0.0) / spec.dt_s).round() as usize;
     let mut acc = SpinAccumulator::new();
+    let mut settler = (spec.stop == Stop::Settled).then(|| Settler::new(spec.settle, *th));
     let mut s = s0;
     let mut history = Vec::new();
     if history_every > 0 {
@@ -218,16 +226,28 @@ pub fn simulate_from(
         if history_every > 0 && i % history_every == 0 {
             history.push(HistoryRow::of(t, &s, b));
         }
-        if i >= window_start {
+        if i >= window_start || settler.is_some() {
             let a = s.aero_state();
-            acc.push(Sample {
+            let sample = Sample {
                 t,
                 alpha_deg: a.flow.alpha_deg,
                 beta_deg: a.beta_deg,
                 spin_rate_hat: spin_rate_hat(&s, b),
                 v_fps: a.v,
                 vertical_rate: s.vertical_rate(),
-            });
+            };
+            if i >= window_start {
+                acc.push(sample);
+            }
+            if let Some(c) = settler.as_mut().and_then(|st| st.push(sample)) {
+                return RunResult {
+                    characteristics: c,
+                    final_state: s,
+                    steps: i,
+                    history,
+                    divergence: None,
+                };
+            }
         }
     }
     RunResult {

@@ -144,6 +144,22 @@ pub struct Running {
 }
 
 impl Running {
+    /// The statistics of `self`'s samples followed by `later`'s (Chan et al.'s pairwise
+    /// update of the mean and the sum of squared deviations).
+    pub fn merge(&self, later: &Running) -> Running {
+        let n = self.n + later.n;
+        if n == 0 {
+            return Running::default();
+        }
+        let d = later.mean - self.mean;
+        let (na, nb) = (self.n as f64, later.n as f64);
+        Running {
+            n,
+            mean: self.mean + d * nb / n as f64,
+            m2: self.m2 + later.m2 + d * d * na * nb / n as f64,
+        }
+    }
+
     #[inline]
     pub fn push(&mut self, x: f64) {
         self.n += 1;
@@ -227,6 +243,51 @@ impl SpinAccumulator {
         SpinAccumulator {
             next_turn: 1.0,
             ..Default::default()
+        }
+    }
+
+    /// An empty accumulator that goes on from `prev`, the last sample of an earlier one: the
+    /// heading integral starts at `prev`, whose statistics stay with the earlier accumulator.
+    /// [`SpinAccumulator::merge`] of the two is one accumulator over both spans.
+    pub fn continuing(prev: Sample) -> Self {
+        SpinAccumulator {
+            first_t: Some(prev.t),
+            last: Some(prev),
+            last_crossing: Some(prev.t),
+            ..SpinAccumulator::new()
+        }
+    }
+
+    /// One accumulator over `self`'s span followed by `later`'s, where `later` was begun with
+    /// [`SpinAccumulator::continuing`] from `self`'s last sample.
+    pub fn merge(&self, later: &SpinAccumulator) -> SpinAccumulator {
+        let heading = self.heading + later.heading;
+        SpinAccumulator {
+            alpha: self.alpha.merge(&later.alpha),
+            beta: self.beta.merge(&later.beta),
+            rate: self.rate.merge(&later.rate),
+            speed: self.speed.merge(&later.speed),
+            heading,
+            first_t: self.first_t.or(later.first_t),
+            last: later.last.or(self.last),
+            n_pos: self.n_pos + later.n_pos,
+            n_neg: self.n_neg + later.n_neg,
+            last_crossing: later.last_crossing.or(self.last_crossing),
+            next_turn: (heading.abs() / std::f64::consts::TAU).floor() + 1.0,
+            turn_durations: self.turn_durations.merge(&later.turn_durations),
+        }
+    }
+
+    /// Whole turns of spin heading completed since the accumulator began.
+    pub fn whole_turns(&self) -> u64 {
+        (self.next_turn - 1.0).max(0.0) as u64
+    }
+
+    /// Seconds from the first sample (or the sample it continues from) to the last.
+    pub fn span_s(&self) -> f64 {
+        match (self.first_t, self.last) {
+            (Some(t0), Some(l)) => l.t - t0,
+            _ => 0.0,
         }
     }
 
@@ -497,6 +558,44 @@ mod tests {
         let c = acc.finish(&ModeThresholds::default());
         assert_eq!(c.mode, Mode::Divergent);
         assert_eq!(c.mean_alpha_deg, None);
+    }
+
+    #[test]
+    fn merged_accumulators_equal_one_over_both_spans() {
+        let sample = |i: usize| {
+            let t = i as f64 / 150.0;
+            Sample {
+                t,
+                alpha_deg: 50.0 + 8.0 * (t * 2.1).sin(),
+                beta_deg: 3.0 * (t * 2.1).cos(),
+                spin_rate_hat: 0.2 + 0.02 * (t * 1.3).sin(),
+                v_fps: 60.0 + t,
+                vertical_rate: -4.0 + 0.5 * (t * 2.1).sin(),
+            }
+        };
+        let mut whole = SpinAccumulator::new();
+        let mut first = SpinAccumulator::new();
+        for i in 0..=1000 {
+            whole.push(sample(i));
+            first.push(sample(i));
+        }
+        let mut second = SpinAccumulator::continuing(sample(1000));
+        for i in 1001..=2500 {
+            whole.push(sample(i));
+            second.push(sample(i));
+        }
+        let th = ModeThresholds::default();
+        let (a, b) = (whole.finish(&th), first.merge(&second).finish(&th));
+        assert_eq!(a.mode, b.mode);
+        assert_eq!(a.direction, b.direction);
+        for (x, y) in a.values().iter().zip(b.values()) {
+            let (x, y) = (x.unwrap(), y.unwrap());
+            // The turn durations differ only in where the second span's first turn starts.
+            assert!((x - y).abs() < 0.02 * x.abs().max(1.0), "{x} vs {y}");
+        }
+        assert!((a.mean_alpha_deg.unwrap() - b.mean_alpha_deg.unwrap()).abs() < 1e-12);
+        assert!((a.rms_alpha_deg.unwrap() - b.rms_alpha_deg.unwrap()).abs() < 1e-12);
+        assert!((a.turns.unwrap() - b.turns.unwrap()).abs() < 1e-12);
     }
 
     #[test]

@@ -190,6 +190,7 @@ pub fn reproduce(
             shard: None,
             resume: false,
             progress: false,
+            stop: None,
         };
         let runs = if let Some(r) = reduced {
             // The first batches only, as a shard of the sweep would.
