@@ -176,7 +176,8 @@ fn good_sweep() -> Option<&'static Path> {
             scenario_text: &text,
             shard: None,
             resume: false,
-            progress: false,
+            progress: spinx::explore::sweep::ProgressStyle::Hidden,
+            gpu_lanes: None,
             effects_hash: None,
             stop: None,
         };

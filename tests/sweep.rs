@@ -204,7 +204,8 @@ fn job<'a>(
         scenario_text: text,
         shard,
         resume,
-        progress: false,
+        progress: spinx::explore::sweep::ProgressStyle::Hidden,
+        gpu_lanes: None,
         effects_hash: None,
         stop: None,
     }
@@ -540,4 +541,36 @@ fn a_damaged_header_is_blamed_on_its_own_batch() {
             .any(|n| n.contains("b000000.csv") && n.contains("header")),
         "{notes:?}"
     );
+}
+
+#[test]
+fn the_batch_size_changes_the_files_not_the_rows() {
+    // The CPU path streams runs over all batches: batches of 1, 7 and all runs give one
+    // results.csv, and every batch file is whole.
+    let Some(db) = common::gtm() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let mut csvs = Vec::new();
+    for batch in [1, 7, 1000] {
+        let text = format!("{BASE}{SWEEP}").replace("batch = 7", &format!("batch = {batch}"));
+        let p = plan_of(&text).unwrap();
+        let out = tmp.path().join(format!("b{batch}"));
+        sweep::run_sweep(&job(&p, db, &out, None, false, &text), &mut |_| {}).unwrap();
+        let files = std::fs::read_dir(out.join("batches")).unwrap().count();
+        assert_eq!(files, p.batches(), "batch {batch}");
+        csvs.push(std::fs::read_to_string(out.join("results.csv")).unwrap());
+    }
+    assert_eq!(csvs[0], csvs[1]);
+    assert_eq!(csvs[1], csvs[2]);
+}
+
+#[test]
+fn gpu_lanes_of_zero_are_refused_naming_the_flag() {
+    let (code, _, err) = common::spinx(&[
+        "sweep",
+        "scenarios/map-rudder-aileron.toml",
+        "--gpu-lanes",
+        "0",
+    ]);
+    assert_eq!(code, 2, "{err}");
+    assert!(err.contains("--gpu-lanes") && err.contains("at least 1"), "{err}");
 }

@@ -13,6 +13,15 @@ use spinx::model::blending::Method;
 
 use super::{BackendArg, DbArg};
 
+/// `--gpu-lanes`: a positive count.
+fn gpu_lanes(s: &str) -> std::result::Result<usize, String> {
+    match s.parse::<usize>() {
+        Ok(0) => Err("must be at least 1 (runs in flight on the GPU)".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(format!("{e}")),
+    }
+}
+
 #[derive(Args)]
 pub struct SweepArgs {
     /// The sweep scenario (TOML with a [sweep] section).
@@ -42,6 +51,12 @@ pub struct SweepArgs {
     /// (once its mode is decided; CPU path).
     #[arg(long, value_name = "WHEN", value_parser = ["duration", "settled"])]
     stop: Option<String>,
+    /// Runs per batch, the unit of resume and sharding (overrides [sweep] batch).
+    #[arg(long, value_name = "N")]
+    batch: Option<usize>,
+    /// Runs handed to the GPU at once (default 65536; at least 1).
+    #[arg(long, value_name = "N", value_parser = gpu_lanes)]
+    gpu_lanes: Option<usize>,
     #[command(flatten)]
     backend: BackendArg,
 }
@@ -153,8 +168,14 @@ pub fn bench(a: BenchArgs) -> Result<()> {
 }
 
 pub fn sweep(a: SweepArgs) -> Result<()> {
+    use spinx::explore::sweep::ProgressStyle;
     use std::io::IsTerminal;
-    let progress = std::io::stderr().is_terminal();
+    let terminal = std::io::stderr().is_terminal();
+    let progress = if terminal {
+        ProgressStyle::Bar
+    } else {
+        ProgressStyle::Lines
+    };
     let sweep = spinx::explore::sweep::prepare_sweep(&SweepRequest {
         scenario: a.scenario.clone(),
         db: a.db.db.clone(),
@@ -166,6 +187,8 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         backend: a.backend.backend,
         steps_per_dispatch: a.backend.steps_per_dispatch,
         progress,
+        gpu_lanes: a.gpu_lanes,
+        batch: a.batch,
         max_runs: a.max_runs,
         stop: a.stop.as_deref().map(|w| match w {
             "settled" => spinx::sim::settle::Stop::Settled,
@@ -175,10 +198,8 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
     for w in &sweep.warnings {
         eprintln!("warning: {w}");
     }
-    if progress {
-        eprintln!("{}", sweep.backend_line);
-        eprintln!("{}", sweep.header);
-    }
+    eprintln!("{}", sweep.backend_line);
+    eprintln!("{}", sweep.header);
     let summary = sweep.run(&mut |m| eprintln!("warning: {m}"))?;
     print_summary(&summary, &sweep.out);
     Ok(())

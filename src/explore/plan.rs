@@ -384,11 +384,19 @@ impl Plan {
         }
     }
 
+    /// How many runs batch `b` has (the last may be short).
+    pub fn batch_runs_len(&self, b: usize) -> usize {
+        ((b + 1) * self.batch)
+            .min(self.len())
+            .saturating_sub(b * self.batch)
+    }
+
     /// The runs of batch `b`.
     pub fn batch_runs(&self, b: usize) -> Vec<SweepRun> {
         let lo = b * self.batch;
-        let hi = ((b + 1) * self.batch).min(self.len());
-        (lo..hi).map(|i| self.run(i)).collect()
+        (lo..lo + self.batch_runs_len(b))
+            .map(|i| self.run(i))
+            .collect()
     }
 }
 

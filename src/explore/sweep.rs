@@ -27,8 +27,10 @@ pub struct SweepJob<'a> {
     pub scenario_text: &'a str,
     pub shard: Option<Shard>,
     pub resume: bool,
-    /// Show a progress bar (on a terminal).
-    pub progress: bool,
+    /// How to show progress.
+    pub progress: ProgressStyle,
+    /// Runs handed to the GPU at once (default [`DEFAULT_GPU_LANES`]).
+    pub gpu_lanes: Option<usize>,
     /// `fnv1a` of the `--effects` overlay, if one was given (recorded in `sweep.json`).
     pub effects_hash: Option<String>,
     /// `--stop`, if it overrode the scenario's `[run] stop` (recorded in `sweep.json`).
@@ -96,50 +98,200 @@ pub fn run_sweep(job: &SweepJob, notice: &mut dyn FnMut(&str)) -> Result<Summary
     // Temporary files of an interrupted run.
     remove_leftovers(job.out);
     let todo: Vec<usize> = owned.iter().copied().filter(|b| !done[*b]).collect();
-    let todo_runs: usize = todo
-        .iter()
-        .map(|&b| ((b + 1) * plan.batch).min(plan.len()) - b * plan.batch)
-        .sum();
-    let bar = if job.progress {
-        indicatif::ProgressBar::new(todo_runs as u64)
-    } else {
-        indicatif::ProgressBar::hidden()
-    };
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{bar:40} {pos}/{len} runs  {per_sec}  eta {eta}  {msg}",
-        )
-        .expect("static template"),
-    );
+    let todo_runs: usize = todo.iter().map(|&b| plan.batch_runs_len(b)).sum();
+    let progress = Progress::new(job.progress, todo_runs);
     if owned.len() > todo.len() {
-        bar.println(format!(
+        progress.line(&format!(
             "resuming: {} of {} batches already done",
             owned.len() - todo.len(),
             owned.len()
         ));
     }
-    let mut simulator = Simulator::new(job.backend, job.db);
-    for b in todo {
-        let runs = plan.batch_runs(b);
-        let specs: Vec<RunSpec> = runs.iter().map(|r| r.spec.clone()).collect();
-        // No fallback to the CPU here: the rows already written are f32, and one sweep never
-        // mixes precisions.
-        let results = simulator
-            .simulate_without_fallback(&specs, job.steps_per_dispatch)
-            .map_err(|e| {
-                Error::Invalid(format!(
-                    "batch {b} of {}: {e}; the finished batches are kept: go on with --resume \
-                     once the GPU works, or run the sweep with --backend cpu into another --out",
-                    plan.batches()
-                ))
-            })?;
-        let rows: Vec<Vec<String>> = runs.iter().zip(&results).map(|(r, x)| row(r, x)).collect();
-        write_batch(job.out, b, &header, &rows)?;
-        bar.inc(runs.len() as u64);
+    let failed = |b: usize, e: Error| {
+        Error::Invalid(format!(
+            "batch {b} of {}: {e}; the finished batches are kept: go on with --resume once the \
+             GPU works, or run the sweep with --backend cpu into another --out",
+            plan.batches()
+        ))
+    };
+    match job.backend {
+        Backend::Cpu => stream_cpu(job, &todo, &header, &progress)?,
+        Backend::Gpu(_) => {
+            // As many runs in flight as the lanes allow: whole batches, grouped.
+            let mut simulator = Simulator::new(job.backend, job.db);
+            let lanes = job.gpu_lanes.unwrap_or(DEFAULT_GPU_LANES).max(1);
+            let mut group: Vec<usize> = Vec::new();
+            let mut i = 0;
+            while i < todo.len() {
+                group.clear();
+                let mut runs = Vec::new();
+                while i < todo.len() && (group.is_empty() || runs.len() + plan.batch <= lanes) {
+                    group.push(todo[i]);
+                    runs.extend(plan.batch_runs(todo[i]));
+                    i += 1;
+                }
+                let specs: Vec<RunSpec> = runs.iter().map(|r| r.spec.clone()).collect();
+                // No fallback to the CPU here: the rows already written are f32, and one
+                // sweep never mixes precisions.
+                let results = simulator
+                    .simulate_without_fallback(&specs, job.steps_per_dispatch)
+                    .map_err(|e| failed(group[0], e))?;
+                let mut at = 0;
+                for &b in &group {
+                    let n = plan.batch_runs_len(b);
+                    let rows: Vec<Vec<String>> = runs[at..at + n]
+                        .iter()
+                        .zip(&results[at..at + n])
+                        .map(|(r, x)| row(r, x))
+                        .collect();
+                    write_batch(job.out, b, &header, &rows)?;
+                    at += n;
+                }
+                progress.inc(runs.len());
+            }
+        }
     }
-    bar.finish_and_clear();
+    progress.finish();
     let parts: Vec<(PathBuf, usize)> = owned.iter().map(|&b| (job.out.to_path_buf(), b)).collect();
     assemble(&parts, job.out, &meta, &header)
+}
+
+/// Runs in flight on the GPU unless `--gpu-lanes` says otherwise: 65,536, what a
+/// data-centre GPU needs resident to be busy (the kernel further splits a call at the
+/// adapter's buffer limits).
+pub const DEFAULT_GPU_LANES: usize = 65_536;
+
+/// A batch whose runs are under way: the rows of those finished, and how many are still out.
+struct PendingBatch {
+    rows: Vec<Option<Vec<String>>>,
+    left: usize,
+}
+
+/// The CPU path as a stream: every run of the batches `todo` is taken by whichever thread is
+/// free (rayon's bridge pulls them in order), so no thread waits for a batch's slowest run;
+/// a batch's file is written when its last run ends.
+fn stream_cpu(
+    job: &SweepJob,
+    todo: &[usize],
+    header: &[String],
+    progress: &Progress,
+) -> Result<()> {
+    use rayon::prelude::*;
+    use std::collections::HashMap;
+    use std::sync::Mutex;
+    let plan = job.plan;
+    // The batches begun and not yet written.
+    let pending: Mutex<HashMap<usize, PendingBatch>> = Mutex::new(HashMap::new());
+    let runs = todo.iter().flat_map(|&b| {
+        let n = plan.batch_runs_len(b);
+        (0..n).map(move |j| (b, j, n))
+    });
+    runs.par_bridge().try_for_each(|(b, j, n)| -> Result<()> {
+        let run = plan.run(b * plan.batch + j);
+        let model = run.spec.aero_model(job.db)?;
+        let result = crate::sim::run::simulate(&model, &run.spec, 0);
+        let r = row(&run, &result);
+        let complete = {
+            let mut p = pending.lock().expect("no thread panics holding it");
+            let batch = p.entry(b).or_insert_with(|| PendingBatch {
+                rows: vec![None; n],
+                left: n,
+            });
+            batch.rows[j] = Some(r);
+            batch.left -= 1;
+            if batch.left == 0 {
+                p.remove(&b).map(|batch| batch.rows)
+            } else {
+                None
+            }
+        };
+        if let Some(rows) = complete {
+            let rows: Vec<Vec<String>> = rows.into_iter().flatten().collect();
+            write_batch(job.out, b, header, &rows)?;
+        }
+        progress.inc(1);
+        Ok(())
+    })
+}
+
+/// Progress of a sweep: a bar on a terminal, else a plain line every 10 s (and none at all
+/// when nobody asked).
+pub struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    lines: bool,
+    total: usize,
+    done: std::sync::atomic::AtomicUsize,
+    start: std::time::Instant,
+    last_line: std::sync::Mutex<std::time::Instant>,
+}
+
+/// How a sweep shows its progress.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ProgressStyle {
+    /// Nothing (a library caller, the tests).
+    #[default]
+    Hidden,
+    /// A bar (stderr is a terminal).
+    Bar,
+    /// A plain line on stderr every 10 s (a log file, a batch job).
+    Lines,
+}
+
+impl Progress {
+    fn new(style: ProgressStyle, total: usize) -> Self {
+        let bar = (style == ProgressStyle::Bar).then(|| {
+            let bar = indicatif::ProgressBar::new(total as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {pos}/{len} runs  {per_sec}  eta {eta}  {msg}",
+                )
+                .expect("static template"),
+            );
+            bar
+        });
+        let now = std::time::Instant::now();
+        Progress {
+            bar,
+            lines: style == ProgressStyle::Lines,
+            total,
+            done: Default::default(),
+            start: now,
+            last_line: std::sync::Mutex::new(now),
+        }
+    }
+
+    fn line(&self, text: &str) {
+        match &self.bar {
+            Some(b) => b.println(text),
+            None if self.lines => eprintln!("{text}"),
+            None => {}
+        }
+    }
+
+    fn inc(&self, n: usize) {
+        let done = self.done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
+        if let Some(b) = &self.bar {
+            b.inc(n as u64);
+        } else if self.lines {
+            let mut last = self.last_line.lock().expect("no thread panics holding it");
+            if last.elapsed().as_secs_f64() >= 10.0 || done == self.total {
+                *last = std::time::Instant::now();
+                let s = self.start.elapsed().as_secs_f64();
+                eprintln!(
+                    "{done}/{} runs, {:.0} s, {:.1} runs/s",
+                    self.total,
+                    s,
+                    done as f64 / s.max(1e-9)
+                );
+            }
+        }
+    }
+
+    fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
 }
 
 /// Merges shard directories into `out`: every batch of the sweep must be present once.
@@ -227,13 +379,17 @@ pub struct SweepRequest {
     pub backend: Option<crate::explore::execution::BackendChoice>,
     /// RK4 steps per GPU dispatch.
     pub steps_per_dispatch: u32,
-    /// Show a progress bar.
-    pub progress: bool,
+    /// How to show progress.
+    pub progress: ProgressStyle,
+    /// `--gpu-lanes`: runs handed to the GPU at once (default [`DEFAULT_GPU_LANES`]).
+    pub gpu_lanes: Option<usize>,
     /// The most runs the sweep may have (overrides `[sweep] max_runs`; default
     /// `plan::DEFAULT_MAX_RUNS`).
     pub max_runs: Option<u64>,
     /// When every run ends (overrides the scenario's `[run] stop`).
     pub stop: Option<crate::sim::settle::Stop>,
+    /// Runs per batch (overrides `[sweep] batch`).
+    pub batch: Option<usize>,
 }
 
 /// A sweep ready to run: its plan, database and backend, and what the user should hear first.
@@ -280,6 +436,9 @@ pub fn prepare_sweep(req: &SweepRequest) -> Result<PreparedSweep> {
         for c in &mut cases {
             c.stop = stop;
         }
+    }
+    if let Some(b) = req.batch {
+        spec.batch = Some(b);
     }
     if let Some(m) = req.max_runs {
         spec.max_runs = Some(m);
@@ -337,6 +496,7 @@ impl PreparedSweep {
             progress: self.req.progress,
             effects_hash: self.effects_hash.clone(),
             stop: self.req.stop,
+            gpu_lanes: self.req.gpu_lanes,
         };
         run_sweep(&job, notice)
     }

@@ -189,7 +189,8 @@ pub fn reproduce(
             scenario_text: &text,
             shard: None,
             resume: false,
-            progress: false,
+            progress: crate::explore::sweep::ProgressStyle::Hidden,
+            gpu_lanes: None,
             stop: None,
         };
         let runs = if let Some(r) = reduced {
