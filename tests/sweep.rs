@@ -572,5 +572,8 @@ fn gpu_lanes_of_zero_are_refused_naming_the_flag() {
         "0",
     ]);
     assert_eq!(code, 2, "{err}");
-    assert!(err.contains("--gpu-lanes") && err.contains("at least 1"), "{err}");
+    assert!(
+        err.contains("--gpu-lanes") && err.contains("at least 1"),
+        "{err}"
+    );
 }
