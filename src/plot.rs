@@ -223,7 +223,12 @@ pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
         .iter()
         .map(|(k, v)| Ok((col(k)?, v.clone())))
         .collect::<Result<_>>()?;
+    // A refined sweep (explore::refine) draws each point at the size of its level on the
+    // axes it refined: sweep.json beside results.csv names them.
+    let refined = refined_axes(results);
+    let clevel = header.iter().position(|h| h == "level");
     let mut pts: Vec<(f64, f64, String)> = Vec::new();
+    let mut levels: Vec<u32> = Vec::new();
     for (i, rec) in reader.records().enumerate() {
         let rec = rec.map_err(|e| Error::input(results, Some(i + 2), None, e.to_string()))?;
         let keep = filters.iter().all(|(c, v)| {
@@ -259,6 +264,7 @@ pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
             ));
         }
         pts.push((parse(cx, &spec.x)?, parse(cy, &spec.y)?, color));
+        levels.push(clevel.and_then(|c| rec[c].parse().ok()).unwrap_or(0));
     }
     if pts.is_empty() {
         return Err(Error::Invalid(format!(
@@ -307,11 +313,102 @@ pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
         };
         format!("{what} over {} and {}", spec.x, spec.y)
     });
+    let rects = rectangles(
+        &pts,
+        &levels,
+        &xs,
+        &ys,
+        [refined.contains(&spec.x), refined.contains(&spec.y)],
+    );
     let mut summary = String::new();
     crate::output::write_atomic_with_path(out, |tmp| {
-        render(tmp, &title, spec, &xs, &ys, &pts).map(|s| summary = s)
+        render(tmp, &title, spec, (&xs, &ys), &rects, &pts).map(|s| summary = s)
     })?;
     Ok(summary)
+}
+
+/// The axes a refined sweep refined, from the `sweep.json` beside `results` (none if it is
+/// not there or not refined).
+fn refined_axes(results: &Path) -> Vec<String> {
+    let meta = results.with_file_name("sweep.json");
+    let Ok(text) = std::fs::read_to_string(meta) else {
+        return Vec::new();
+    };
+    let Ok(v) = serde_json::from_str::<serde_json::Value>(&text) else {
+        return Vec::new();
+    };
+    v["refine"]["axes"]
+        .as_array()
+        .map(|a| {
+            a.iter()
+                .filter_map(|k| k.as_str().map(str::to_owned))
+                .collect()
+        })
+        .unwrap_or_default()
+}
+
+/// A map's cells: (x0, x1, y0, y1) and the colour cells of the runs in it, in drawing order.
+type Rects<'a> = Vec<((f64, f64, f64, f64), Vec<&'a str>)>;
+
+/// The runs grouped into the cells they are drawn in. On an axis a refinement refined
+/// (`refined[0]` for x, `[1]` for y), a point of level l is a cell as wide as the grid at
+/// level l (the finest spacing times 2^(finest level - l)), drawn coarse first so that the
+/// finer cells near a boundary lie on top; other axes take the cells of their values.
+fn rectangles<'a>(
+    pts: &'a [(f64, f64, String)],
+    levels: &[u32],
+    xs: &Cells,
+    ys: &Cells,
+    refined: [bool; 2],
+) -> Rects<'a> {
+    let finest = levels.iter().copied().max().unwrap_or(0);
+    let spacing = |vals: Vec<f64>| {
+        let mut u = vals;
+        u.sort_by(f64::total_cmp);
+        u.dedup();
+        u.windows(2)
+            .map(|w| w[1] - w[0])
+            .fold(f64::INFINITY, f64::min)
+    };
+    let fine = [
+        spacing(pts.iter().map(|p| p.0).collect()),
+        spacing(pts.iter().map(|p| p.1).collect()),
+    ];
+    let span = |axis: usize, cells: &Cells, v: f64, level: u32| -> (f64, f64) {
+        if refined[axis] && fine[axis].is_finite() {
+            let half = fine[axis] * f64::from(1u32 << (finest - level).min(30)) / 2.0;
+            let r = cells.range();
+            ((v - half).max(r.start), (v + half).min(r.end))
+        } else {
+            cells.edges[cells.index(v)]
+        }
+    };
+    let any = refined.iter().any(|r| *r);
+    // Refined points sit on the finest grid: on a refined axis, key them by grid step.
+    let key_of = |axis: usize, cells: &Cells, v: f64| -> i64 {
+        if refined[axis] && fine[axis].is_finite() {
+            (v / fine[axis]).round() as i64
+        } else {
+            cells.index(v) as i64
+        }
+    };
+    let mut groups: BTreeMap<(u32, i64, i64), Vec<&str>> = BTreeMap::new();
+    let mut at: BTreeMap<(u32, i64, i64), (f64, f64)> = BTreeMap::new();
+    for (k, (x, y, c)) in pts.iter().enumerate() {
+        let level = if any { levels[k] } else { 0 };
+        let key = (level, key_of(0, xs, *x), key_of(1, ys, *y));
+        groups.entry(key).or_default().push(c);
+        at.insert(key, (*x, *y));
+    }
+    groups
+        .into_iter()
+        .map(|(key, labels)| {
+            let (x, y) = at[&key];
+            let (x0, x1) = span(0, xs, x, key.0);
+            let (y0, y1) = span(1, ys, y, key.0);
+            ((x0, x1, y0, y1), labels)
+        })
+        .collect()
 }
 
 /// A colour cell's value: a finite number, or nothing (empty, NaN and infinite cells are left
@@ -326,8 +423,8 @@ fn render(
     path: &Path,
     title: &str,
     spec: &MapSpec,
-    xs: &Cells,
-    ys: &Cells,
+    (xs, ys): (&Cells, &Cells),
+    cells: &Rects,
     pts: &[(f64, f64, String)],
 ) -> DrawResult<String> {
     let root = BitMapBackend::new(path, (1000, 720)).into_drawing_area();
@@ -347,20 +444,11 @@ fn render(
         .label_style(("sans-serif", 14))
         .axis_desc_style(("sans-serif", 16))
         .draw()?;
-    // Group the runs by cell.
-    let mut cells: BTreeMap<(usize, usize), Vec<&str>> = BTreeMap::new();
-    for (x, y, c) in pts {
-        cells
-            .entry((xs.index(*x), ys.index(*y)))
-            .or_default()
-            .push(c);
-    }
     let summary;
     if spec.color == "mode" {
         let mut totals: BTreeMap<Mode, usize> = BTreeMap::new();
-        for ((i, j), labels) in &cells {
-            let (x0, x1) = xs.edges[*i];
-            let (y0, y1) = ys.edges[*j];
+        for ((x0, x1, y0, y1), labels) in cells {
+            let (x0, x1, y0, y1) = (*x0, *x1, *y0, *y1);
             let n = labels.len() as f64;
             let mut left = x0;
             for m in Mode::ALL {
@@ -392,7 +480,7 @@ fn render(
             ))?;
             yy += 28;
         }
-        if cells.values().any(|v| v.len() > 1) {
+        if cells.iter().any(|(_, v)| v.len() > 1) {
             legend.draw(&Text::new(
                 "strips: share of",
                 (10, yy + 16),
@@ -410,20 +498,19 @@ fn render(
             .collect::<Vec<_>>()
             .join(", ");
     } else {
-        let means: BTreeMap<(usize, usize), f64> = cells
+        let means: Vec<((f64, f64, f64, f64), f64)> = cells
             .iter()
             .filter_map(|(k, v)| {
                 let vals: Vec<f64> = v.iter().filter_map(|s| finite_value(s)).collect();
                 (!vals.is_empty()).then(|| (*k, vals.iter().sum::<f64>() / vals.len() as f64))
             })
             .collect();
-        let lo = means.values().copied().fold(f64::INFINITY, f64::min);
-        let hi = means.values().copied().fold(f64::NEG_INFINITY, f64::max);
+        let lo = means.iter().map(|m| m.1).fold(f64::INFINITY, f64::min);
+        let hi = means.iter().map(|m| m.1).fold(f64::NEG_INFINITY, f64::max);
         let span = if hi > lo { hi - lo } else { 1.0 };
         let color = |v: f64| ViridisRGB::get_color_normalized(v, lo, lo + span);
-        for ((i, j), v) in &means {
-            let (x0, x1) = xs.edges[*i];
-            let (y0, y1) = ys.edges[*j];
+        for ((x0, x1, y0, y1), v) in &means {
+            let (x0, x1, y0, y1) = (*x0, *x1, *y0, *y1);
             chart.draw_series(std::iter::once(Rectangle::new(
                 [(x0, y0), (x1, y1)],
                 color(*v).filled(),

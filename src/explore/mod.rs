@@ -3,8 +3,9 @@
 //! committed `results/`.
 //!
 //! ```text
-//! scenario (TOML) -> plan (cases x grid x Monte Carlo) -> sweep (batches on a backend:
-//! execution) -> results (CSV rows, batch files, shards, summary) -> reproduce (results/)
+//! scenario (TOML) -> plan (cases x grid x Monte Carlo) -> sweep (batches, or refine: level
+//! by level) -> stream (runs in flight on a backend: execution) -> results (CSV rows, batch
+//! files, shards, summary) -> reproduce (results/)
 //! ```
 //!
 //! `axes` lists what a sweep axis may set; `bench` measures the backends; `runs` is what
@@ -14,8 +15,10 @@ pub mod axes;
 pub mod bench;
 pub mod execution;
 pub mod plan;
+pub mod refine;
 pub mod reproduce;
 pub mod results;
 pub mod runs;
 pub mod scenario;
+pub mod stream;
 pub mod sweep;

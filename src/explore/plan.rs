@@ -39,6 +39,8 @@ pub struct SweepSpec {
     pub max_runs: Option<u64>,
     #[serde(default)]
     pub axis: Vec<AxisSpec>,
+    /// Adaptive refinement of the grid (`explore::refine`).
+    pub refine: Option<RefineSpec>,
 }
 
 /// The most runs a sweep may have unless it says otherwise: 10^8 (about a day of a
@@ -86,6 +88,14 @@ pub enum Axis {
 }
 
 impl Axis {
+    /// Points of a grid axis (1 for a distribution).
+    pub fn points(&self) -> usize {
+        match self {
+            Axis::Grid { values, .. } => values.len(),
+            _ => 1,
+        }
+    }
+
     pub fn key(&self) -> &str {
         match self {
             Axis::Grid { key, .. } | Axis::Uniform { key, .. } | Axis::Normal { key, .. } => key,
@@ -110,6 +120,8 @@ pub struct Plan {
     pub samples: usize,
     pub seed: u64,
     pub batch: usize,
+    /// `[sweep.refine]`: the grid is the finest level, run only where needed.
+    pub refine: Option<Refinement>,
 }
 
 /// Resolves `[sweep]`; `file` names the scenario in messages.
@@ -294,12 +306,18 @@ pub fn plan(file: &std::path::Path, spec: &SweepSpec, cases: Vec<RunSpec>) -> Re
     if total == 0 {
         return Err(Error::input(file, None, Some("sweep"), "no runs"));
     }
+    let refine = spec
+        .refine
+        .as_ref()
+        .map(|r| resolve_refinement(file, r, &axes))
+        .transpose()?;
     let p = Plan {
         cases,
         axes,
         samples,
         seed: spec.seed.unwrap_or(1),
         batch,
+        refine,
     };
     // Every value must apply to every case: try them all once.
     for case in &p.cases {
@@ -384,6 +402,19 @@ impl Plan {
         }
     }
 
+    /// The index of the run of case `case`, at the grid point whose index on each grid axis is
+    /// `grid[k]` (entries of other axes ignored), sample `sample`: the inverse of
+    /// [`Plan::run`]'s decoding.
+    pub fn index_of(&self, case: usize, grid: &[usize], sample: usize) -> usize {
+        let mut g = 0;
+        for (k, a) in self.axes.iter().enumerate() {
+            if let Axis::Grid { values, .. } = a {
+                g = g * values.len() + grid[k];
+            }
+        }
+        (case * self.grid_points() + g) * self.samples + sample
+    }
+
     /// How many runs batch `b` has (the last may be short).
     pub fn batch_runs_len(&self, b: usize) -> usize {
         ((b + 1) * self.batch)
@@ -453,4 +484,150 @@ impl SplitMix {
     fn unit(&mut self) -> f64 {
         (self.next() >> 11) as f64 / (1u64 << 53) as f64
     }
+}
+
+// ---- `[sweep.refine]` (run by `explore::refine`) ----
+
+/// `[sweep.refine]`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RefineSpec {
+    pub levels: Option<u32>,
+    pub on: Option<String>,
+    pub tolerance: Option<f64>,
+    pub axes: Option<Vec<String>>,
+}
+
+/// The most levels a refinement may have: 12 (4096 fine steps per coarse step).
+pub const MAX_LEVELS: u32 = 12;
+
+/// What makes a cell's runs disagree.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Criterion {
+    /// Their modes differ.
+    Mode,
+    /// The characteristic spans more than `tolerance`, or exists for some and not others.
+    Characteristic { name: &'static str, tolerance: f64 },
+}
+
+/// A resolved `[sweep.refine]`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Refinement {
+    pub levels: u32,
+    pub on: Criterion,
+    /// Positions in `Plan::axes` of the refined grid axes.
+    pub axes: Vec<usize>,
+}
+
+/// Checks `spec` against the sweep's axes; `file` names the scenario in messages.
+pub fn resolve_refinement(
+    file: &std::path::Path,
+    spec: &RefineSpec,
+    axes: &[Axis],
+) -> Result<Refinement> {
+    let bad = |field: &str, msg: String| {
+        Error::input(file, None, Some(&format!("sweep.refine.{field}")), msg)
+    };
+    let levels = spec.levels.ok_or_else(|| {
+        bad(
+            "levels",
+            "missing: how many times to halve the coarse grid".into(),
+        )
+    })?;
+    if levels == 0 || levels > MAX_LEVELS {
+        return Err(bad(
+            "levels",
+            format!("must be 1 to {MAX_LEVELS}, is {levels}"),
+        ));
+    }
+    let on = match spec.on.as_deref().unwrap_or("mode") {
+        "mode" => {
+            if spec.tolerance.is_some() {
+                return Err(bad(
+                    "tolerance",
+                    "only with `on` a characteristic (modes agree or not)".into(),
+                ));
+            }
+            Criterion::Mode
+        }
+        other => {
+            let Some(name) = crate::sim::spin::SpinCharacteristics::NAMES
+                .iter()
+                .find(|c| **c == other)
+            else {
+                return Err(bad(
+                    "on",
+                    format!(
+                        "`{other}`: expected \"mode\" or a characteristic ({})",
+                        crate::sim::spin::SpinCharacteristics::NAMES.join(", ")
+                    ),
+                ));
+            };
+            match spec.tolerance {
+                Some(t) if t > 0.0 && t.is_finite() => {
+                    Criterion::Characteristic { name, tolerance: t }
+                }
+                Some(t) => return Err(bad("tolerance", format!("must be positive, is {t}"))),
+                None => {
+                    return Err(bad(
+                        "tolerance",
+                        format!("missing: how far `{other}` may spread over a cell"),
+                    ));
+                }
+            }
+        }
+    };
+    let grid: Vec<usize> = (0..axes.len())
+        .filter(|&i| matches!(axes[i], Axis::Grid { .. }))
+        .collect();
+    let chosen: Vec<usize> = match &spec.axes {
+        None => grid.clone(),
+        Some(keys) => {
+            let mut v = Vec::new();
+            for k in keys {
+                let Some(i) = axes.iter().position(|a| a.key() == k) else {
+                    return Err(bad(
+                        "axes",
+                        format!("`{k}` is not an axis of this sweep ([[sweep.axis]] key)"),
+                    ));
+                };
+                if !grid.contains(&i) {
+                    return Err(bad(
+                        "axes",
+                        format!("`{k}` is a distribution, not a grid axis: only grids refine"),
+                    ));
+                }
+                if v.contains(&i) {
+                    return Err(bad("axes", format!("`{k}` given twice")));
+                }
+                v.push(i);
+            }
+            v.sort_unstable();
+            v
+        }
+    };
+    if chosen.is_empty() {
+        return Err(bad("axes", "no grid axis to refine".into()));
+    }
+    let s = 1usize << levels;
+    for &i in &chosen {
+        let n = axes[i].points();
+        if n < 2 || !(n - 1).is_multiple_of(s) {
+            return Err(bad(
+                "levels",
+                format!(
+                    "axis `{}` has {n} points ({} steps), which 2^levels = {s} must divide: \
+                     the coarse grid takes every {s}th point; choose levels or the axis' \
+                     start/stop/step so that it does",
+                    axes[i].key(),
+                    n.saturating_sub(1)
+                ),
+            ));
+        }
+    }
+    Ok(Refinement {
+        levels,
+        on,
+        axes: chosen,
+    })
 }

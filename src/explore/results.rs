@@ -62,7 +62,7 @@ pub fn header(plan: &Plan) -> Vec<String> {
         .map(|s| s.to_string())
         .chain(plan.axes.iter().map(|a| a.key().to_owned()))
         .chain(CHARACTERISTICS.iter().map(|s| s.to_string()))
-        .chain(["mode", "direction", "divergence", "t_end_s"].map(String::from))
+        .chain(["mode", "direction", "divergence", "t_end_s", "level"].map(String::from))
         .collect()
 }
 
@@ -75,8 +75,9 @@ fn num(x: f64) -> String {
     (x + 0.0).to_string()
 }
 
-/// One run's row.
-pub fn row(run: &SweepRun, result: &RunResult) -> Vec<String> {
+/// One run's row; `level` is the refinement level that asked for it (0: the grid as given,
+/// or the coarse grid of a refined sweep).
+pub fn row(run: &SweepRun, result: &RunResult, level: u32) -> Vec<String> {
     let s = &run.spec;
     let m = &s.airframe.mass;
     let (kind, a0, b0, v0, w0, h0) = match s.initial {
@@ -145,6 +146,7 @@ pub fn row(run: &SweepRun, result: &RunResult) -> Vec<String> {
     // The simulated time at which the run ended (below duration_s when it diverged or settled).
     // Rounded to the microsecond: 9000 steps of 1/150 s is 60, not 60.00000000000001.
     r.push(num((result.steps as f64 * s.dt_s * 1e6).round() / 1e6));
+    r.push(level.to_string());
     r
 }
 
@@ -181,6 +183,19 @@ pub struct SweepMeta {
     /// `--stop` when it overrode the scenario's `[run] stop` (none: as the scenario says).
     #[serde(default)]
     pub stop: Option<String>,
+    /// `[sweep.refine]`, for a refined sweep (its batches are per level).
+    #[serde(default)]
+    pub refine: Option<RefineMeta>,
+}
+
+/// A refinement as `sweep.json` records it (`spinx map` reads `axes` to size the cells).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RefineMeta {
+    pub levels: u32,
+    /// `mode`, or `CHARACTERISTIC within TOLERANCE`.
+    pub on: String,
+    /// The refined axes' keys.
+    pub axes: Vec<String>,
 }
 
 impl SweepMeta {
@@ -227,13 +242,14 @@ impl SweepMeta {
     }
 }
 
-fn batch_path(dir: &Path, b: usize) -> PathBuf {
+/// The file of batch `b` in `dir`.
+pub fn batch_path(dir: &Path, b: usize) -> PathBuf {
     dir.join("batches").join(format!("b{b:06}.csv"))
 }
 
-/// Writes a batch's rows (with the header) atomically.
-pub fn write_batch(dir: &Path, b: usize, header: &[String], rows: &[Vec<String>]) -> Result<()> {
-    write_atomic(&batch_path(dir, b), |w| {
+/// Writes a batch's rows (with the header) atomically to `path`.
+pub fn write_rows(path: &Path, header: &[String], rows: &[Vec<String>]) -> Result<()> {
+    write_atomic(path, |w| {
         let mut csv = csv::Writer::from_writer(w);
         csv.write_record(header)?;
         for r in rows {
@@ -257,54 +273,67 @@ fn read_batch(
     meta: &SweepMeta,
     header: &[String],
 ) -> Result<(csv::StringRecord, Vec<csv::StringRecord>)> {
-    let p = batch_path(dir, b);
+    let first = b * meta.batch;
+    let end = ((b + 1) * meta.batch).min(meta.runs).max(first);
+    let want: Vec<usize> = (first..end).collect();
+    read_rows(&batch_path(dir, b), &want, header)
+}
+
+/// The batch file `p`, which must hold exactly the runs `want`, in that order (by the
+/// `index` column), under `header` (any header when empty).
+pub fn read_rows(
+    p: &Path,
+    want: &[usize],
+    header: &[String],
+) -> Result<(csv::StringRecord, Vec<csv::StringRecord>)> {
     let mut r =
-        csv::Reader::from_path(&p).map_err(|e| Error::input(&p, None, None, e.to_string()))?;
+        csv::Reader::from_path(p).map_err(|e| Error::input(p, None, None, e.to_string()))?;
     let h = r
         .headers()
-        .map_err(|e| Error::input(&p, Some(1), None, e.to_string()))?
+        .map_err(|e| Error::input(p, Some(1), None, e.to_string()))?
         .clone();
     if !header.is_empty() && h.iter().ne(header.iter().map(String::as_str)) {
         return Err(Error::input(
-            &p,
+            p,
             Some(1),
             None,
             "header differs from this sweep's",
         ));
     }
     let Some(ix) = h.iter().position(|c| c == "index") else {
-        return Err(Error::input(&p, Some(1), Some("index"), "missing column"));
+        return Err(Error::input(p, Some(1), Some("index"), "missing column"));
     };
-    let first = b * meta.batch;
-    let end = ((b + 1) * meta.batch).min(meta.runs);
-    let mut want = first;
-    let mut rows = Vec::with_capacity(end.saturating_sub(first));
+    let (lo, hi) = match (want.first(), want.last()) {
+        (Some(a), Some(b)) => (*a, *b),
+        _ => (0, 0),
+    };
+    let mut rows = Vec::with_capacity(want.len());
     for (i, rec) in r.records().enumerate() {
-        let rec = rec.map_err(|e| Error::input(&p, Some(i + 2), None, e.to_string()))?;
-        if rec.get(ix) != Some(want.to_string().as_str()) || want >= end {
+        let rec = rec.map_err(|e| Error::input(p, Some(i + 2), None, e.to_string()))?;
+        let expected = want.get(i);
+        if expected.is_none_or(|w| rec.get(ix) != Some(w.to_string().as_str())) {
             return Err(Error::input(
-                &p,
+                p,
                 Some(i + 2),
                 Some("index"),
                 format!(
-                    "expected run {want} of batch {b} (runs {first} to {}), found {:?}",
-                    end.saturating_sub(1),
+                    "expected run {} of this batch (runs {lo} to {hi}), found {:?}",
+                    expected.map_or("none".to_owned(), |w| w.to_string()),
                     rec.get(ix).unwrap_or("")
                 ),
             ));
         }
-        want += 1;
         rows.push(rec);
     }
-    if want != end {
+    if rows.len() != want.len() {
         return Err(Error::input(
-            &p,
+            p,
             None,
             None,
             format!(
-                "holds {} of batch {b}'s {} runs: the file is damaged",
-                want - first,
-                end - first
+                "holds {} of the batch's {} runs: the file is damaged",
+                rows.len(),
+                want.len()
             ),
         ));
     }
@@ -382,15 +411,24 @@ pub fn assemble(
         rows.extend(recs);
     }
     let header = header.map(|h| h.0).unwrap_or_default();
+    write_results(out, &header, &rows)
+}
+
+/// Writes `out/results.csv` (the rows in the order given) and `out/summary.json`.
+pub fn write_results(
+    out: &Path,
+    header: &csv::StringRecord,
+    rows: &[csv::StringRecord],
+) -> Result<Summary> {
     write_atomic(&out.join("results.csv"), |w| {
         let mut csv = csv::Writer::from_writer(w);
-        csv.write_record(&header)?;
-        for r in &rows {
+        csv.write_record(header)?;
+        for r in rows {
             csv.write_record(r)?;
         }
         csv.flush()
     })?;
-    let summary = Summary::of(&header, &rows);
+    let summary = Summary::of(header, rows);
     let text = serde_json::to_string_pretty(&summary).expect("plain data serializes");
     write_atomic(&out.join("summary.json"), |w| w.write_all(text.as_bytes()))?;
     Ok(summary)

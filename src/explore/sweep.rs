@@ -6,36 +6,16 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
-use crate::explore::execution::{Backend, Simulator};
+use crate::explore::execution::Backend;
 use crate::explore::plan::Plan;
 use crate::explore::results::{
-    Shard, Summary, SweepMeta, assemble, check_batch, finished_batches, header, read_meta,
-    remove_leftovers, row, write_batch, write_meta,
+    Shard, Summary, SweepMeta, assemble, batch_path, check_batch, finished_batches, header,
+    read_meta, remove_leftovers, write_meta,
 };
+use crate::explore::stream::execute;
+pub use crate::explore::stream::{DEFAULT_GPU_LANES, Progress, ProgressStyle, SweepJob, Work};
 use crate::hash::fnv1a;
 use crate::model::database::Database;
-use crate::sim::run::RunSpec;
-
-/// How to run a sweep.
-pub struct SweepJob<'a> {
-    pub plan: &'a Plan,
-    pub db: &'a Database,
-    pub backend: &'a Backend,
-    pub steps_per_dispatch: u32,
-    pub out: &'a Path,
-    pub scenario_path: &'a Path,
-    pub scenario_text: &'a str,
-    pub shard: Option<Shard>,
-    pub resume: bool,
-    /// How to show progress.
-    pub progress: ProgressStyle,
-    /// Runs handed to the GPU at once (default [`DEFAULT_GPU_LANES`]).
-    pub gpu_lanes: Option<usize>,
-    /// `fnv1a` of the `--effects` overlay, if one was given (recorded in `sweep.json`).
-    pub effects_hash: Option<String>,
-    /// `--stop`, if it overrode the scenario's `[run] stop` (recorded in `sweep.json`).
-    pub stop: Option<crate::sim::settle::Stop>,
-}
 
 /// Runs the batches this job owns that are not finished yet, then assembles `results.csv`
 /// and `summary.json` from this directory's batches.
@@ -55,6 +35,10 @@ pub fn run_sweep(job: &SweepJob, notice: &mut dyn FnMut(&str)) -> Result<Summary
         adapter: job.backend.adapter(),
         precision: Some(job.backend.precision().to_owned()),
         stop: job.stop.map(|s| s.name().to_owned()),
+        refine: plan
+            .refine
+            .as_ref()
+            .map(|r| crate::explore::refine::meta(r, &plan.axes)),
     };
     match read_meta(job.out)? {
         Some(old) if !job.resume => {
@@ -82,6 +66,11 @@ pub fn run_sweep(job: &SweepJob, notice: &mut dyn FnMut(&str)) -> Result<Summary
         .map_err(|e| Error::io(job.out.join("batches"), e))?;
     write_meta(job.out, &meta)?;
     let header = header(plan);
+    // Temporary files of an interrupted run.
+    remove_leftovers(job.out);
+    if let Some(refinement) = &plan.refine {
+        return crate::explore::refine::run_refined(job, refinement, &header, notice);
+    }
     let owned: Vec<usize> = (0..plan.batches())
         .filter(|b| job.shard.is_none_or(|s| s.owns(*b)))
         .collect();
@@ -95,203 +84,27 @@ pub fn run_sweep(job: &SweepJob, notice: &mut dyn FnMut(&str)) -> Result<Summary
             done[b] = false;
         }
     }
-    // Temporary files of an interrupted run.
-    remove_leftovers(job.out);
-    let todo: Vec<usize> = owned.iter().copied().filter(|b| !done[*b]).collect();
-    let todo_runs: usize = todo.iter().map(|&b| plan.batch_runs_len(b)).sum();
-    let progress = Progress::new(job.progress, todo_runs);
-    if owned.len() > todo.len() {
+    let work: Vec<Work> = owned
+        .iter()
+        .filter(|b| !done[**b])
+        .map(|&b| Work {
+            path: batch_path(job.out, b),
+            runs: (b * plan.batch..b * plan.batch + plan.batch_runs_len(b)).collect(),
+            level: 0,
+        })
+        .collect();
+    let progress = Progress::new(job.progress, work.iter().map(|w| w.runs.len()).sum());
+    if owned.len() > work.len() {
         progress.line(&format!(
             "resuming: {} of {} batches already done",
-            owned.len() - todo.len(),
+            owned.len() - work.len(),
             owned.len()
         ));
     }
-    let failed = |b: usize, e: Error| {
-        Error::Invalid(format!(
-            "batch {b} of {}: {e}; the finished batches are kept: go on with --resume once the \
-             GPU works, or run the sweep with --backend cpu into another --out",
-            plan.batches()
-        ))
-    };
-    match job.backend {
-        Backend::Cpu => stream_cpu(job, &todo, &header, &progress)?,
-        Backend::Gpu(_) => {
-            // As many runs in flight as the lanes allow: whole batches, grouped.
-            let mut simulator = Simulator::new(job.backend, job.db);
-            let lanes = job.gpu_lanes.unwrap_or(DEFAULT_GPU_LANES).max(1);
-            let mut group: Vec<usize> = Vec::new();
-            let mut i = 0;
-            while i < todo.len() {
-                group.clear();
-                let mut runs = Vec::new();
-                while i < todo.len() && (group.is_empty() || runs.len() + plan.batch <= lanes) {
-                    group.push(todo[i]);
-                    runs.extend(plan.batch_runs(todo[i]));
-                    i += 1;
-                }
-                let specs: Vec<RunSpec> = runs.iter().map(|r| r.spec.clone()).collect();
-                // No fallback to the CPU here: the rows already written are f32, and one
-                // sweep never mixes precisions.
-                let results = simulator
-                    .simulate_without_fallback(&specs, job.steps_per_dispatch)
-                    .map_err(|e| failed(group[0], e))?;
-                let mut at = 0;
-                for &b in &group {
-                    let n = plan.batch_runs_len(b);
-                    let rows: Vec<Vec<String>> = runs[at..at + n]
-                        .iter()
-                        .zip(&results[at..at + n])
-                        .map(|(r, x)| row(r, x))
-                        .collect();
-                    write_batch(job.out, b, &header, &rows)?;
-                    at += n;
-                }
-                progress.inc(runs.len());
-            }
-        }
-    }
+    execute(job, &work, &header, &progress)?;
     progress.finish();
     let parts: Vec<(PathBuf, usize)> = owned.iter().map(|&b| (job.out.to_path_buf(), b)).collect();
     assemble(&parts, job.out, &meta, &header)
-}
-
-/// Runs in flight on the GPU unless `--gpu-lanes` says otherwise: 65,536, what a
-/// data-centre GPU needs resident to be busy (the kernel further splits a call at the
-/// adapter's buffer limits).
-pub const DEFAULT_GPU_LANES: usize = 65_536;
-
-/// A batch whose runs are under way: the rows of those finished, and how many are still out.
-struct PendingBatch {
-    rows: Vec<Option<Vec<String>>>,
-    left: usize,
-}
-
-/// The CPU path as a stream: every run of the batches `todo` is taken by whichever thread is
-/// free (rayon's bridge pulls them in order), so no thread waits for a batch's slowest run;
-/// a batch's file is written when its last run ends.
-fn stream_cpu(
-    job: &SweepJob,
-    todo: &[usize],
-    header: &[String],
-    progress: &Progress,
-) -> Result<()> {
-    use rayon::prelude::*;
-    use std::collections::HashMap;
-    use std::sync::Mutex;
-    let plan = job.plan;
-    // The batches begun and not yet written.
-    let pending: Mutex<HashMap<usize, PendingBatch>> = Mutex::new(HashMap::new());
-    let runs = todo.iter().flat_map(|&b| {
-        let n = plan.batch_runs_len(b);
-        (0..n).map(move |j| (b, j, n))
-    });
-    runs.par_bridge().try_for_each(|(b, j, n)| -> Result<()> {
-        let run = plan.run(b * plan.batch + j);
-        let model = run.spec.aero_model(job.db)?;
-        let result = crate::sim::run::simulate(&model, &run.spec, 0);
-        let r = row(&run, &result);
-        let complete = {
-            let mut p = pending.lock().expect("no thread panics holding it");
-            let batch = p.entry(b).or_insert_with(|| PendingBatch {
-                rows: vec![None; n],
-                left: n,
-            });
-            batch.rows[j] = Some(r);
-            batch.left -= 1;
-            if batch.left == 0 {
-                p.remove(&b).map(|batch| batch.rows)
-            } else {
-                None
-            }
-        };
-        if let Some(rows) = complete {
-            let rows: Vec<Vec<String>> = rows.into_iter().flatten().collect();
-            write_batch(job.out, b, header, &rows)?;
-        }
-        progress.inc(1);
-        Ok(())
-    })
-}
-
-/// Progress of a sweep: a bar on a terminal, else a plain line every 10 s (and none at all
-/// when nobody asked).
-pub struct Progress {
-    bar: Option<indicatif::ProgressBar>,
-    lines: bool,
-    total: usize,
-    done: std::sync::atomic::AtomicUsize,
-    start: std::time::Instant,
-    last_line: std::sync::Mutex<std::time::Instant>,
-}
-
-/// How a sweep shows its progress.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum ProgressStyle {
-    /// Nothing (a library caller, the tests).
-    #[default]
-    Hidden,
-    /// A bar (stderr is a terminal).
-    Bar,
-    /// A plain line on stderr every 10 s (a log file, a batch job).
-    Lines,
-}
-
-impl Progress {
-    fn new(style: ProgressStyle, total: usize) -> Self {
-        let bar = (style == ProgressStyle::Bar).then(|| {
-            let bar = indicatif::ProgressBar::new(total as u64);
-            bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:40} {pos}/{len} runs  {per_sec}  eta {eta}  {msg}",
-                )
-                .expect("static template"),
-            );
-            bar
-        });
-        let now = std::time::Instant::now();
-        Progress {
-            bar,
-            lines: style == ProgressStyle::Lines,
-            total,
-            done: Default::default(),
-            start: now,
-            last_line: std::sync::Mutex::new(now),
-        }
-    }
-
-    fn line(&self, text: &str) {
-        match &self.bar {
-            Some(b) => b.println(text),
-            None if self.lines => eprintln!("{text}"),
-            None => {}
-        }
-    }
-
-    fn inc(&self, n: usize) {
-        let done = self.done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
-        if let Some(b) = &self.bar {
-            b.inc(n as u64);
-        } else if self.lines {
-            let mut last = self.last_line.lock().expect("no thread panics holding it");
-            if last.elapsed().as_secs_f64() >= 10.0 || done == self.total {
-                *last = std::time::Instant::now();
-                let s = self.start.elapsed().as_secs_f64();
-                eprintln!(
-                    "{done}/{} runs, {:.0} s, {:.1} runs/s",
-                    self.total,
-                    s,
-                    done as f64 / s.max(1e-9)
-                );
-            }
-        }
-    }
-
-    fn finish(&self) {
-        if let Some(b) = &self.bar {
-            b.finish_and_clear();
-        }
-    }
 }
 
 /// Merges shard directories into `out`: every batch of the sweep must be present once.
@@ -309,6 +122,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
     }
     let mut meta: Option<SweepMeta> = None;
     let mut parts: BTreeMap<usize, PathBuf> = BTreeMap::new();
+    let mut metas: Vec<SweepMeta> = Vec::new();
     for d in dirs {
         let m = read_meta(d)?.ok_or_else(|| {
             Error::Invalid(format!(
@@ -330,6 +144,10 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
         } else {
             meta = Some(m.clone());
         }
+        metas.push(m.clone());
+        if m.refine.is_some() {
+            continue;
+        }
         for (b, done) in finished_batches(d, m.batches).into_iter().enumerate() {
             // The first shard that has it (assemble checks the file).
             if done && !parts.contains_key(&b) {
@@ -338,6 +156,9 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
         }
     }
     let mut meta = meta.ok_or_else(|| Error::Invalid("nothing to merge".into()))?;
+    if meta.refine.is_some() {
+        return merge_refined(dirs, &metas, out);
+    }
     let missing: Vec<String> = (0..meta.batches)
         .filter(|b| !parts.contains_key(b))
         .map(|b| b.to_string())
@@ -354,6 +175,90 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
     let list: Vec<(PathBuf, usize)> = parts.into_iter().map(|(b, d)| (d, b)).collect();
     meta.shard = None;
     let summary = assemble(&list, out, &meta, &[])?;
+    write_meta(out, &meta)?;
+    Ok(summary)
+}
+
+/// Merges the shards of a refined sweep: each shard's rows (its results.csv) once, the points
+/// shards share on their borders kept once (they are the same rows), in index order. Every
+/// shard 1..N must be there.
+fn merge_refined(dirs: &[PathBuf], metas: &[SweepMeta], out: &Path) -> Result<Summary> {
+    let shards: Vec<Option<Shard>> = metas
+        .iter()
+        .map(|m| m.shard.as_deref().and_then(|s| s.parse().ok()))
+        .collect();
+    let n = shards.iter().flatten().map(|s| s.n).max().unwrap_or(1);
+    let missing: Vec<String> = (1..=n)
+        .filter(|k| {
+            !shards
+                .iter()
+                .any(|s| s.map_or(n == 1, |s| s.k == *k && s.n == n))
+        })
+        .map(|k| format!("{k}/{n}"))
+        .collect();
+    if !missing.is_empty() {
+        return Err(Error::Invalid(format!(
+            "shards missing from this refined sweep: {}",
+            missing.join(", ")
+        )));
+    }
+    let mut header: Option<csv::StringRecord> = None;
+    let mut rows: BTreeMap<usize, (csv::StringRecord, PathBuf)> = BTreeMap::new();
+    for d in dirs {
+        let p = d.join("results.csv");
+        let mut r =
+            csv::Reader::from_path(&p).map_err(|e| Error::input(&p, None, None, e.to_string()))?;
+        let h = r
+            .headers()
+            .map_err(|e| Error::input(&p, Some(1), None, e.to_string()))?
+            .clone();
+        let ix = h
+            .iter()
+            .position(|c| c == "index")
+            .ok_or_else(|| Error::input(&p, Some(1), Some("index"), "missing column"))?;
+        match &header {
+            Some(x) if *x != h => {
+                return Err(Error::input(
+                    &p,
+                    Some(1),
+                    None,
+                    "header differs from the other shards'",
+                ));
+            }
+            _ => header = Some(h.clone()),
+        }
+        for (i, rec) in r.records().enumerate() {
+            let rec = rec.map_err(|e| Error::input(&p, Some(i + 2), None, e.to_string()))?;
+            let index: usize = rec[ix].parse().map_err(|_| {
+                Error::input(
+                    &p,
+                    Some(i + 2),
+                    Some("index"),
+                    format!("not a run index: {:?}", &rec[ix]),
+                )
+            })?;
+            if let Some((other, from)) = rows.get(&index) {
+                if *other != rec {
+                    return Err(Error::input(
+                        &p,
+                        Some(i + 2),
+                        None,
+                        format!(
+                            "run {index} differs from the same run in {}",
+                            from.display()
+                        ),
+                    ));
+                }
+                continue;
+            }
+            rows.insert(index, (rec, p.clone()));
+        }
+    }
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let rows: Vec<csv::StringRecord> = rows.into_values().map(|(r, _)| r).collect();
+    let summary = crate::explore::results::write_results(out, &header.unwrap_or_default(), &rows)?;
+    let mut meta = metas[0].clone();
+    meta.shard = None;
     write_meta(out, &meta)?;
     Ok(summary)
 }

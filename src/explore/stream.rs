@@ -1,0 +1,228 @@
+//! A sweep's execution as a stream: the runs of many batch files in flight at once, on the
+//! CPU (work stealing over every run) or the GPU (whole batches grouped up to the lanes), each
+//! batch file written when its last run ends. The batch stays the unit of files, resume and
+//! shards; it no longer bounds the parallelism.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::explore::execution::{Backend, Simulator};
+use crate::explore::plan::Plan;
+use crate::explore::results::{Shard, row, write_rows};
+use crate::model::database::Database;
+use crate::sim::run::RunSpec;
+
+/// How to run a sweep.
+pub struct SweepJob<'a> {
+    pub plan: &'a Plan,
+    pub db: &'a Database,
+    pub backend: &'a Backend,
+    pub steps_per_dispatch: u32,
+    pub out: &'a Path,
+    pub scenario_path: &'a Path,
+    pub scenario_text: &'a str,
+    pub shard: Option<Shard>,
+    pub resume: bool,
+    /// How to show progress.
+    pub progress: ProgressStyle,
+    /// Runs handed to the GPU at once (default [`DEFAULT_GPU_LANES`]).
+    pub gpu_lanes: Option<usize>,
+    /// `fnv1a` of the `--effects` overlay, if one was given (recorded in `sweep.json`).
+    pub effects_hash: Option<String>,
+    /// `--stop`, if it overrode the scenario's `[run] stop` (recorded in `sweep.json`).
+    pub stop: Option<crate::sim::settle::Stop>,
+}
+
+/// One batch file to write: the runs (indices into the plan) it holds, in order, and the
+/// refinement level that asked for them.
+pub struct Work {
+    pub path: PathBuf,
+    pub runs: Vec<usize>,
+    pub level: u32,
+}
+
+/// Simulates the runs of `work` on the job's backend and writes each batch file.
+pub fn execute(
+    job: &SweepJob,
+    work: &[Work],
+    header: &[String],
+    progress: &Progress,
+) -> Result<()> {
+    match job.backend {
+        Backend::Cpu => stream_cpu(job, work, header, progress),
+        Backend::Gpu(_) => {
+            // As many runs in flight as the lanes allow: whole batches, grouped.
+            let mut simulator = Simulator::new(job.backend, job.db);
+            let lanes = job.gpu_lanes.unwrap_or(DEFAULT_GPU_LANES).max(1);
+            let mut i = 0;
+            while i < work.len() {
+                let start = i;
+                let mut runs = Vec::new();
+                while i < work.len() && (i == start || runs.len() + work[i].runs.len() <= lanes) {
+                    runs.extend(work[i].runs.iter().map(|&r| job.plan.run(r)));
+                    i += 1;
+                }
+                let specs: Vec<RunSpec> = runs.iter().map(|r| r.spec.clone()).collect();
+                // No fallback to the CPU here: the rows already written are f32, and one
+                // sweep never mixes precisions.
+                let results = simulator
+                    .simulate_without_fallback(&specs, job.steps_per_dispatch)
+                    .map_err(|e| {
+                        Error::Invalid(format!(
+                            "{}: {e}; the finished batches are kept: go on with --resume once \
+                             the GPU works, or run the sweep with --backend cpu into another \
+                             --out",
+                            work[start].path.display()
+                        ))
+                    })?;
+                let mut at = 0;
+                for w in &work[start..i] {
+                    let n = w.runs.len();
+                    let rows: Vec<Vec<String>> = runs[at..at + n]
+                        .iter()
+                        .zip(&results[at..at + n])
+                        .map(|(r, x)| row(r, x, w.level))
+                        .collect();
+                    write_rows(&w.path, header, &rows)?;
+                    at += n;
+                }
+                progress.inc(runs.len());
+            }
+            Ok(())
+        }
+    }
+}
+
+/// Runs in flight on the GPU unless `--gpu-lanes` says otherwise: 65,536, what a
+/// data-centre GPU needs resident to be busy (the kernel further splits a call at the
+/// adapter's buffer limits).
+pub const DEFAULT_GPU_LANES: usize = 65_536;
+
+/// A batch whose runs are under way: the rows of those finished, and how many are still out.
+struct PendingBatch {
+    rows: Vec<Option<Vec<String>>>,
+    left: usize,
+}
+
+/// The CPU path as a stream: every run of the batches `todo` is taken by whichever thread is
+/// free (rayon's bridge pulls them in order), so no thread waits for a batch's slowest run;
+/// a batch's file is written when its last run ends.
+fn stream_cpu(job: &SweepJob, work: &[Work], header: &[String], progress: &Progress) -> Result<()> {
+    use rayon::prelude::*;
+    use std::collections::HashMap;
+    use std::sync::Mutex;
+    // The batches begun and not yet written.
+    let pending: Mutex<HashMap<usize, PendingBatch>> = Mutex::new(HashMap::new());
+    let runs = work
+        .iter()
+        .enumerate()
+        .flat_map(|(w, item)| (0..item.runs.len()).map(move |j| (w, j)));
+    runs.par_bridge().try_for_each(|(w, j)| -> Result<()> {
+        let item = &work[w];
+        let n = item.runs.len();
+        let run = job.plan.run(item.runs[j]);
+        let model = run.spec.aero_model(job.db)?;
+        let result = crate::sim::run::simulate(&model, &run.spec, 0);
+        let r = row(&run, &result, item.level);
+        let complete = {
+            let mut p = pending.lock().expect("no thread panics holding it");
+            let batch = p.entry(w).or_insert_with(|| PendingBatch {
+                rows: vec![None; n],
+                left: n,
+            });
+            batch.rows[j] = Some(r);
+            batch.left -= 1;
+            if batch.left == 0 {
+                p.remove(&w).map(|batch| batch.rows)
+            } else {
+                None
+            }
+        };
+        if let Some(rows) = complete {
+            let rows: Vec<Vec<String>> = rows.into_iter().flatten().collect();
+            write_rows(&item.path, header, &rows)?;
+        }
+        progress.inc(1);
+        Ok(())
+    })
+}
+
+/// Progress of a sweep: a bar on a terminal, else a plain line every 10 s (and none at all
+/// when nobody asked).
+pub struct Progress {
+    bar: Option<indicatif::ProgressBar>,
+    lines: bool,
+    total: usize,
+    done: std::sync::atomic::AtomicUsize,
+    start: std::time::Instant,
+    last_line: std::sync::Mutex<std::time::Instant>,
+}
+
+/// How a sweep shows its progress.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ProgressStyle {
+    /// Nothing (a library caller, the tests).
+    #[default]
+    Hidden,
+    /// A bar (stderr is a terminal).
+    Bar,
+    /// A plain line on stderr every 10 s (a log file, a batch job).
+    Lines,
+}
+
+impl Progress {
+    pub fn new(style: ProgressStyle, total: usize) -> Self {
+        let bar = (style == ProgressStyle::Bar).then(|| {
+            let bar = indicatif::ProgressBar::new(total as u64);
+            bar.set_style(
+                indicatif::ProgressStyle::with_template(
+                    "{bar:40} {pos}/{len} runs  {per_sec}  eta {eta}  {msg}",
+                )
+                .expect("static template"),
+            );
+            bar
+        });
+        let now = std::time::Instant::now();
+        Progress {
+            bar,
+            lines: style == ProgressStyle::Lines,
+            total,
+            done: Default::default(),
+            start: now,
+            last_line: std::sync::Mutex::new(now),
+        }
+    }
+
+    pub fn line(&self, text: &str) {
+        match &self.bar {
+            Some(b) => b.println(text),
+            None if self.lines => eprintln!("{text}"),
+            None => {}
+        }
+    }
+
+    fn inc(&self, n: usize) {
+        let done = self.done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
+        if let Some(b) = &self.bar {
+            b.inc(n as u64);
+        } else if self.lines {
+            let mut last = self.last_line.lock().expect("no thread panics holding it");
+            if last.elapsed().as_secs_f64() >= 10.0 || done == self.total {
+                *last = std::time::Instant::now();
+                let s = self.start.elapsed().as_secs_f64();
+                eprintln!(
+                    "{done}/{} runs, {:.0} s, {:.1} runs/s",
+                    self.total,
+                    s,
+                    done as f64 / s.max(1e-9)
+                );
+            }
+        }
+    }
+
+    pub fn finish(&self) {
+        if let Some(b) = &self.bar {
+            b.finish_and_clear();
+        }
+    }
+}
