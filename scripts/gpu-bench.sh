@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # On a machine with a real GPU: build, list the adapters, check GPU against CPU, pick the
 # workgroup size by measurement, and print RK4 steps per second for the GPU and the CPU over
-# ensembles of 1 to 65536 trajectories (same run). Aims to finish within five minutes.
+# ensembles of 1 to 65536 trajectories and 1k to 1M lanes (same run). Aims to finish within
+# five minutes.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-/tmp/xdg-runtime-$(id -u)}"
@@ -19,4 +20,6 @@ for wg in 32 64 128 256; do
 done
 echo "best workgroup size: $best"
 SPINX_WORKGROUP_SIZE=$best "$bin" bench --gpu --sizes 1,256,4096,65536 --gpu-seconds 2
+# Lanes in flight, 1k to 1M (short trajectories, so the CPU column stays quick).
+SPINX_WORKGROUP_SIZE=$best "$bin" bench --gpu --sizes 1024,16384,131072,1048576 --gpu-seconds 0.2
 "$bin" bench

@@ -26,11 +26,17 @@ fn temp_beside(path: &Path, suffix: &str) -> Result<tempfile::NamedTempFile> {
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_else(|| "out".into());
-    tempfile::Builder::new()
-        .prefix(&format!(".{name}."))
-        .suffix(suffix)
-        .tempfile_in(dir)
-        .map_err(|e| Error::io(dir, e))
+    let prefix = format!(".{name}.");
+    let mut b = tempfile::Builder::new();
+    b.prefix(&prefix).suffix(suffix);
+    // A temporary file is private (0600); an output is an ordinary file (0666 less the
+    // umask, as any program's would be), readable by whoever shares the results directory.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        b.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    b.tempfile_in(dir).map_err(|e| Error::io(dir, e))
 }
 
 /// Writes `path` through `fill`; the file appears complete or not at all.
@@ -68,4 +74,31 @@ pub fn write_atomic_with_path<E: std::fmt::Display>(
         .map_err(|e| Error::Invalid(format!("{}: writing failed: {e}", path.display())))?;
     tmp.persist(path).map_err(|e| Error::io(path, e.error))?;
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #[cfg(unix)]
+    #[test]
+    fn outputs_are_ordinary_files_not_private_temporaries() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.csv");
+        super::write_atomic(&p, |w| w.write_all(b"x\n")).unwrap();
+        let mode = std::fs::metadata(&p).unwrap().permissions().mode() & 0o777;
+        // 0666 less the umask (0644 under the usual 022), not the temporary file's 0600.
+        assert_eq!(mode, 0o666 & !umask(), "{mode:o}");
+    }
+
+    /// The process umask, read from /proc (Linux), else the usual 022.
+    fn umask() -> u32 {
+        std::fs::read_to_string("/proc/self/status")
+            .ok()
+            .and_then(|s| {
+                s.lines()
+                    .find_map(|l| l.strip_prefix("Umask:"))
+                    .and_then(|v| u32::from_str_radix(v.trim(), 8).ok())
+            })
+            .unwrap_or(0o022)
+    }
 }

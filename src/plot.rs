@@ -36,6 +36,19 @@ pub fn label(column: &str) -> String {
             "effects.aileron_effectiveness",
             "aileron effectiveness (factor on the tables)",
         ),
+        (
+            "effects.rate_damping",
+            "rate damping (factor on the forced-oscillation increments)",
+        ),
+        (
+            "effects.rotary_scale",
+            "rotary factor (on the rotary-balance increments)",
+        ),
+        (
+            "effects.rudder_effectiveness",
+            "rudder effectiveness (factor on the tables)",
+        ),
+        ("effects.asymmetry_cn0", "yawing-moment asymmetry Cn0"),
         ("mean_alpha_deg", "mean angle of attack, deg"),
         ("rms_alpha_deg", "RMS angle of attack, deg"),
         ("mean_beta_deg", "mean sideslip, deg"),
@@ -286,16 +299,13 @@ pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
             pts.len()
         )));
     }
-    let xs = Cells::new(
-        &pts.iter().map(|p| p.0).collect::<Vec<_>>(),
-        spec.bins,
-        spec.max_levels,
-    );
-    let ys = Cells::new(
-        &pts.iter().map(|p| p.1).collect::<Vec<_>>(),
-        spec.bins,
-        spec.max_levels,
-    );
+    // A refined axis spans its whole finest grid, though most of its points were not run.
+    let axis_cells = |vals: Vec<f64>, refined_axis: bool| {
+        let vals = if refined_axis { lattice(&vals) } else { vals };
+        Cells::new(&vals, spec.bins, spec.max_levels)
+    };
+    let xs = axis_cells(pts.iter().map(|p| p.0).collect(), refined.contains(&spec.x));
+    let ys = axis_cells(pts.iter().map(|p| p.1).collect(), refined.contains(&spec.y));
     ensure_font()?;
 
     let ext = out.extension().and_then(|e| e.to_str()).unwrap_or("");
@@ -325,6 +335,25 @@ pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
         render(tmp, &title, spec, (&xs, &ys), &rects, &pts).map(|s| summary = s)
     })?;
     Ok(summary)
+}
+
+/// Every point of the finest grid through `values`: from the least to the greatest in steps
+/// of the smallest spacing between them (the values themselves when that would be more than
+/// 100000 points).
+fn lattice(values: &[f64]) -> Vec<f64> {
+    let mut u = values.to_vec();
+    u.sort_by(f64::total_cmp);
+    u.dedup();
+    let step = u
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f64::INFINITY, f64::min);
+    let (lo, hi) = (u[0], u[u.len() - 1]);
+    let n = ((hi - lo) / step).round();
+    if !(n.is_finite() && n <= 100_000.0) {
+        return u;
+    }
+    (0..=n as usize).map(|k| lo + k as f64 * step).collect()
 }
 
 /// The axes a refined sweep refined, from the `sweep.json` beside `results` (none if it is

@@ -37,7 +37,27 @@ fn the_shipped_sweeps_run_on_a_reduced_size() {
         assert_eq!(csv.lines().count(), 1 + 6, "{product}");
         assert!(out.path().join(product).join("summary.json").is_file());
     }
-    for md in ["thesis-runs/summary.md", "aileron-sensitivity/summary.md"] {
+    // A refined map at reduced size is its first coarse cell: four corners, every launch.
+    for (product, corners_times_samples) in [
+        ("map-rudder-aileron-fine", 4 * 4),
+        ("map-cg-aileron-b32r2", 4 * 2),
+    ] {
+        let csv = std::fs::read_to_string(out.path().join(product).join("results.csv")).unwrap();
+        assert!(
+            csv.lines().count() > corners_times_samples,
+            "{product}: {}",
+            csv.lines().count()
+        );
+    }
+    for product in ["mc-uncertainty-b32r2", "mc-uncertainty-b29r11"] {
+        let csv = std::fs::read_to_string(out.path().join(product).join("results.csv")).unwrap();
+        assert_eq!(csv.lines().count(), 1 + 6, "{product}");
+    }
+    for md in [
+        "thesis-runs/summary.md",
+        "aileron-sensitivity/summary.md",
+        "mc-uncertainty-b32r2/summary.md",
+    ] {
         let text = std::fs::read_to_string(out.path().join(md)).unwrap();
         assert!(text.starts_with("# "), "{md}");
     }

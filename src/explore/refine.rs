@@ -47,6 +47,11 @@ pub fn meta(r: &Refinement, axes: &[Axis]) -> crate::explore::results::RefineMet
     }
 }
 
+/// How many coarse cells the refinement starts from (all maps together).
+pub fn coarse_cells(plan: &Plan, r: &Refinement) -> usize {
+    Lattice::new(plan, r).coarse_cells().len()
+}
+
 fn grid_len(a: &Axis) -> usize {
     a.points()
 }

@@ -18,7 +18,7 @@ mod demos;
 mod summaries;
 
 use demos::{DISCOVERIES, discovery_demo};
-use summaries::{aileron_summary, thesis_summary};
+use summaries::{aileron_summary, thesis_summary, uncertainty_summary};
 
 /// A map to draw from a product's results.
 struct MapJob {
@@ -127,6 +127,73 @@ fn products() -> Vec<(&'static str, Vec<MapJob>)> {
             ],
         ),
         (
+            "map-rudder-aileron-fine",
+            vec![
+                map(
+                    "cg15.png",
+                    "controls.aileron_with_spin",
+                    "controls.rudder",
+                    Some(("cg_x", "15")),
+                    "CG 15%, refined: mode over rudder and with-spin aileron (HY-KAL)",
+                ),
+                map(
+                    "cg25.png",
+                    "controls.aileron_with_spin",
+                    "controls.rudder",
+                    Some(("cg_x", "25")),
+                    "CG 25%, refined: mode over rudder and with-spin aileron (HY-KAL)",
+                ),
+            ],
+        ),
+        (
+            "map-cg-aileron-b32r2",
+            vec![map(
+                "modes.png",
+                "controls.aileron_with_spin",
+                "cg.x",
+                None,
+                "b32r2's controls, refined: mode over with-spin aileron and CG (HY-KAL)",
+            )],
+        ),
+        (
+            "mc-uncertainty-b32r2",
+            vec![
+                map(
+                    "damping-aileron.png",
+                    "effects.aileron_effectiveness",
+                    "effects.rate_damping",
+                    None,
+                    "b32r2, aero uncertainty: mode over aileron power and rate damping",
+                ),
+                map(
+                    "rotary-cn0.png",
+                    "effects.asymmetry_cn0",
+                    "effects.rotary_scale",
+                    None,
+                    "b32r2, aero uncertainty: mode over Cn0 and the rotary factor",
+                ),
+            ],
+        ),
+        (
+            "mc-uncertainty-b29r11",
+            vec![
+                map(
+                    "damping-rotary.png",
+                    "effects.rotary_scale",
+                    "effects.rate_damping",
+                    None,
+                    "b29r11, aero uncertainty: mode over the rotary factor and rate damping",
+                ),
+                map(
+                    "rudder-cn0.png",
+                    "effects.asymmetry_cn0",
+                    "effects.rudder_effectiveness",
+                    None,
+                    "b29r11, aero uncertainty: mode over Cn0 and rudder power",
+                ),
+            ],
+        ),
+        (
             "map-basin-b29r11",
             vec![map(
                 "basin.png",
@@ -176,7 +243,10 @@ pub fn reproduce(
         // the results.
         let work = out.join(format!(".{name}.work"));
         let _ = std::fs::remove_dir_all(&work);
-        log(&format!("{name}: {} runs", plan.len()));
+        log(&match &plan.refine {
+            Some(_) => format!("{name}: refined over a finest grid of {} runs", plan.len()),
+            None => format!("{name}: {} runs", plan.len()),
+        });
         let text = sc.text.clone();
         let job = SweepJob {
             effects_hash: None,
@@ -197,7 +267,11 @@ pub fn reproduce(
             // The first batches only, as a shard of the sweep would.
             let mut p = plan.clone();
             p.batch = r.max_runs.max(1);
-            let n = p.batches();
+            // A refined sweep: its first coarse cell.
+            let n = match &p.refine {
+                Some(refine) => crate::explore::refine::coarse_cells(&p, refine),
+                None => p.batches(),
+            };
             let shard = crate::explore::results::Shard { k: 1, n: n.max(1) };
             run_sweep(
                 &SweepJob {
@@ -245,6 +319,15 @@ pub fn reproduce(
         let md = match name {
             "thesis-runs" => Some(thesis_summary(&results, runs.runs)?),
             "aileron-sensitivity" => Some(aileron_summary(&results)?),
+            _ if name.starts_with("mc-uncertainty-") => {
+                let factors: Vec<String> = plan
+                    .axes
+                    .iter()
+                    .filter(|a| !matches!(a, crate::explore::plan::Axis::Grid { .. }))
+                    .map(|a| a.key().to_owned())
+                    .collect();
+                Some(uncertainty_summary(&results, name, &factors)?)
+            }
             _ => None,
         };
         if let Some(md) = md {
