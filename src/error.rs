@@ -94,8 +94,33 @@ pub fn toml_error(file: &Path, text: &str, err: &toml::de::Error) -> Error {
         .map(|span| text[..span.start.min(text.len())].matches('\n').count() + 1);
     // toml's message is one line; the multi-line Display adds a source excerpt we drop.
     let message = err.message().trim().replace('\n', " ");
+    // A missing field: the span is the table that lacks it (the whole file for a top-level
+    // one), so the key on that line is not the one to blame.
+    if let Some(name) = message
+        .strip_prefix("missing field `")
+        .and_then(|r| r.split('`').next())
+    {
+        let table = line.and_then(|l| toml_table_at(text, l));
+        let field = match &table {
+            Some(t) => format!("{t}.{name}"),
+            None => name.to_owned(),
+        };
+        return Error::input(
+            file,
+            table.as_ref().and(line),
+            Some(&field),
+            format!("missing (a required key, or the [{name}] section if it is one)"),
+        );
+    }
     let field = line.and_then(|l| toml_key_at(text, l));
     Error::input(file, line, field.as_deref(), message)
+}
+
+/// The table named by a `[table]` header on 1-based line `line`, if it is one.
+fn toml_table_at(text: &str, line: usize) -> Option<String> {
+    let l = text.lines().nth(line.checked_sub(1)?)?.trim();
+    (l.starts_with('[') && l.ends_with(']'))
+        .then(|| l.trim_matches(|c| c == '[' || c == ']').trim().to_owned())
 }
 
 /// The dotted key defined on 1-based line `line`, if that line is a `key = value` line.

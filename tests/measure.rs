@@ -560,3 +560,179 @@ fn extra_columns_are_ignored_with_one_note() {
         b.notes
     );
 }
+
+fn load_with(csv: &str, toml: &str, time: measure::TimeOptions) -> spinx::error::Result<Run> {
+    let d = tempfile::tempdir().unwrap();
+    std::fs::write(d.path().join("measured.csv"), csv).unwrap();
+    std::fs::write(d.path().join("run.toml"), toml).unwrap();
+    Run::load_with(d.path(), time)
+}
+
+#[test]
+fn jittered_time_stamps_are_refused_or_resampled_with_the_largest_departure() {
+    let Some((csv, toml)) = run_files() else {
+        return;
+    };
+    // A clock jitter of +-0.2 of a step, alternating; each sample taken at its jittered time
+    // (interpolated from the record on the grid).
+    let step = 1.0 / 150.0;
+    let a = load(&csv, &toml).unwrap();
+    let jit = |i: usize| {
+        if i > 0 && i + 1 < a.data.t.len() {
+            if i.is_multiple_of(2) { 0.2 } else { -0.2 }
+        } else {
+            0.0
+        }
+    };
+    let lines: Vec<&str> = csv.lines().collect();
+    let mut text = vec![lines[0].to_owned()];
+    for i in 0..a.data.t.len() {
+        let f = jit(i);
+        let j = if f < 0.0 { i - 1 } else { i };
+        let g = if f < 0.0 { 1.0 + f } else { f };
+        let at = |v: &[f64]| v[j] + g * (v[(j + 1).min(v.len() - 1)] - v[j]);
+        let d = &a.data;
+        text.push(format!(
+            "{},{},{},{},{},{},{},{}",
+            d.t[i] + f * step,
+            at(&d.x),
+            at(&d.y),
+            at(&d.z),
+            d.phi_deg[i],
+            d.theta_deg[i],
+            d.psi_deg[i],
+            d.vtunnel[i]
+        ));
+    }
+    let text = text.join("\n");
+    let e = match load(&text, &toml) {
+        Ok(_) => panic!("a jitter of 0.2 of a step was read as on the grid"),
+        Err(e) => e.to_string(),
+    };
+    assert!(e.contains("t_s") && e.contains("--resample"), "{e}");
+    let time = measure::TimeOptions {
+        resample: true,
+        fill_gaps: 0,
+    };
+    let b = load_with(&text, &toml, time).unwrap();
+    assert_eq!(a.data.t.len(), b.data.t.len());
+    assert!(
+        b.notes
+            .iter()
+            .any(|n| n.contains("resampled") && n.contains("0.200 of a step")),
+        "{:?}",
+        b.notes
+    );
+    // Back on the grid: two linear interpolations, each within x'' h^2 / 8 (under 1 mm).
+    let worst = a
+        .data
+        .x
+        .iter()
+        .zip(&b.data.x)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max);
+    assert!(worst < 3e-3, "{worst}");
+    // The grid itself: t0 + i / rate.
+    for (i, t) in b.data.t.iter().enumerate() {
+        assert!((t - (b.data.t[0] + i as f64 * step)).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn a_gap_is_refused_naming_it_or_filled_with_fill_gaps() {
+    let Some((csv, toml)) = run_files() else {
+        return;
+    };
+    // Lines 21 to 23 (three samples) dropped.
+    let lines: Vec<&str> = csv.lines().collect();
+    let gapped: String = lines
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| !(20..23).contains(i))
+        .map(|(_, l)| *l)
+        .collect::<Vec<_>>()
+        .join("\n");
+    let e = load(&gapped, &toml).unwrap_err().to_string();
+    assert!(
+        e.contains("3 samples missing")
+            && e.contains("--fill-gaps 3")
+            && e.contains("measured.csv:21"),
+        "{e}"
+    );
+    let two = measure::TimeOptions {
+        resample: false,
+        fill_gaps: 2,
+    };
+    assert!(load_with(&gapped, &toml, two).is_err());
+    let three = measure::TimeOptions {
+        resample: false,
+        fill_gaps: 3,
+    };
+    let a = load(&csv, &toml).unwrap();
+    let b = load_with(&gapped, &toml, three).unwrap();
+    assert_eq!(a.data.t.len(), b.data.t.len());
+    assert!(
+        b.notes
+            .iter()
+            .any(|n| n.contains("3 missing samples filled")),
+        "{:?}",
+        b.notes
+    );
+    for i in 19..23 {
+        // Linear across four steps of a trajectory turning at up to ~100 ft/s^2: within
+        // x'' h^2 / 8 = 1 cm.
+        assert!((a.data.x[i] - b.data.x[i]).abs() < 0.02, "sample {i}");
+        assert!((a.data.t[i] - b.data.t[i]).abs() < 1e-9);
+    }
+}
+
+#[test]
+fn absurd_angles_and_tunnel_speeds_name_their_line_and_column() {
+    let Some((csv, toml)) = run_files() else {
+        return;
+    };
+    let set = |col: usize, value: &str| {
+        let mut lines: Vec<String> = csv.lines().map(String::from).collect();
+        let mut c: Vec<String> = lines[30].split(',').map(String::from).collect();
+        c[col] = value.into();
+        lines[30] = c.join(",");
+        match load(&lines.join("\n"), &toml) {
+            Ok(_) => format!("{value} in column {col} was read"),
+            Err(e) => e.to_string(),
+        }
+    };
+    for (col, value, name) in [
+        (4, "1e300", "phi_deg"),
+        (5, "120", "theta_deg"),
+        (6, "-1e12", "psi_deg"),
+        (7, "1e300", "vtunnel_fps"),
+        (7, "-5", "vtunnel_fps"),
+    ] {
+        let e = set(col, value);
+        assert!(
+            e.contains("measured.csv:31") && e.contains(name),
+            "{value}: {e}"
+        );
+    }
+}
+
+#[test]
+fn a_run_toml_missing_a_section_names_the_section() {
+    let Some((csv, toml)) = run_files() else {
+        return;
+    };
+    // Drop the [controls] table.
+    let mut out = Vec::new();
+    let mut skip = false;
+    for l in toml.lines() {
+        if l.starts_with('[') {
+            skip = l.trim() == "[controls]";
+        }
+        if !skip {
+            out.push(l);
+        }
+    }
+    let e = load(&csv, &out.join("\n")).unwrap_err().to_string();
+    assert!(e.contains("run.toml") && e.contains("controls"), "{e}");
+    assert!(!e.contains("field `name`"), "{e}");
+}

@@ -57,6 +57,14 @@ pub struct MeasuredRunArg {
     /// Only the samples up to this time, s.
     #[arg(long, value_name = "S", allow_negative_numbers = true)]
     end_s: Option<f64>,
+    /// Interpolate a record whose time stamps depart from the nominal grid (beyond the larger
+    /// of half their last digit and 0.05 of a step) onto it, with a note of the largest
+    /// departure, instead of refusing it.
+    #[arg(long)]
+    resample: bool,
+    /// Fill gaps of at most N missing samples by interpolation instead of refusing them.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    fill_gaps: usize,
 }
 
 impl MeasuredRunArg {
@@ -66,6 +74,10 @@ impl MeasuredRunArg {
             cutoff_hz: self.cutoff_hz,
             start_s: self.start_s,
             end_s: self.end_s,
+            time: spinx::identify::measure::TimeOptions {
+                resample: self.resample,
+                fill_gaps: self.fill_gaps,
+            },
             ..Default::default()
         }
     }

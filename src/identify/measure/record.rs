@@ -29,8 +29,27 @@ fn half_last_digit(cell: &str) -> f64 {
 }
 
 /// The fastest a photogrammetry position may move from one sample to the next, ft/s: ten
-/// times any free-spin model's airspeed in a spin tunnel.
+/// times any free-spin model's airspeed in a spin tunnel. Also the most a tunnel speed may be.
 pub const MAX_SAMPLE_SPEED_FPS: f64 = 1000.0;
+
+/// The fastest an Euler angle may turn from one sample to the next, deg/s: 100 revolutions a
+/// second, far beyond any spin (the simulator calls 100 rad/s divergence).
+pub const MAX_ANGLE_RATE_DEG_S: f64 = 36_000.0;
+
+/// The largest Euler angle a record may hold, deg: a thousand turns (a record may keep its
+/// angles unwrapped).
+pub const MAX_ANGLE_DEG: f64 = 360_000.0;
+
+/// How to read time stamps that are off the nominal grid t0 + i / rate.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct TimeOptions {
+    /// `--resample`: interpolate the record onto the grid (linearly; the held pitot record
+    /// held), instead of refusing stamps beyond the tolerance.
+    pub resample: bool,
+    /// `--fill-gaps N`: fill a gap of at most N missing samples the same way, instead of
+    /// refusing it.
+    pub fill_gaps: usize,
+}
 
 /// The columns of `measured.csv` (read by name, in any order; written in this one).
 pub const MEASURED_COLUMNS: [&str; 8] = [
@@ -150,6 +169,11 @@ impl Run {
 
     /// Loads and validates `dir/run.toml` and `dir/measured.csv`.
     pub fn load(dir: &Path) -> Result<Run> {
+        Run::load_with(dir, TimeOptions::default())
+    }
+
+    /// As [`Run::load`], reading the time stamps as `time` says.
+    pub fn load_with(dir: &Path, time: TimeOptions) -> Result<Run> {
         let info_path = dir.join("run.toml");
         let text = std::fs::read_to_string(&info_path).map_err(|e| Error::io(&info_path, e))?;
         let info: RunInfo = toml::from_str(&text).map_err(|e| toml_error(&info_path, &text, &e))?;
@@ -174,12 +198,12 @@ impl Run {
         positive("geometry.b_ft", info.geometry.b_ft)?;
         positive("geometry.cbar_ft", info.geometry.cbar_ft)?;
         positive("air.rho_slug_ft3", info.air.rho_slug_ft3)?;
-        let (data, notes) = read_measured(&dir.join("measured.csv"), info.sample_rate_hz)?;
+        let (data, notes) = read_measured(&dir.join("measured.csv"), info.sample_rate_hz, time)?;
         Ok(Run { info, data, notes })
     }
 }
 
-fn read_measured(path: &Path, rate_hz: f64) -> Result<(Measured, Vec<String>)> {
+fn read_measured(path: &Path, rate_hz: f64, time: TimeOptions) -> Result<(Measured, Vec<String>)> {
     let mut r =
         // `#` comment lines are skipped; CR LF line ends are read as LF.
         csv::ReaderBuilder::new()
@@ -234,10 +258,9 @@ fn read_measured(path: &Path, rate_hz: f64) -> Result<(Measured, Vec<String>)> {
             }
         }
     }
-    let mut lines: Vec<usize> = Vec::new();
-    let mut m = Measured::default();
+    // Every sample as read: its values, half the last digit of its time stamp, its line.
+    let mut raw: Vec<([f64; 8], f64, usize)> = Vec::new();
     let mut units_seen = false;
-    let step = 1.0 / rate_hz;
     for rec in r.records() {
         let rec = rec.map_err(|e| {
             Error::input(
@@ -249,7 +272,7 @@ fn read_measured(path: &Path, rate_hz: f64) -> Result<(Measured, Vec<String>)> {
         })?;
         let line = rec.position().map_or(0, |p| p.line() as usize);
         // A units row under the header (`s,ft,ft,...`): no cell of it is a number.
-        if m.t.is_empty() && !units_seen && rec.iter().all(|c| c.trim().parse::<f64>().is_err()) {
+        if raw.is_empty() && !units_seen && rec.iter().all(|c| c.trim().parse::<f64>().is_err()) {
             units_seen = true;
             continue;
         }
@@ -281,45 +304,12 @@ fn read_measured(path: &Path, rate_hz: f64) -> Result<(Measured, Vec<String>)> {
             }
             v[k] = x;
         }
-        // Sample i lies within a tolerance of t0 + i / rate: the larger of half the last
-        // digit printed and a share of a step (a record printed to 10 us at 150 Hz has steps
-        // of 6.66 and 6.67 ms).
-        let t_cell = rec[cols[0]].trim();
-        // Capped at half a step: a stamp printed as `0` or `12` says nothing of its digits.
-        let half_digit = half_last_digit(t_cell).min(0.5 * step);
-        if let Some(&t0) = m.t.first() {
-            let want = t0 + m.t.len() as f64 * step;
-            let off = v[0] - want;
-            let tol = half_digit.max(TIME_TOLERANCE_STEPS * step);
-            if off.abs() > tol {
-                let missing = (off / step).round();
-                let msg = if missing >= 1.0 {
-                    format!(
-                        "a gap in the time stamps: {missing} samples missing before t = {} s \
-                         ({rate_hz} Hz from t = {t0} s)",
-                        v[0]
-                    )
-                } else {
-                    format!(
-                        "time stamp {} s departs from the {rate_hz} Hz grid from t = {t0} s by \
-                         {off:.3e} s ({:.3} of a step; tolerance {tol:.3e} s)",
-                        v[0],
-                        off / step
-                    )
-                };
-                return Err(Error::input(path, Some(line), Some("t_s"), msg));
-            }
-        }
-        m.t.push(v[0]);
-        m.x.push(v[1]);
-        m.y.push(v[2]);
-        m.z.push(v[3]);
-        m.phi_deg.push(v[4]);
-        m.theta_deg.push(v[5]);
-        m.psi_deg.push(v[6]);
-        m.vtunnel.push(v[7]);
-        lines.push(line);
+        raw.push((v, half_last_digit(rec[cols[0]].trim()), line));
     }
+    if raw.is_empty() {
+        return Err(Error::input(path, None, None, "no samples"));
+    }
+    let (m, lines) = on_grid(path, &raw, rate_hz, time, &mut notes)?;
     // A sample far off its neighbours (a stray digit, 1e300 for 1.3) would be smoothed into
     // every other and make the whole reduction wrong: refuse a position that moves faster
     // than anything in a spin tunnel.
@@ -341,6 +331,59 @@ fn read_measured(path: &Path, rate_hz: f64) -> Result<(Measured, Vec<String>)> {
             }
         }
     }
+    for (name, a) in [
+        ("phi_deg", &m.phi_deg),
+        ("theta_deg", &m.theta_deg),
+        ("psi_deg", &m.psi_deg),
+    ] {
+        // A record may keep its angles unwrapped, but not a thousand turns of them.
+        if let Some(i) = (0..a.len()).find(|&i| a[i].abs() > MAX_ANGLE_DEG) {
+            return Err(Error::input(
+                path,
+                Some(lines[i]),
+                Some(name),
+                format!("{} deg: beyond {MAX_ANGLE_DEG} deg, not an angle", a[i]),
+            ));
+        }
+        for i in 1..a.len() {
+            // The smallest turn between the two (an angle may wrap at +-180 deg).
+            let turn = (a[i] - a[i - 1] + 180.0).rem_euclid(360.0) - 180.0;
+            if turn.abs() * rate_hz > MAX_ANGLE_RATE_DEG_S {
+                return Err(Error::input(
+                    path,
+                    Some(lines[i]),
+                    Some(name),
+                    format!(
+                        "{} deg after {} deg on the line before: {:.3e} deg/s, faster than \
+                         {MAX_ANGLE_RATE_DEG_S} deg/s; a sample far off its neighbours?",
+                        a[i],
+                        a[i - 1],
+                        turn.abs() * rate_hz
+                    ),
+                ));
+            }
+        }
+    }
+    for (i, th) in m.theta_deg.iter().enumerate() {
+        if th.abs() > 90.0 + 1e-6 {
+            return Err(Error::input(
+                path,
+                Some(lines[i]),
+                Some("theta_deg"),
+                format!("{th} deg: a 3-2-1 pitch angle lies within -90 to 90 deg"),
+            ));
+        }
+    }
+    for (i, v) in m.vtunnel.iter().enumerate() {
+        if !(0.0..=MAX_SAMPLE_SPEED_FPS).contains(v) {
+            return Err(Error::input(
+                path,
+                Some(lines[i]),
+                Some("vtunnel_fps"),
+                format!("{v} ft/s: a tunnel speed lies within 0 to {MAX_SAMPLE_SPEED_FPS} ft/s"),
+            ));
+        }
+    }
     if m.t.len() < 64 {
         return Err(Error::input(
             path,
@@ -350,6 +393,165 @@ fn read_measured(path: &Path, rate_hz: f64) -> Result<(Measured, Vec<String>)> {
         ));
     }
     Ok((m, notes))
+}
+
+/// The samples `raw` (values, half the last digit of the time stamp, line) on the nominal
+/// grid t0 + i / rate: each stamp within a tolerance of its grid time (the larger of half its
+/// last printed digit and [`TIME_TOLERANCE_STEPS`] of a step; a record printed to 10 us at
+/// 150 Hz has steps of 6.66 and 6.67 ms), gaps of missing samples filled when
+/// `time.fill_gaps` allows, and the whole record interpolated onto the grid under
+/// `time.resample`. Returns the samples and the line each came from (a filled or
+/// interpolated sample: the line of the sample after it).
+fn on_grid(
+    path: &Path,
+    raw: &[([f64; 8], f64, usize)],
+    rate_hz: f64,
+    time: TimeOptions,
+    notes: &mut Vec<String>,
+) -> Result<(Measured, Vec<usize>)> {
+    let step = 1.0 / rate_hz;
+    let t0 = raw[0].0[0];
+    let mut out: Vec<[f64; 8]> = Vec::with_capacity(raw.len());
+    let mut lines: Vec<usize> = Vec::with_capacity(raw.len());
+    let mut filled = 0usize;
+    let mut worst = (0.0f64, 0usize);
+    for (j, (v, half_digit, line)) in raw.iter().enumerate() {
+        let (v, line) = (*v, *line);
+        if j > 0 && v[0] <= raw[j - 1].0[0] {
+            return Err(Error::input(
+                path,
+                Some(line),
+                Some("t_s"),
+                format!(
+                    "time stamp {} s does not follow {} s on the line before",
+                    v[0],
+                    raw[j - 1].0[0]
+                ),
+            ));
+        }
+        // Capped at half a step: a stamp printed as `0` or `12` says nothing of its digits.
+        let tol = half_digit.min(0.5 * step).max(TIME_TOLERANCE_STEPS * step);
+        let mut off = v[0] - (t0 + out.len() as f64 * step);
+        let missing = (off / step).round();
+        if missing >= 1.0 && j > 0 {
+            let m = missing as usize;
+            if m > time.fill_gaps {
+                return Err(Error::input(
+                    path,
+                    Some(line),
+                    Some("t_s"),
+                    format!(
+                        "a gap in the time stamps: {m} sample{} missing before t = {} s \
+                         ({rate_hz} Hz from t = {t0} s); --fill-gaps {m} fills it by \
+                         interpolation",
+                        if m > 1 { "s" } else { "" },
+                        v[0]
+                    ),
+                ));
+            }
+            let prev = out[out.len() - 1];
+            for _ in 0..m {
+                let t = t0 + out.len() as f64 * step;
+                out.push(between(&prev, &v, t));
+                lines.push(line);
+            }
+            filled += m;
+            off = v[0] - (t0 + out.len() as f64 * step);
+        }
+        if off.abs() > worst.0 {
+            worst = (off.abs(), line);
+        }
+        if off.abs() > tol && !time.resample {
+            return Err(Error::input(
+                path,
+                Some(line),
+                Some("t_s"),
+                format!(
+                    "time stamp {} s departs from the {rate_hz} Hz grid from t = {t0} s by \
+                     {off:.3e} s ({:.3} of a step; tolerance {tol:.3e} s); --resample \
+                     interpolates the record onto the grid",
+                    v[0],
+                    off / step
+                ),
+            ));
+        }
+        out.push(v);
+        lines.push(line);
+    }
+    if filled > 0 {
+        notes.push(format!(
+            "{}: {filled} missing sample{} filled by interpolation (--fill-gaps)",
+            path.display(),
+            if filled > 1 { "s" } else { "" }
+        ));
+    }
+    if time.resample {
+        // Every sample at its grid time, from the stamps around it.
+        let stamps: Vec<[f64; 8]> = out.clone();
+        let mut k = 0;
+        for (i, s) in out.iter_mut().enumerate() {
+            let t = t0 + i as f64 * step;
+            while k + 1 < stamps.len() && stamps[k + 1][0] < t {
+                k += 1;
+            }
+            let (a, b) = (stamps[k], stamps[(k + 1).min(stamps.len() - 1)]);
+            *s = if b[0] > a[0] && t >= a[0] {
+                between(&a, &b, t.min(b[0]))
+            } else {
+                [t, a[1], a[2], a[3], a[4], a[5], a[6], a[7]]
+            };
+        }
+        notes.push(format!(
+            "{}: resampled onto the {rate_hz} Hz grid (--resample); the largest departure of a \
+             time stamp from it was {:.3e} s ({:.3} of a step), line {}",
+            path.display(),
+            worst.0,
+            worst.0 / step,
+            worst.1
+        ));
+    }
+    let col = |k: usize| out.iter().map(|v| v[k]).collect::<Vec<f64>>();
+    let m = Measured {
+        t: col(0),
+        x: col(1),
+        y: col(2),
+        z: col(3),
+        phi_deg: col(4),
+        theta_deg: col(5),
+        psi_deg: col(6),
+        vtunnel: col(7),
+    };
+    Ok((m, lines))
+}
+
+/// The sample at time `t` between samples `a` and `b`: positions and angles linear (an angle
+/// the short way round, so a wrap at +-180 deg is crossed, not swept back), the held pitot
+/// record held at `a`'s value.
+fn between(a: &[f64; 8], b: &[f64; 8], t: f64) -> [f64; 8] {
+    let f = (t - a[0]) / (b[0] - a[0]);
+    let lin = |x: f64, y: f64| x + f * (y - x);
+    let ang = |x: f64, y: f64| {
+        let d = (y - x + 180.0).rem_euclid(360.0) - 180.0;
+        let r = x + f * d;
+        // Back into -180..180 where the record keeps its angles.
+        if r > 180.0 {
+            r - 360.0
+        } else if r <= -180.0 {
+            r + 360.0
+        } else {
+            r
+        }
+    };
+    [
+        t,
+        lin(a[1], b[1]),
+        lin(a[2], b[2]),
+        lin(a[3], b[3]),
+        ang(a[4], b[4]),
+        lin(a[5], b[5]),
+        ang(a[6], b[6]),
+        a[7],
+    ]
 }
 
 /// Writes a run directory: `measured.csv` and `run.toml`, each atomically.

@@ -109,6 +109,8 @@ pub struct ReduceOptions {
     pub start_s: Option<f64>,
     /// Only the samples up to this time, s (`--end-s`; None: to the last).
     pub end_s: Option<f64>,
+    /// How to read time stamps off the grid (`--resample`, `--fill-gaps`).
+    pub time: crate::identify::measure::TimeOptions,
 }
 
 impl Default for ReduceOptions {
@@ -120,6 +122,7 @@ impl Default for ReduceOptions {
             trim_s: 0.5,
             start_s: None,
             end_s: None,
+            time: Default::default(),
         }
     }
 }
@@ -276,7 +279,7 @@ pub fn reduce(run: &Run, opts: &ReduceOptions) -> Result<Vec<Reduced>> {
 
 /// Loads the run directory `dir` and reduces it.
 pub fn load_reduced(dir: &Path, opts: &ReduceOptions) -> Result<(Run, Vec<Reduced>)> {
-    let run = Run::load(dir)?;
+    let run = Run::load_with(dir, opts.time)?;
     // The reduction's refusals are about the record: name it.
     let rows = reduce(&run, opts).map_err(|e| match e {
         Error::Invalid(m) => Error::input(dir.join("measured.csv"), None, None, m),
