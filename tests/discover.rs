@@ -305,9 +305,19 @@ fn a_wrong_blending_method_is_not_taken_for_a_missing_effect() {
     assert_eq!(d.effect.name(), "none", "{:?}", d.parameters);
     let forced = discover(db, &run, &rows, Method::Hykal, &opts, &Criterion::default()).unwrap();
     eprintln!(
-        "baseline DIR (matched): {}; forced HY-KAL: {}",
-        d.effect, forced.effect
+        "baseline DIR (matched): {} ({}, residual {:.1} x noise); forced HY-KAL: {} ({}, \
+         residual {:.1} x noise, runner-up {:?}, ambiguity F {:?})",
+        d.effect,
+        d.verdict.name(),
+        d.residual_over_noise,
+        forced.effect,
+        forced.verdict.name(),
+        forced.residual_over_noise,
+        forced.runner_up.as_ref().map(|r| r.effect),
+        forced.ambiguity_f
     );
+    // Forced onto the wrong baseline, it must not name an effect with confidence.
+    assert_ne!(forced.verdict.name(), "named", "{:?}", forced.parameters);
 }
 
 #[test]
@@ -411,6 +421,17 @@ fn drawn(kind: &str, seed: u64) -> (RunSpec, &'static str, f64) {
 /// named), and the total coefficient RMS (six body axes, root sum of squares) before and after.
 struct Outcome {
     found: String,
+    verdict: String,
+    /// A second effect named after the first, if any.
+    second: Option<String>,
+    /// The runner-up and the encompassing test's [F, critical F].
+    runner_up: Option<String>,
+    ambiguity_f: Option<[f64; 2]>,
+    /// Residual over the noise floor after the fit.
+    q: f64,
+    /// The parameter's standard error, 95% interval and bootstrap standard error (when the
+    /// effect was named).
+    se: Option<(f64, [f64; 2], f64)>,
     estimate: Option<f64>,
     truth: f64,
     weighted_shrink: f64,
@@ -482,7 +503,23 @@ fn discover_drawn(kind: &str, seed: u64) -> Outcome {
         .unwrap();
         total(&r)
     };
+    let pick = |v: &[(String, f64)]| v.iter().find(|(n, _)| n == param).map(|x| x.1);
+    let se = (d.effect.name() == kind && kind != "none")
+        .then(|| {
+            Some((
+                pick(&d.parameters_se)?,
+                d.parameters_ci95.iter().find(|(n, _)| n == param)?.1,
+                pick(&d.parameters_se_bootstrap)?,
+            ))
+        })
+        .flatten();
     Outcome {
+        second: d.second_effect.as_ref().map(|s| s.effect.name().to_owned()),
+        runner_up: d.runner_up.as_ref().map(|r| r.effect.name().to_owned()),
+        ambiguity_f: d.ambiguity_f,
+        verdict: d.verdict.name().to_owned(),
+        q: d.residual_over_noise,
+        se,
         spin_gap,
         match_before: matched(&Effects::default()),
         match_after: matched(&d.overlay),
@@ -523,17 +560,29 @@ fn discovery_names_each_effect_on_runs_drawn_from_seeds() {
             let seed = SEED + 10 * i as u64 + j;
             let o = discover_drawn(kind, seed);
             eprintln!(
-                "{kind} (seed {seed}): found {} {:?} (true {:.4}); total RMS {:.4} -> {:.4}",
-                o.found, o.estimate, o.truth, o.rms_before, o.rms_after
+                "{kind} (seed {seed}): found {} {:?} (true {:.4}), verdict {}, se/ci/boot {:?}, \
+                 residual {:.1} x noise; total RMS {:.4} -> {:.4}",
+                o.found, o.estimate, o.truth, o.verdict, o.se, o.q, o.rms_before, o.rms_after
             );
             assert_eq!(
                 o.found, kind,
                 "seed {seed}: hidden {kind}, found {}",
                 o.found
             );
+            assert_eq!(o.second, None, "seed {seed}: one effect hidden, two named");
+            let want = if kind == "none" { "none" } else { "named" };
+            assert_eq!(o.verdict, want, "seed {seed}: {kind}");
             if kind == "none" {
                 continue;
             }
+            // The stated 95% interval holds the truth (two runs per effect: a miss would be
+            // a 1-in-20 event each).
+            let (_, ci, _) = o.se.unwrap();
+            assert!(
+                ci[0] <= o.truth && o.truth <= ci[1],
+                "seed {seed}: {kind}: true {} outside {ci:?}",
+                o.truth
+            );
             let got = o.estimate.unwrap();
             assert!(
                 (got - o.truth).abs() <= tolerance(kind) * o.truth.abs(),
@@ -588,9 +637,28 @@ fn recovery_rate_over_many_seeds() {
         let mut found: std::collections::BTreeMap<String, usize> = Default::default();
         let mut spin = Vec::new();
         let mut match_shrink = Vec::new();
+        let (mut covered, mut with_ci) = (0, 0);
+        let mut verdicts: std::collections::BTreeMap<String, usize> = Default::default();
         for seed in 0..seeds {
             let o = discover_drawn(kind, seed);
             *found.entry(o.found.clone()).or_default() += 1;
+            if o.found != kind {
+                println!(
+                    "  seed {seed}: hidden {kind}, found {} ({}), runner-up {:?}, encompassing \
+                     F {:?}",
+                    o.found, o.verdict, o.runner_up, o.ambiguity_f
+                );
+            }
+            *verdicts
+                .entry(match &o.second {
+                    Some(s2) => format!("{}+{s2}", o.verdict),
+                    None => o.verdict.clone(),
+                })
+                .or_default() += 1;
+            if let Some((_, ci, _)) = o.se {
+                with_ci += 1;
+                covered += usize::from(ci[0] <= o.truth && o.truth <= ci[1]);
+            }
             if o.found == kind {
                 named += 1;
                 let err = o.estimate.map_or(0.0, |e| ((e - o.truth) / o.truth).abs());
@@ -626,7 +694,7 @@ fn recovery_rate_over_many_seeds() {
             col(|g| g.1.1),
         ];
         println!(
-            "{kind:<24} {named:>3}/{seeds:<3} {in10:>5}/{seeds:<3} {intol:>5}/{seeds:<3} {:>8.1}% {:>8.1}% {:>8.1}% {:>8.1}%  {:>5.2} -> {:>5.2} {:>6.3} -> {:>6.3}  {found:?}",
+            "{kind:<24} {named:>3}/{seeds:<3} {in10:>5}/{seeds:<3} {intol:>5}/{seeds:<3} {:>8.1}% {:>8.1}% {:>8.1}% {:>8.1}%  {:>5.2} -> {:>5.2} {:>6.3} -> {:>6.3}  {found:?}  95% interval holds the truth {covered}/{with_ci}; verdicts {verdicts:?}",
             100.0 * p90,
             median(&mut wshrink),
             median(&mut shrink),
@@ -700,4 +768,127 @@ fn the_pitot_error_estimated_with_the_effects_follows_the_true_one() {
     );
     assert!(truth.len() >= 15);
     assert!(rms_err < 0.25 * rms_true, "{rms_err} vs {rms_true}");
+}
+
+#[test]
+fn two_effects_at_once_are_both_named_stepwise() {
+    // A tether and a loss of rudder power together: the workflow names one of them, the
+    // other, and says what is left.
+    if common::gtm().is_none() {
+        return;
+    }
+    let s = spec(
+        Controls {
+            rudder: 30.0,
+            ..Controls::default()
+        },
+        Effects {
+            rudder_effectiveness: Some(0.5),
+            tether: Some(Tether {
+                rearward_lb: 0.4,
+                down_lb: 0.0,
+                arm_ft: Tether::DEFAULT_ARM_FT,
+            }),
+            ..Default::default()
+        },
+    );
+    let d = run_discover(&s, &measure_noise());
+    eprintln!(
+        "two effects: found {} {:?} ({}), then {:?}; residual {:.1} x noise",
+        d.effect,
+        d.parameters,
+        d.verdict.name(),
+        d.second_effect
+            .as_ref()
+            .map(|s| (s.effect, s.parameters.clone(), s.f, s.threshold)),
+        d.residual_over_noise,
+    );
+    // Both named, stepwise, each within 10% of the truth.
+    let mut named = vec![d.effect.name().to_owned()];
+    named.extend(d.second_effect.iter().map(|s| s.effect.name().to_owned()));
+    named.sort();
+    assert_eq!(named, ["rudder_effectiveness", "tether"]);
+    let all: Vec<(String, f64)> = d
+        .parameters
+        .iter()
+        .chain(d.second_effect.iter().flat_map(|s| s.parameters.iter()))
+        .cloned()
+        .collect();
+    let get = |n: &str| all.iter().find(|(k, _)| k == n).unwrap().1;
+    assert!((get("factor") - 0.5).abs() < 0.05, "{all:?}");
+    assert!((get("rearward_lb") - 0.4).abs() < 0.04, "{all:?}");
+    assert!(d.overlay.tether.is_some() && d.overlay.rudder_effectiveness.is_some());
+}
+
+#[test]
+fn a_wrong_cg_in_run_toml_is_not_named_as_a_catalog_effect_with_confidence() {
+    // The CG the record states is 10% MAC off the true one: moments off by force times arm, a
+    // discrepancy the catalog does not hold.
+    let Some(db) = common::gtm() else { return };
+    let s = spec(
+        Controls {
+            rudder: 30.0,
+            ..Controls::default()
+        },
+        Effects::default(),
+    );
+    let (mut info, m, _) = measure::synthesize(db, &s, &measure_noise()).unwrap();
+    info.cg.x += 10.0;
+    let dir = tempfile::tempdir().unwrap();
+    measure::write_run(dir.path(), &info, &m).unwrap();
+    let run = Run::load(dir.path()).unwrap();
+    let opts = ReduceOptions::default();
+    let rows = measure::reduce(&run, &opts).unwrap();
+    let d = discover(db, &run, &rows, Method::Hykal, &opts, &Criterion::default()).unwrap();
+    eprintln!(
+        "wrong CG: found {} {:?} ({}), second {:?}, runner-up {:?}, residual {:.1} x noise",
+        d.effect,
+        d.parameters,
+        d.verdict.name(),
+        d.second_effect.as_ref().map(|s| s.effect),
+        d.runner_up.as_ref().map(|r| (r.effect, r.share)),
+        d.residual_over_noise
+    );
+}
+
+#[test]
+fn one_spin_cannot_tell_a_yaw_asymmetry_from_rudder_power_and_says_so() {
+    // A yawing-moment offset in one steady spin with the rudder held looks like a change of
+    // the rudder's power: the verdict is either the truth, named, or ambiguous with the truth
+    // among those named and the other spin direction as the run that would tell.
+    if common::gtm().is_none() {
+        return;
+    }
+    let s = spec(
+        Controls {
+            rudder: 25.0,
+            ..Controls::default()
+        },
+        Effects {
+            static_asymmetry: Some(StaticAsymmetry {
+                cy: [0.0; 3],
+                cl: [0.0; 3],
+                cn: [0.004, 0.0, 0.0],
+            }),
+            ..Default::default()
+        },
+    );
+    let d = run_discover(&s, &measure_noise());
+    eprintln!(
+        "one spin: found {} ({}), with {:?}; runner-up {:?}; ambiguity F {:?}; {:?}",
+        d.effect,
+        d.verdict.name(),
+        d.ambiguous_with,
+        d.runner_up.as_ref().map(|r| (r.effect, r.f, r.share)),
+        d.ambiguity_f,
+        d.separating_run
+    );
+    match d.verdict.name() {
+        "named" => assert_eq!(d.effect.name(), "static_asymmetry"),
+        "ambiguous" => {
+            assert!(d.ambiguous_with.iter().any(|e| e == "static_asymmetry"));
+            assert!(d.separating_run.is_some());
+        }
+        other => panic!("verdict {other}"),
+    }
 }

@@ -30,6 +30,23 @@ pub struct Effects {
     pub rotary_scale: Option<f64>,
 }
 
+impl Effects {
+    /// This overlay with what `other` sets where this one sets nothing (two effects found
+    /// one after the other).
+    pub fn merged(&self, other: &Effects) -> Effects {
+        Effects {
+            tether: self.tether.or(other.tether),
+            aileron_effectiveness: self.aileron_effectiveness.or(other.aileron_effectiveness),
+            rudder_effectiveness: self.rudder_effectiveness.or(other.rudder_effectiveness),
+            elevator_effectiveness: self.elevator_effectiveness.or(other.elevator_effectiveness),
+            static_asymmetry: self.static_asymmetry.or(other.static_asymmetry),
+            ixz: self.ixz.or(other.ixz),
+            rate_damping: self.rate_damping.or(other.rate_damping),
+            rotary_scale: self.rotary_scale.or(other.rotary_scale),
+        }
+    }
+}
+
 /// A tether: a constant force in body axes, `rearward_lb` along -x and `down_lb` along +z,
 /// applied `arm_ft` above the CG (at body z = -arm). Its moment is arm x rearward, nose up.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

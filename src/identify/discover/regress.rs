@@ -263,3 +263,114 @@ pub fn weighted_after(
         })
         .collect()
 }
+
+/// The diagonal of (X' W X)^-1 for the columns `cols` (axis weights `w`): with the residual
+/// variance, the parameters' variances.
+pub fn inverse_diagonal(cols: &[Vec<[f64; 6]>], w: &[f64; 6], axes: &[usize]) -> Vec<f64> {
+    let p = cols.len();
+    let n = cols.first().map_or(0, Vec::len);
+    let mut a = vec![vec![0.0; p]; p];
+    for i in 0..n {
+        for &k in axes {
+            for j in 0..p {
+                for l in 0..p {
+                    a[j][l] += w[k] * cols[j][i][k] * cols[l][i][k];
+                }
+            }
+        }
+    }
+    (0..p)
+        .map(|j| {
+            let mut e = vec![0.0; p];
+            e[j] = 1.0;
+            crate::identify::measure::solve_linear(a.clone(), e)[j]
+        })
+        .collect()
+}
+
+/// How far the weighted residuals `e` (per run: `offsets`) stand above the noise floor: their
+/// mean square over the noise's, estimated from the differences of successive samples (half
+/// their mean square is the variance of the part that changes from sample to sample, which
+/// is what the reduction leaves of the measurement noise; a model error is smooth and hardly
+/// enters it). About 1 for residuals that are noise alone, far above for a smooth error the
+/// fit did not explain.
+pub fn residual_over_noise(e: &[[f64; 6]], offsets: &[usize]) -> f64 {
+    let (mut ss, mut dd, mut nd) = (0.0, 0.0, 0usize);
+    for w in offsets.windows(2) {
+        let run = &e[w[0]..w[1]];
+        ss += run
+            .iter()
+            .map(|x| x.iter().map(|v| v * v).sum::<f64>())
+            .sum::<f64>();
+        for p in run.windows(2) {
+            dd += (0..6).map(|k| (p[1][k] - p[0][k]).powi(2)).sum::<f64>();
+            nd += 1;
+        }
+    }
+    let n: usize = offsets.last().copied().unwrap_or(0) - offsets.first().copied().unwrap_or(0);
+    let noise = dd / (2.0 * nd.max(1) as f64);
+    (ss / n.max(1) as f64) / noise.max(1e-300)
+}
+
+/// A moving-block bootstrap of the fit of `res` on `cols`: `draws` refits to the fitted
+/// values plus residual blocks of `block` samples drawn (with a fixed seed) from the same
+/// run (`offsets`), so the residuals' serial correlation is kept. The standard deviation of
+/// each parameter over the draws.
+pub fn bootstrap_se(
+    cols: &[Vec<[f64; 6]>],
+    res: &[[f64; 6]],
+    w: &[f64; 6],
+    theta: &[f64],
+    offsets: &[usize],
+    block: usize,
+    draws: usize,
+) -> Vec<f64> {
+    let axes = [0, 1, 2, 3, 4, 5];
+    let fitted: Vec<[f64; 6]> = (0..res.len())
+        .map(|i| axes.map(|k| (0..theta.len()).map(|j| theta[j] * cols[j][i][k]).sum()))
+        .collect();
+    let resid: Vec<[f64; 6]> = res
+        .iter()
+        .zip(&fitted)
+        .map(|(r, f)| axes.map(|k| r[k] - f[k]))
+        .collect();
+    // SplitMix64, seeded once: the report is the same on every run.
+    let mut state: u64 = 0x005E_ED0F_B007;
+    let mut next = move || {
+        state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    };
+    let block = block.max(1);
+    let p = theta.len();
+    let (mut sum, mut sq) = (vec![0.0; p], vec![0.0; p]);
+    for _ in 0..draws {
+        let mut star = fitted.clone();
+        for seg in offsets.windows(2) {
+            let (lo, hi) = (seg[0], seg[1]);
+            let len = hi - lo;
+            let mut i = lo;
+            while i < hi {
+                let start = lo + (next() % len.saturating_sub(block).max(1) as u64) as usize;
+                for j in 0..block.min(hi - i) {
+                    let src = (start + j).min(hi - 1);
+                    for k in 0..6 {
+                        star[i + j][k] += resid[src][k];
+                    }
+                }
+                i += block;
+            }
+        }
+        let (t, _) = fit(cols, &star, w, &axes);
+        for j in 0..p {
+            sum[j] += t[j];
+            sq[j] += t[j] * t[j];
+        }
+    }
+    let b = draws.max(2) as f64;
+    (0..p)
+        .map(|j| ((sq[j] - sum[j] * sum[j] / b) / (b - 1.0)).max(0.0).sqrt())
+        .collect()
+}

@@ -17,7 +17,10 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use super::catalog::Found;
-use super::select::{Candidate, Criterion, Discovery, parameters_as_map};
+use super::select::{
+    Candidate, Criterion, Discovery, RunnerUp, SecondEffect, Verdict, intervals_as_map,
+    parameters_as_map,
+};
 use crate::sim::spin::SpinCharacteristics;
 
 /// Seconds of coefficient history the report's before/after plots show.
@@ -148,8 +151,24 @@ struct ReportJson<'a> {
     run: &'a str,
     method: Method,
     effect: Found,
+    /// named, ambiguous, none or unexplained.
+    verdict: Verdict,
     #[serde(serialize_with = "parameters_as_map")]
     parameters: &'a [(String, f64)],
+    #[serde(serialize_with = "parameters_as_map")]
+    parameters_se: &'a [(String, f64)],
+    #[serde(serialize_with = "intervals_as_map")]
+    parameters_ci95: &'a [(String, [f64; 2])],
+    #[serde(serialize_with = "parameters_as_map")]
+    parameters_se_bootstrap: &'a [(String, f64)],
+    runner_up: &'a Option<RunnerUp>,
+    ambiguous_with: &'a [String],
+    separating_run: &'a Option<String>,
+    /// The encompassing test of the named effect against the runner-up: [F, critical F].
+    ambiguity_f: Option<[f64; 2]>,
+    residual_over_noise: f64,
+    /// A second effect named after the first, when the data hold two.
+    second_effect: &'a Option<SecondEffect>,
     criterion: CriterionJson,
     ranking: &'a [Candidate],
     /// `match` RMS per axis (CL CD CY Cl Cm Cn) on every sample after the transient, without
@@ -247,7 +266,17 @@ pub fn write_report(
         run: &run.info.name,
         method: d.method,
         effect: d.effect,
+        verdict: d.verdict,
         parameters: &d.parameters,
+        parameters_se: &d.parameters_se,
+        parameters_ci95: &d.parameters_ci95,
+        parameters_se_bootstrap: &d.parameters_se_bootstrap,
+        runner_up: &d.runner_up,
+        ambiguous_with: &d.ambiguous_with,
+        separating_run: &d.separating_run,
+        ambiguity_f: d.ambiguity_f,
+        residual_over_noise: d.residual_over_noise,
+        second_effect: &d.second_effect,
         criterion: CriterionJson {
             name: format!(
                 "partial F of the effect against the baseline (model and regressors through the \
@@ -427,6 +456,91 @@ pub fn write_report(
         d.criterion_threshold,
         d.criterion_value,
         100.0 * crit.min_reduction
+    );
+    let _ = writeln!(md, "## How sure\n");
+    let _ = writeln!(
+        md,
+        "Verdict: **{}**. {}\n",
+        d.verdict.name(),
+        match d.verdict {
+            Verdict::Named =>
+                "One effect explains the discrepancy, significantly better than \
+                               the runner-up.",
+            Verdict::Ambiguous =>
+                "The best effect is not significantly better than the \
+                                   runner-up: this run cannot tell them apart.",
+            Verdict::None => "No effect is significant, and the residual is at the noise floor.",
+            Verdict::Unexplained =>
+                "The residual stays well above the noise floor the \
+                                     reduction implies: something the catalog does not hold.",
+        }
+    );
+    if !d.parameters_se.is_empty() {
+        let _ = writeln!(
+            md,
+            "| parameter | value | standard error | 95% interval | bootstrap standard error |\n|---|---|---|---|---|"
+        );
+        for (i, (name, v)) in d.parameters.iter().enumerate() {
+            let se = d.parameters_se.get(i).map_or(f64::NAN, |x| x.1);
+            let ci = d.parameters_ci95.get(i).map_or([f64::NAN; 2], |x| x.1);
+            let bs = d.parameters_se_bootstrap.get(i).map_or(f64::NAN, |x| x.1);
+            let _ = writeln!(
+                md,
+                "| {name} | {v:.4} | {se:.4} | {:.4} to {:.4} | {bs:.4} |",
+                ci[0], ci[1]
+            );
+        }
+        let _ = writeln!(
+            md,
+            "\nStandard errors from the weighted fit with the effective sample size; the \
+             bootstrap (moving blocks of residuals, {} refits) checks them.\n",
+            crit.bootstrap_draws
+        );
+    }
+    if let Some(s2) = &d.second_effect {
+        let _ = writeln!(
+            md,
+            "A second effect, named after the first: **{}** ({}; F {:.1} against {:.1} with \
+             the first's columns in the fit, {:.0}% more of the residual). The overlay holds \
+             both, and the parameters above are from the joint fit.\n",
+            s2.effect,
+            s2.parameters
+                .iter()
+                .zip(&s2.parameters_se)
+                .map(|((n, v), (_, e))| format!("{n} = {v:.4} -/+ {e:.4}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            s2.f,
+            s2.threshold,
+            100.0 * s2.share
+        );
+    }
+    if let Some(r) = &d.runner_up {
+        let _ = writeln!(
+            md,
+            "Runner-up: {} (F {:.1}, PSE {:.4}, removes {:.0}% of the residual).{}\n",
+            r.effect,
+            r.f,
+            r.pse,
+            100.0 * r.share,
+            d.ambiguity_f.map_or(String::new(), |[f, fc]| format!(
+                " The named effect's columns added to the runner-up's: F {f:.1} against {fc:.1} \
+                 at {} (the encompassing test).",
+                crit.ambiguity_significance
+            ))
+        );
+    }
+    if let Some(sep) = &d.separating_run {
+        let _ = writeln!(
+            md,
+            "Cannot tell apart: {}. The run that would: {sep}.\n",
+            d.ambiguous_with.join(" and ")
+        );
+    }
+    let _ = writeln!(
+        md,
+        "Residual after the fit: {:.1} times the noise floor (unexplained above {}).\n",
+        d.residual_over_noise, crit.unexplained_ratio
     );
     if let Some(rms) = d.pitot_error_rms_fps() {
         let _ = writeln!(

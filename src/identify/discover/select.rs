@@ -17,9 +17,10 @@ use crate::model::effects::{Effects, Tether};
 
 use super::catalog::{Effect, Found};
 use super::regress::{
-    Columns, Sample, fit, lowpass6, model_coeffs, partial_f, project_off, tunnel_columns,
-    weighted_after,
+    Columns, Sample, bootstrap_se, fit, inverse_diagonal, lowpass6, model_coeffs, partial_f,
+    project_off, residual_over_noise, tunnel_columns, weighted_after,
 };
+use statrs::distribution::{ContinuousCDF, StudentsT};
 
 /// Tunables of the selection, each with its default.
 #[derive(Debug, Clone, Copy)]
@@ -48,6 +49,17 @@ pub struct Criterion {
     /// Pitot updates closer than this are merged for that estimate (a record updated at every
     /// sample must not get a parameter per sample), s. 0.5.
     pub tunnel_knot_spacing_s: f64,
+    /// Significance level of the test that the named effect explains more than the runner-up
+    /// (the partial F of its columns added to the runner-up's: the encompassing test of
+    /// non-nested models); not significant: `ambiguous`. 0.01.
+    pub ambiguity_significance: f64,
+    /// After the fit, residuals whose mean square exceeds this many times the noise floor
+    /// (`regress::residual_over_noise`) are `unexplained`. 3 (residuals of noise alone give
+    /// 0.6-0.8 on the seeded campaign, so above 3 a smooth discrepancy the fit left is at
+    /// least about twice the noise).
+    pub unexplained_ratio: f64,
+    /// Refits of the residual bootstrap that checks the named effect's standard errors. 200.
+    pub bootstrap_draws: usize,
 }
 
 impl Default for Criterion {
@@ -61,6 +73,9 @@ impl Default for Criterion {
             skip_s: 2.0,
             estimate_tunnel_speed: true,
             tunnel_knot_spacing_s: 0.5,
+            ambiguity_significance: 0.01,
+            unexplained_ratio: 3.0,
+            bootstrap_draws: 200,
         }
     }
 }
@@ -85,6 +100,72 @@ pub fn parameters_as_map<S: serde::Serializer>(
     m.end()
 }
 
+/// Intervals written as a JSON object, `{"name": [lo, hi]}`.
+pub fn intervals_as_map<S: serde::Serializer>(
+    p: &[(String, [f64; 2])],
+    s: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    use serde::ser::SerializeMap;
+    let mut m = s.serialize_map(Some(p.len()))?;
+    for (k, v) in p {
+        m.serialize_entry(k, v)?;
+    }
+    m.end()
+}
+
+/// What the discovery concludes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Verdict {
+    /// One effect explains the discrepancy, significantly better than any other.
+    Named,
+    /// The best effect is not significantly better than the runner-up: both are named.
+    Ambiguous,
+    /// No effect is significant, and the residual is at the noise floor.
+    None,
+    /// The residual stays well above the noise floor after the best effect (or with none).
+    Unexplained,
+}
+
+impl Verdict {
+    pub fn name(self) -> &'static str {
+        match self {
+            Verdict::Named => "named",
+            Verdict::Ambiguous => "ambiguous",
+            Verdict::None => "none",
+            Verdict::Unexplained => "unexplained",
+        }
+    }
+}
+
+/// A second effect, named stepwise after the first: its parameters from the joint fit, and
+/// the partial F of its columns added to the first's.
+#[derive(Debug, Clone, Serialize)]
+pub struct SecondEffect {
+    pub effect: Effect,
+    #[serde(serialize_with = "parameters_as_map")]
+    pub parameters: Vec<(String, f64)>,
+    #[serde(serialize_with = "parameters_as_map")]
+    pub parameters_se: Vec<(String, f64)>,
+    #[serde(rename = "F")]
+    pub f: f64,
+    pub threshold: f64,
+    /// Share of the baseline's weighted residual it removes beyond the first.
+    pub share: f64,
+}
+
+/// The candidate ranked next after the named one (after none: the first).
+#[derive(Debug, Clone, Serialize)]
+pub struct RunnerUp {
+    pub effect: Effect,
+    /// Its partial F against the baseline.
+    #[serde(rename = "F")]
+    pub f: f64,
+    pub pse: f64,
+    /// Its share of the weighted residual (the reduction it achieves alone).
+    pub share: f64,
+}
+
 /// One candidate's fit.
 #[derive(Debug, Clone, Serialize)]
 pub struct Candidate {
@@ -104,6 +185,15 @@ pub struct Candidate {
     pub pse: f64,
     #[serde(serialize_with = "parameters_as_map")]
     pub parameters: Vec<(String, f64)>,
+    /// Standard errors of the parameters: the weighted fit's residual variance over its
+    /// effective degrees of freedom (effective observations less parameters) times
+    /// (X' W X)^-1.
+    #[serde(serialize_with = "parameters_as_map")]
+    pub parameters_se: Vec<(String, f64)>,
+    /// 95% intervals: the parameter -/+ Student's t (those degrees of freedom) times its
+    /// standard error.
+    #[serde(serialize_with = "intervals_as_map")]
+    pub parameters_ci95: Vec<(String, [f64; 2])>,
     /// Why it cannot be the answer, if it cannot.
     pub rejected: Option<String>,
 }
@@ -129,9 +219,31 @@ impl Candidate {
 #[derive(Debug, Clone, Serialize)]
 pub struct Discovery {
     pub method: Method,
+    /// The best candidate (`none` when none is significant).
     pub effect: Found,
+    pub verdict: Verdict,
     #[serde(serialize_with = "parameters_as_map")]
     pub parameters: Vec<(String, f64)>,
+    /// The named effect's standard errors and 95% intervals (see [`Candidate`]).
+    #[serde(serialize_with = "parameters_as_map")]
+    pub parameters_se: Vec<(String, f64)>,
+    #[serde(serialize_with = "intervals_as_map")]
+    pub parameters_ci95: Vec<(String, [f64; 2])>,
+    /// The same standard errors from a moving-block residual bootstrap: the check.
+    #[serde(serialize_with = "parameters_as_map")]
+    pub parameters_se_bootstrap: Vec<(String, f64)>,
+    pub runner_up: Option<RunnerUp>,
+    /// With `ambiguous`: the effects it cannot tell apart, the named one first.
+    pub ambiguous_with: Vec<String>,
+    /// With `ambiguous`: the run that would tell them apart.
+    pub separating_run: Option<String>,
+    /// The encompassing test: F of the named effect's columns added to the runner-up's, and
+    /// its critical value at `Criterion::ambiguity_significance`.
+    pub ambiguity_f: Option<[f64; 2]>,
+    /// Mean square of the weighted residual after the fit over the noise floor's.
+    pub residual_over_noise: f64,
+    /// A second effect named after the first (stepwise), when the data hold two.
+    pub second_effect: Option<SecondEffect>,
     /// F of the named effect and its critical value (for `none`: of the most significant
     /// candidate that was not rejected).
     pub criterion_value: f64,
@@ -362,6 +474,14 @@ pub fn discover_runs(
         let e1 = weighted_after(&res, &cols, &theta, &w);
         let (f, fcrit, neff) = partial_f(rss0, rss1, p, kn, &e1, &offsets, crit.significance);
         let reduction = (rss0 - rss1) / rss0.max(1e-300);
+        // Standard errors: the residual variance over the effective degrees of freedom
+        // times (X' W X)^-1 (the factors' reported value is 1 + theta: the same error).
+        let df = (neff - (p + kn) as f64).max(1.0);
+        let t975 = StudentsT::new(0.0, 1.0, df).map_or(1.96, |d| d.inverse_cdf(0.975));
+        let se: Vec<f64> = inverse_diagonal(&cols, &w, &all_axes)
+            .iter()
+            .map(|v| (rss1 / df * v.max(0.0)).sqrt())
+            .collect();
         let rejected = if f > fcrit {
             effect.rejection(&cols, &res, &w, crit.tether_consistency)
         } else {
@@ -379,6 +499,12 @@ pub fn discover_runs(
             effective_observations: neff,
             reduction,
             pse: rss1 / nobs + 2.0 * (rss0 / nobs) * p as f64 / neff,
+            parameters_se: names.iter().cloned().zip(se.iter().copied()).collect(),
+            parameters_ci95: parameters
+                .iter()
+                .zip(&se)
+                .map(|((n, v), e)| (n.clone(), [v - t975 * e, v + t975 * e]))
+                .collect(),
             parameters: parameters.clone(),
             rejected,
         });
@@ -394,7 +520,7 @@ pub fn discover_runs(
         .iter()
         .filter(|c| c.rejected.is_none())
         .max_by(|a, b| (a.score / a.threshold).total_cmp(&(b.score / b.threshold)));
-    let (effect, parameters, criterion_value, criterion_threshold) = match best {
+    let (effect, mut parameters, criterion_value, criterion_threshold) = match best {
         None => (
             Found::None,
             Vec::new(),
@@ -409,6 +535,197 @@ pub fn discover_runs(
         ),
     };
     let fitted = fits.iter().find(|(e, ..)| Found::Effect(*e) == effect);
+    // How sure: the runner-up, whether the named effect is significantly better than it, how
+    // far the residual left stands above the noise, and a bootstrap of the standard errors.
+    let runner = ranking
+        .iter()
+        .find(|c| c.rejected.is_none() && Found::Effect(c.effect) != effect);
+    let runner_up = runner.map(|c| RunnerUp {
+        effect: c.effect,
+        f: c.score,
+        pse: c.pse,
+        share: c.reduction,
+    });
+    let cols_of = |e: Effect| {
+        &fits
+            .iter()
+            .find(|(x, ..)| *x == e)
+            .expect("every effect fitted")
+            .1
+    };
+    let mut ambiguity_f = None;
+    if let (Some(b), Some(r)) = (best, runner)
+        && r.accepted(crit)
+    {
+        // The encompassing test: do the named effect's columns add significantly to the
+        // runner-up's?
+        let (bc, rc) = (cols_of(b.effect), cols_of(r.effect));
+        let (_, rss_r) = fit(rc, &res, &w, &all_axes);
+        let union: Columns = rc.iter().chain(bc.iter()).cloned().collect();
+        let (tu, rss_u) = fit(&union, &res, &w, &all_axes);
+        let e_u = weighted_after(&res, &union, &tu, &w);
+        let (f, fc, _) = partial_f(
+            rss_r,
+            rss_u,
+            bc.len(),
+            kn + rc.len(),
+            &e_u,
+            &offsets,
+            crit.ambiguity_significance,
+        );
+        ambiguity_f = Some([f, fc]);
+    }
+    let ambiguous = ambiguity_f.is_some_and(|[f, fc]| f <= fc);
+    // Stepwise, a second effect after the first: the one whose columns, added to the
+    // first's, pass the same F test and remove more than the same share of the baseline's
+    // residual (and are not rejected on what the first leaves). The joint fit then stands for
+    // both: its parameters, correction, pitot errors and standard errors.
+    type Fit = (Effect, Columns, Vec<f64>, Vec<Vec<Vec<f64>>>);
+    let mut joint: Option<Fit> = fitted.cloned();
+    let mut second_effect: Option<SecondEffect> = None;
+    if let (Some(b), Some((_, bc, bt, bd)), false) = (best, fitted, ambiguous) {
+        let (_, rss_b) = fit(bc, &res, &w, &all_axes);
+        let res_b: Vec<[f64; 6]> = (0..n)
+            .map(|i| {
+                all_axes
+                    .map(|k| res[i][k] - (0..bt.len()).map(|j| bt[j] * bc[j][i][k]).sum::<f64>())
+            })
+            .collect();
+        let mut pick: Option<(f64, &Candidate, Fit, [f64; 3])> = None;
+        for c in ranking
+            .iter()
+            .filter(|c| c.effect != b.effect && c.rejected.is_none())
+        {
+            let (_, cc, _, cd) = fits.iter().find(|(e, ..)| *e == c.effect).expect("fitted");
+            let union: Columns = bc.iter().chain(cc.iter()).cloned().collect();
+            let (tu, rss_u) = fit(&union, &res, &w, &all_axes);
+            let e_u = weighted_after(&res, &union, &tu, &w);
+            let (f, fc, _) = partial_f(
+                rss_b,
+                rss_u,
+                cc.len(),
+                kn + bc.len(),
+                &e_u,
+                &offsets,
+                crit.significance,
+            );
+            let share = (rss_b - rss_u) / rss0.max(1e-300);
+            let clean = c
+                .effect
+                .rejection(cc, &res_b, &w, crit.tether_consistency)
+                .is_none();
+            if f > fc
+                && share > crit.min_reduction
+                && clean
+                && pick.as_ref().is_none_or(|p| rss_u < p.0)
+            {
+                let dd = bd.iter().chain(cd.iter()).cloned().collect();
+                pick = Some((rss_u, c, (b.effect, union, tu, dd), [f, fc, share]));
+            }
+        }
+        if let Some((_, c, fit_u, [f, fc, share])) = pick {
+            let p1 = bc.len();
+            parameters = b
+                .parameters
+                .iter()
+                .zip(&fit_u.2[..p1])
+                .map(|((name, _), t)| (name.clone(), b.effect.reported(*t)))
+                .collect();
+            second_effect = Some(SecondEffect {
+                effect: c.effect,
+                parameters: c
+                    .parameters
+                    .iter()
+                    .zip(&fit_u.2[p1..])
+                    .map(|((name, _), t)| (name.clone(), c.effect.reported(*t)))
+                    .collect(),
+                parameters_se: Vec::new(),
+                f,
+                threshold: fc,
+                share,
+            });
+            joint = Some(fit_u);
+        }
+    }
+    let fitted = joint.as_ref();
+    let weighted_left = match fitted {
+        Some((_, cols, theta, _)) => weighted_after(&res, cols, theta, &w),
+        None => weighted_after(&res, &[], &[], &w),
+    };
+    let residual_over_noise = residual_over_noise(&weighted_left, &offsets);
+    let verdict = match effect {
+        Found::Effect(_) if ambiguous => Verdict::Ambiguous,
+        _ if residual_over_noise > crit.unexplained_ratio => Verdict::Unexplained,
+        Found::Effect(_) => Verdict::Named,
+        Found::None => Verdict::None,
+    };
+    let (ambiguous_with, separating_run) = match (ambiguous, best, runner) {
+        (true, Some(b), Some(r)) => (
+            vec![b.effect.name().to_owned(), r.effect.name().to_owned()],
+            Some(separating_run(
+                b.effect,
+                r.effect,
+                correlation(
+                    &weighted_after(&res, &[], &[], &w),
+                    fits.iter().find(|(e, ..)| *e == b.effect),
+                    fits.iter().find(|(e, ..)| *e == r.effect),
+                ),
+            )),
+        ),
+        _ => (Vec::new(), None),
+    };
+    let (parameters_se, parameters_ci95, parameters_se_bootstrap) = match (best, fitted) {
+        (Some(c), Some((_, cols, theta, _))) => {
+            // Blocks as long as the residuals' correlation time, in samples.
+            let block = ((nobs / c.effective_observations).round() as usize).clamp(1, 50);
+            let boot = bootstrap_se(cols, &res, &w, theta, &offsets, block, crit.bootstrap_draws);
+            let p1 = c.parameters.len();
+            let (se, ci) = if let Some(second) = second_effect.as_mut() {
+                // From the joint fit: its residual over its effective degrees of freedom.
+                let e = weighted_after(&res, cols, theta, &w);
+                let rss: f64 = e.iter().map(|x| x.iter().map(|v| v * v).sum::<f64>()).sum();
+                let neff: f64 = offsets
+                    .windows(2)
+                    .map(|o| super::regress::effective_count(&e[o[0]..o[1]]))
+                    .sum();
+                let df = (neff - (theta.len() + kn) as f64).max(1.0);
+                let t975 = StudentsT::new(0.0, 1.0, df).map_or(1.96, |d| d.inverse_cdf(0.975));
+                let se: Vec<f64> = inverse_diagonal(cols, &w, &all_axes)
+                    .iter()
+                    .map(|v| (rss / df * v.max(0.0)).sqrt())
+                    .collect();
+                second.parameters_se = second
+                    .parameters
+                    .iter()
+                    .map(|(n, _)| n.clone())
+                    .zip(se[p1..].iter().copied())
+                    .collect();
+                let named: Vec<(String, f64)> = parameters
+                    .iter()
+                    .map(|(n, _)| n.clone())
+                    .zip(se[..p1].iter().copied())
+                    .collect();
+                let ci = parameters
+                    .iter()
+                    .zip(&se[..p1])
+                    .map(|((n, v), e)| (n.clone(), [v - t975 * e, v + t975 * e]))
+                    .collect();
+                (named, ci)
+            } else {
+                (c.parameters_se.clone(), c.parameters_ci95.clone())
+            };
+            (
+                se,
+                ci,
+                c.parameters
+                    .iter()
+                    .map(|(n, _)| n.clone())
+                    .zip(boot)
+                    .collect(),
+            )
+        }
+        _ => (Vec::new(), Vec::new(), Vec::new()),
+    };
     let correction: Vec<[f64; 6]> = match fitted {
         None => vec![[0.0; 6]; n],
         Some((_, cols, theta, _)) => (0..n)
@@ -423,9 +740,17 @@ pub fn discover_runs(
     };
     // The overlay of run `r` (an Ixz replaces the run's own, so it is the run's plus the fit).
     let overlay_of = |run: &Run| -> Effects {
-        effect.effect().map_or_else(Effects::default, |e| {
+        let first = effect.effect().map_or_else(Effects::default, |e| {
             e.overlay(&parameters, run.info.mass.ixz, crit.tether_arm_ft)
-        })
+        });
+        match &second_effect {
+            Some(s2) => first.merged(&s2.effect.overlay(
+                &s2.parameters,
+                run.info.mass.ixz,
+                crit.tether_arm_ft,
+            )),
+            None => first,
+        }
     };
     let mut out = Vec::with_capacity(parts.len());
     for (r, part) in parts.iter().enumerate() {
@@ -469,7 +794,17 @@ pub fn discover_runs(
         out.push(Discovery {
             method,
             effect,
+            verdict,
             parameters: parameters.clone(),
+            parameters_se: parameters_se.clone(),
+            parameters_ci95: parameters_ci95.clone(),
+            parameters_se_bootstrap: parameters_se_bootstrap.clone(),
+            runner_up: runner_up.clone(),
+            ambiguous_with: ambiguous_with.clone(),
+            separating_run: separating_run.clone(),
+            ambiguity_f,
+            residual_over_noise,
+            second_effect: second_effect.clone(),
             criterion_value,
             criterion_threshold,
             ranking: ranking.clone(),
@@ -484,4 +819,66 @@ pub fn discover_runs(
         });
     }
     Ok(out)
+}
+
+/// The correlation, over the fit's samples, of the corrections two fitted effects make (six
+/// axes, weighted): near 1, this run cannot tell them apart. `e` only sets the weighting's
+/// shape (its length); the fits are (effect, columns, parameters, ..).
+fn correlation<T>(
+    e: &[[f64; 6]],
+    a: Option<&(Effect, Columns, Vec<f64>, T)>,
+    b: Option<&(Effect, Columns, Vec<f64>, T)>,
+) -> f64 {
+    let (Some(a), Some(b)) = (a, b) else {
+        return 0.0;
+    };
+    let corr = |cols: &Columns, theta: &[f64], i: usize, k: usize| -> f64 {
+        (0..theta.len()).map(|j| theta[j] * cols[j][i][k]).sum()
+    };
+    let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
+    for i in 0..e.len() {
+        for k in 0..6 {
+            let (x, y) = (corr(&a.1, &a.2, i, k), corr(&b.1, &b.2, i, k));
+            ab += x * y;
+            aa += x * x;
+            bb += y * y;
+        }
+    }
+    ab / (aa * bb).sqrt().max(1e-300)
+}
+
+/// The run that would tell two effects apart, from what each depends on.
+fn separating_run(a: Effect, b: Effect, r: f64) -> String {
+    use Effect::*;
+    let control = |e: Effect| match e {
+        AileronEffectiveness => Some("aileron"),
+        RudderEffectiveness => Some("rudder"),
+        ElevatorEffectiveness => Some("elevator"),
+        _ => None,
+    };
+    let why = match (control(a), control(b)) {
+        (Some(c), None) | (None, Some(c)) => format!(
+            "a run at another {c} setting: the {c} power's correction scales with the \
+             deflection, the other effect's does not"
+        ),
+        (Some(c), Some(d)) => format!(
+            "a run with the {c} and the {d} in other proportions (another setting of either)"
+        ),
+        (None, None) => match (a, b) {
+            (StaticAsymmetry, _) | (_, StaticAsymmetry) => "the other spin direction: an \
+                 asymmetry keeps its sign while the spin's moments reverse"
+                .to_owned(),
+            (Tether, _) | (_, Tether) => "another CG: a tether's moment about the CG changes \
+                 with it"
+                .to_owned(),
+            (Ixz, _) | (_, Ixz) => "another inertia loading or CG: Ixz changes the inertial \
+                 moments, not the aerodynamic ones"
+                .to_owned(),
+            _ => "a run with larger oscillations (another launch, or an oscillatory mode): the \
+                 forced-oscillation increments grow with the oscillation rates, the rotary ones \
+                 with the steady spin rate"
+                .to_owned(),
+        },
+    };
+    format!("{why} (their corrections correlate at r = {r:.2} over this run)")
 }
