@@ -892,3 +892,179 @@ fn one_spin_cannot_tell_a_yaw_asymmetry_from_rudder_power_and_says_so() {
         other => panic!("verdict {other}"),
     }
 }
+
+/// The disturbances the workflow does not model (issue 12): each a change to how a drawn run
+/// is made or measured.
+const DISTURBANCES: [&str; 5] = [
+    "turbulence",
+    "pitot_lag",
+    "dropouts",
+    "dir_truth",
+    "two_effects",
+];
+
+/// What discovery makes of a drawn run of `kind` under `disturbance` (seeded): (the effect
+/// found, the verdict, the second effect, the truth's parameter estimate if it was found).
+fn discover_disturbed(
+    kind: &str,
+    seed: u64,
+    disturbance: &str,
+) -> (String, String, Option<String>) {
+    let db = common::gtm().unwrap();
+    let (mut s, _, _) = drawn(kind, seed);
+    let mut noise = SynthOptions {
+        seed,
+        ..measure_noise()
+    };
+    let mut time = measure::TimeOptions::default();
+    match disturbance {
+        // 0.5-1 ft/s with a correlation time of 0.1-1 s.
+        "turbulence" => {
+            noise.turbulence_fps = 0.5 + 0.5 * ((seed % 5) as f64 / 4.0);
+            noise.turbulence_tau_s = 0.1 + 0.9 * ((seed % 3) as f64 / 2.0);
+        }
+        "pitot_lag" => noise.pitot_lag_s = 0.5,
+        "dropouts" => {
+            noise.dropouts_per_s = 0.5;
+            noise.dropout_samples = 4;
+            time.fill_gaps = 4;
+        }
+        "dir_truth" => s.aero.method = Method::Dir,
+        // A tether as well as the effect drawn.
+        "two_effects" if kind != "tether" => {
+            s.effects.tether = Some(Tether {
+                rearward_lb: 0.3,
+                down_lb: 0.0,
+                arm_ft: Tether::DEFAULT_ARM_FT,
+            })
+        }
+        _ => {}
+    }
+    let Ok((info, m, _)) = measure::synthesize(db, &s, &noise) else {
+        return ("diverged".into(), "-".into(), None);
+    };
+    let dir = tempfile::tempdir().unwrap();
+    measure::write_run(dir.path(), &info, &m).unwrap();
+    let run = Run::load_with(dir.path(), time).unwrap();
+    let opts = ReduceOptions::default();
+    let rows = measure::reduce(&run, &opts).unwrap();
+    // The baseline as `spinx discover` takes it: chosen with the discovery.
+    let (method, _, mut found) = match spinx::identify::discover::discover_with_baseline(
+        db,
+        &[(&run, &rows[..])],
+        &opts,
+        &Criterion::default(),
+    ) {
+        Ok(x) => x,
+        // A refusal (every baseline's fit broke the inertia tensor) names nothing.
+        Err(e) => return ("refused".into(), format!("- ({e})"), None),
+    };
+    let d = found.remove(0);
+    (
+        d.effect.name().to_owned(),
+        d.verdict.name().to_owned(),
+        d.second_effect.as_ref().map(|x| {
+            if std::env::var("SPINX_VERBOSE").is_ok() {
+                format!(
+                    "{} (share {:.3}, F {:.1}/{:.1}, method {})",
+                    x.effect.name(),
+                    x.share,
+                    x.f,
+                    x.threshold,
+                    method.name()
+                )
+            } else {
+                x.effect.name().to_owned()
+            }
+        }),
+    )
+}
+
+/// Never a wrong effect with confidence: a `named` verdict names the truth (or, with two
+/// effects hidden, one of them; a second named effect must be the other).
+fn acceptable(
+    kind: &str,
+    disturbance: &str,
+    found: &str,
+    verdict: &str,
+    second: &Option<String>,
+) -> bool {
+    let truths: Vec<&str> = match disturbance {
+        "two_effects" if kind == "none" => vec!["tether"],
+        "two_effects" => vec![kind, "tether"],
+        _ => vec![kind],
+    };
+    match verdict {
+        "named" => {
+            truths.contains(&found) && second.as_deref().is_none_or(|s2| truths.contains(&s2))
+        }
+        "none" | "unexplained" | "ambiguous" => true,
+        v if v.starts_with('-') => true,
+        _ => false,
+    }
+}
+
+#[test]
+fn disturbances_the_catalog_lacks_never_get_a_wrong_effect_named() {
+    if common::gtm().is_none() {
+        return;
+    }
+    for disturbance in DISTURBANCES {
+        for (k, kind) in ["none", "rudder_effectiveness", "aileron_effectiveness"]
+            .into_iter()
+            .enumerate()
+        {
+            let seed = 3000 + k as u64;
+            let (found, verdict, second) = discover_disturbed(kind, seed, disturbance);
+            eprintln!("{disturbance}: hidden {kind}: found {found} ({verdict}), second {second:?}");
+            assert!(
+                acceptable(kind, disturbance, &found, &verdict, &second),
+                "{disturbance}: hidden {kind}, named {found} (second {second:?})"
+            );
+        }
+    }
+}
+
+/// The disturbance campaign behind the closing note (by hand: `cargo test --release --test
+/// discover disturbance_campaign -- --ignored --nocapture`; SPINX_SEEDS seeds per effect, 10
+/// by default).
+#[test]
+#[ignore]
+fn disturbance_campaign() {
+    if common::gtm().is_none() {
+        return;
+    }
+    let seeds: u64 = std::env::var("SPINX_SEEDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(10);
+    println!(
+        "{:<12} {:<24} {:>8} {:>8}  outcomes",
+        "disturbance", "hidden", "right", "wrong"
+    );
+    for disturbance in DISTURBANCES {
+        for kind in kinds() {
+            if std::env::var("SPINX_ONLY").is_ok_and(|o| o != kind) {
+                continue;
+            }
+            let (mut right, mut wrong) = (0, 0);
+            let mut tally: std::collections::BTreeMap<String, usize> = Default::default();
+            for seed in 0..seeds {
+                let (found, verdict, second) = discover_disturbed(kind, 5000 + seed, disturbance);
+                if !acceptable(kind, disturbance, &found, &verdict, &second) {
+                    wrong += 1;
+                } else if verdict == "named" || (kind == "none" && verdict == "none") {
+                    right += 1;
+                }
+                let key = match second {
+                    Some(s2) => format!("{found}+{s2} ({verdict})"),
+                    None => format!("{found} ({verdict})"),
+                };
+                *tally.entry(key).or_default() += 1;
+            }
+            println!(
+                "{disturbance:<12} {kind:<24} {right:>4}/{seeds:<3} {wrong:>4}/{seeds:<3}  {tally:?}"
+            );
+        }
+    }
+}

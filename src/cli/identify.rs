@@ -232,9 +232,10 @@ pub fn discover_run(a: DiscoverArgs) -> Result<()> {
     }
     if let Some((best, mean_rms)) = found.baseline {
         println!(
-            "baseline: {} (best of {} by coefficient matching, mean RMS {mean_rms:.4})",
+            "baseline: {} (of the {} methods coefficient matching ranks first, the one that \
+             matches best with the effect it finds: mean RMS {mean_rms:.4} with its overlay)",
             best.label(),
-            Method::THESIS.len(),
+            spinx::identify::discover::BASELINES_TRIED,
         );
     }
     let several = found.runs.len() > 1;

@@ -79,6 +79,18 @@ pub fn best_method(
     runs: &[(&Run, &[Reduced])],
     methods: &[Method],
 ) -> Result<(Method, f64)> {
+    rank_methods(db, runs, methods)?
+        .into_iter()
+        .next()
+        .ok_or_else(|| crate::error::Error::Invalid("no methods to choose from".into()))
+}
+
+/// `methods` ranked by their mean `match` RMS over the runs, best first.
+pub fn rank_methods(
+    db: &Database,
+    runs: &[(&Run, &[Reduced])],
+    methods: &[Method],
+) -> Result<Vec<(Method, f64)>> {
     let mut score = vec![0.0; methods.len()];
     for (run, rows) in runs {
         for m in match_methods(db, run, rows, methods)? {
@@ -87,10 +99,9 @@ pub fn best_method(
             }
         }
     }
-    (0..methods.len())
-        .min_by(|&i, &j| score[i].total_cmp(&score[j]))
-        .map(|i| (methods[i], score[i]))
-        .ok_or_else(|| crate::error::Error::Invalid("no methods to choose from".into()))
+    let mut ranked: Vec<(Method, f64)> = methods.iter().copied().zip(score).collect();
+    ranked.sort_by(|a, b| a.1.total_cmp(&b.1));
+    Ok(ranked)
 }
 
 /// Per-axis RMS (AXES order) of the measured run against the model with `effects`, as

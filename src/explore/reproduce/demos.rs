@@ -44,13 +44,14 @@ pub(super) fn discovery_demo(
         let run = Run::load(&work)?;
         let opts = ReduceOptions::default();
         let rows = reduce(&run, &opts)?;
-        let (method, _) = crate::identify::matching::best_method(
+        let crit = crate::identify::discover::Criterion::default();
+        let (method, _, mut found) = crate::identify::discover::discover_with_baseline(
             db,
             &[(&run, &rows[..])],
-            &crate::model::blending::Method::THESIS,
+            &opts,
+            &crit,
         )?;
-        let crit = crate::identify::discover::Criterion::default();
-        let d = crate::identify::discover::discover(db, &run, &rows, method, &opts, &crit)?;
+        let d = found.remove(0);
         let mut written =
             crate::identify::discover::write_report(dir, db, &run, &rows, &d, &opts, &crit)?.files;
         let p = dir.join("run.toml");

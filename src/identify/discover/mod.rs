@@ -33,7 +33,10 @@ pub mod select;
 pub use catalog::{Effect, Found};
 pub use regress::effective_count;
 pub use report::{
-    DiscoverOutcome, DiscoverRequest, Report, RunReport, discover_dirs, format_parameters,
-    measured_spin, report_dirs, resimulate, write_report,
+    BASELINES_TRIED, DiscoverOutcome, DiscoverRequest, Report, RunReport, discover_dirs,
+    discover_with_baseline, format_parameters, measured_spin, report_dirs, resimulate,
+    write_report,
 };
-pub use select::{Candidate, Criterion, Discovery, discover, discover_runs};
+pub use select::{
+    Candidate, Criterion, Discovery, RunnerUp, SecondEffect, Verdict, discover, discover_runs,
+};

@@ -628,7 +628,7 @@ pub struct DiscoverRequest {
     pub reduce: ReduceOptions,
     /// The database (`--db`, else the search of `database::locate`).
     pub db: Option<std::path::PathBuf>,
-    /// The baseline (default: the method `match` ranks best over all the runs).
+    /// The baseline (default: chosen with the discovery, [`discover_with_baseline`]).
     pub method: Option<Method>,
     /// Where the reports go (see [`report_dirs`]).
     pub out: Option<std::path::PathBuf>,
@@ -651,11 +651,68 @@ pub struct RunReport {
 /// What `spinx discover` found and wrote.
 #[derive(Debug, Clone)]
 pub struct DiscoverOutcome {
-    /// The baseline chosen by matching and its mean RMS over the runs (None when the request
-    /// named the method), of `Method::THESIS`.
+    /// The baseline chosen with the discovery ([`discover_with_baseline`]) and its mean `match`
+    /// RMS with its overlay (None when the request named the method).
     pub baseline: Option<(Method, f64)>,
     /// One per run, in order: the same effect, parameters and ranking.
     pub runs: Vec<RunReport>,
+}
+
+/// How many of the methods `match` ranks first are tried as the baseline with their
+/// discoveries: 3.
+pub const BASELINES_TRIED: usize = 3;
+
+/// The baseline chosen with the discovery, not before it: each of the methods `match` ranks
+/// first (up to [`BASELINES_TRIED`] of `Method::THESIS`) is the baseline of a discovery, and
+/// the one whose `match` RMS with its own overlay is lowest is taken (an effect can make
+/// another method match best alone, and then the method's difference passes for a second
+/// effect). Returns the method, its `match` RMS (mean over the runs and axes) with the overlay,
+/// and its discoveries.
+pub fn discover_with_baseline(
+    db: &Database,
+    runs: &[(&Run, &[Reduced])],
+    reduce: &ReduceOptions,
+    crit: &Criterion,
+) -> Result<(Method, f64, Vec<Discovery>)> {
+    let ranked = crate::identify::matching::rank_methods(db, runs, &Method::THESIS)?;
+    let mut best: Option<(Method, f64, Vec<Discovery>)> = None;
+    let mut first_error = None;
+    for &(method, _) in ranked.iter().take(BASELINES_TRIED) {
+        // A baseline whose discovery fails (a fitted Ixz no rigid body has, say) is not the
+        // one; only when all fail is that the answer.
+        let found = match super::select::discover_runs(db, runs, method, reduce, crit) {
+            Ok(f) => f,
+            Err(e) => {
+                first_error.get_or_insert(e);
+                continue;
+            }
+        };
+        let options = AeroOptions {
+            method,
+            ..AeroOptions::default()
+        };
+        let mut score = 0.0;
+        for ((run, rows), d) in runs.iter().zip(&found) {
+            let rms = crate::identify::matching::rms_with_effects(
+                db,
+                run,
+                rows,
+                options,
+                &d.overlay,
+                reduce,
+                crit.skip_s,
+            )?;
+            score += rms.iter().sum::<f64>() / 6.0 / runs.len() as f64;
+        }
+        if best.as_ref().is_none_or(|b| score < b.1) {
+            best = Some((method, score, found));
+        }
+    }
+    match (best, first_error) {
+        (Some(b), _) => Ok(b),
+        (None, Some(e)) => Err(e),
+        (None, None) => Err(Error::Invalid("no methods to choose from".into())),
+    }
 }
 
 /// Loads and reduces every run, chooses the baseline, discovers the effect on all the runs
@@ -669,20 +726,17 @@ pub fn discover_dirs(req: &DiscoverRequest) -> Result<DiscoverOutcome> {
         .collect::<Result<Vec<_>>>()?;
     let db = crate::model::database::load(req.db.as_deref())?;
     let pairs: Vec<(&Run, &[Reduced])> = runs.iter().map(|(r, rows)| (r, &rows[..])).collect();
-    let baseline = match req.method {
-        Some(_) => None,
-        None => Some(crate::identify::matching::best_method(
-            &db,
-            &pairs,
-            &Method::THESIS,
-        )?),
-    };
-    let method = req
-        .method
-        .or(baseline.map(|b| b.0))
-        .expect("one or the other");
     let crit = &req.criterion;
-    let found = super::select::discover_runs(&db, &pairs, method, &req.reduce, crit)?;
+    let (baseline, found) = match req.method {
+        Some(m) => (
+            None,
+            super::select::discover_runs(&db, &pairs, m, &req.reduce, crit)?,
+        ),
+        None => {
+            let (m, score, found) = discover_with_baseline(&db, &pairs, &req.reduce, crit)?;
+            (Some((m, score)), found)
+        }
+    };
     let mut out = Vec::with_capacity(runs.len());
     for ((((run, rows), d), dir), o) in runs.iter().zip(found).zip(&req.run_dirs).zip(outs) {
         let report = write_report(&o, &db, run, rows, &d, &req.reduce, crit)?;

@@ -515,12 +515,12 @@ pub fn discover_runs(
     // Among the effects that pass the F test and the floor, the lowest predicted squared
     // error: it weighs explained residual against parameters, so a many-parameter effect that
     // explains much beats a one-parameter effect that explains little.
-    let best = ranking.iter().find(|c| c.accepted(crit));
+    let mut best = ranking.iter().find(|c| c.accepted(crit));
     let strongest = ranking
         .iter()
         .filter(|c| c.rejected.is_none())
         .max_by(|a, b| (a.score / a.threshold).total_cmp(&(b.score / b.threshold)));
-    let (effect, mut parameters, criterion_value, criterion_threshold) = match best {
+    let (mut effect, mut parameters, mut criterion_value, mut criterion_threshold) = match best {
         None => (
             Found::None,
             Vec::new(),
@@ -540,7 +540,7 @@ pub fn discover_runs(
     let runner = ranking
         .iter()
         .find(|c| c.rejected.is_none() && Found::Effect(c.effect) != effect);
-    let runner_up = runner.map(|c| RunnerUp {
+    let mut runner_up = runner.map(|c| RunnerUp {
         effect: c.effect,
         f: c.score,
         pse: c.pse,
@@ -623,13 +623,97 @@ pub fn discover_runs(
                 pick = Some((rss_u, c, (b.effect, union, tu, dd), [f, fc, share]));
             }
         }
-        if let Some((_, c, fit_u, [f, fc, share])) = pick {
-            let p1 = bc.len();
-            parameters = b
+        // Two effects, then: the best pair of all (the lowest joint PSE), which need not hold
+        // the best single effect (one effect alone can absorb parts of two), its second
+        // member tested as above.
+        let pick = pick.map(|(rss_pick, c, fit_pick, stats)| {
+            // Every candidate: one rejected alone (a tether whose CX and Cm disagree because
+            // another effect is in them) may be clean beside the other member.
+            let cands: Vec<&Candidate> = ranking.iter().collect();
+            let after = |cols: &Columns, theta: &[f64]| -> Vec<[f64; 6]> {
+                (0..n)
+                    .map(|i| {
+                        all_axes.map(|k| {
+                            res[i][k]
+                                - (0..theta.len())
+                                    .map(|j| theta[j] * cols[j][i][k])
+                                    .sum::<f64>()
+                        })
+                    })
+                    .collect()
+            };
+            let sigma2 = rss0 / nobs;
+            let pse_of =
+                |rss: f64, p: usize, neff: f64| rss / nobs + 2.0 * sigma2 * p as f64 / neff;
+            let neff = b.effective_observations;
+            let mut top = (
+                pse_of(rss_pick, fit_pick.1.len(), neff),
+                b,
+                c,
+                fit_pick,
+                stats,
+            );
+            for (i, x) in cands.iter().enumerate() {
+                for y in &cands[i + 1..] {
+                    let (_, xc, _, xd) =
+                        fits.iter().find(|(e, ..)| *e == x.effect).expect("fitted");
+                    let (_, yc, _, yd) =
+                        fits.iter().find(|(e, ..)| *e == y.effect).expect("fitted");
+                    let union: Columns = xc.iter().chain(yc.iter()).cloned().collect();
+                    let (tu, rss_u) = fit(&union, &res, &w, &all_axes);
+                    let pse = pse_of(rss_u, union.len(), neff);
+                    if pse >= top.0 {
+                        continue;
+                    }
+                    // The second member (the one ranked lower alone) must add significantly.
+                    let (_, rss_x) = fit(xc, &res, &w, &all_axes);
+                    let e_u = weighted_after(&res, &union, &tu, &w);
+                    let (f, fc, _) = partial_f(
+                        rss_x,
+                        rss_u,
+                        yc.len(),
+                        kn + xc.len(),
+                        &e_u,
+                        &offsets,
+                        crit.significance,
+                    );
+                    let share = (rss_x - rss_u) / rss0.max(1e-300);
+                    // Each member clean on what the other leaves (its part of the joint fit
+                    // taken off).
+                    let px = xc.len();
+                    let clean = x
+                        .effect
+                        .rejection(xc, &after(yc, &tu[px..]), &w, crit.tether_consistency)
+                        .is_none()
+                        && y.effect
+                            .rejection(yc, &after(xc, &tu[..px]), &w, crit.tether_consistency)
+                            .is_none();
+                    if f > fc
+                        && share > crit.min_reduction
+                        && x.score > x.threshold
+                        && x.reduction > crit.min_reduction
+                        && clean
+                    {
+                        let dd = xd.iter().chain(yd.iter()).cloned().collect();
+                        top = (pse, *x, *y, (x.effect, union, tu, dd), [f, fc, share]);
+                    }
+                }
+            }
+            (top.1, top.2, top.3, top.4)
+        });
+        if let Some((first, c, fit_u, [f, fc, share])) = pick {
+            let p1 = first.parameters.len();
+            if first.effect != b.effect {
+                effect = Found::Effect(first.effect);
+                best = Some(first);
+                criterion_value = first.score;
+                criterion_threshold = first.threshold;
+            }
+            parameters = first
                 .parameters
                 .iter()
                 .zip(&fit_u.2[..p1])
-                .map(|((name, _), t)| (name.clone(), b.effect.reported(*t)))
+                .map(|((name, _), t)| (name.clone(), first.effect.reported(*t)))
                 .collect();
             second_effect = Some(SecondEffect {
                 effect: c.effect,
@@ -646,6 +730,20 @@ pub fn discover_runs(
             });
             joint = Some(fit_u);
         }
+    }
+    if let Some(s2) = &second_effect {
+        // With two named, the runner-up is the next after both.
+        runner_up = ranking
+            .iter()
+            .find(|c| {
+                c.rejected.is_none() && Found::Effect(c.effect) != effect && c.effect != s2.effect
+            })
+            .map(|c| RunnerUp {
+                effect: c.effect,
+                f: c.score,
+                pse: c.pse,
+                share: c.reduction,
+            });
     }
     let fitted = joint.as_ref();
     let weighted_left = match fitted {

@@ -23,6 +23,18 @@ pub struct SynthOptions {
     /// The most the tunnel speed changes per second, ft/s^2 (an assumption: 5, a sixth of g;
     /// the operator does not jerk the model about).
     pub tunnel_max_accel_fps2: f64,
+    /// Tunnel turbulence: a random air velocity (1 sigma per axis, ft/s; 0: none) that the
+    /// aerodynamics see, a first-order Gauss-Markov process with correlation time
+    /// `turbulence_tau_s`. Not in the discovery's catalog.
+    pub turbulence_fps: f64,
+    pub turbulence_tau_s: f64,
+    /// The pitot's own lag: its record follows the tunnel speed with this time constant, s
+    /// (0: none). Not in the discovery's catalog.
+    pub pitot_lag_s: f64,
+    /// Photogrammetry dropouts: on average this many a second (0: none), each
+    /// `dropout_samples` samples missing from the record.
+    pub dropouts_per_s: f64,
+    pub dropout_samples: usize,
     pub seed: u64,
 }
 
@@ -36,6 +48,11 @@ impl Default for SynthOptions {
             operator_period_s: 1.0,
             tunnel_lag_s: 1.0,
             tunnel_max_accel_fps2: 5.0,
+            turbulence_fps: 0.0,
+            turbulence_tau_s: 0.5,
+            pitot_lag_s: 0.0,
+            dropouts_per_s: 0.0,
+            dropout_samples: 3,
             seed: 1,
         }
     }
@@ -66,10 +83,19 @@ impl SynthOptions {
                 return Err(Error::Invalid(format!("{flag} {v}: must be positive")));
             }
         }
+        if !(self.turbulence_tau_s > 0.0 && self.turbulence_tau_s.is_finite()) {
+            return Err(Error::Invalid(format!(
+                "turbulence correlation time {}: must be positive",
+                self.turbulence_tau_s
+            )));
+        }
         for (flag, v) in [
             ("--position-noise-ft", self.position_noise_ft),
             ("--angle-noise-deg", self.angle_noise_deg),
             ("--pitot-noise-fps", self.pitot_noise_fps),
+            ("turbulence", self.turbulence_fps),
+            ("pitot lag", self.pitot_lag_s),
+            ("dropouts per second", self.dropouts_per_s),
         ] {
             if !(v >= 0.0 && v.is_finite()) {
                 return Err(Error::Invalid(format!("{flag} {v}: must be 0 or more")));
@@ -114,12 +140,20 @@ struct InTunnel<'a> {
     aero: crate::sim::dynamics::AeroLoads<'a>,
     mass: f64,
     rise_accel: f64,
+    /// The turbulence's air velocity, air-frame axes (z down), ft/s, held over a step.
+    gust: [f64; 3],
 }
 
 impl crate::sim::dynamics::Loads for InTunnel<'_> {
     fn loads(&self, s: &State) -> ([f64; 3], [f64; 3]) {
-        let (mut f, m) = self.aero.loads(s);
         let c = s.dcm();
+        // The aerodynamics see the velocity relative to the moving air: less the gust, in
+        // body axes.
+        let mut rel = *s;
+        for (v, row) in rel.vel.iter_mut().zip(&c) {
+            *v -= (0..3).map(|j| row[j] * self.gust[j]).sum::<f64>();
+        }
+        let (mut f, m) = self.aero.loads(&rel);
         for k in 0..3 {
             f[k] += self.mass * self.rise_accel * c[k][2];
         }
@@ -148,7 +182,15 @@ pub fn fly_in_tunnel(
         aero,
         mass: airframe.mass.mass_slug(),
         rise_accel: 0.0,
+        gust: [0.0; 3],
     };
+    // The turbulence: exact discretization of the Gauss-Markov process over a step.
+    let mut turb = Noise(opts.seed ^ 0x7u64.rotate_left(40));
+    let phi = (-spec.dt_s / opts.turbulence_tau_s).exp();
+    let drive = opts.turbulence_fps * (1.0 - phi * phi).sqrt();
+    if opts.turbulence_fps > 0.0 {
+        loads.gust = [0, 1, 2].map(|_| turb.gauss(opts.turbulence_fps));
+    }
     let (dt, b) = (spec.dt_s, spec.airframe.geometry.b_ft);
     let op_steps = ((opts.operator_period_s / dt).round() as usize).max(1);
     let mut s = spec.initial.state();
@@ -174,6 +216,11 @@ pub fn fly_in_tunnel(
         let amax = opts.tunnel_max_accel_fps2;
         loads.rise_accel = ((setting - vt) / opts.tunnel_lag_s.max(dt)).clamp(-amax, amax);
         s = crate::sim::dynamics::rk4_step(&body, &loads, &s, dt);
+        if opts.turbulence_fps > 0.0 {
+            for g in loads.gust.iter_mut() {
+                *g = phi * *g + turb.gauss(drive);
+            }
+        }
         let t = i as f64 * dt;
         if let Some(why) = crate::sim::run::divergence(&s, &spec.thresholds) {
             return Err(Error::Invalid(format!(
@@ -195,13 +242,42 @@ pub fn fly_in_tunnel(
 /// tunnel speed with noise, updated every `pitot_period_s` and held.
 pub fn measure(flight: &TunnelFlight, opts: &SynthOptions) -> Measured {
     let mut noise = Noise(opts.seed ^ 0x5eed);
+    let mut gaps = Noise(opts.seed ^ 0xd0d0);
     let mut m = Measured::default();
     let mut pitot = 0.0;
     let mut next_pitot = 0.0;
+    // The pitot's reading of the tunnel speed, lagged (first order) when it lags.
+    let mut sensed = flight.tunnel_fps.first().copied().unwrap_or(0.0);
+    let mut skip = 0usize;
     for (i, h) in flight.history.iter().enumerate() {
+        if i > 0 && opts.pitot_lag_s > 0.0 {
+            let dt = h.t_s - flight.history[i - 1].t_s;
+            sensed += (flight.tunnel_fps[i] - sensed) * (1.0 - (-dt / opts.pitot_lag_s).exp());
+        } else {
+            sensed = flight.tunnel_fps[i];
+        }
         if h.t_s >= next_pitot - 1e-9 {
-            pitot = flight.tunnel_fps[i] + noise.gauss(opts.pitot_noise_fps);
+            pitot = sensed + noise.gauss(opts.pitot_noise_fps);
             next_pitot += opts.pitot_period_s;
+        }
+        // A dropout: the cameras lose the model for a few samples (never the first or last).
+        if skip == 0 && i > 0 && i + opts.dropout_samples + 1 < flight.history.len() {
+            let dt = h.t_s - flight.history[i - 1].t_s;
+            if gaps.unit() < opts.dropouts_per_s * dt {
+                skip = opts.dropout_samples;
+            }
+        }
+        if skip > 0 {
+            skip -= 1;
+            // The noise stream keeps its place, so a record with dropouts differs from one
+            // without only where samples are missing.
+            for sd in [opts.position_noise_ft; 3]
+                .into_iter()
+                .chain([opts.angle_noise_deg; 3])
+            {
+                noise.gauss(sd);
+            }
+            continue;
         }
         m.t.push(h.t_s);
         m.x.push(h.x_ft + noise.gauss(opts.position_noise_ft));
