@@ -64,7 +64,7 @@ pub(super) fn discovery_demo(
     let (method, d, written) = result?;
     Ok((
         format!(
-            "baseline {} (best by matching); missing effect: {}{}",
+            "baseline {} (chosen with the discovery); missing effect: {}{}",
             method.label(),
             d.effect,
             if d.parameters.is_empty() {
