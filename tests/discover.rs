@@ -424,8 +424,11 @@ struct Outcome {
     verdict: String,
     /// A second effect named after the first, if any.
     second: Option<String>,
-    /// The runner-up and the encompassing test's [F, critical F].
+    /// The runner-up, its correlation with the named effect, and the encompassing test's [F,
+    /// critical F].
     runner_up: Option<String>,
+    correlation: Option<f64>,
+    ambiguous_with: Vec<String>,
     ambiguity_f: Option<[f64; 2]>,
     /// Residual over the noise floor after the fit.
     q: f64,
@@ -516,6 +519,8 @@ fn discover_drawn(kind: &str, seed: u64) -> Outcome {
     Outcome {
         second: d.second_effect.as_ref().map(|s| s.effect.name().to_owned()),
         runner_up: d.runner_up.as_ref().map(|r| r.effect.name().to_owned()),
+        correlation: d.runner_up_correlation,
+        ambiguous_with: d.ambiguous_with.clone(),
         ambiguity_f: d.ambiguity_f,
         verdict: d.verdict.name().to_owned(),
         q: d.residual_over_noise,
@@ -570,8 +575,18 @@ fn discovery_names_each_effect_on_runs_drawn_from_seeds() {
                 o.found
             );
             assert_eq!(o.second, None, "seed {seed}: one effect hidden, two named");
-            let want = if kind == "none" { "none" } else { "named" };
-            assert_eq!(o.verdict, want, "seed {seed}: {kind}");
+            // Named; or ambiguous with the truth among the two (a loss of rudder power and a
+            // yaw asymmetry correlate at 0.8-0.98 in one steady spin).
+            match (kind, o.verdict.as_str()) {
+                ("none", v) => assert_eq!(v, "none", "seed {seed}"),
+                (_, "named") => {}
+                (_, "ambiguous") => assert!(
+                    o.ambiguous_with.iter().any(|e| e == kind),
+                    "seed {seed}: {kind} ambiguous between {:?}",
+                    o.ambiguous_with
+                ),
+                (_, v) => panic!("seed {seed}: {kind}: verdict {v}"),
+            }
             if kind == "none" {
                 continue;
             }
@@ -642,11 +657,19 @@ fn recovery_rate_over_many_seeds() {
         for seed in 0..seeds {
             let o = discover_drawn(kind, seed);
             *found.entry(o.found.clone()).or_default() += 1;
+            if std::env::var("SPINX_VERBOSE").is_ok()
+                && let Some(c) = o.correlation
+            {
+                println!(
+                    "  corr {kind} seed {seed}: {c:.3} (found {}, runner-up {:?})",
+                    o.found, o.runner_up
+                );
+            }
             if o.found != kind {
                 println!(
-                    "  seed {seed}: hidden {kind}, found {} ({}), runner-up {:?}, encompassing \
-                     F {:?}",
-                    o.found, o.verdict, o.runner_up, o.ambiguity_f
+                    "  seed {seed}: hidden {kind}, found {} ({}), runner-up {:?} (correlation \
+                     {:?}), encompassing F {:?}",
+                    o.found, o.verdict, o.runner_up, o.correlation, o.ambiguity_f
                 );
             }
             *verdicts

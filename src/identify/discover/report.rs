@@ -166,6 +166,8 @@ struct ReportJson<'a> {
     separating_run: &'a Option<String>,
     /// The encompassing test of the named effect against the runner-up: [F, critical F].
     ambiguity_f: Option<[f64; 2]>,
+    /// The correlation of their corrections over the run.
+    runner_up_correlation: Option<f64>,
     residual_over_noise: f64,
     /// A second effect named after the first, when the data hold two.
     second_effect: &'a Option<SecondEffect>,
@@ -275,6 +277,7 @@ pub fn write_report(
         ambiguous_with: &d.ambiguous_with,
         separating_run: &d.separating_run,
         ambiguity_f: d.ambiguity_f,
+        runner_up_correlation: d.runner_up_correlation,
         residual_over_noise: d.residual_over_noise,
         second_effect: &d.second_effect,
         criterion: CriterionJson {
@@ -525,8 +528,11 @@ pub fn write_report(
             100.0 * r.share,
             d.ambiguity_f.map_or(String::new(), |[f, fc]| format!(
                 " The named effect's columns added to the runner-up's: F {f:.1} against {fc:.1} \
-                 at {} (the encompassing test).",
-                crit.ambiguity_significance
+                 at {} (the encompassing test); their corrections correlate at {:.2} over this \
+                 run (ambiguous from {}).",
+                crit.ambiguity_significance,
+                d.runner_up_correlation.unwrap_or(f64::NAN),
+                crit.ambiguity_correlation
             ))
         );
     }

@@ -53,6 +53,11 @@ pub struct Criterion {
     /// (the partial F of its columns added to the runner-up's: the encompassing test of
     /// non-nested models); not significant: `ambiguous`. 0.01.
     pub ambiguity_significance: f64,
+    /// ... or when the two corrections correlate at least this much over the run (either
+    /// sign). 0.75 (on the seeded campaign a loss of rudder power and a yaw asymmetry
+    /// correlate at 0.78-0.98 in one steady spin, one elevator draw's runner-up at 0.76, every
+    /// other pair below 0.55).
+    pub ambiguity_correlation: f64,
     /// After the fit, residuals whose mean square exceeds this many times the noise floor
     /// (`regress::residual_over_noise`) are `unexplained`. 3 (residuals of noise alone give
     /// 0.6-0.8 on the seeded campaign, so above 3 a smooth discrepancy the fit left is at
@@ -74,6 +79,7 @@ impl Default for Criterion {
             estimate_tunnel_speed: true,
             tunnel_knot_spacing_s: 0.5,
             ambiguity_significance: 0.01,
+            ambiguity_correlation: 0.75,
             unexplained_ratio: 3.0,
             bootstrap_draws: 200,
         }
@@ -240,6 +246,9 @@ pub struct Discovery {
     /// The encompassing test: F of the named effect's columns added to the runner-up's, and
     /// its critical value at `Criterion::ambiguity_significance`.
     pub ambiguity_f: Option<[f64; 2]>,
+    /// The correlation of the named effect's correction with the runner-up's over the run
+    /// (when the runner-up is acceptable on its own).
+    pub runner_up_correlation: Option<f64>,
     /// Mean square of the weighted residual after the fit over the noise floor's.
     pub residual_over_noise: f64,
     /// A second effect named after the first (stepwise), when the data hold two.
@@ -575,7 +584,19 @@ pub fn discover_runs(
         );
         ambiguity_f = Some([f, fc]);
     }
-    let ambiguous = ambiguity_f.is_some_and(|[f, fc]| f <= fc);
+    // How alike the named effect's correction and the runner-up's are over this run: near 1,
+    // the run cannot tell them apart however significant the encompassing test says the
+    // difference is (a residual the two share a part of is split between them by the noise).
+    let runner_up_correlation = match (best, runner) {
+        (Some(b), Some(r)) if r.accepted(crit) => Some(correlation(
+            &res,
+            fits.iter().find(|(e, ..)| *e == b.effect),
+            fits.iter().find(|(e, ..)| *e == r.effect),
+        )),
+        _ => None,
+    };
+    let ambiguous = ambiguity_f.is_some_and(|[f, fc]| f <= fc)
+        || runner_up_correlation.is_some_and(|c| c.abs() >= crit.ambiguity_correlation);
     // Stepwise, a second effect after the first: the one whose columns, added to the
     // first's, pass the same F test and remove more than the same share of the baseline's
     // residual (and are not rejected on what the first leaves). The joint fit then stands for
@@ -901,6 +922,7 @@ pub fn discover_runs(
             ambiguous_with: ambiguous_with.clone(),
             separating_run: separating_run.clone(),
             ambiguity_f,
+            runner_up_correlation,
             residual_over_noise,
             second_effect: second_effect.clone(),
             criterion_value,
