@@ -31,7 +31,8 @@ pub struct SweepArgs {
     /// Output directory (default out/NAME).
     #[arg(long)]
     out: Option<PathBuf>,
-    /// Run only the deterministic slice K of N (batches b with b mod N = K - 1).
+    /// Run only the deterministic slice K of N (batches b with b mod N = K - 1; a refined sweep:
+    /// the K-th of N stretches of its coarse cells).
     #[arg(long, value_name = "K/N")]
     shard: Option<spinx::explore::results::Shard>,
     /// Continue an interrupted sweep in --out, skipping finished batches.
