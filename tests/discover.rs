@@ -844,7 +844,7 @@ fn two_effects_at_once_are_both_named_stepwise() {
 }
 
 #[test]
-fn a_wrong_cg_in_run_toml_is_not_named_as_a_catalog_effect_with_confidence() {
+fn a_wrong_cg_in_run_toml_is_left_unexplained() {
     // The CG the record states is 10% MAC off the true one: moments off by force times arm, a
     // discrepancy the catalog does not hold.
     let Some(db) = common::gtm() else { return };
@@ -872,6 +872,8 @@ fn a_wrong_cg_in_run_toml_is_not_named_as_a_catalog_effect_with_confidence() {
         d.runner_up.as_ref().map(|r| (r.effect, r.share)),
         d.residual_over_noise
     );
+    // The moments are off by the force times 10% MAC: a discrepancy left unexplained.
+    assert_eq!(d.verdict.name(), "unexplained");
 }
 
 #[test]
@@ -933,8 +935,19 @@ fn discover_disturbed(
     seed: u64,
     disturbance: &str,
 ) -> (String, String, Option<String>) {
+    let (found, verdict, second, _) = discover_disturbed_with_error(kind, seed, disturbance);
+    (found, verdict, second)
+}
+
+/// As [`discover_disturbed`], with the relative error of the hidden effect's parameter when
+/// it was found (named first or second).
+fn discover_disturbed_with_error(
+    kind: &str,
+    seed: u64,
+    disturbance: &str,
+) -> (String, String, Option<String>, Option<f64>) {
     let db = common::gtm().unwrap();
-    let (mut s, _, _) = drawn(kind, seed);
+    let (mut s, param, truth) = drawn(kind, seed);
     let mut noise = SynthOptions {
         seed,
         ..measure_noise()
@@ -964,7 +977,7 @@ fn discover_disturbed(
         _ => {}
     }
     let Ok((info, m, _)) = measure::synthesize(db, &s, &noise) else {
-        return ("diverged".into(), "-".into(), None);
+        return ("diverged".into(), "-".into(), None, None);
     };
     let dir = tempfile::tempdir().unwrap();
     measure::write_run(dir.path(), &info, &m).unwrap();
@@ -980,9 +993,21 @@ fn discover_disturbed(
     ) {
         Ok(x) => x,
         // A refusal (every baseline's fit broke the inertia tensor) names nothing.
-        Err(e) => return ("refused".into(), format!("- ({e})"), None),
+        Err(e) => return ("refused".into(), format!("- ({e})"), None, None),
     };
     let d = found.remove(0);
+    let estimate = d
+        .parameters
+        .iter()
+        .filter(|_| d.effect.name() == kind)
+        .chain(
+            d.second_effect
+                .iter()
+                .filter(|x| x.effect.name() == kind)
+                .flat_map(|x| x.parameters.iter()),
+        )
+        .find(|(n, _)| n == param)
+        .map(|(_, v)| ((v - truth) / truth).abs());
     (
         d.effect.name().to_owned(),
         d.verdict.name().to_owned(),
@@ -1000,6 +1025,7 @@ fn discover_disturbed(
                 x.effect.name().to_owned()
             }
         }),
+        estimate,
     )
 }
 
@@ -1062,8 +1088,8 @@ fn disturbance_campaign() {
         .and_then(|s| s.parse().ok())
         .unwrap_or(10);
     println!(
-        "{:<12} {:<24} {:>8} {:>8}  outcomes",
-        "disturbance", "hidden", "right", "wrong"
+        "{:<12} {:<24} {:>8} {:>8} {:>8}  outcomes",
+        "disturbance", "hidden", "right", "wrong", "in tol."
     );
     for disturbance in DISTURBANCES {
         for kind in kinds() {
@@ -1071,9 +1097,15 @@ fn disturbance_campaign() {
                 continue;
             }
             let (mut right, mut wrong) = (0, 0);
+            let (mut fitted, mut in_tol) = (0, 0);
             let mut tally: std::collections::BTreeMap<String, usize> = Default::default();
             for seed in 0..seeds {
-                let (found, verdict, second) = discover_disturbed(kind, 5000 + seed, disturbance);
+                let (found, verdict, second, err) =
+                    discover_disturbed_with_error(kind, 5000 + seed, disturbance);
+                if let Some(e) = err {
+                    fitted += 1;
+                    in_tol += usize::from(e <= tolerance(kind));
+                }
                 if !acceptable(kind, disturbance, &found, &verdict, &second) {
                     wrong += 1;
                 } else if verdict == "named" || (kind == "none" && verdict == "none") {
@@ -1086,8 +1118,37 @@ fn disturbance_campaign() {
                 *tally.entry(key).or_default() += 1;
             }
             println!(
-                "{disturbance:<12} {kind:<24} {right:>4}/{seeds:<3} {wrong:>4}/{seeds:<3}  {tally:?}"
+                "{disturbance:<12} {kind:<24} {right:>4}/{seeds:<3} {wrong:>4}/{seeds:<3} {in_tol:>4}/{fitted:<3}  {tally:?}"
             );
         }
     }
+}
+
+#[test]
+fn strong_slow_gusts_leave_the_residual_unexplained() {
+    // Gusts of 3 ft/s with a correlation time of 2 s (the tunnel's air far rougher than the
+    // disturbance campaign's): a smooth discrepancy no catalog effect holds.
+    let Some(db) = common::gtm() else { return };
+    let (s, _, _) = drawn("none", 11);
+    let noise = SynthOptions {
+        seed: 11,
+        turbulence_fps: 3.0,
+        turbulence_tau_s: 2.0,
+        ..measure_noise()
+    };
+    let (info, m, _) = measure::synthesize(db, &s, &noise).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    measure::write_run(dir.path(), &info, &m).unwrap();
+    let run = Run::load(dir.path()).unwrap();
+    let opts = ReduceOptions::default();
+    let rows = measure::reduce(&run, &opts).unwrap();
+    let d = discover(db, &run, &rows, Method::Hykal, &opts, &Criterion::default()).unwrap();
+    eprintln!(
+        "gusts: found {} ({}), residual {:.2} x noise, runner-up {:?}",
+        d.effect,
+        d.verdict.name(),
+        d.residual_over_noise,
+        d.runner_up.as_ref().map(|r| (r.effect, r.share))
+    );
+    assert_eq!(d.verdict.name(), "unexplained");
 }

@@ -288,30 +288,6 @@ pub fn inverse_diagonal(cols: &[Vec<[f64; 6]>], w: &[f64; 6], axes: &[usize]) ->
         .collect()
 }
 
-/// How far the weighted residuals `e` (per run: `offsets`) stand above the noise floor: their
-/// mean square over the noise's, estimated from the differences of successive samples (half
-/// their mean square is the variance of the part that changes from sample to sample, which
-/// is what the reduction leaves of the measurement noise; a model error is smooth and hardly
-/// enters it). About 1 for residuals that are noise alone, far above for a smooth error the
-/// fit did not explain.
-pub fn residual_over_noise(e: &[[f64; 6]], offsets: &[usize]) -> f64 {
-    let (mut ss, mut dd, mut nd) = (0.0, 0.0, 0usize);
-    for w in offsets.windows(2) {
-        let run = &e[w[0]..w[1]];
-        ss += run
-            .iter()
-            .map(|x| x.iter().map(|v| v * v).sum::<f64>())
-            .sum::<f64>();
-        for p in run.windows(2) {
-            dd += (0..6).map(|k| (p[1][k] - p[0][k]).powi(2)).sum::<f64>();
-            nd += 1;
-        }
-    }
-    let n: usize = offsets.last().copied().unwrap_or(0) - offsets.first().copied().unwrap_or(0);
-    let noise = dd / (2.0 * nd.max(1) as f64);
-    (ss / n.max(1) as f64) / noise.max(1e-300)
-}
-
 /// A moving-block bootstrap of the fit of `res` on `cols`: `draws` refits to the fitted
 /// values plus residual blocks of `block` samples drawn (with a fixed seed) from the same
 /// run (`offsets`), so the residuals' serial correlation is kept. The standard deviation of
@@ -373,4 +349,33 @@ pub fn bootstrap_se(
     (0..p)
         .map(|j| ((sq[j] - sum[j] * sum[j] / b) / (b - 1.0)).max(0.0).sqrt())
         .collect()
+}
+
+/// How far the weighted residuals `e` (per run: `offsets`) stand above the noise floor: the
+/// variance of their moving average over `l` samples (the slow part, where a discrepancy the
+/// fit did not explain lives), over the variance of what is left (the fast part, the
+/// measurement noise through the reduction) divided by `l`, which is what white noise would
+/// leave in the slow part. White noise gives about 1; the reduction's noise, mostly fast,
+/// gives 0.1-0.3 on the seeded campaign; a smooth discrepancy, far more.
+pub fn residual_over_noise(e: &[[f64; 6]], offsets: &[usize], l: usize) -> f64 {
+    let (mut slow, mut fast, mut n) = (0.0, 0.0, 0usize);
+    for w in offsets.windows(2) {
+        let run = &e[w[0]..w[1]];
+        if run.len() < 2 * l + 1 {
+            continue;
+        }
+        let h = l / 2;
+        for i in h..run.len() - h {
+            for k in 0..6 {
+                let m = (i - h..i - h + l).map(|j| run[j][k]).sum::<f64>() / l as f64;
+                slow += m * m;
+                fast += (run[i][k] - m).powi(2);
+            }
+            n += 1;
+        }
+    }
+    if n == 0 {
+        return 0.0;
+    }
+    (slow / n as f64) / ((fast / n as f64) / l as f64).max(1e-300)
 }

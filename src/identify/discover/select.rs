@@ -58,10 +58,10 @@ pub struct Criterion {
     /// correlate at 0.78-0.98 in one steady spin, one elevator draw's runner-up at 0.76, every
     /// other pair below 0.55).
     pub ambiguity_correlation: f64,
-    /// After the fit, residuals whose mean square exceeds this many times the noise floor
-    /// (`regress::residual_over_noise`) are `unexplained`. 3 (residuals of noise alone give
-    /// 0.6-0.8 on the seeded campaign, so above 3 a smooth discrepancy the fit left is at
-    /// least about twice the noise).
+    /// After the fit, a slow residual above this many times what the noise leaves in it
+    /// (`regress::residual_over_noise`, over one second) is `unexplained`. 0.6 (noise alone
+    /// gives 0.1-0.3 on the seeded campaign; gusts of 3 ft/s over 2 s, which no catalog effect
+    /// holds, give 0.8).
     pub unexplained_ratio: f64,
     /// Refits of the residual bootstrap that checks the named effect's standard errors. 200.
     pub bootstrap_draws: usize,
@@ -80,7 +80,7 @@ impl Default for Criterion {
             tunnel_knot_spacing_s: 0.5,
             ambiguity_significance: 0.01,
             ambiguity_correlation: 0.75,
-            unexplained_ratio: 3.0,
+            unexplained_ratio: 0.6,
             bootstrap_draws: 200,
         }
     }
@@ -249,7 +249,8 @@ pub struct Discovery {
     /// The correlation of the named effect's correction with the runner-up's over the run
     /// (when the runner-up is acceptable on its own).
     pub runner_up_correlation: Option<f64>,
-    /// Mean square of the weighted residual after the fit over the noise floor's.
+    /// The slow part of the weighted residual after the fit over what the noise leaves in it
+    /// (`regress::residual_over_noise`).
     pub residual_over_noise: f64,
     /// A second effect named after the first (stepwise), when the data hold two.
     pub second_effect: Option<SecondEffect>,
@@ -771,7 +772,9 @@ pub fn discover_runs(
         Some((_, cols, theta, _)) => weighted_after(&res, cols, theta, &w),
         None => weighted_after(&res, &[], &[], &w),
     };
-    let residual_over_noise = residual_over_noise(&weighted_left, &offsets);
+    // The slow part over one second of samples.
+    let slow_samples = crit.sample_hz.round().max(2.0) as usize;
+    let residual_over_noise = residual_over_noise(&weighted_left, &offsets, slow_samples);
     let verdict = match effect {
         Found::Effect(_) if ambiguous => Verdict::Ambiguous,
         _ if residual_over_noise > crit.unexplained_ratio => Verdict::Unexplained,
