@@ -246,6 +246,43 @@ pub fn project_off(nuisance: &Columns, w: &[f64; 6], y: &[[f64; 6]]) -> (Vec<[f6
     (out, delta)
 }
 
+/// The correction fitted columns make: theta . cols at every sample.
+pub fn correction(cols: &[Vec<[f64; 6]>], theta: &[f64], n: usize) -> Vec<[f64; 6]> {
+    (0..n)
+        .map(|i| {
+            [0, 1, 2, 3, 4, 5].map(|k| (0..theta.len()).map(|j| theta[j] * cols[j][i][k]).sum())
+        })
+        .collect()
+}
+
+/// The residuals less the correction of fitted columns (unweighted).
+pub fn residual_after(res: &[[f64; 6]], cols: &[Vec<[f64; 6]>], theta: &[f64]) -> Vec<[f64; 6]> {
+    res.iter()
+        .zip(correction(cols, theta, res.len()))
+        .map(|(r, c)| [0, 1, 2, 3, 4, 5].map(|k| r[k] - c[k]))
+        .collect()
+}
+
+/// Standard errors of a weighted fit's parameters: the residual sum of squares `rss` over the
+/// effective degrees of freedom (`neff` effective observations less the parameters and
+/// `others` nuisance parameters) times (X' W X)^-1; and Student's t 97.5% quantile for them.
+pub fn standard_errors(
+    cols: &[Vec<[f64; 6]>],
+    w: &[f64; 6],
+    rss: f64,
+    neff: f64,
+    others: usize,
+) -> (Vec<f64>, f64) {
+    use statrs::distribution::StudentsT;
+    let df = (neff - (cols.len() + others) as f64).max(1.0);
+    let t975 = StudentsT::new(0.0, 1.0, df).map_or(1.96, |d| d.inverse_cdf(0.975));
+    let se = inverse_diagonal(cols, w, &[0, 1, 2, 3, 4, 5])
+        .iter()
+        .map(|v| (rss / df * v.max(0.0)).sqrt())
+        .collect();
+    (se, t975)
+}
+
 /// Weighted residuals after subtracting the fitted correction.
 pub fn weighted_after(
     res: &[[f64; 6]],
@@ -302,14 +339,8 @@ pub fn bootstrap_se(
     draws: usize,
 ) -> Vec<f64> {
     let axes = [0, 1, 2, 3, 4, 5];
-    let fitted: Vec<[f64; 6]> = (0..res.len())
-        .map(|i| axes.map(|k| (0..theta.len()).map(|j| theta[j] * cols[j][i][k]).sum()))
-        .collect();
-    let resid: Vec<[f64; 6]> = res
-        .iter()
-        .zip(&fitted)
-        .map(|(r, f)| axes.map(|k| r[k] - f[k]))
-        .collect();
+    let fitted = correction(cols, theta, res.len());
+    let resid = residual_after(res, cols, theta);
     // SplitMix64, seeded once: the report is the same on every run.
     let mut state: u64 = 0x005E_ED0F_B007;
     let mut next = move || {

@@ -17,10 +17,9 @@ use crate::model::effects::{Effects, Tether};
 
 use super::catalog::{Effect, Found};
 use super::regress::{
-    Columns, Sample, bootstrap_se, fit, inverse_diagonal, lowpass6, model_coeffs, partial_f,
-    project_off, residual_over_noise, tunnel_columns, weighted_after,
+    Columns, Sample, bootstrap_se, correction, fit, lowpass6, model_coeffs, partial_f, project_off,
+    residual_after, residual_over_noise, standard_errors, tunnel_columns, weighted_after,
 };
-use statrs::distribution::{ContinuousCDF, StudentsT};
 
 /// Tunables of the selection, each with its default.
 #[derive(Debug, Clone, Copy)]
@@ -447,6 +446,8 @@ pub fn discover_runs(
     let nobs = (6 * n) as f64;
     let mut ranking = Vec::new();
     let mut fits = Vec::new();
+    // Each candidate's weighted residual sum of squares alone (as `fits`, by catalog order).
+    let mut single_rss: Vec<f64> = Vec::new();
     for (ci, effect) in Effect::ALL.into_iter().enumerate() {
         let mut names = parts[0].candidates[ci].0.clone();
         // The regressors stacked over the runs, off the nuisance; `dcoef[j][run]`: column
@@ -486,12 +487,7 @@ pub fn discover_runs(
         let reduction = (rss0 - rss1) / rss0.max(1e-300);
         // Standard errors: the residual variance over the effective degrees of freedom
         // times (X' W X)^-1 (the factors' reported value is 1 + theta: the same error).
-        let df = (neff - (p + kn) as f64).max(1.0);
-        let t975 = StudentsT::new(0.0, 1.0, df).map_or(1.96, |d| d.inverse_cdf(0.975));
-        let se: Vec<f64> = inverse_diagonal(&cols, &w, &all_axes)
-            .iter()
-            .map(|v| (rss1 / df * v.max(0.0)).sqrt())
-            .collect();
+        let (se, t975) = standard_errors(&cols, &w, rss1, neff, kn);
         let rejected = if f > fcrit {
             effect.rejection(&cols, &res, &w, crit.tether_consistency)
         } else {
@@ -519,6 +515,7 @@ pub fn discover_runs(
             rejected,
         });
         fits.push((effect, cols, theta, dcoef));
+        single_rss.push(rss1);
     }
     // Ranked by predicted squared error, the selection measure.
     ranking.sort_by(|a, b| a.pse.total_cmp(&b.pse));
@@ -556,12 +553,31 @@ pub fn discover_runs(
         pse: c.pse,
         share: c.reduction,
     });
-    let cols_of = |e: Effect| {
-        &fits
+    // An effect's fit alone, and its residual sum of squares.
+    let fit_of = |e: Effect| {
+        let i = fits
             .iter()
-            .find(|(x, ..)| *x == e)
-            .expect("every effect fitted")
-            .1
+            .position(|(x, ..)| *x == e)
+            .expect("every effect fitted");
+        (&fits[i], single_rss[i])
+    };
+    // Columns `more` added to the fit of `base` (whose residual sum of squares is
+    // `rss_base`): the joint columns, parameters and residual sum of squares, and the partial F
+    // of `more` with its critical value at `significance`.
+    let add_columns = |base: &Columns, rss_base: f64, more: &Columns, significance: f64| {
+        let union: Columns = base.iter().chain(more.iter()).cloned().collect();
+        let (theta, rss_u) = fit(&union, &res, &w, &all_axes);
+        let e_u = weighted_after(&res, &union, &theta, &w);
+        let (f, fc, _) = partial_f(
+            rss_base,
+            rss_u,
+            more.len(),
+            kn + base.len(),
+            &e_u,
+            &offsets,
+            significance,
+        );
+        (union, theta, rss_u, f, fc)
     };
     let mut ambiguity_f = None;
     if let (Some(b), Some(r)) = (best, runner)
@@ -569,31 +585,18 @@ pub fn discover_runs(
     {
         // The encompassing test: do the named effect's columns add significantly to the
         // runner-up's?
-        let (bc, rc) = (cols_of(b.effect), cols_of(r.effect));
-        let (_, rss_r) = fit(rc, &res, &w, &all_axes);
-        let union: Columns = rc.iter().chain(bc.iter()).cloned().collect();
-        let (tu, rss_u) = fit(&union, &res, &w, &all_axes);
-        let e_u = weighted_after(&res, &union, &tu, &w);
-        let (f, fc, _) = partial_f(
-            rss_r,
-            rss_u,
-            bc.len(),
-            kn + rc.len(),
-            &e_u,
-            &offsets,
-            crit.ambiguity_significance,
-        );
+        let ((_, bc, ..), _) = fit_of(b.effect);
+        let ((_, rc, ..), rss_r) = fit_of(r.effect);
+        let (.., f, fc) = add_columns(rc, rss_r, bc, crit.ambiguity_significance);
         ambiguity_f = Some([f, fc]);
     }
     // How alike the named effect's correction and the runner-up's are over this run: near 1,
     // the run cannot tell them apart however significant the encompassing test says the
     // difference is (a residual the two share a part of is split between them by the noise).
     let runner_up_correlation = match (best, runner) {
-        (Some(b), Some(r)) if r.accepted(crit) => Some(correlation(
-            &res,
-            fits.iter().find(|(e, ..)| *e == b.effect),
-            fits.iter().find(|(e, ..)| *e == r.effect),
-        )),
+        (Some(b), Some(r)) if r.accepted(crit) => {
+            Some(correlation(n, fit_of(b.effect).0, fit_of(r.effect).0))
+        }
         _ => None,
     };
     let ambiguous = ambiguity_f.is_some_and(|[f, fc]| f <= fc)
@@ -606,31 +609,15 @@ pub fn discover_runs(
     let mut joint: Option<Fit> = fitted.cloned();
     let mut second_effect: Option<SecondEffect> = None;
     if let (Some(b), Some((_, bc, bt, bd)), false) = (best, fitted, ambiguous) {
-        let (_, rss_b) = fit(bc, &res, &w, &all_axes);
-        let res_b: Vec<[f64; 6]> = (0..n)
-            .map(|i| {
-                all_axes
-                    .map(|k| res[i][k] - (0..bt.len()).map(|j| bt[j] * bc[j][i][k]).sum::<f64>())
-            })
-            .collect();
+        let rss_b = fit_of(b.effect).1;
+        let res_b = residual_after(&res, bc, bt);
         let mut pick: Option<(f64, &Candidate, Fit, [f64; 3])> = None;
         for c in ranking
             .iter()
             .filter(|c| c.effect != b.effect && c.rejected.is_none())
         {
-            let (_, cc, _, cd) = fits.iter().find(|(e, ..)| *e == c.effect).expect("fitted");
-            let union: Columns = bc.iter().chain(cc.iter()).cloned().collect();
-            let (tu, rss_u) = fit(&union, &res, &w, &all_axes);
-            let e_u = weighted_after(&res, &union, &tu, &w);
-            let (f, fc, _) = partial_f(
-                rss_b,
-                rss_u,
-                cc.len(),
-                kn + bc.len(),
-                &e_u,
-                &offsets,
-                crit.significance,
-            );
+            let ((_, cc, _, cd), _) = fit_of(c.effect);
+            let (union, tu, rss_u, f, fc) = add_columns(bc, rss_b, cc, crit.significance);
             let share = (rss_b - rss_u) / rss0.max(1e-300);
             let clean = c
                 .effect
@@ -652,18 +639,7 @@ pub fn discover_runs(
             // Every candidate: one rejected alone (a tether whose CX and Cm disagree because
             // another effect is in them) may be clean beside the other member.
             let cands: Vec<&Candidate> = ranking.iter().collect();
-            let after = |cols: &Columns, theta: &[f64]| -> Vec<[f64; 6]> {
-                (0..n)
-                    .map(|i| {
-                        all_axes.map(|k| {
-                            res[i][k]
-                                - (0..theta.len())
-                                    .map(|j| theta[j] * cols[j][i][k])
-                                    .sum::<f64>()
-                        })
-                    })
-                    .collect()
-            };
+            let after = |cols: &Columns, theta: &[f64]| residual_after(&res, cols, theta);
             let sigma2 = rss0 / nobs;
             let pse_of =
                 |rss: f64, p: usize, neff: f64| rss / nobs + 2.0 * sigma2 * p as f64 / neff;
@@ -677,28 +653,14 @@ pub fn discover_runs(
             );
             for (i, x) in cands.iter().enumerate() {
                 for y in &cands[i + 1..] {
-                    let (_, xc, _, xd) =
-                        fits.iter().find(|(e, ..)| *e == x.effect).expect("fitted");
-                    let (_, yc, _, yd) =
-                        fits.iter().find(|(e, ..)| *e == y.effect).expect("fitted");
-                    let union: Columns = xc.iter().chain(yc.iter()).cloned().collect();
-                    let (tu, rss_u) = fit(&union, &res, &w, &all_axes);
+                    let ((_, xc, _, xd), rss_x) = fit_of(x.effect);
+                    let ((_, yc, _, yd), _) = fit_of(y.effect);
+                    // The second member (the one ranked lower alone) must add significantly.
+                    let (union, tu, rss_u, f, fc) = add_columns(xc, rss_x, yc, crit.significance);
                     let pse = pse_of(rss_u, union.len(), neff);
                     if pse >= top.0 {
                         continue;
                     }
-                    // The second member (the one ranked lower alone) must add significantly.
-                    let (_, rss_x) = fit(xc, &res, &w, &all_axes);
-                    let e_u = weighted_after(&res, &union, &tu, &w);
-                    let (f, fc, _) = partial_f(
-                        rss_x,
-                        rss_u,
-                        yc.len(),
-                        kn + xc.len(),
-                        &e_u,
-                        &offsets,
-                        crit.significance,
-                    );
                     let share = (rss_x - rss_u) / rss0.max(1e-300);
                     // Each member clean on what the other leaves (its part of the joint fit
                     // taken off).
@@ -787,11 +749,7 @@ pub fn discover_runs(
             Some(separating_run(
                 b.effect,
                 r.effect,
-                correlation(
-                    &weighted_after(&res, &[], &[], &w),
-                    fits.iter().find(|(e, ..)| *e == b.effect),
-                    fits.iter().find(|(e, ..)| *e == r.effect),
-                ),
+                runner_up_correlation.unwrap_or(0.0),
             )),
         ),
         _ => (Vec::new(), None),
@@ -810,12 +768,7 @@ pub fn discover_runs(
                     .windows(2)
                     .map(|o| super::regress::effective_count(&e[o[0]..o[1]]))
                     .sum();
-                let df = (neff - (theta.len() + kn) as f64).max(1.0);
-                let t975 = StudentsT::new(0.0, 1.0, df).map_or(1.96, |d| d.inverse_cdf(0.975));
-                let se: Vec<f64> = inverse_diagonal(cols, &w, &all_axes)
-                    .iter()
-                    .map(|v| (rss / df * v.max(0.0)).sqrt())
-                    .collect();
+                let (se, t975) = standard_errors(cols, &w, rss, neff, kn);
                 second.parameters_se = second
                     .parameters
                     .iter()
@@ -850,15 +803,7 @@ pub fn discover_runs(
     };
     let correction: Vec<[f64; 6]> = match fitted {
         None => vec![[0.0; 6]; n],
-        Some((_, cols, theta, _)) => (0..n)
-            .map(|i| {
-                [0, 1, 2, 3, 4, 5].map(|k| {
-                    (0..theta.len())
-                        .map(|j| theta[j] * cols[j][i][k])
-                        .sum::<f64>()
-                })
-            })
-            .collect(),
+        Some((_, cols, theta, _)) => correction(cols, theta, n),
     };
     // The overlay of run `r` (an Ixz replaces the run's own, so it is the run's plus the fit).
     let overlay_of = |run: &Run| -> Effects {
@@ -944,27 +889,21 @@ pub fn discover_runs(
     Ok(out)
 }
 
-/// The correlation, over the fit's samples, of the corrections two fitted effects make (six
-/// axes, weighted): near 1, this run cannot tell them apart. `e` only sets the weighting's
-/// shape (its length); the fits are (effect, columns, parameters, ..).
+/// The correlation, over the fit's `n` samples, of the corrections two fitted effects make
+/// (six axes, weighted): near 1, this run cannot tell them apart. The fits are (effect,
+/// columns, parameters, ..).
 fn correlation<T>(
-    e: &[[f64; 6]],
-    a: Option<&(Effect, Columns, Vec<f64>, T)>,
-    b: Option<&(Effect, Columns, Vec<f64>, T)>,
+    n: usize,
+    a: &(Effect, Columns, Vec<f64>, T),
+    b: &(Effect, Columns, Vec<f64>, T),
 ) -> f64 {
-    let (Some(a), Some(b)) = (a, b) else {
-        return 0.0;
-    };
-    let corr = |cols: &Columns, theta: &[f64], i: usize, k: usize| -> f64 {
-        (0..theta.len()).map(|j| theta[j] * cols[j][i][k]).sum()
-    };
+    let (x, y) = (correction(&a.1, &a.2, n), correction(&b.1, &b.2, n));
     let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
-    for i in 0..e.len() {
+    for (x, y) in x.iter().zip(&y) {
         for k in 0..6 {
-            let (x, y) = (corr(&a.1, &a.2, i, k), corr(&b.1, &b.2, i, k));
-            ab += x * y;
-            aa += x * x;
-            bb += y * y;
+            ab += x[k] * y[k];
+            aa += x[k] * x[k];
+            bb += y[k] * y[k];
         }
     }
     ab / (aa * bb).sqrt().max(1e-300)
