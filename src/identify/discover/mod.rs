@@ -21,7 +21,8 @@
 //! ```text
 //! catalog (each effect: name, parameters, regressors, test, overlay, GPU parameters)
 //!   -> regress (low-pass, weighted least squares, effective sample size, partial F,
-//!      pitot errors projected off) -> select (fit every effect, test, name one)
+//!      pitot errors projected off) -> select (fit every effect, test, name one or two) ->
+//!   verdict (how sure: named, ambiguous, none, unexplained; the runner-up)
 //!   -> report (report.json, report.md, effects.toml, plots)
 //! ```
 
@@ -29,6 +30,7 @@ pub mod catalog;
 pub mod regress;
 pub mod report;
 pub mod select;
+pub mod verdict;
 
 pub use catalog::{Effect, Found};
 pub use regress::effective_count;
@@ -37,6 +39,5 @@ pub use report::{
     discover_with_baseline, format_parameters, measured_spin, report_dirs, resimulate,
     write_report,
 };
-pub use select::{
-    Candidate, Criterion, Discovery, RunnerUp, SecondEffect, Verdict, discover, discover_runs,
-};
+pub use select::{Candidate, Criterion, Discovery, discover, discover_runs};
+pub use verdict::{RunnerUp, SecondEffect, Verdict};

@@ -17,10 +17,8 @@ use std::collections::BTreeMap;
 use serde::Serialize;
 
 use super::catalog::Found;
-use super::select::{
-    Candidate, Criterion, Discovery, RunnerUp, SecondEffect, Verdict, intervals_as_map,
-    parameters_as_map,
-};
+use super::select::{Candidate, Criterion, Discovery};
+use super::verdict::{RunnerUp, SecondEffect, Verdict, intervals_as_map, parameters_as_map};
 use crate::sim::spin::SpinCharacteristics;
 
 /// Seconds of coefficient history the report's before/after plots show.
