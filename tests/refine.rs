@@ -7,11 +7,10 @@ mod common;
 use std::collections::HashMap;
 use std::path::Path;
 
-use spinx::explore::execution::Backend;
 use spinx::explore::plan::{self, Plan};
 use spinx::explore::results::Shard;
 use spinx::explore::scenario::Scenario;
-use spinx::explore::sweep::{self, ProgressStyle, SweepJob};
+use spinx::explore::sweep;
 
 /// b29r11 for 4 s, over rudder x with-spin aileron (9 x 9 points), two launches per point.
 fn text(refine: &str) -> String {
@@ -52,31 +51,6 @@ fn plan_of(text: &str) -> Result<Plan, String> {
     plan::plan(&f, sc.sweep.as_ref().unwrap(), sc.runs.clone()).map_err(|e| e.to_string())
 }
 
-fn job<'a>(
-    p: &'a Plan,
-    db: &'a spinx::model::database::Database,
-    out: &'a Path,
-    shard: Option<Shard>,
-    resume: bool,
-    text: &'a str,
-) -> SweepJob<'a> {
-    SweepJob {
-        plan: p,
-        db,
-        backend: &Backend::Cpu,
-        steps_per_dispatch: 150,
-        out,
-        scenario_path: Path::new("r.toml"),
-        scenario_text: text,
-        shard,
-        resume,
-        progress: ProgressStyle::Hidden,
-        gpu_lanes: None,
-        effects_hash: None,
-        stop: None,
-    }
-}
-
 /// results.csv as (index -> row without its level, level).
 fn rows(dir: &Path) -> HashMap<String, (Vec<String>, String)> {
     let mut r = csv::Reader::from_path(dir.join("results.csv")).unwrap();
@@ -103,14 +77,18 @@ fn refined_rows_are_the_full_grids_rows_and_shards_and_resume_agree() {
     let full_plan = plan_of(&full_text).unwrap();
     let full = tmp.path().join("full");
     sweep::run_sweep(
-        &job(&full_plan, db, &full, None, false, &full_text),
+        &common::cpu_job(&full_plan, db, &full, None, false, &full_text),
         &mut |_| {},
     )
     .unwrap();
     let ref_text = text(REFINE);
     let p = plan_of(&ref_text).unwrap();
     let refined = tmp.path().join("refined");
-    sweep::run_sweep(&job(&p, db, &refined, None, false, &ref_text), &mut |_| {}).unwrap();
+    sweep::run_sweep(
+        &common::cpu_job(&p, db, &refined, None, false, &ref_text),
+        &mut |_| {},
+    )
+    .unwrap();
 
     let all = rows(&full);
     let some = rows(&refined);
@@ -132,7 +110,11 @@ fn refined_rows_are_the_full_grids_rows_and_shards_and_resume_agree() {
     let dirs: Vec<_> = (1..=3).map(|k| tmp.path().join(format!("s{k}"))).collect();
     for (k, d) in dirs.iter().enumerate() {
         let s = Shard { k: k + 1, n: 3 };
-        sweep::run_sweep(&job(&p, db, d, Some(s), false, &ref_text), &mut |_| {}).unwrap();
+        sweep::run_sweep(
+            &common::cpu_job(&p, db, d, Some(s), false, &ref_text),
+            &mut |_| {},
+        )
+        .unwrap();
     }
     let merged = tmp.path().join("merged");
     sweep::merge(&dirs, &merged).unwrap();
@@ -149,7 +131,11 @@ fn refined_rows_are_the_full_grids_rows_and_shards_and_resume_agree() {
     std::fs::remove_file(&lost).unwrap();
     std::fs::remove_file(refined.join("results.csv")).unwrap();
     let before = read(&merged);
-    sweep::run_sweep(&job(&p, db, &refined, None, true, &ref_text), &mut |_| {}).unwrap();
+    sweep::run_sweep(
+        &common::cpu_job(&p, db, &refined, None, true, &ref_text),
+        &mut |_| {},
+    )
+    .unwrap();
     assert_eq!(read(&refined), before);
 }
 

@@ -5,11 +5,10 @@ mod common;
 use std::path::Path;
 
 use spinx::explore::axes::AxisValue;
-use spinx::explore::execution::Backend;
 use spinx::explore::plan::{self, Plan};
 use spinx::explore::results::Shard;
 use spinx::explore::scenario::Scenario;
-use spinx::explore::sweep::{self, SweepJob};
+use spinx::explore::sweep;
 
 const BASE: &str = r#"name = "t"
 [airframe]
@@ -186,31 +185,6 @@ fn bad_sweeps_are_refused_clearly() {
     assert!(e.contains("sw/t.toml:") && e.contains("repeat"), "{e}");
 }
 
-fn job<'a>(
-    p: &'a Plan,
-    db: &'a spinx::model::database::Database,
-    out: &'a Path,
-    shard: Option<Shard>,
-    resume: bool,
-    text: &'a str,
-) -> SweepJob<'a> {
-    SweepJob {
-        plan: p,
-        db,
-        backend: &Backend::Cpu,
-        steps_per_dispatch: 150,
-        out,
-        scenario_path: Path::new("sw/t.toml"),
-        scenario_text: text,
-        shard,
-        resume,
-        progress: spinx::explore::sweep::ProgressStyle::Hidden,
-        gpu_lanes: None,
-        effects_hash: None,
-        stop: None,
-    }
-}
-
 #[test]
 fn shards_merge_to_the_whole_and_resume_finishes_the_same_file() {
     let Some(db) = common::gtm() else { return };
@@ -218,7 +192,11 @@ fn shards_merge_to_the_whole_and_resume_finishes_the_same_file() {
     let p = plan_of(&text).unwrap();
     let tmp = tempfile::tempdir().unwrap();
     let whole = tmp.path().join("whole");
-    sweep::run_sweep(&job(&p, db, &whole, None, false, &text), &mut |_| {}).unwrap();
+    sweep::run_sweep(
+        &common::cpu_job(&p, db, &whole, None, false, &text),
+        &mut |_| {},
+    )
+    .unwrap();
     let read = |d: &Path, f: &str| std::fs::read_to_string(d.join(f)).unwrap();
     assert_eq!(read(&whole, "results.csv").lines().count(), 1 + p.len());
 
@@ -228,7 +206,11 @@ fn shards_merge_to_the_whole_and_resume_finishes_the_same_file() {
         .collect();
     for (k, d) in dirs.iter().enumerate() {
         let s = Shard { k: k + 1, n: 3 };
-        sweep::run_sweep(&job(&p, db, d, Some(s), false, &text), &mut |_| {}).unwrap();
+        sweep::run_sweep(
+            &common::cpu_job(&p, db, d, Some(s), false, &text),
+            &mut |_| {},
+        )
+        .unwrap();
     }
     let merged = tmp.path().join("merged");
     sweep::merge(&dirs, &merged).unwrap();
@@ -242,7 +224,11 @@ fn shards_merge_to_the_whole_and_resume_finishes_the_same_file() {
 
     // An interrupted sweep: delete two finished batches and the outputs, then resume.
     let partial = tmp.path().join("partial");
-    sweep::run_sweep(&job(&p, db, &partial, None, false, &text), &mut |_| {}).unwrap();
+    sweep::run_sweep(
+        &common::cpu_job(&p, db, &partial, None, false, &text),
+        &mut |_| {},
+    )
+    .unwrap();
     for f in [
         "batches/b000001.csv",
         "batches/b000004.csv",
@@ -252,18 +238,28 @@ fn shards_merge_to_the_whole_and_resume_finishes_the_same_file() {
         std::fs::remove_file(partial.join(f)).unwrap();
     }
     // Without --resume the directory is refused, with it the same file comes out.
-    let e = sweep::run_sweep(&job(&p, db, &partial, None, false, &text), &mut |_| {})
-        .unwrap_err()
-        .to_string();
+    let e = sweep::run_sweep(
+        &common::cpu_job(&p, db, &partial, None, false, &text),
+        &mut |_| {},
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("--resume"), "{e}");
-    sweep::run_sweep(&job(&p, db, &partial, None, true, &text), &mut |_| {}).unwrap();
+    sweep::run_sweep(
+        &common::cpu_job(&p, db, &partial, None, true, &text),
+        &mut |_| {},
+    )
+    .unwrap();
     assert_eq!(read(&partial, "results.csv"), read(&whole, "results.csv"));
     // Resuming a changed sweep is refused.
     let changed = text.replace("seed = 11", "seed = 13");
     let p2 = plan_of(&changed).unwrap();
-    let e = sweep::run_sweep(&job(&p2, db, &partial, None, true, &changed), &mut |_| {})
-        .unwrap_err()
-        .to_string();
+    let e = sweep::run_sweep(
+        &common::cpu_job(&p2, db, &partial, None, true, &changed),
+        &mut |_| {},
+    )
+    .unwrap_err()
+    .to_string();
     assert!(e.contains("different sweep"), "{e}");
 }
 
@@ -377,7 +373,11 @@ fn the_truncated_normal_on_3_to_5_sd_never_falls_back_to_the_bound() {
 fn finished(db: &'static spinx::model::database::Database, dir: &Path) -> (Plan, String, String) {
     let text = format!("{BASE}{SWEEP}");
     let p = plan_of(&text).unwrap();
-    sweep::run_sweep(&job(&p, db, dir, None, false, &text), &mut |_| {}).unwrap();
+    sweep::run_sweep(
+        &common::cpu_job(&p, db, dir, None, false, &text),
+        &mut |_| {},
+    )
+    .unwrap();
     let whole = std::fs::read_to_string(dir.join("results.csv")).unwrap();
     (p, text, whole)
 }
@@ -395,7 +395,7 @@ fn resume_redoes_a_batch_file_that_lost_a_row() {
     std::fs::write(&b, lines[..lines.len() - 1].join("\n") + "\n").unwrap();
     std::fs::write(d.join("batches/.b000003.csv.tmp999"), "partial").unwrap();
     let mut notes = Vec::new();
-    sweep::run_sweep(&job(&p, db, &d, None, true, &text), &mut |m| {
+    sweep::run_sweep(&common::cpu_job(&p, db, &d, None, true, &text), &mut |m| {
         notes.push(m.to_owned())
     })
     .unwrap();
@@ -438,7 +438,7 @@ fn resume_or_merge_refuses_another_backend_effects_or_database() {
         .replace("\"backend\": \"cpu\"", "\"backend\": \"gpu\"")
         .replace("\"precision\": \"f64\"", "\"precision\": \"f32\"");
     std::fs::write(d.join("sweep.json"), &gpu).unwrap();
-    let e = sweep::run_sweep(&job(&p, db, &d, None, true, &text), &mut |_| {})
+    let e = sweep::run_sweep(&common::cpu_job(&p, db, &d, None, true, &text), &mut |_| {})
         .unwrap_err()
         .to_string();
     assert!(
@@ -451,7 +451,7 @@ fn resume_or_merge_refuses_another_backend_effects_or_database() {
         "\"effects_hash\": \"0123456789abcdef\"",
     );
     std::fs::write(d.join("sweep.json"), &with_effects).unwrap();
-    let e = sweep::run_sweep(&job(&p, db, &d, None, true, &text), &mut |_| {})
+    let e = sweep::run_sweep(&common::cpu_job(&p, db, &d, None, true, &text), &mut |_| {})
         .unwrap_err()
         .to_string();
     assert!(e.contains("effects: 0123456789abcdef -> none"), "{e}");
@@ -461,7 +461,7 @@ fn resume_or_merge_refuses_another_backend_effects_or_database() {
         meta.replace("\"database_hash\": \"", "\"database_hash\": \"x"),
     )
     .unwrap();
-    let e = sweep::run_sweep(&job(&p, db, &d, None, true, &text), &mut |_| {})
+    let e = sweep::run_sweep(&common::cpu_job(&p, db, &d, None, true, &text), &mut |_| {})
         .unwrap_err()
         .to_string();
     assert!(e.contains("database:"), "{e}");
@@ -501,7 +501,11 @@ fn missing_batches_are_counted_and_numbered() {
     let p = plan_of(&text).unwrap();
     let d = tmp.path().join("shard1");
     let s = Shard { k: 1, n: 3 };
-    sweep::run_sweep(&job(&p, db, &d, Some(s), false, &text), &mut |_| {}).unwrap();
+    sweep::run_sweep(
+        &common::cpu_job(&p, db, &d, Some(s), false, &text),
+        &mut |_| {},
+    )
+    .unwrap();
     let e = sweep::merge(&[d], &tmp.path().join("m"))
         .unwrap_err()
         .to_string();
@@ -531,7 +535,7 @@ fn a_damaged_header_is_blamed_on_its_own_batch() {
     );
     // Resumed, the sweep knows its header: batch 0 is the damaged one, and is done again.
     let mut notes = Vec::new();
-    sweep::run_sweep(&job(&p, db, &d, None, true, &text), &mut |m| {
+    sweep::run_sweep(&common::cpu_job(&p, db, &d, None, true, &text), &mut |m| {
         notes.push(m.to_owned())
     })
     .unwrap();
@@ -554,7 +558,11 @@ fn the_batch_size_changes_the_files_not_the_rows() {
         let text = format!("{BASE}{SWEEP}").replace("batch = 7", &format!("batch = {batch}"));
         let p = plan_of(&text).unwrap();
         let out = tmp.path().join(format!("b{batch}"));
-        sweep::run_sweep(&job(&p, db, &out, None, false, &text), &mut |_| {}).unwrap();
+        sweep::run_sweep(
+            &common::cpu_job(&p, db, &out, None, false, &text),
+            &mut |_| {},
+        )
+        .unwrap();
         let files = std::fs::read_dir(out.join("batches")).unwrap().count();
         assert_eq!(files, p.batches(), "batch {batch}");
         csvs.push(std::fs::read_to_string(out.join("results.csv")).unwrap());

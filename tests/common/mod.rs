@@ -84,3 +84,30 @@ pub fn b29r11(seconds: f64) -> spinx::sim::run::RunSpec {
     s.window_s = seconds / 2.0;
     s
 }
+
+/// A sweep job on the CPU path, no progress shown: the tests' sweeps (`sw/t.toml` names the
+/// scenario in `sweep.json`).
+pub fn cpu_job<'a>(
+    p: &'a spinx::explore::plan::Plan,
+    db: &'a Database,
+    out: &'a Path,
+    shard: Option<spinx::explore::results::Shard>,
+    resume: bool,
+    text: &'a str,
+) -> spinx::explore::sweep::SweepJob<'a> {
+    spinx::explore::sweep::SweepJob {
+        plan: p,
+        db,
+        backend: &spinx::explore::execution::Backend::Cpu,
+        steps_per_dispatch: 150,
+        out,
+        scenario_path: Path::new("sw/t.toml"),
+        scenario_text: text,
+        shard,
+        resume,
+        progress: spinx::explore::sweep::ProgressStyle::Hidden,
+        gpu_lanes: None,
+        effects_hash: None,
+        stop: None,
+    }
+}
