@@ -7,6 +7,7 @@
 //!   hash
 //! model            tables, database, blending, aero, effects, airframe
 //! sim              dynamics, initial conditions, one run, spin characteristics
+//! steady           steady spins: equilibria, their stability, continuation
 //! gpu              the WGSL twin of model + sim, and its verification against the CPU
 //! plot             PNG maps and time panels
 //! identify         measured runs, reduction, matching, discovery
@@ -24,3 +25,4 @@ pub mod model;
 pub mod output;
 pub mod plot;
 pub mod sim;
+pub mod steady;

@@ -5,8 +5,8 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 /// The library's top-level modules, lowest first: a module may use only those before it.
-const LAYERS: [&str; 9] = [
-    "error", "output", "hash", "model", "sim", "gpu", "plot", "identify", "explore",
+const LAYERS: [&str; 10] = [
+    "error", "output", "hash", "model", "sim", "steady", "gpu", "plot", "identify", "explore",
 ];
 
 /// Module path (`model::aero`) -> the library source of that file, tests left out.

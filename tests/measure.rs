@@ -326,7 +326,7 @@ fn without_air_forces_the_model_falls_freely_in_the_tunnel_frame_whatever_the_tu
     let opts = SynthOptions::default();
     let flight = measure::fly_in_tunnel(&model, &spec, &opts).unwrap();
     let h0 = &flight.history[0];
-    let s0 = spec.initial.state();
+    let s0 = spec.initial.state().expect("a launch");
     // Earth-axis vertical velocity at launch: the third row of C^T v.
     let c = spinx::sim::dynamics::quat_to_dcm(s0.quat);
     let w0 = c[0][2] * s0.vel[0] + c[1][2] * s0.vel[1] + c[2][2] * s0.vel[2];

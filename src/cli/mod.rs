@@ -5,6 +5,7 @@ mod explore;
 mod identify;
 mod model;
 mod run;
+mod steady;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -72,6 +73,9 @@ enum Command {
     /// Find which effect of the catalog the model misses on a measured run, fit it, and show
     /// the gap shrink (report.json, report.md, effects.toml, plots).
     Discover(identify::DiscoverArgs),
+    /// Find the steady spins of a scenario's runs (equilibria in the frame turning with the
+    /// spin), their stability, and continue them over a scenario key.
+    Equilibria(steady::EquilibriaArgs),
     /// List the GPU adapters wgpu sees.
     Devices,
     /// Run the same work on the GPU and on the CPU and report how well they agree.
@@ -94,6 +98,7 @@ pub fn main() -> ExitCode {
         Command::Reduce(a) => identify::reduce(a),
         Command::Match(a) => identify::match_run(a),
         Command::Discover(a) => identify::discover_run(a),
+        Command::Equilibria(a) => steady::run(a),
         Command::Devices => explore::devices(),
         Command::Verify(a) => explore::verify(a),
     };

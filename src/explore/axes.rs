@@ -113,6 +113,14 @@ fn flag(key: &str, v: &AxisValue) -> std::result::Result<bool, String> {
     }
 }
 
+/// The refusal of an `initial.*` axis on a steady-spin start, whose state the solution sets.
+fn steady_start(key: &str) -> String {
+    format!(
+        "`{key}` sets a launch or an entry; an `equilibrium` start takes its state from the steady \
+         spin (vary its d_alpha_deg or d_spin_rate_pct in the scenario instead)"
+    )
+}
+
 /// Sets input `key` of `s` to `v`.
 pub fn apply(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(), String> {
     let c = &mut s.controls;
@@ -175,7 +183,7 @@ pub fn apply(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(
         "aero.osc_through_zero" => s.aero.osc_through_zero = flag(key, v)?,
         "initial.type" => {
             let (alpha, v0, heading) = {
-                let (a, v, h) = s.initial.common_mut();
+                let (a, v, h) = s.initial.common_mut().ok_or_else(|| steady_start(key))?;
                 (*a, *v, *h)
             };
             s.initial = match v {
@@ -198,7 +206,8 @@ pub fn apply(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(
         }
         "initial.alpha_deg" | "initial.v_fps" | "initial.heading_deg" => {
             let x = num(key, v)?;
-            let (alpha_deg, v_fps, heading_deg) = s.initial.common_mut();
+            let (alpha_deg, v_fps, heading_deg) =
+                s.initial.common_mut().ok_or_else(|| steady_start(key))?;
             match key {
                 "initial.alpha_deg" => *alpha_deg = x,
                 "initial.v_fps" => {
@@ -226,6 +235,9 @@ pub fn apply(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(
                 }
                 InitialCondition::Entry { .. } => {
                     return Err(format!("`{key}` applies to a launch, not an entry"));
+                }
+                InitialCondition::Equilibrium { .. } | InitialCondition::Steady { .. } => {
+                    return Err(steady_start(key));
                 }
             }
         }

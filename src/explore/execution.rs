@@ -126,27 +126,41 @@ pub fn select(choice: BackendChoice) -> Result<(Backend, String)> {
     }
 }
 
-/// As [`select`], for these runs: `stop = "settled"` runs on the CPU path only, so `auto`
-/// takes the CPU for them and `gpu` is refused.
+/// Why a run takes the CPU path only, if it does: `stop = "settled"` (the kernel integrates
+/// whole durations) or an `equilibrium` start (solved for as the CPU path starts the run).
+fn cpu_only(s: &RunSpec) -> Option<&'static str> {
+    if s.stop == crate::sim::settle::Stop::Settled {
+        Some("[run] stop = \"settled\"")
+    } else if matches!(
+        s.initial,
+        crate::sim::initial::InitialCondition::Equilibrium { .. }
+    ) {
+        Some("[initial] type = \"equilibrium\"")
+    } else {
+        None
+    }
+}
+
+/// As [`select`], for these runs: `stop = "settled"` and `equilibrium` starts run on the CPU
+/// path only, so `auto` takes the CPU for them and `gpu` is refused.
 pub fn select_for(choice: BackendChoice, specs: &[RunSpec]) -> Result<(Backend, String)> {
-    let Some(settled) = specs
-        .iter()
-        .find(|s| s.stop == crate::sim::settle::Stop::Settled)
-    else {
+    let Some((spec, why)) = specs.iter().find_map(|s| cpu_only(s).map(|w| (s, w))) else {
         return select(choice);
     };
     let threads = rayon::current_num_threads();
     match choice {
         BackendChoice::Gpu => Err(Error::Invalid(format!(
-            "--backend gpu: {} has [run] stop = \"settled\", which runs on the CPU path only: \
-             use --backend cpu, or stop = \"duration\"",
-            settled.name
+            "--backend gpu: {} has {why}, which runs on the CPU path only: use --backend cpu{}",
+            spec.name,
+            if why.contains("settled") {
+                ", or stop = \"duration\""
+            } else {
+                ""
+            }
         ))),
         _ => Ok((
             Backend::Cpu,
-            format!(
-                "backend: cpu ({threads} threads): [run] stop = \"settled\" runs on the CPU path"
-            ),
+            format!("backend: cpu ({threads} threads): {why} runs on the CPU path"),
         )),
     }
 }

@@ -13,6 +13,7 @@
 
 pub mod axes;
 pub mod bench;
+pub mod equilibria;
 pub mod execution;
 pub mod plan;
 pub mod refine;

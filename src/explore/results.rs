@@ -18,7 +18,6 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::explore::plan::{Plan, SweepRun};
 use crate::output::write_atomic;
-use crate::sim::initial::InitialCondition;
 use crate::sim::run::RunResult;
 use crate::sim::spin::Mode;
 
@@ -80,27 +79,12 @@ fn num(x: f64) -> String {
 pub fn row(run: &SweepRun, result: &RunResult, level: u32) -> Vec<String> {
     let s = &run.spec;
     let m = &s.airframe.mass;
-    let (kind, a0, b0, v0, w0, h0) = match s.initial {
-        InitialCondition::Launch {
-            alpha_deg,
-            beta_deg,
-            v_fps,
-            spin_rate_deg_s,
-            heading_deg,
-        } => (
-            "launch",
-            alpha_deg,
-            beta_deg,
-            v_fps,
-            spin_rate_deg_s,
-            heading_deg,
-        ),
-        InitialCondition::Entry {
-            alpha_deg,
-            v_fps,
-            heading_deg,
-        } => ("entry", alpha_deg, 0.0, v_fps, 0.0, heading_deg),
-    };
+    let (a0, b0, v0) = s.initial.alpha_beta_v();
+    let (kind, w0, h0) = (
+        s.initial.kind(),
+        s.initial.spin_rate_deg_s(),
+        s.initial.heading_deg(),
+    );
     let c = &result.characteristics;
     let mut r: Vec<String> = vec![
         run.index.to_string(),

@@ -94,6 +94,7 @@ pub fn plan_runs(req: &RunRequest) -> Result<RunPlan> {
             if let Some(e) = &effects {
                 spec.set_effects(e)?;
             }
+            crate::steady::start::resolve_start(&dbs[idx], &mut spec).map_err(Error::Invalid)?;
             jobs.push((idx, spec));
         }
     }

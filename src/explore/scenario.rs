@@ -98,7 +98,7 @@ partial!(
     }
 );
 partial!(
-    /// `[initial]`: `type = "launch"` or `"entry"` and its values.
+    /// `[initial]`: `type = "launch"`, `"entry"` or `"equilibrium"` and its values.
     InitialSection {
         #[serde(rename = "type")]
         kind: String,
@@ -107,6 +107,11 @@ partial!(
         v_fps: f64,
         spin_rate_deg_s: f64,
         heading_deg: f64,
+        /// equilibrium: "right" or "left" (default: either).
+        direction: crate::sim::initial::SpinSense,
+        /// equilibrium: the perturbation of alpha, deg, and of the spin rate, percent.
+        d_alpha_deg: f64,
+        d_spin_rate_pct: f64,
     }
 );
 partial!(
@@ -352,6 +357,18 @@ fn resolve(
     };
     let ic = case.initial.or(&base.initial);
     let kind = ic.kind.clone().ok_or_else(|| missing("initial.type"))?;
+    if kind != "equilibrium"
+        && (ic.direction.is_some() || ic.d_alpha_deg.is_some() || ic.d_spin_rate_pct.is_some())
+    {
+        return Err(Error::input(
+            path,
+            None,
+            Some("initial"),
+            format!(
+                "direction, d_alpha_deg and d_spin_rate_pct belong to type = \"equilibrium\", not \"{kind}\"{where_}"
+            ),
+        ));
+    }
     let initial = match kind.as_str() {
         "launch" => InitialCondition::Launch {
             alpha_deg: ic.alpha_deg.ok_or_else(|| missing("initial.alpha_deg"))?,
@@ -362,6 +379,40 @@ fn resolve(
                 .ok_or_else(|| missing("initial.spin_rate_deg_s"))?,
             heading_deg: ic.heading_deg.unwrap_or(0.0),
         },
+        "equilibrium" => {
+            if ic.v_fps.is_some() || ic.spin_rate_deg_s.is_some() || ic.beta_deg.is_some() {
+                return Err(Error::input(
+                    path,
+                    None,
+                    Some("initial"),
+                    format!(
+                        "an equilibrium start takes beta, V and the spin rate from the steady spin: \
+                         remove beta_deg, v_fps and spin_rate_deg_s (alpha_deg picks the nearest \
+                         steady spin; d_alpha_deg and d_spin_rate_pct perturb it){where_}"
+                    ),
+                ));
+            }
+            let d_alpha_deg = ic.d_alpha_deg.unwrap_or(0.0);
+            let d_spin_rate_pct = ic.d_spin_rate_pct.unwrap_or(0.0);
+            if !(d_alpha_deg.abs() <= 45.0 && d_spin_rate_pct.abs() <= 100.0) {
+                return Err(Error::input(
+                    path,
+                    None,
+                    Some("initial"),
+                    format!(
+                        "d_alpha_deg {d_alpha_deg} or d_spin_rate_pct {d_spin_rate_pct}: a \
+                         perturbation of at most 45 deg and 100 percent{where_}"
+                    ),
+                ));
+            }
+            InitialCondition::Equilibrium {
+                alpha_deg: ic.alpha_deg.ok_or_else(|| missing("initial.alpha_deg"))?,
+                direction: ic.direction,
+                d_alpha_deg,
+                d_spin_rate_pct,
+                heading_deg: ic.heading_deg.unwrap_or(0.0),
+            }
+        }
         "entry" => {
             if ic.spin_rate_deg_s.is_some() || ic.beta_deg.is_some() {
                 return Err(Error::input(
@@ -384,7 +435,7 @@ fn resolve(
                 path,
                 None,
                 Some("initial.type"),
-                format!("`{other}`: expected \"launch\" or \"entry\"{where_}"),
+                format!("`{other}`: expected \"launch\", \"entry\" or \"equilibrium\"{where_}"),
             ));
         }
     };
@@ -442,9 +493,10 @@ fn resolve(
         check("airframe.izz", false, &msg)?;
     }
     let (a0, _, v0) = initial.alpha_beta_v();
+    let solved_later = matches!(initial, InitialCondition::Equilibrium { .. });
     check(
         "initial.v_fps",
-        v0 > 0.0 && v0.is_finite(),
+        solved_later || (v0 > 0.0 && v0.is_finite()),
         &format!("must be positive, is {v0}"),
     )?;
     check(

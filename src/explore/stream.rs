@@ -120,7 +120,8 @@ fn stream_cpu(job: &SweepJob, work: &[Work], header: &[String], progress: &Progr
     runs.par_bridge().try_for_each(|(w, j)| -> Result<()> {
         let item = &work[w];
         let n = item.runs.len();
-        let run = job.plan.run(item.runs[j]);
+        let mut run = job.plan.run(item.runs[j]);
+        crate::steady::start::resolve_start(job.db, &mut run.spec).map_err(Error::Invalid)?;
         let model = run.spec.aero_model(job.db)?;
         let result = crate::sim::run::simulate(&model, &run.spec, 0);
         let r = row(&run, &result, item.level);

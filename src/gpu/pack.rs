@@ -396,8 +396,10 @@ pub fn pack_initial_state(specs: &[RunSpec]) -> Vec<f32> {
     let n = specs.len();
     let mut out = vec![0.0f32; S_COUNT * n];
     for (i, s) in specs.iter().enumerate() {
-        let st = s.initial.state();
-        for (k, v) in st.to_array().iter().enumerate() {
+        // An equilibrium start not solved for is NaN: the run ends at once as divergent
+        // (planning solves them, or keeps them on the CPU path).
+        let st = s.initial.state().map_or([f64::NAN; 13], |s| s.to_array());
+        for (k, v) in st.iter().enumerate() {
             out[k * n + i] = *v as f32;
         }
         out[S_NEXT_TURN * n + i] = 1.0;

@@ -28,13 +28,100 @@ pub enum InitialCondition {
         #[serde(default)]
         heading_deg: f64,
     },
+    /// A steady spin of the run's own configuration (MODEL.md section 11), solved for when the
+    /// run is planned: the one nearest `alpha_deg`, in `direction` if given, then perturbed:
+    /// alpha + `d_alpha_deg` and Omega x (1 + `d_spin_rate_pct`/100), the other unknowns kept.
+    /// Planning turns it into [`InitialCondition::Steady`].
+    Equilibrium {
+        alpha_deg: f64,
+        #[serde(default)]
+        direction: Option<SpinSense>,
+        #[serde(default)]
+        d_alpha_deg: f64,
+        #[serde(default)]
+        d_spin_rate_pct: f64,
+        #[serde(default)]
+        heading_deg: f64,
+    },
+    /// A steady spin's state given by its unknowns (MODEL.md section 11): the velocity at
+    /// `alpha_deg`, `beta_deg`, `v_fps`; the rotation `spin_rate_deg_s` about the earth's down
+    /// axis (+ right), which lies at `tilt` = (eta1, eta2) from the velocity
+    /// (`steady::equilibrium`).
+    Steady {
+        alpha_deg: f64,
+        beta_deg: f64,
+        v_fps: f64,
+        spin_rate_deg_s: f64,
+        tilt: [f64; 2],
+        #[serde(default)]
+        heading_deg: f64,
+    },
+}
+
+/// The sense of a spin about the earth's down axis.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SpinSense {
+    Right,
+    Left,
+}
+
+/// The body-axis direction of the velocity at (alpha, beta) (rad), and the two directions
+/// across it that place the earth's down axis of a steady spin (MODEL.md section 11):
+/// d = (cos a cos b, sin b, sin a cos b), e1 = (-sin a, 0, cos a), e2 = d x e1.
+pub fn wind_frame(alpha: f64, beta: f64) -> [[f64; 3]; 3] {
+    let (sa, ca) = alpha.sin_cos();
+    let (sb, cb) = beta.sin_cos();
+    [
+        [ca * cb, sb, sa * cb],
+        [-sa, 0.0, ca],
+        [sb * ca, -cb, sb * sa],
+    ]
+}
+
+/// The earth's down axis in body axes: (d + eta1 e1 + eta2 e2), normalized.
+pub fn steady_down_axis(alpha: f64, beta: f64, tilt: [f64; 2]) -> [f64; 3] {
+    let [d, e1, e2] = wind_frame(alpha, beta);
+    let k = [0, 1, 2].map(|i| d[i] + tilt[0] * e1[i] + tilt[1] * e2[i]);
+    let n = (k[0] * k[0] + k[1] * k[1] + k[2] * k[2]).sqrt();
+    k.map(|x| x / n)
+}
+
+/// The state of a steady spin: alpha, beta (rad), V (ft/s), Omega (rad/s about the earth's down
+/// axis) and the tilt; at the earth origin. The attitude is theta = asin(-k_x),
+/// phi = atan2(k_y, k_z) at `heading` (rad), so the DCM's third column is k.
+pub fn steady_state(
+    alpha: f64,
+    beta: f64,
+    v: f64,
+    omega: f64,
+    tilt: [f64; 2],
+    heading: f64,
+) -> State {
+    let [d, _, _] = wind_frame(alpha, beta);
+    let k = steady_down_axis(alpha, beta, tilt);
+    let theta = (-k[0]).clamp(-1.0, 1.0).asin();
+    let phi = k[1].atan2(k[2]);
+    State {
+        pos: [0.0; 3],
+        vel: d.map(|x| v * x),
+        quat: quat_from_euler(phi, theta, heading),
+        omega: k.map(|x| omega * x),
+    }
 }
 
 impl InitialCondition {
-    /// The angle of attack and sideslip (deg; an entry has none) and the airspeed (ft/s).
+    /// The angle of attack and sideslip (deg; an entry has none) and the airspeed (ft/s; an
+    /// unsolved equilibrium has none yet: NaN).
     pub fn alpha_beta_v(&self) -> (f64, f64, f64) {
         match *self {
             InitialCondition::Launch {
+                alpha_deg,
+                beta_deg,
+                v_fps,
+                ..
+            }
+            | InitialCondition::Steady {
                 alpha_deg,
                 beta_deg,
                 v_fps,
@@ -43,12 +130,47 @@ impl InitialCondition {
             InitialCondition::Entry {
                 alpha_deg, v_fps, ..
             } => (alpha_deg, 0.0, v_fps),
+            InitialCondition::Equilibrium { alpha_deg, .. } => (alpha_deg, 0.0, f64::NAN),
         }
     }
 
-    /// The angle of attack (deg), airspeed (ft/s) and heading (deg) both kinds have.
-    pub fn common_mut(&mut self) -> (&mut f64, &mut f64, &mut f64) {
+    /// The kind, as `[initial] type` names it.
+    pub fn kind(&self) -> &'static str {
         match self {
+            InitialCondition::Launch { .. } => "launch",
+            InitialCondition::Entry { .. } => "entry",
+            InitialCondition::Equilibrium { .. } => "equilibrium",
+            InitialCondition::Steady { .. } => "steady",
+        }
+    }
+
+    /// The signed spin rate about the vertical, deg/s (+ right), where the start has one.
+    pub fn spin_rate_deg_s(&self) -> f64 {
+        match *self {
+            InitialCondition::Launch {
+                spin_rate_deg_s, ..
+            }
+            | InitialCondition::Steady {
+                spin_rate_deg_s, ..
+            } => spin_rate_deg_s,
+            _ => 0.0,
+        }
+    }
+
+    /// The heading, deg.
+    pub fn heading_deg(&self) -> f64 {
+        match *self {
+            InitialCondition::Launch { heading_deg, .. }
+            | InitialCondition::Entry { heading_deg, .. }
+            | InitialCondition::Equilibrium { heading_deg, .. }
+            | InitialCondition::Steady { heading_deg, .. } => heading_deg,
+        }
+    }
+
+    /// The angle of attack (deg), airspeed (ft/s) and heading (deg) of a launch or an entry;
+    /// None for a steady spin, whose airspeed the solution sets.
+    pub fn common_mut(&mut self) -> Option<(&mut f64, &mut f64, &mut f64)> {
+        Some(match self {
             InitialCondition::Launch {
                 alpha_deg,
                 v_fps,
@@ -60,12 +182,29 @@ impl InitialCondition {
                 v_fps,
                 heading_deg,
             } => (alpha_deg, v_fps, heading_deg),
-        }
+            InitialCondition::Equilibrium { .. } | InitialCondition::Steady { .. } => return None,
+        })
     }
 
-    /// The state at t = 0, at the earth origin.
-    pub fn state(&self) -> State {
-        match *self {
+    /// The state at t = 0, at the earth origin; None for an equilibrium not yet solved for.
+    pub fn state(&self) -> Option<State> {
+        Some(match *self {
+            InitialCondition::Equilibrium { .. } => return None,
+            InitialCondition::Steady {
+                alpha_deg,
+                beta_deg,
+                v_fps,
+                spin_rate_deg_s,
+                tilt,
+                heading_deg,
+            } => steady_state(
+                alpha_deg.to_radians(),
+                beta_deg.to_radians(),
+                v_fps,
+                spin_rate_deg_s.to_radians(),
+                tilt,
+                heading_deg.to_radians(),
+            ),
             InitialCondition::Launch {
                 alpha_deg,
                 beta_deg,
@@ -102,7 +241,7 @@ impl InitialCondition {
                     omega: [0.0; 3],
                 }
             }
-        }
+        })
     }
 }
 
@@ -119,7 +258,7 @@ mod tests {
             spin_rate_deg_s: -200.0,
             heading_deg: 30.0,
         };
-        let s = ic.state();
+        let s = ic.state().unwrap();
         let a = s.aero_state();
         assert!((a.flow.alpha_deg - 50.0).abs() < 1e-12);
         assert!((a.beta_deg - 5.0).abs() < 1e-12);
@@ -140,7 +279,8 @@ mod tests {
             v_fps: 80.0,
             heading_deg: 0.0,
         }
-        .state();
+        .state()
+        .unwrap();
         let e = s.euler();
         assert!((e[1] - 30f64.to_radians()).abs() < 1e-12 && e[0].abs() < 1e-12);
         assert!((s.aero_state().flow.alpha_deg - 30.0).abs() < 1e-12);

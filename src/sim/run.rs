@@ -163,8 +163,24 @@ pub struct RunResult {
 /// Integrates `spec` with the aerodynamic `model` (built for the same run:
 /// [`RunSpec::aero_model`]); the effects' tether and Ixz act here.
 /// `history_every`: record every n-th step (and the initial state); 0 records nothing.
+/// An `equilibrium` start must be solved for first (`explore::equilibria::resolve_start`);
+/// unsolved, the run ends at once as divergent, saying so.
 pub fn simulate(model: &AeroModel, spec: &RunSpec, history_every: usize) -> RunResult {
-    simulate_from(model, spec, spec.initial.state(), history_every)
+    match spec.initial.state() {
+        Some(s0) => simulate_from(model, spec, s0, history_every),
+        None => RunResult {
+            characteristics: SpinCharacteristics::divergent(),
+            final_state: State {
+                pos: [f64::NAN; 3],
+                vel: [f64::NAN; 3],
+                quat: [f64::NAN; 4],
+                omega: [f64::NAN; 3],
+            },
+            steps: 0,
+            history: Vec::new(),
+            divergence: Some("the equilibrium start was not solved for before the run".into()),
+        },
+    }
 }
 
 /// Why the state `s` counts as diverged, if it does: non-finite, or past the speed or rate

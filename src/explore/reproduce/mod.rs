@@ -15,6 +15,7 @@ use crate::output::write_atomic;
 use crate::plot::{MapSpec, draw_map};
 
 mod demos;
+mod steady;
 mod summaries;
 
 use demos::{DISCOVERIES, discovery_demo};
@@ -336,6 +337,13 @@ pub fn reproduce(
             written.push(p);
         }
     }
+    written.extend(steady::equilibria_product(
+        scenarios,
+        out,
+        db,
+        &out.join("aileron-sensitivity").join("results.csv"),
+        log,
+    )?);
     for (name, scenario) in DISCOVERIES {
         let dir = out.join(name);
         let (line, files) = discovery_demo(

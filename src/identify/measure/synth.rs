@@ -193,7 +193,13 @@ pub fn fly_in_tunnel(
     }
     let (dt, b) = (spec.dt_s, spec.airframe.geometry.b_ft);
     let op_steps = ((opts.operator_period_s / dt).round() as usize).max(1);
-    let mut s = spec.initial.state();
+    let mut s = spec.initial.state().ok_or_else(|| {
+        Error::Invalid(format!(
+            "{}: an `equilibrium` start is solved for by `spinx run` and `spinx sweep`; for a \
+             synthetic record give a launch",
+            spec.name
+        ))
+    })?;
     // The tunnel starts at the launch speed.
     let mut vt = s.speed();
     let mut setting = vt;

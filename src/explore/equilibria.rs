@@ -1,0 +1,495 @@
+//! `spinx equilibria`: the steady spins of a scenario's runs, their stability, and their
+//! continuation over a scenario key named as sweep axes are (MODEL.md section 11).
+
+use std::path::{Path, PathBuf};
+
+use serde_json::{Value, json};
+
+use crate::error::{Error, Result};
+use crate::explore::axes::{AXIS_KEYS, AxisValue, apply};
+use crate::explore::runs::check_run_inputs;
+use crate::explore::scenario::Scenario;
+use crate::model::database::{self, Database};
+use crate::sim::run::RunSpec;
+use crate::sim::spin::Mode;
+use crate::steady::continuation::{Branch, ContinuationSpec, continue_branch};
+use crate::steady::plant::Plant;
+use crate::steady::search::{Found, Search, StartGrid, find_all, same};
+
+/// The most points a continuation may be asked for (range over step).
+pub const MAX_CONTINUATION_POINTS: f64 = 100_000.0;
+
+/// `--continue KEY --from A --to B --step S`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ContinueRequest {
+    pub key: String,
+    pub from: f64,
+    pub to: f64,
+    pub step: f64,
+}
+
+/// What `spinx equilibria` was asked.
+#[derive(Debug, Clone, Default)]
+pub struct EquilibriaRequest {
+    pub scenario: PathBuf,
+    pub db: Option<PathBuf>,
+    pub continuation: Option<ContinueRequest>,
+    /// A sweep's results.csv over the same key, drawn on the diagram.
+    pub overlay: Option<PathBuf>,
+    pub out: Option<PathBuf>,
+}
+
+/// The steady spins of one run of the scenario.
+#[derive(Debug, Clone)]
+pub struct CaseEquilibria {
+    pub spec: RunSpec,
+    pub search: Search,
+    /// The branches through them (with --continue).
+    pub branches: Vec<Branch>,
+}
+
+/// The answer, and what was written.
+#[derive(Debug, Clone)]
+pub struct EquilibriaOutput {
+    pub cases: Vec<CaseEquilibria>,
+    pub warnings: Vec<String>,
+    pub files: Vec<PathBuf>,
+    /// The start grid, described (said when nothing is found).
+    pub starts: String,
+}
+
+/// The `--json` object of one steady spin (the output contract), with its run's name.
+pub fn found_json(case: &str, f: &Found) -> Value {
+    let s = &f.spin;
+    let (stable, eig, dep) = match &f.stability {
+        Some(st) => (
+            json!(st.stable),
+            json!(st.eigenvalues),
+            serde_json::to_value(&st.departures).unwrap_or(Value::Null),
+        ),
+        None => (Value::Null, Value::Null, Value::Null),
+    };
+    json!({
+        "case": case,
+        "alpha_deg": s.alpha_deg,
+        "beta_deg": s.beta_deg,
+        "spin_rate_hat": s.spin_rate_hat,
+        "direction": s.direction,
+        "v_fps": s.v_fps,
+        "sec_per_turn": s.sec_per_turn,
+        "p_deg_s": s.p_deg_s,
+        "q_deg_s": s.q_deg_s,
+        "r_deg_s": s.r_deg_s,
+        "theta_deg": s.theta_deg,
+        "phi_deg": s.phi_deg,
+        "path_from_vertical_deg": s.path_from_vertical_deg,
+        "helix_radius_ft": s.helix_radius_ft,
+        "stable": stable,
+        "eigenvalues": eig,
+        "departures": dep,
+        "residual": s.residual,
+    })
+}
+
+/// Checks `--continue`: a known numeric key, finite ends that differ, a positive step, not too
+/// many points; each message names the flag.
+fn check_continuation(c: &ContinueRequest, base: &RunSpec) -> Result<()> {
+    if !AXIS_KEYS.iter().any(|(k, _)| *k == c.key) {
+        return Err(Error::Invalid(format!(
+            "--continue: unknown key `{}` (known: {})",
+            c.key,
+            AXIS_KEYS.iter().map(|k| k.0).collect::<Vec<_>>().join(", ")
+        )));
+    }
+    for (flag, v) in [("--from", c.from), ("--to", c.to), ("--step", c.step)] {
+        if !v.is_finite() {
+            return Err(Error::Invalid(format!(
+                "{flag}: must be a finite number, got {v}"
+            )));
+        }
+    }
+    if c.from == c.to {
+        return Err(Error::Invalid(format!(
+            "--from and --to are both {}: give a range",
+            c.from
+        )));
+    }
+    if c.step <= 0.0 {
+        return Err(Error::Invalid(format!(
+            "--step: must be positive, got {}",
+            c.step
+        )));
+    }
+    let n = (c.to - c.from).abs() / c.step;
+    if n > MAX_CONTINUATION_POINTS {
+        return Err(Error::Invalid(format!(
+            "--step {}: {n:.0} points over {}..{}, more than {MAX_CONTINUATION_POINTS}",
+            c.step, c.from, c.to
+        )));
+    }
+    for v in [c.from, c.to] {
+        let mut s = base.clone();
+        apply(&mut s, &c.key, &AxisValue::Num(v))
+            .map_err(|e| Error::Invalid(format!("--continue {}: {e}", c.key)))?;
+    }
+    Ok(())
+}
+
+/// The plant of `spec` with `key` set to `lambda` (or `spec` itself without a key).
+pub fn plant_at(
+    db: &Database,
+    spec: &RunSpec,
+    key: Option<&str>,
+    lambda: f64,
+) -> std::result::Result<Plant, String> {
+    let mut s = spec.clone();
+    if let Some(k) = key {
+        apply(&mut s, k, &AxisValue::Num(lambda))?;
+    }
+    let m = s.aero_model(db).map_err(|e| e.to_string())?;
+    Ok(Plant::new(m, &s))
+}
+
+/// Continues every steady spin found at both ends of the range, each branch once: a start
+/// that lies on a branch already traced is skipped.
+fn branches(db: &Database, spec: &RunSpec, c: &ContinueRequest) -> Result<Vec<Branch>> {
+    let family = |l: f64| plant_at(db, spec, Some(&c.key), l);
+    let steps = ((c.to - c.from).abs() / c.step).ceil() as usize;
+    let mut out: Vec<Branch> = Vec::new();
+    for (from, to) in [(c.from, c.to), (c.to, c.from)] {
+        let plant = family(from).map_err(Error::Invalid)?;
+        let found = find_all(&plant, &StartGrid::default()).found;
+        for f in found {
+            let traced = out.iter().any(|b| {
+                b.points
+                    .iter()
+                    .any(|p| p.lambda == from && same(&p.found.z, &f.z))
+            });
+            if traced {
+                continue;
+            }
+            let spec = ContinuationSpec {
+                from,
+                to,
+                step: c.step,
+                max_points: 20 * steps + 100,
+            };
+            out.push(continue_branch(&family, f.z, &spec));
+        }
+    }
+    Ok(out)
+}
+
+/// Reads the overlay: (key value, mean alpha, mean Omega b/2V, mode) of the runs of `case`
+/// (rows whose `case` is it or ends in `/case`; all rows when none is), spins only.
+pub fn read_overlay(
+    path: &Path,
+    key: &str,
+    case: &str,
+) -> Result<(Vec<crate::plot::OverlayPoint>, bool)> {
+    let mut rdr = csv::Reader::from_path(path)
+        .map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?;
+    let headers = rdr
+        .headers()
+        .map_err(|e| Error::Invalid(format!("{}: {e}", path.display())))?
+        .clone();
+    let col = |name: &str| {
+        headers.iter().position(|h| h == name).ok_or_else(|| {
+            Error::input(
+                path,
+                Some(1),
+                Some(name),
+                format!(
+                    "no column `{name}`: the overlay must be a sweep's results.csv over `{key}`"
+                ),
+            )
+        })
+    };
+    let (ck, ca, cw, cm, cc) = (
+        col(key)?,
+        col("mean_alpha_deg")?,
+        col("mean_spin_rate_hat")?,
+        col("mode")?,
+        col("case")?,
+    );
+    let mut all = Vec::new();
+    let mut mine = Vec::new();
+    for (i, rec) in rdr.records().enumerate() {
+        let line = i + 2;
+        let rec = rec.map_err(|e| Error::input(path, Some(line), None, e.to_string()))?;
+        let num = |c: usize, name: &str| -> Result<f64> {
+            let t = rec.get(c).unwrap_or("");
+            if t.is_empty() {
+                return Ok(f64::NAN);
+            }
+            t.parse::<f64>().map_err(|_| {
+                Error::input(
+                    path,
+                    Some(line),
+                    Some(name),
+                    format!("`{t}` is not a number"),
+                )
+            })
+        };
+        let mode_text = rec.get(cm).unwrap_or("");
+        let mode = Mode::parse(mode_text).ok_or_else(|| {
+            Error::input(
+                path,
+                Some(line),
+                Some("mode"),
+                format!("unknown mode `{mode_text}`"),
+            )
+        })?;
+        if matches!(mode, Mode::None | Mode::Divergent) {
+            continue;
+        }
+        let p = (
+            num(ck, key)?,
+            num(ca, "mean_alpha_deg")?,
+            num(cw, "mean_spin_rate_hat")?,
+            mode,
+        );
+        let c = rec.get(cc).unwrap_or("");
+        if c == case || c.ends_with(&format!("/{case}")) {
+            mine.push(p);
+        }
+        all.push(p);
+    }
+    Ok(if mine.is_empty() {
+        (all, false)
+    } else {
+        (mine, true)
+    })
+}
+
+/// The branch.csv header: the run, the branch, the parameter, then the `--json` fields.
+fn branch_header(key: &str) -> String {
+    format!(
+        "case,branch,point,{key},alpha_deg,beta_deg,spin_rate_hat,direction,v_fps,sec_per_turn,\
+         p_deg_s,q_deg_s,r_deg_s,theta_deg,phi_deg,path_from_vertical_deg,helix_radius_ft,stable,\
+         max_re,eigenvalues,residual,special"
+    )
+}
+
+fn csv_text(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_owned()
+    }
+}
+
+fn found_fields(f: &Found) -> String {
+    let s = &f.spin;
+    let (stable, max_re, eig) = match &f.stability {
+        Some(st) => (
+            st.stable.to_string(),
+            format!("{}", st.max_re()),
+            serde_json::to_string(&st.eigenvalues).unwrap_or_default(),
+        ),
+        None => (String::new(), String::new(), String::new()),
+    };
+    format!(
+        "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+        s.alpha_deg,
+        s.beta_deg,
+        s.spin_rate_hat,
+        s.direction,
+        s.v_fps,
+        s.sec_per_turn,
+        s.p_deg_s,
+        s.q_deg_s,
+        s.r_deg_s,
+        s.theta_deg,
+        s.phi_deg,
+        s.path_from_vertical_deg,
+        s.helix_radius_ft,
+        stable,
+        max_re,
+        csv_text(&eig),
+        s.residual
+    )
+}
+
+/// The equilibria.csv header.
+pub const EQUILIBRIA_HEADER: &str = "case,method,alpha_deg,beta_deg,spin_rate_hat,direction,v_fps,sec_per_turn,\
+     p_deg_s,q_deg_s,r_deg_s,theta_deg,phi_deg,path_from_vertical_deg,helix_radius_ft,stable,\
+     max_re,eigenvalues,residual";
+
+/// Writes every case's steady spins to `path` (one row each).
+pub fn write_equilibria_csv(path: &Path, cases: &[CaseEquilibria]) -> Result<()> {
+    crate::output::write_atomic(path, |w| {
+        writeln!(w, "{EQUILIBRIA_HEADER}")?;
+        for c in cases {
+            for f in &c.search.found {
+                writeln!(
+                    w,
+                    "{},{},{}",
+                    csv_text(&c.spec.name),
+                    c.spec.aero.method.name(),
+                    found_fields(f)
+                )?;
+            }
+        }
+        Ok(())
+    })
+}
+
+fn write_branch_csv(path: &Path, key: &str, cases: &[CaseEquilibria]) -> Result<()> {
+    crate::output::write_atomic(path, |w| {
+        writeln!(w, "{}", branch_header(key))?;
+        for c in cases {
+            for (b, br) in c.branches.iter().enumerate() {
+                for (i, p) in br.points.iter().enumerate() {
+                    writeln!(
+                        w,
+                        "{},{b},{i},{},{},{}",
+                        csv_text(&c.spec.name),
+                        p.lambda,
+                        found_fields(&p.found),
+                        p.special.unwrap_or("")
+                    )?;
+                }
+            }
+        }
+        Ok(())
+    })
+}
+
+/// Colours of successive branches.
+const BRANCH_COLORS: [plotters::style::RGBColor; 8] = [
+    plotters::style::RGBColor(31, 119, 180),
+    plotters::style::RGBColor(44, 160, 44),
+    plotters::style::RGBColor(148, 103, 189),
+    plotters::style::RGBColor(140, 86, 75),
+    plotters::style::RGBColor(227, 119, 194),
+    plotters::style::RGBColor(23, 190, 207),
+    plotters::style::RGBColor(188, 189, 34),
+    plotters::style::RGBColor(127, 127, 127),
+];
+
+/// Solves, continues and writes what was asked.
+pub fn equilibria(req: &EquilibriaRequest) -> Result<EquilibriaOutput> {
+    let sc = Scenario::load(&req.scenario)?;
+    let explicit = req.db.as_deref().or(sc.db.as_deref());
+    let dir = database::locate(explicit)
+        .map_err(|e| Error::Invalid(format!("scenario {}: {e}", sc.path.display())))?;
+    let db = Database::load(&dir)?;
+    equilibria_in(req, &db)
+}
+
+/// As [`equilibria`], with the database given.
+pub fn equilibria_in(req: &EquilibriaRequest, db: &Database) -> Result<EquilibriaOutput> {
+    let sc = Scenario::load(&req.scenario)?;
+    if req.overlay.is_some() && req.continuation.is_none() {
+        return Err(Error::Invalid(
+            "--overlay draws on the bifurcation diagram: it needs --continue".into(),
+        ));
+    }
+    if req.continuation.is_some() && req.out.is_none() {
+        return Err(Error::Invalid(
+            "--continue writes branch.csv and bifurcation.png: give --out DIR".into(),
+        ));
+    }
+    let mut warnings = Vec::new();
+    let mut cases = Vec::new();
+    for spec in &sc.runs {
+        warnings.extend(check_run_inputs(db, spec, false)?);
+        let plant = plant_at(db, spec, None, 0.0).map_err(Error::Invalid)?;
+        let search = find_all(&plant, &StartGrid::default());
+        let mut branches_of = Vec::new();
+        if let Some(c) = &req.continuation {
+            check_continuation(c, spec)?;
+            for v in [c.from, c.to] {
+                let mut s = spec.clone();
+                apply(&mut s, &c.key, &AxisValue::Num(v)).map_err(Error::Invalid)?;
+                warnings.extend(
+                    check_run_inputs(db, &s, false)?
+                        .into_iter()
+                        .map(|w| format!("--continue {} = {v}: {w}", c.key)),
+                );
+            }
+            branches_of = branches(db, spec, c)?;
+        }
+        cases.push(CaseEquilibria {
+            spec: spec.clone(),
+            search,
+            branches: branches_of,
+        });
+    }
+    let mut files = Vec::new();
+    if let Some(out) = &req.out {
+        std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+        let p = out.join("equilibria.csv");
+        write_equilibria_csv(&p, &cases)?;
+        files.push(p);
+        if let Some(c) = &req.continuation {
+            let p = out.join("branch.csv");
+            write_branch_csv(&p, &c.key, &cases)?;
+            files.push(p);
+            let mut overlay = Vec::new();
+            if let Some(o) = &req.overlay {
+                for case in &cases {
+                    let short = case.spec.name.rsplit('/').next().unwrap_or(&case.spec.name);
+                    let (pts, matched) = read_overlay(o, &c.key, short)?;
+                    if !matched {
+                        warnings.push(format!(
+                            "{}: no rows of case `{short}`: every run's mean is drawn",
+                            o.display()
+                        ));
+                    }
+                    overlay.extend(pts);
+                }
+            }
+            let mut curves = Vec::new();
+            let mut markers = Vec::new();
+            for case in &cases {
+                for br in &case.branches {
+                    let color = BRANCH_COLORS[curves.len() % BRANCH_COLORS.len()];
+                    curves.push(crate::plot::BranchCurve {
+                        color,
+                        points: br
+                            .points
+                            .iter()
+                            .map(|p| {
+                                (
+                                    p.lambda,
+                                    p.found.spin.alpha_deg,
+                                    p.found.spin.spin_rate_hat,
+                                    p.found.stable(),
+                                )
+                            })
+                            .collect(),
+                    });
+                    for p in br.specials() {
+                        markers.push(crate::plot::BranchMarker {
+                            kind: p.special.unwrap_or("fold"),
+                            at: (p.lambda, p.found.spin.alpha_deg, p.found.spin.spin_rate_hat),
+                        });
+                    }
+                }
+            }
+            let unit = AXIS_KEYS
+                .iter()
+                .find(|(k, _)| *k == c.key)
+                .map_or("", |(_, u)| u.split(':').next().unwrap_or(""));
+            let title = format!("{}: steady spins over {}", sc.name, c.key);
+            let p = out.join("bifurcation.png");
+            crate::plot::bifurcation(
+                &p,
+                &title,
+                &format!("{} ({unit})", c.key),
+                &curves,
+                &markers,
+                &overlay,
+            )?;
+            files.push(p);
+        }
+    }
+    Ok(EquilibriaOutput {
+        cases,
+        warnings,
+        files,
+        starts: StartGrid::default().describe(),
+    })
+}

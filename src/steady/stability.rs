@@ -1,0 +1,239 @@
+//! The stability of a steady spin: the eigenvalues of the equations of motion linearized about
+//! it, as a fixed point in the frame turning with the spin (MODEL.md section 11).
+//!
+//! The state of the linearization is x = (u, v, w, p, q, r, a1, a2): body velocity (ft/s) and
+//! rates (rad/s) as in section 6, and two coordinates of the earth's down axis k in body axes,
+//! its central projection on the plane tangent at the equilibrium's k*:
+//! a_i = (t_i . k) / (k* . k), with t1, t2 orthonormal to k*. Heading and position are left
+//! out: nothing depends on them, so they add only zero eigenvalues. k obeys dk/dt = k x omega.
+//! The Jacobian is a central difference of the derivative `run` integrates; the eigenvalues
+//! (1/s) come from nalgebra's real Schur decomposition.
+
+use nalgebra::SMatrix;
+use serde::Serialize;
+
+use crate::sim::dynamics::{State, quat_from_euler};
+use crate::steady::equilibrium::{Unknowns, down_axis, state};
+use crate::steady::plant::Plant;
+
+/// An eigenvalue's real part above this (1/s) is unstable; time to double over 7 hours.
+pub const UNSTABLE_RE: f64 = 1e-5;
+/// An imaginary part above this (rad/s) makes an oscillation, not a divergence.
+const COMPLEX_IM: f64 = 1e-6;
+
+/// How an unstable eigenvalue (or pair) departs.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Departure {
+    /// "divergence" (a real eigenvalue) or "oscillatory" (a complex pair: a Hopf candidate).
+    pub kind: &'static str,
+    /// Growth rate, 1/s.
+    pub re: f64,
+    /// Angular frequency, rad/s (0 for a divergence).
+    pub im: f64,
+}
+
+/// The eigenvalues of one steady spin and what they say.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Stability {
+    /// All eight, (re, im) in 1/s, sorted by real part, largest first.
+    pub eigenvalues: Vec<[f64; 2]>,
+    pub stable: bool,
+    /// The unstable ones, a complex pair once (with im > 0).
+    pub departures: Vec<Departure>,
+}
+
+impl Stability {
+    /// The largest real part, 1/s.
+    pub fn max_re(&self) -> f64 {
+        self.eigenvalues.first().map_or(f64::NAN, |e| e[0])
+    }
+
+    /// The largest real part among the complex pairs (NaN when there is none): the test
+    /// function of a Hopf point.
+    pub fn max_complex_re(&self) -> f64 {
+        self.eigenvalues
+            .iter()
+            .filter(|e| e[1].abs() > COMPLEX_IM)
+            .map(|e| e[0])
+            .fold(f64::NAN, f64::max)
+    }
+
+    /// The number of unstable real eigenvalues and of unstable complex pairs.
+    pub fn unstable_counts(&self) -> (usize, usize) {
+        let real = self.departures.iter().filter(|d| d.im == 0.0).count();
+        (real, self.departures.len() - real)
+    }
+}
+
+/// Two unit vectors orthonormal to the unit vector `k`.
+fn tangent_basis(k: [f64; 3]) -> [[f64; 3]; 2] {
+    // Cross with the body axis least aligned with k.
+    let a = if k[0].abs() < 0.6 {
+        [1.0, 0.0, 0.0]
+    } else {
+        [0.0, 1.0, 0.0]
+    };
+    let c = crate::sim::dynamics::cross(k, a);
+    let n = crate::sim::dynamics::norm3(c);
+    let t1 = c.map(|x| x / n);
+    [t1, crate::sim::dynamics::cross(k, t1)]
+}
+
+fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
+    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+}
+
+/// The reduced equations of motion at x, about a chart centred on the down axis `k0`.
+fn reduced_derivative(plant: &Plant, k0: [f64; 3], t: &[[f64; 3]; 2], x: &[f64; 8]) -> [f64; 8] {
+    let kk = [0, 1, 2].map(|i| k0[i] + x[6] * t[0][i] + x[7] * t[1][i]);
+    let n = crate::sim::dynamics::norm3(kk);
+    let k = kk.map(|v| v / n);
+    let theta = (-k[0]).clamp(-1.0, 1.0).asin();
+    let phi = k[1].atan2(k[2]);
+    let s = State {
+        pos: [0.0; 3],
+        vel: [x[0], x[1], x[2]],
+        quat: quat_from_euler(phi, theta, 0.0),
+        omega: [x[3], x[4], x[5]],
+    };
+    let d = plant.derivative(&s);
+    let kdot = crate::sim::dynamics::cross(k, s.omega);
+    let ck = dot(k0, k);
+    let ckd = dot(k0, kdot);
+    let adot = [0, 1].map(|i| (dot(t[i], kdot) * ck - dot(t[i], k) * ckd) / (ck * ck));
+    [
+        d.vel[0], d.vel[1], d.vel[2], d.omega[0], d.omega[1], d.omega[2], adot[0], adot[1],
+    ]
+}
+
+/// The 8 x 8 Jacobian of the reduced equations at the steady spin `z` (central differences).
+pub fn jacobian(plant: &Plant, z: &Unknowns) -> SMatrix<f64, 8, 8> {
+    let s = state(z, plant.b_ft());
+    let k0 = down_axis(z);
+    let t = tangent_basis(k0);
+    let x0 = [
+        s.vel[0], s.vel[1], s.vel[2], s.omega[0], s.omega[1], s.omega[2], 0.0, 0.0,
+    ];
+    let v = z[2].abs().max(1.0);
+    let w = crate::sim::dynamics::norm3(s.omega).max(0.1);
+    let h = [
+        1e-6 * v,
+        1e-6 * v,
+        1e-6 * v,
+        1e-6 * w,
+        1e-6 * w,
+        1e-6 * w,
+        1e-6,
+        1e-6,
+    ];
+    let mut j = SMatrix::<f64, 8, 8>::zeros();
+    for c in 0..8 {
+        let mut xp = x0;
+        let mut xm = x0;
+        xp[c] += h[c];
+        xm[c] -= h[c];
+        let fp = reduced_derivative(plant, k0, &t, &xp);
+        let fm = reduced_derivative(plant, k0, &t, &xm);
+        for i in 0..8 {
+            j[(i, c)] = (fp[i] - fm[i]) / (2.0 * h[c]);
+        }
+    }
+    j
+}
+
+/// The stability of the steady spin `z`; None when the eigenvalues cannot be found (a
+/// non-finite Jacobian, or a Schur iteration that does not converge).
+pub fn stability(plant: &Plant, z: &Unknowns) -> Option<Stability> {
+    let j = jacobian(plant, z);
+    eigen_stability(&j)
+}
+
+/// The eigenvalues of `j` and what they say.
+pub fn eigen_stability(j: &SMatrix<f64, 8, 8>) -> Option<Stability> {
+    if j.iter().any(|x| !x.is_finite()) {
+        return None;
+    }
+    let schur = j.try_schur(1e-14, 10_000)?;
+    let mut eig: Vec<[f64; 2]> = schur
+        .complex_eigenvalues()
+        .iter()
+        .map(|c| [c.re, c.im])
+        .collect();
+    eig.sort_by(|a, b| b[0].total_cmp(&a[0]).then(b[1].total_cmp(&a[1])));
+    let departures = eig
+        .iter()
+        .filter(|e| e[0] > UNSTABLE_RE && e[1] >= -COMPLEX_IM)
+        .filter(|e| e[1].abs() <= COMPLEX_IM || e[1] > 0.0)
+        .map(|e| {
+            if e[1].abs() <= COMPLEX_IM {
+                Departure {
+                    kind: "divergence",
+                    re: e[0],
+                    im: 0.0,
+                }
+            } else {
+                Departure {
+                    kind: "oscillatory",
+                    re: e[0],
+                    im: e[1],
+                }
+            }
+        })
+        .collect::<Vec<_>>();
+    Some(Stability {
+        stable: departures.is_empty(),
+        eigenvalues: eig,
+        departures,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn eigenvalues_of_a_known_matrix_are_classified() {
+        // Block diagonal: a pair 0.5 +- 2i, a real 0.3, and five stable reals.
+        let mut j = SMatrix::<f64, 8, 8>::zeros();
+        j[(0, 0)] = 0.5;
+        j[(0, 1)] = -2.0;
+        j[(1, 0)] = 2.0;
+        j[(1, 1)] = 0.5;
+        j[(2, 2)] = 0.3;
+        for i in 3..8 {
+            j[(i, i)] = -(i as f64);
+        }
+        let s = eigen_stability(&j).unwrap();
+        assert!(!s.stable);
+        assert_eq!(s.unstable_counts(), (1, 1));
+        let osc = s
+            .departures
+            .iter()
+            .find(|d| d.kind == "oscillatory")
+            .unwrap();
+        assert!((osc.re - 0.5).abs() < 1e-12 && (osc.im - 2.0).abs() < 1e-12);
+        assert!((s.max_re() - 0.5).abs() < 1e-12);
+        assert!((s.max_complex_re() - 0.5).abs() < 1e-12);
+        let div = s
+            .departures
+            .iter()
+            .find(|d| d.kind == "divergence")
+            .unwrap();
+        assert!((div.re - 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_chart_of_the_down_axis_is_orthonormal() {
+        for k in [
+            [1.0, 0.0, 0.0],
+            [0.0, 0.0, 1.0],
+            [0.6, 0.0, 0.8],
+            [0.36, 0.48, 0.8],
+        ] {
+            let [t1, t2] = tangent_basis(k);
+            assert!(dot(t1, k).abs() < 1e-15 && dot(t2, k).abs() < 1e-15);
+            assert!(dot(t1, t2).abs() < 1e-15);
+            assert!((dot(t1, t1) - 1.0).abs() < 1e-15 && (dot(t2, t2) - 1.0).abs() < 1e-15);
+        }
+    }
+}
