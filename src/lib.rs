@@ -9,7 +9,7 @@
 //! sim              dynamics, initial conditions, one run, spin characteristics
 //! steady           steady spins: equilibria, their stability, continuation
 //! gpu              the WGSL twin of model + sim, and its verification against the CPU
-//! plot             PNG maps and time panels
+//! plot             PNG maps, time panels, bifurcation diagrams
 //! identify         measured runs, reduction, matching, discovery
 //! explore          scenarios, sweep plans, execution on a backend, results, reproduce
 //! ```

@@ -1,0 +1,12 @@
+//! Pictures (PNG, each written atomically): maps of sweep results, stacked time histories, and
+//! bifurcation diagrams of steady spins. `style` holds what they share.
+
+pub mod bifurcation;
+pub mod map;
+pub mod panels;
+pub mod style;
+
+pub use bifurcation::{BranchCurve, BranchMarker, OverlayPoint, bifurcation};
+pub use map::{MapSpec, draw_map};
+pub use panels::{Panel, Series, time_panels};
+pub use style::{ensure_font, label, mode_color};

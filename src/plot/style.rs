@@ -1,0 +1,117 @@
+//! What every plot shares: the axis labels of the sweep columns, the mode colours, and the
+//! font.
+
+use std::path::PathBuf;
+
+use plotters::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::sim::spin::Mode;
+
+/// Axis and colour labels with units, for the columns sweeps write.
+pub fn label(column: &str) -> String {
+    let known: &[(&str, &str)] = &[
+        ("controls.aileron_with_spin", "with-spin aileron, deg"),
+        ("rudder", "rudder (+TEL), deg"),
+        ("controls.rudder", "rudder (+TEL), deg"),
+        ("aileron_left", "left aileron (+TED), deg"),
+        ("aileron_right", "right aileron (+TED), deg"),
+        ("elevator", "elevator (+TED), deg"),
+        ("controls.elevator", "elevator (+TED), deg"),
+        ("cg_x", "CG, % MAC"),
+        ("cg.x", "CG, % MAC"),
+        ("cg_z", "CG z (down), % MAC"),
+        ("alpha0_deg", "launch angle of attack, deg"),
+        ("initial.alpha_deg", "launch angle of attack, deg"),
+        ("spin_rate0_deg_s", "launch spin rate (+ right), deg/s"),
+        (
+            "initial.spin_rate_deg_s",
+            "launch spin rate (+ right), deg/s",
+        ),
+        ("v0_fps", "launch airspeed, ft/s"),
+        ("initial.v_fps", "launch airspeed, ft/s"),
+        (
+            "effects.aileron_effectiveness",
+            "aileron effectiveness (factor on the tables)",
+        ),
+        (
+            "effects.rate_damping",
+            "rate damping (factor on the forced-oscillation increments)",
+        ),
+        (
+            "effects.rotary_scale",
+            "rotary factor (on the rotary-balance increments)",
+        ),
+        (
+            "effects.rudder_effectiveness",
+            "rudder effectiveness (factor on the tables)",
+        ),
+        ("effects.asymmetry_cn0", "yawing-moment asymmetry Cn0"),
+        ("mean_alpha_deg", "mean angle of attack, deg"),
+        ("rms_alpha_deg", "RMS angle of attack, deg"),
+        ("mean_beta_deg", "mean sideslip, deg"),
+        ("rms_beta_deg", "RMS sideslip, deg"),
+        ("mean_spin_rate_hat", "mean spin rate Omega b/2V"),
+        ("rms_spin_rate_hat", "RMS spin rate Omega b/2V"),
+        ("mean_sec_per_turn", "mean seconds per turn"),
+        ("rms_sec_per_turn", "RMS seconds per turn"),
+        ("mean_v_fps", "mean airspeed, ft/s"),
+        ("rms_v_fps", "RMS airspeed, ft/s"),
+    ];
+    known
+        .iter()
+        .find(|(k, _)| *k == column)
+        .map_or_else(|| column.to_owned(), |(_, l)| l.to_string())
+}
+
+/// The colour of each mode on a map.
+pub fn mode_color(m: Mode) -> RGBColor {
+    match m {
+        Mode::None => RGBColor(200, 200, 200),
+        Mode::SteepNonoscillatory => RGBColor(31, 119, 180),
+        Mode::Oscillatory => RGBColor(255, 127, 14),
+        Mode::Flat => RGBColor(148, 103, 189),
+        Mode::Erratic => RGBColor(214, 39, 40),
+        Mode::Divergent => RGBColor(30, 30, 30),
+    }
+}
+
+/// The font, registered once from a system TTF file (`$SPINX_FONT`, else DejaVu or
+/// Liberation in the usual places).
+pub fn ensure_font() -> Result<()> {
+    use std::sync::OnceLock;
+    static FONT: OnceLock<std::result::Result<(), String>> = OnceLock::new();
+    FONT.get_or_init(|| {
+        let mut candidates: Vec<PathBuf> = std::env::var_os("SPINX_FONT")
+            .map(PathBuf::from)
+            .into_iter()
+            .collect();
+        for p in [
+            "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+            "/usr/share/fonts/TTF/DejaVuSans.ttf",
+            "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+            "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+            "/usr/share/fonts/liberation-sans/LiberationSans-Regular.ttf",
+            "/Library/Fonts/Arial.ttf",
+            "/System/Library/Fonts/Supplemental/Arial.ttf",
+        ] {
+            candidates.push(PathBuf::from(p));
+        }
+        for p in candidates {
+            if let Ok(bytes) = std::fs::read(&p) {
+                // The plotting library keeps fonts for the whole process.
+                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
+                    return Ok(());
+                }
+            }
+        }
+        Err(
+            "no TrueType font found for the plot labels: set SPINX_FONT to a .ttf file, or \
+             install one (Debian: apt-get install fonts-dejavu-core)"
+                .to_owned(),
+        )
+    })
+    .clone()
+    .map_err(Error::Invalid)
+}
