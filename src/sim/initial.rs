@@ -87,6 +87,15 @@ pub fn steady_down_axis(alpha: f64, beta: f64, tilt: [f64; 2]) -> [f64; 3] {
     k.map(|x| x / n)
 }
 
+/// The earth-to-body quaternion that puts the earth's down axis at the unit vector `k` (body
+/// axes), at `heading` (rad): theta = asin(-k_x), phi = atan2(k_y, k_z), since the down axis in
+/// body axes is (-sin theta, sin phi cos theta, cos phi cos theta).
+pub fn attitude_of_down_axis(k: [f64; 3], heading: f64) -> [f64; 4] {
+    let theta = (-k[0]).clamp(-1.0, 1.0).asin();
+    let phi = k[1].atan2(k[2]);
+    quat_from_euler(phi, theta, heading)
+}
+
 /// The state of a steady spin: alpha, beta (rad), V (ft/s), Omega (rad/s about the earth's down
 /// axis) and the tilt; at the earth origin. The attitude is theta = asin(-k_x),
 /// phi = atan2(k_y, k_z) at `heading` (rad), so the DCM's third column is k.
@@ -100,12 +109,10 @@ pub fn steady_state(
 ) -> State {
     let [d, _, _] = wind_frame(alpha, beta);
     let k = steady_down_axis(alpha, beta, tilt);
-    let theta = (-k[0]).clamp(-1.0, 1.0).asin();
-    let phi = k[1].atan2(k[2]);
     State {
         pos: [0.0; 3],
         vel: d.map(|x| v * x),
-        quat: quat_from_euler(phi, theta, heading),
+        quat: attitude_of_down_axis(k, heading),
         omega: k.map(|x| omega * x),
     }
 }
@@ -216,14 +223,11 @@ impl InitialCondition {
                 let (sb, cb) = beta_deg.to_radians().sin_cos();
                 // Body-axis direction of the earth's down axis = direction of the velocity.
                 let down = [ca * cb, sb, sa * cb];
-                // The down axis in body axes is (-sin theta, sin phi cos theta, cos phi cos theta).
-                let theta = (-down[0]).clamp(-1.0, 1.0).asin();
-                let phi = down[1].atan2(down[2]);
                 let omega = spin_rate_deg_s.to_radians();
                 State {
                     pos: [0.0; 3],
                     vel: [v_fps * down[0], v_fps * down[1], v_fps * down[2]],
-                    quat: quat_from_euler(phi, theta, heading_deg.to_radians()),
+                    quat: attitude_of_down_axis(down, heading_deg.to_radians()),
                     omega: [omega * down[0], omega * down[1], omega * down[2]],
                 }
             }

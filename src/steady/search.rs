@@ -108,22 +108,19 @@ pub fn same(a: &Unknowns, b: &Unknowns) -> bool {
 pub struct Search {
     /// Distinct steady spins, right spins first, each direction by alpha.
     pub found: Vec<Found>,
-    /// Starts tried and starts that converged.
+    /// Starts tried.
     pub tried: usize,
-    pub converged: usize,
 }
 
 /// Every steady spin reachable from the starts of `grid`.
 pub fn find_all(plant: &Plant, grid: &StartGrid) -> Search {
     let mut sols: Vec<(Unknowns, f64)> = Vec::new();
-    let mut converged = 0;
     for sign in [1.0, -1.0] {
         for &a in &grid.alpha_deg {
             for &w in &grid.spin_rate_hat {
                 let Ok(c) = solve(plant, start(plant, a, sign * w)) else {
                     continue;
                 };
-                converged += 1;
                 if c.x[0].abs().to_degrees() > MAX_ALPHA_DEG {
                     continue;
                 }
@@ -144,6 +141,5 @@ pub fn find_all(plant: &Plant, grid: &StartGrid) -> Search {
             .map(|(z, r)| Found::of(plant, z, r))
             .collect(),
         tried: grid.len(),
-        converged,
     }
 }

@@ -12,7 +12,8 @@
 use nalgebra::SMatrix;
 use serde::Serialize;
 
-use crate::sim::dynamics::{State, quat_from_euler};
+use crate::sim::dynamics::State;
+use crate::sim::initial::attitude_of_down_axis;
 use crate::steady::equilibrium::{Unknowns, down_axis, state};
 use crate::steady::plant::Plant;
 
@@ -88,12 +89,10 @@ fn reduced_derivative(plant: &Plant, k0: [f64; 3], t: &[[f64; 3]; 2], x: &[f64; 
     let kk = [0, 1, 2].map(|i| k0[i] + x[6] * t[0][i] + x[7] * t[1][i]);
     let n = crate::sim::dynamics::norm3(kk);
     let k = kk.map(|v| v / n);
-    let theta = (-k[0]).clamp(-1.0, 1.0).asin();
-    let phi = k[1].atan2(k[2]);
     let s = State {
         pos: [0.0; 3],
         vel: [x[0], x[1], x[2]],
-        quat: quat_from_euler(phi, theta, 0.0),
+        quat: attitude_of_down_axis(k, 0.0),
         omega: [x[3], x[4], x[5]],
     };
     let d = plant.derivative(&s);
