@@ -5,7 +5,7 @@ mod common;
 
 use std::path::Path;
 
-use spinx::explore::axes::{AxisValue, apply};
+use spinx::explore::equilibria::plant_at;
 use spinx::explore::scenario::Scenario;
 use spinx::model::blending::Method;
 use spinx::sim::initial::{InitialCondition, SpinSense};
@@ -23,7 +23,7 @@ fn scenario_run(name: &str) -> RunSpec {
 }
 
 fn plant(db: &spinx::model::database::Database, spec: &RunSpec) -> Plant {
-    Plant::new(spec.aero_model(db).expect("model builds"), spec)
+    plant_at(db, spec, None, 0.0).expect("model builds")
 }
 
 fn stable(found: &[Found]) -> Vec<&Found> {
@@ -176,12 +176,7 @@ fn the_steep_branch_folds_below_the_simulated_transition() {
     let Some(db) = common::gtm() else { return };
     let base = scenario_run("b32r2");
     let key = "controls.aileron_with_spin";
-    let family = |l: f64| {
-        let mut s = base.clone();
-        apply(&mut s, key, &AxisValue::Num(l))?;
-        let m = s.aero_model(db).map_err(|e| e.to_string())?;
-        Ok(Plant::new(m, &s))
-    };
+    let family = |l: f64| plant_at(db, &base, Some(key), l);
     let p20 = family(20.0).unwrap();
     let found = find_all(&p20, &StartGrid::default()).found;
     let steep = stable(&found)[0];
@@ -422,12 +417,7 @@ fn timings() {
         1e3 * t[0]
     );
     let key = "controls.aileron_with_spin";
-    let family = |l: f64| {
-        let mut s = base.clone();
-        apply(&mut s, key, &AxisValue::Num(l))?;
-        let m = s.aero_model(db).map_err(|e| e.to_string())?;
-        Ok(Plant::new(m, &s))
-    };
+    let family = |l: f64| plant_at(db, &base, Some(key), l);
     let found = find_all(&family(20.0).unwrap(), &StartGrid::default()).found;
     // The unstable focus near 41 deg: a branch without folds, 0.2 deg steps over 20 deg.
     let focus = found

@@ -122,27 +122,7 @@ pub fn run(a: EquilibriaArgs) -> Result<()> {
             );
         }
         for (i, b) in c.branches.iter().enumerate() {
-            let specials: Vec<String> = b
-                .specials()
-                .map(|p| {
-                    format!(
-                        "{} at {:.4} (alpha {:.2})",
-                        p.special.unwrap_or(""),
-                        p.lambda,
-                        p.found.spin.alpha_deg
-                    )
-                })
-                .collect();
-            println!(
-                "  branch {i}: {} points, {}; {}",
-                b.points.len(),
-                b.end,
-                if specials.is_empty() {
-                    "no fold or Hopf point".to_owned()
-                } else {
-                    specials.join(", ")
-                }
-            );
+            println!("  branch {i}: {}", b.summary(""));
         }
     }
     for f in &out.files {

@@ -62,6 +62,32 @@ impl Branch {
     pub fn specials(&self) -> impl Iterator<Item = &BranchPoint> {
         self.points.iter().filter(|p| p.special.is_some())
     }
+
+    /// In words: "N points, why it ended; fold at X`unit` (alpha A), ...", the parameter with
+    /// three decimals.
+    pub fn summary(&self, unit: &str) -> String {
+        let specials: Vec<String> = self
+            .specials()
+            .map(|p| {
+                format!(
+                    "{} at {:.3}{unit} (alpha {:.2})",
+                    p.special.unwrap_or(""),
+                    p.lambda,
+                    p.found.spin.alpha_deg
+                )
+            })
+            .collect();
+        format!(
+            "{} points, {}; {}",
+            self.points.len(),
+            self.end,
+            if specials.is_empty() {
+                "no fold or Hopf point".to_owned()
+            } else {
+                specials.join(", ")
+            }
+        )
+    }
 }
 
 /// The family of plants over the parameter.

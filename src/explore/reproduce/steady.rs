@@ -141,28 +141,7 @@ pub fn equilibria_product(
             .first()
             .map(|p| describe(&p.found))
             .unwrap_or_default();
-        let specials: Vec<String> = b
-            .specials()
-            .map(|p| {
-                format!(
-                    "{} at {:.3} deg (alpha {:.2})",
-                    p.special.unwrap_or(""),
-                    p.lambda,
-                    p.found.spin.alpha_deg
-                )
-            })
-            .collect();
-        let _ = writeln!(
-            md,
-            "- branch {i}, from {first}: {} points, {}; {}",
-            b.points.len(),
-            b.end,
-            if specials.is_empty() {
-                "no fold or Hopf point".to_owned()
-            } else {
-                specials.join(", ")
-            }
-        );
+        let _ = writeln!(md, "- branch {i}, from {first}: {}", b.summary(" deg"));
     }
     let p = dir.join("summary.md");
     write_atomic(&p, |w| w.write_all(md.as_bytes()))?;
