@@ -620,6 +620,14 @@ fn discovery_names_each_effect_on_runs_drawn_from_seeds() {
     }
 }
 
+/// Seeds per effect of a campaign: `$SPINX_SEEDS`, else `default`.
+fn campaign_seeds(default: u64) -> u64 {
+    std::env::var("SPINX_SEEDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
+}
+
 /// The campaign behind the closing note's recovery rates (run it by hand:
 /// `cargo test --release --test discover -- --ignored --nocapture`; SPINX_SEEDS sets the
 /// number of seeds per effect, 50 by default).
@@ -629,10 +637,7 @@ fn recovery_rate_over_many_seeds() {
     if common::gtm().is_none() {
         return;
     }
-    let seeds: u64 = std::env::var("SPINX_SEEDS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(50);
+    let seeds = campaign_seeds(50);
     println!(
         "{:<24} {:>7} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9}  {:>14} {:>16}  found",
         "effect",
@@ -1083,10 +1088,7 @@ fn disturbance_campaign() {
     if common::gtm().is_none() {
         return;
     }
-    let seeds: u64 = std::env::var("SPINX_SEEDS")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(10);
+    let seeds = campaign_seeds(10);
     println!(
         "{:<12} {:<24} {:>8} {:>8} {:>8}  outcomes",
         "disturbance", "hidden", "right", "wrong", "in tol."

@@ -18,7 +18,7 @@ use serde::Serialize;
 
 use super::catalog::Found;
 use super::select::{Candidate, Criterion, Discovery};
-use super::verdict::{RunnerUp, SecondEffect, Verdict, intervals_as_map, parameters_as_map};
+use super::verdict::{RunnerUp, SecondEffect, Verdict, named_as_map};
 use crate::sim::spin::SpinCharacteristics;
 
 /// Seconds of coefficient history the report's before/after plots show.
@@ -151,13 +151,13 @@ struct ReportJson<'a> {
     effect: Found,
     /// named, ambiguous, none or unexplained.
     verdict: Verdict,
-    #[serde(serialize_with = "parameters_as_map")]
+    #[serde(serialize_with = "named_as_map")]
     parameters: &'a [(String, f64)],
-    #[serde(serialize_with = "parameters_as_map")]
+    #[serde(serialize_with = "named_as_map")]
     parameters_se: &'a [(String, f64)],
-    #[serde(serialize_with = "intervals_as_map")]
+    #[serde(serialize_with = "named_as_map")]
     parameters_ci95: &'a [(String, [f64; 2])],
-    #[serde(serialize_with = "parameters_as_map")]
+    #[serde(serialize_with = "named_as_map")]
     parameters_se_bootstrap: &'a [(String, f64)],
     runner_up: &'a Option<RunnerUp>,
     ambiguous_with: &'a [String],

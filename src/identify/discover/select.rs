@@ -20,9 +20,7 @@ use super::regress::{
     Columns, Sample, bootstrap_se, correction, fit, lowpass6, model_coeffs, partial_f, project_off,
     residual_after, residual_over_noise, standard_errors, tunnel_columns, weighted_after,
 };
-use super::verdict::{
-    RunnerUp, SecondEffect, Verdict, intervals_as_map, parameters_as_map, separating_run,
-};
+use super::verdict::{RunnerUp, SecondEffect, Verdict, named_as_map, separating_run};
 
 /// Tunables of the selection, each with its default.
 #[derive(Debug, Clone, Copy)]
@@ -112,16 +110,16 @@ pub struct Candidate {
     /// sigma^2 from the baseline, n_eff the effective observations; the acceptable candidate
     /// with the lowest names the effect.
     pub pse: f64,
-    #[serde(serialize_with = "parameters_as_map")]
+    #[serde(serialize_with = "named_as_map")]
     pub parameters: Vec<(String, f64)>,
     /// Standard errors of the parameters: the weighted fit's residual variance over its
     /// effective degrees of freedom (effective observations less parameters) times
     /// (X' W X)^-1.
-    #[serde(serialize_with = "parameters_as_map")]
+    #[serde(serialize_with = "named_as_map")]
     pub parameters_se: Vec<(String, f64)>,
     /// 95% intervals: the parameter -/+ Student's t (those degrees of freedom) times its
     /// standard error.
-    #[serde(serialize_with = "intervals_as_map")]
+    #[serde(serialize_with = "named_as_map")]
     pub parameters_ci95: Vec<(String, [f64; 2])>,
     /// Why it cannot be the answer, if it cannot.
     pub rejected: Option<String>,
@@ -151,15 +149,15 @@ pub struct Discovery {
     /// The best candidate (`none` when none is significant).
     pub effect: Found,
     pub verdict: Verdict,
-    #[serde(serialize_with = "parameters_as_map")]
+    #[serde(serialize_with = "named_as_map")]
     pub parameters: Vec<(String, f64)>,
     /// The named effect's standard errors and 95% intervals (see [`Candidate`]).
-    #[serde(serialize_with = "parameters_as_map")]
+    #[serde(serialize_with = "named_as_map")]
     pub parameters_se: Vec<(String, f64)>,
-    #[serde(serialize_with = "intervals_as_map")]
+    #[serde(serialize_with = "named_as_map")]
     pub parameters_ci95: Vec<(String, [f64; 2])>,
     /// The same standard errors from a moving-block residual bootstrap: the check.
-    #[serde(serialize_with = "parameters_as_map")]
+    #[serde(serialize_with = "named_as_map")]
     pub parameters_se_bootstrap: Vec<(String, f64)>,
     pub runner_up: Option<RunnerUp>,
     /// With `ambiguous`: the effects it cannot tell apart, the named one first.

@@ -5,22 +5,10 @@ use serde::Serialize;
 
 use super::catalog::Effect;
 
-/// Fitted parameters written as a JSON object, `{"name": value}`.
-pub fn parameters_as_map<S: serde::Serializer>(
-    p: &[(String, f64)],
-    s: S,
-) -> std::result::Result<S::Ok, S::Error> {
-    use serde::ser::SerializeMap;
-    let mut m = s.serialize_map(Some(p.len()))?;
-    for (k, v) in p {
-        m.serialize_entry(k, v)?;
-    }
-    m.end()
-}
-
-/// Intervals written as a JSON object, `{"name": [lo, hi]}`.
-pub fn intervals_as_map<S: serde::Serializer>(
-    p: &[(String, [f64; 2])],
+/// Named values written as a JSON object, `{"name": value}`: fitted parameters, their
+/// standard errors, their intervals (`{"name": [lo, hi]}`).
+pub fn named_as_map<V: Serialize, S: serde::Serializer>(
+    p: &[(String, V)],
     s: S,
 ) -> std::result::Result<S::Ok, S::Error> {
     use serde::ser::SerializeMap;
@@ -61,9 +49,9 @@ impl Verdict {
 #[derive(Debug, Clone, Serialize)]
 pub struct SecondEffect {
     pub effect: Effect,
-    #[serde(serialize_with = "parameters_as_map")]
+    #[serde(serialize_with = "named_as_map")]
     pub parameters: Vec<(String, f64)>,
-    #[serde(serialize_with = "parameters_as_map")]
+    #[serde(serialize_with = "named_as_map")]
     pub parameters_se: Vec<(String, f64)>,
     #[serde(rename = "F")]
     pub f: f64,
