@@ -61,13 +61,14 @@ pub struct EquilibriaOutput {
 /// The `--json` object of one steady spin (the output contract), with its run's name.
 pub fn found_json(case: &str, f: &Found) -> Value {
     let s = &f.spin;
-    let (stable, eig, dep) = match &f.stability {
+    let (stable, max_re, eig, dep) = match &f.stability {
         Some(st) => (
             json!(st.stable),
+            json!(st.max_re()),
             json!(st.eigenvalues),
             serde_json::to_value(&st.departures).unwrap_or(Value::Null),
         ),
-        None => (Value::Null, Value::Null, Value::Null),
+        None => (Value::Null, Value::Null, Value::Null, Value::Null),
     };
     json!({
         "case": case,
@@ -85,6 +86,7 @@ pub fn found_json(case: &str, f: &Found) -> Value {
         "path_from_vertical_deg": s.path_from_vertical_deg,
         "helix_radius_ft": s.helix_radius_ft,
         "stable": stable,
+        "max_re": max_re,
         "eigenvalues": eig,
         "departures": dep,
         "residual": s.residual,
@@ -262,98 +264,100 @@ pub fn read_overlay(
     })
 }
 
-/// The branch.csv header: the run, the branch, the parameter, then the `--json` fields.
-fn branch_header(key: &str) -> String {
-    format!(
-        "case,branch,point,{key},alpha_deg,beta_deg,spin_rate_hat,direction,v_fps,sec_per_turn,\
-         p_deg_s,q_deg_s,r_deg_s,theta_deg,phi_deg,path_from_vertical_deg,helix_radius_ft,stable,\
-         max_re,eigenvalues,residual,special"
-    )
+/// The fields of a steady spin in equilibria.csv and branch.csv, in order: those of its
+/// `--json` object ([`found_json`], which gives their values).
+pub const FOUND_COLUMNS: [&str; 17] = [
+    "alpha_deg",
+    "beta_deg",
+    "spin_rate_hat",
+    "direction",
+    "v_fps",
+    "sec_per_turn",
+    "p_deg_s",
+    "q_deg_s",
+    "r_deg_s",
+    "theta_deg",
+    "phi_deg",
+    "path_from_vertical_deg",
+    "helix_radius_ft",
+    "stable",
+    "max_re",
+    "eigenvalues",
+    "residual",
+];
+
+/// The CSV cells of a steady spin, from its JSON object: numbers as Rust prints them (they
+/// read back exactly), null as empty, the eigenvalues as their JSON text.
+fn found_cells(f: &Found) -> Vec<String> {
+    let j = found_json("", f);
+    FOUND_COLUMNS
+        .iter()
+        .map(|k| match &j[*k] {
+            Value::Null => String::new(),
+            Value::Number(n) => n.as_f64().map_or_else(String::new, |x| x.to_string()),
+            Value::String(t) => t.clone(),
+            v @ (Value::Bool(_) | Value::Array(_) | Value::Object(_)) => v.to_string(),
+        })
+        .collect()
 }
 
-fn csv_text(s: &str) -> String {
-    if s.contains([',', '"', '\n']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_owned()
-    }
+/// Writes `rows` under `header` to `path` as CSV.
+fn write_csv(path: &Path, header: Vec<String>, rows: Vec<Vec<String>>) -> Result<()> {
+    crate::output::write_atomic(path, |w| {
+        let mut c = csv::Writer::from_writer(w);
+        c.write_record(&header)?;
+        for r in &rows {
+            c.write_record(r)?;
+        }
+        c.flush()
+    })
 }
 
-fn found_fields(f: &Found) -> String {
-    let s = &f.spin;
-    let (stable, max_re, eig) = match &f.stability {
-        Some(st) => (
-            st.stable.to_string(),
-            format!("{}", st.max_re()),
-            serde_json::to_string(&st.eigenvalues).unwrap_or_default(),
-        ),
-        None => (String::new(), String::new(), String::new()),
-    };
-    format!(
-        "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-        s.alpha_deg,
-        s.beta_deg,
-        s.spin_rate_hat,
-        s.direction,
-        s.v_fps,
-        s.sec_per_turn,
-        s.p_deg_s,
-        s.q_deg_s,
-        s.r_deg_s,
-        s.theta_deg,
-        s.phi_deg,
-        s.path_from_vertical_deg,
-        s.helix_radius_ft,
-        stable,
-        max_re,
-        csv_text(&eig),
-        s.residual
-    )
-}
-
-/// The equilibria.csv header.
-pub const EQUILIBRIA_HEADER: &str = "case,method,alpha_deg,beta_deg,spin_rate_hat,direction,v_fps,sec_per_turn,\
-     p_deg_s,q_deg_s,r_deg_s,theta_deg,phi_deg,path_from_vertical_deg,helix_radius_ft,stable,\
-     max_re,eigenvalues,residual";
-
-/// Writes every case's steady spins to `path` (one row each).
+/// Writes every case's steady spins to `path` (one row each): case, method, then
+/// [`FOUND_COLUMNS`].
 pub fn write_equilibria_csv(path: &Path, cases: &[CaseEquilibria]) -> Result<()> {
-    crate::output::write_atomic(path, |w| {
-        writeln!(w, "{EQUILIBRIA_HEADER}")?;
-        for c in cases {
-            for f in &c.search.found {
-                writeln!(
-                    w,
-                    "{},{},{}",
-                    csv_text(&c.spec.name),
-                    c.spec.aero.method.name(),
-                    found_fields(f)
-                )?;
-            }
+    let header = ["case", "method"]
+        .into_iter()
+        .chain(FOUND_COLUMNS)
+        .map(String::from)
+        .collect();
+    let mut rows = Vec::new();
+    for c in cases {
+        for f in &c.search.found {
+            let mut r = vec![c.spec.name.clone(), c.spec.aero.method.name().to_owned()];
+            r.extend(found_cells(f));
+            rows.push(r);
         }
-        Ok(())
-    })
+    }
+    write_csv(path, header, rows)
 }
 
+/// branch.csv: the run, the branch, the point, the parameter, [`FOUND_COLUMNS`], and
+/// `special` (fold, hopf).
 fn write_branch_csv(path: &Path, key: &str, cases: &[CaseEquilibria]) -> Result<()> {
-    crate::output::write_atomic(path, |w| {
-        writeln!(w, "{}", branch_header(key))?;
-        for c in cases {
-            for (b, br) in c.branches.iter().enumerate() {
-                for (i, p) in br.points.iter().enumerate() {
-                    writeln!(
-                        w,
-                        "{},{b},{i},{},{},{}",
-                        csv_text(&c.spec.name),
-                        p.lambda,
-                        found_fields(&p.found),
-                        p.special.unwrap_or("")
-                    )?;
-                }
+    let header = ["case", "branch", "point", key]
+        .into_iter()
+        .chain(FOUND_COLUMNS)
+        .chain(["special"])
+        .map(String::from)
+        .collect();
+    let mut rows = Vec::new();
+    for c in cases {
+        for (b, br) in c.branches.iter().enumerate() {
+            for (i, p) in br.points.iter().enumerate() {
+                let mut r = vec![
+                    c.spec.name.clone(),
+                    b.to_string(),
+                    i.to_string(),
+                    p.lambda.to_string(),
+                ];
+                r.extend(found_cells(&p.found));
+                r.push(p.special.unwrap_or("").to_owned());
+                rows.push(r);
             }
         }
-        Ok(())
-    })
+    }
+    write_csv(path, header, rows)
 }
 
 /// Colours of successive branches.
