@@ -31,13 +31,14 @@ pub mod regress;
 pub mod report;
 pub mod select;
 pub mod verdict;
+pub mod workflow;
 
 pub use catalog::{Effect, Found};
 pub use regress::effective_count;
-pub use report::{
-    BASELINES_TRIED, DiscoverOutcome, DiscoverRequest, Report, RunReport, discover_dirs,
-    discover_with_baseline, format_parameters, measured_spin, report_dirs, resimulate,
-    write_report,
-};
+pub use report::{Report, format_parameters, measured_spin, resimulate, write_report};
 pub use select::{Candidate, Criterion, Discovery, discover, discover_runs};
 pub use verdict::{RunnerUp, SecondEffect, Verdict};
+pub use workflow::{
+    BASELINES_TRIED, DiscoverOutcome, DiscoverRequest, RunReport, discover_dirs,
+    discover_with_baseline, report_dirs,
+};
