@@ -330,7 +330,7 @@ fn a_database_the_kernel_cannot_take_falls_back_to_the_cpu() {
         "{}",
         notices[0]
     );
-    let cpu = spinx::sim::run::simulate_ensemble(&bad, &specs, 0).unwrap();
+    let cpu = spinx::sim::ensemble::simulate_ensemble(&bad, &specs, 0).unwrap();
     assert_eq!(
         out[0].final_state, cpu[0].final_state,
         "all runs redone on the CPU"

@@ -6,7 +6,8 @@ mod common;
 
 use spinx::explore::plan::plan;
 use spinx::explore::scenario::Scenario;
-use spinx::sim::run::{RunSpec, simulate_ensemble};
+use spinx::sim::ensemble::simulate_ensemble;
+use spinx::sim::run::RunSpec;
 use spinx::sim::settle::Stop;
 
 fn every(scenario: &str, k: usize) -> Vec<RunSpec> {

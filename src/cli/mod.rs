@@ -27,6 +27,11 @@ use spinx::model::database::{self, Database};
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// The CPU kernel: auto (SIMD lanes where the CPU has AVX2, else scalar), off (the scalar
+    /// reference path), avx2 (4 lanes) or avx512 (8 lanes). Results are the same bit for bit.
+    /// Default: $SPINX_SIMD, else auto.
+    #[arg(long, global = true, value_name = "off|auto|avx2|avx512")]
+    simd: Option<spinx::sim::ensemble::Simd>,
 }
 
 #[derive(Subcommand)]
@@ -85,6 +90,21 @@ enum Command {
 /// Parses the command line, runs the command, and prints an error on one line.
 pub fn main() -> ExitCode {
     let cli = Cli::parse();
+    // The CPU kernel, chosen once for the process; a CPU without the instructions says so.
+    let mode = match cli
+        .simd
+        .map(Ok)
+        .unwrap_or_else(spinx::sim::ensemble::Simd::from_env)
+    {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    if let (_, Some(notice)) = spinx::sim::ensemble::configure(mode) {
+        eprintln!("{notice}");
+    }
     let result = match cli.command {
         Command::Coeffs(a) => model::coeffs(a),
         Command::Run(a) => run::run(a),

@@ -11,7 +11,9 @@ use crate::model::aero::{AeroModel, AeroOptions, Controls};
 use crate::model::airframe::Preset;
 use crate::model::blending::Method;
 use crate::model::database::Database;
+use crate::sim::ensemble::{Job, Kernel, StageTimes, run_jobs};
 use crate::sim::initial::InitialCondition;
+use crate::sim::roofline::{FlopCount, peak_flops, triad_bandwidth};
 use crate::sim::run::{RunSpec, simulate};
 
 /// The benchmark's figures.
@@ -30,6 +32,26 @@ pub struct BenchReport {
     pub evals_per_s: f64,
     /// Building the model of one configuration (folding its control tables), s.
     pub build_s: f64,
+    /// The CPU kernels over one ensemble, one thread and all threads.
+    pub kernels: Vec<KernelLine>,
+    /// The kernel `--simd auto` takes here.
+    pub auto: Kernel,
+    /// Where the auto kernel's time goes (none when it is the scalar path).
+    pub profile: Option<StageTimes>,
+    /// This core's multiply-add peak with the auto kernel's lanes, flop/s, and one thread's
+    /// memory bandwidth from a cache-sized (1 MiB) and a memory-sized (256 MiB) triad, B/s.
+    pub peak_flops: f64,
+    pub cache_bandwidth: f64,
+    pub memory_bandwidth: f64,
+}
+
+/// One kernel's figures over the benchmark's ensemble.
+#[derive(Debug, Clone)]
+pub struct KernelLine {
+    pub kernel: Kernel,
+    pub runs: usize,
+    pub one_thread_steps_per_s: f64,
+    pub all_threads_steps_per_s: f64,
 }
 
 impl fmt::Display for BenchReport {
@@ -68,11 +90,106 @@ impl fmt::Display for BenchReport {
             "model build (fold)       : {:>12.1} us per configuration",
             self.build_s * 1e6
         )?;
-        write!(
+        writeln!(
             f,
             "reference: JSBSim 1.3.3, same airplane, DIR, AB4: ~7.4 us of one core per step; \
              this is {:.1}x that per simulated second",
             7.4 / us
+        )?;
+        self.fmt_kernels(f)
+    }
+}
+
+impl BenchReport {
+    fn line(&self, k: Kernel) -> Option<&KernelLine> {
+        self.kernels.iter().find(|l| l.kernel == k)
+    }
+
+    /// The kernels, their ratio, the profile and the roofline.
+    fn fmt_kernels(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let Some(first) = self.kernels.first() else {
+            return Ok(());
+        };
+        writeln!(
+            f,
+            "\nCPU kernels, ensemble of {} (steps/s per core; all {} threads in brackets):",
+            first.runs, self.threads
+        )?;
+        for l in &self.kernels {
+            writeln!(
+                f,
+                "  {:<17}: {:>12.0} steps/s one thread  ({:.3} us/step)   [{:>12.0} steps/s, {:.0} per core]",
+                l.kernel.label(),
+                l.one_thread_steps_per_s,
+                1e6 / l.one_thread_steps_per_s,
+                l.all_threads_steps_per_s,
+                l.all_threads_steps_per_s / self.threads as f64
+            )?;
+        }
+        let (Some(scalar), Some(auto)) = (self.line(Kernel::Scalar), self.line(self.auto)) else {
+            return Ok(());
+        };
+        writeln!(
+            f,
+            "simd/scalar {:.2}x one thread, {:.2}x all threads (auto = {}); {:.1}x JSBSim per \
+             simulated second per core",
+            auto.one_thread_steps_per_s / scalar.one_thread_steps_per_s,
+            auto.all_threads_steps_per_s / scalar.all_threads_steps_per_s,
+            self.auto.label(),
+            7.4 * auto.one_thread_steps_per_s / 1e6
+        )?;
+        let flops = FlopCount::HYKAL;
+        let per_step = flops.per_step() as f64;
+        if let Some(p) = &self.profile {
+            let interp = (p.model_ns - p.lookups_ns - p.blending_ns).max(0.0);
+            let dynamics = (p.derivative_ns - p.model_ns - p.aero_state_ns).max(0.0);
+            let step_ns = 1e9 / auto.one_thread_steps_per_s;
+            let rest = (step_ns - 4.0 * p.derivative_ns).max(0.0);
+            let share = |ns: f64| 100.0 * ns / step_ns;
+            writeln!(
+                f,
+                "profile of one RK4 step, {} ({step_ns:.0} ns per lane; each stage timed alone, \
+                 x4 evaluations):",
+                self.auto.label()
+            )?;
+            for (what, ns) in [
+                ("aero state + libm", 4.0 * p.aero_state_ns),
+                ("cell searches", 4.0 * p.lookups_ns),
+                ("blending", 4.0 * p.blending_ns),
+                ("interpolation etc.", 4.0 * interp),
+                ("dynamics", 4.0 * dynamics),
+                ("RK4, bookkeeping", rest),
+            ] {
+                writeln!(f, "  {what:<19}: {ns:>7.1} ns  {:>5.1}%", share(ns))?;
+            }
+        }
+        let achieved = per_step * auto.one_thread_steps_per_s;
+        let bytes = 4.0 * flops.table_bytes_per_derivative() as f64;
+        writeln!(
+            f,
+            "flops: {} per RK4 step (4 x {} per derivative + {} RK4; plus {} libm calls), \
+             counted from the code",
+            flops.per_step(),
+            flops.per_derivative(),
+            flops.rk4,
+            4 * flops.libm_per_eval
+        )?;
+        write!(
+            f,
+            "roofline, one core: {:.2} Gflop/s achieved = {:.1}% of the measured {:.1} Gflop/s \
+             multiply-add peak ({} lanes, unfused; FMA would double it). Table reads {:.0} B per \
+             step: {:.2} flop/B, from cache ({:.0} GB/s measured) not memory ({:.1} GB/s): the \
+             bound at that intensity is {:.1} Gflop/s, so neither arithmetic nor bandwidth \
+             bounds it; the lane-by-lane gathers, cell searches and libm calls do",
+            achieved / 1e9,
+            100.0 * achieved / self.peak_flops,
+            self.peak_flops / 1e9,
+            self.auto.lanes(),
+            bytes,
+            per_step / bytes,
+            self.cache_bandwidth / 1e9,
+            self.memory_bandwidth / 1e9,
+            (per_step / bytes * self.cache_bandwidth / 1e9).min(self.peak_flops / 1e9)
         )
     }
 }
@@ -168,16 +285,96 @@ pub fn run(db: &Database, method: Method, seconds: f64, ensemble: usize) -> Resu
     let t0 = Instant::now();
     let total: usize = specs.par_iter().map(|s| simulate(&model, s, 0).steps).sum();
     let ensemble_steps_per_s = total as f64 / t0.elapsed().as_secs_f64();
+    // The CPU kernels over one ensemble: at least four blocks of the widest lanes per thread.
+    let threads = rayon::current_num_threads();
+    let runs = ensemble.max(32 * threads);
+    let specs: Vec<RunSpec> = (0..runs)
+        .map(|i| spec(seconds, method, 40.0 + 20.0 * i as f64 / runs as f64))
+        .collect();
+    let (auto, _) = Kernel::detect(crate::sim::ensemble::Simd::Auto);
+    let mut kernel_list = vec![Kernel::Scalar];
+    for k in [Kernel::Avx2x4, Kernel::Avx512x8] {
+        if Kernel::detect(match k {
+            Kernel::Avx512x8 => crate::sim::ensemble::Simd::Avx512,
+            _ => crate::sim::ensemble::Simd::Avx2,
+        })
+        .0 == k
+        {
+            kernel_list.push(k);
+        }
+    }
+    let mut kernels = Vec::new();
+    for kernel in kernel_list {
+        let rate = |threads: usize| -> Result<f64> {
+            let jobs: Vec<Job> = specs
+                .iter()
+                .enumerate()
+                .map(|(id, s)| Job {
+                    id,
+                    model: model.clone(),
+                    spec: s.clone(),
+                })
+                .collect();
+            let steps = std::sync::atomic::AtomicUsize::new(0);
+            let t0 = Instant::now();
+            run_jobs(kernel, threads, jobs.into_iter().map(Ok), &|_, r| {
+                steps.fetch_add(r.steps, std::sync::atomic::Ordering::Relaxed);
+                Ok(())
+            })?;
+            Ok(steps.into_inner() as f64 / t0.elapsed().as_secs_f64())
+        };
+        kernels.push(KernelLine {
+            kernel,
+            runs,
+            one_thread_steps_per_s: rate(1)?,
+            all_threads_steps_per_s: rate(threads)?,
+        });
+    }
+    let trajectory_states: Vec<_> = simulate(&model, &base, 10)
+        .history
+        .iter()
+        .map(|h| {
+            let mut s = crate::sim::initial::InitialCondition::Launch {
+                alpha_deg: h.alpha_deg,
+                beta_deg: h.beta_deg,
+                v_fps: h.airspeed_fps,
+                spin_rate_deg_s: 0.0,
+                heading_deg: 0.0,
+            }
+            .state()
+            .expect("a launch has a state");
+            s.omega = [
+                h.p_deg_s.to_radians(),
+                h.q_deg_s.to_radians(),
+                h.r_deg_s.to_radians(),
+            ];
+            s
+        })
+        .collect();
+    let profile = (auto != Kernel::Scalar).then(|| {
+        crate::sim::ensemble::profile(
+            auto,
+            std::slice::from_ref(&model),
+            &base,
+            &trajectory_states,
+        )
+    });
     Ok(BenchReport {
         method,
         seconds,
         steps_per_trajectory: steps,
         single_steps_per_s: 1.0 / best,
         ensemble,
-        threads: rayon::current_num_threads(),
+        threads,
         ensemble_steps_per_s,
         evals_per_s,
         build_s,
+        kernels,
+        auto,
+        profile,
+        peak_flops: peak_flops(auto),
+        cache_bandwidth: triad_bandwidth(1 << 20),
+        memory_bandwidth: triad_bandwidth(256 << 20),
     })
 }
 
@@ -224,7 +421,7 @@ pub fn gpu_table(db: &Database, method: Method, seconds: f64, sizes: &[usize]) -
         ctx.simulate(&tables, &specs, spd)?;
         let gpu = steps as f64 / t0.elapsed().as_secs_f64();
         let t0 = Instant::now();
-        crate::sim::run::simulate_ensemble(db, &specs, 0)?;
+        crate::sim::ensemble::simulate_ensemble(db, &specs, 0)?;
         let cpu = steps as f64 / t0.elapsed().as_secs_f64();
         let _ = writeln!(out, "{n:>8} {gpu:>16.0} {cpu:>16.0} {:>10.2}", gpu / cpu);
     }

@@ -7,7 +7,8 @@ use std::str::FromStr;
 use crate::error::{Error, Result};
 use crate::gpu::{self, GpuContext};
 use crate::model::database::Database;
-use crate::sim::run::{RunResult, RunSpec, simulate_ensemble};
+use crate::sim::ensemble::simulate_ensemble;
+use crate::sim::run::{RunResult, RunSpec};
 
 /// What the user asked for (`--backend`, else `$SPINX_BACKEND`, else auto).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -88,13 +89,23 @@ impl Backend {
     }
 }
 
+/// The CPU path's threads and kernel, as the backend line says them: "2 threads, AVX2, 4
+/// lanes".
+fn cpu_threads() -> String {
+    format!(
+        "{} threads, {}",
+        rayon::current_num_threads(),
+        crate::sim::ensemble::kernel().label()
+    )
+}
+
 /// Chooses the backend; the string is the one-line explanation to show the user.
 pub fn select(choice: BackendChoice) -> Result<(Backend, String)> {
-    let threads = rayon::current_num_threads();
+    let threads = cpu_threads();
     match choice {
         BackendChoice::Cpu => Ok((
             Backend::Cpu,
-            format!("backend: cpu ({threads} threads), as requested"),
+            format!("backend: cpu ({threads}), as requested"),
         )),
         BackendChoice::Gpu => match gpu::context() {
             Ok(c) => Ok((
@@ -113,15 +124,12 @@ pub fn select(choice: BackendChoice) -> Result<(Backend, String)> {
             Ok(c) => Ok((
                 Backend::Cpu,
                 format!(
-                    "backend: cpu ({threads} threads): no hardware GPU, and the software \
+                    "backend: cpu ({threads}): no hardware GPU, and the software \
                      adapter {} is slower than the CPU path (--backend gpu uses it anyway)",
                     c.adapter.name
                 ),
             )),
-            Err(e) => Ok((
-                Backend::Cpu,
-                format!("backend: cpu ({threads} threads): {e}"),
-            )),
+            Err(e) => Ok((Backend::Cpu, format!("backend: cpu ({threads}): {e}"))),
         },
     }
 }
@@ -147,7 +155,7 @@ pub fn select_for(choice: BackendChoice, specs: &[RunSpec]) -> Result<(Backend, 
     let Some((spec, why)) = specs.iter().find_map(|s| cpu_only(s).map(|w| (s, w))) else {
         return select(choice);
     };
-    let threads = rayon::current_num_threads();
+    let threads = cpu_threads();
     match choice {
         BackendChoice::Gpu => Err(Error::Invalid(format!(
             "--backend gpu: {} has {why}, which runs on the CPU path only: use --backend cpu{}",
@@ -160,7 +168,7 @@ pub fn select_for(choice: BackendChoice, specs: &[RunSpec]) -> Result<(Backend, 
         ))),
         _ => Ok((
             Backend::Cpu,
-            format!("backend: cpu ({threads} threads): {why} runs on the CPU path"),
+            format!("backend: cpu ({threads}): {why} runs on the CPU path"),
         )),
     }
 }

@@ -10,7 +10,8 @@ use crate::explore::scenario::Scenario;
 use crate::model::controls::check_controls;
 use crate::model::database::{self, Database};
 use crate::model::effects::Effects;
-use crate::sim::run::{RunResult, RunSpec, simulate_ensemble};
+use crate::sim::ensemble::simulate_ensemble;
+use crate::sim::run::{RunResult, RunSpec};
 
 /// What to simulate and how.
 #[derive(Debug, Clone, Default)]

@@ -1,6 +1,7 @@
 //! A sweep's execution as a stream: the runs of many batch files in flight at once, on the
-//! CPU (work stealing over every run) or the GPU (whole batches grouped up to the lanes), each
-//! batch file written when its last run ends. The batch stays the unit of files, resume and
+//! CPU (every thread takes runs from one queue into its SIMD lanes, `sim::ensemble`) or the
+//! GPU (whole batches grouped up to the lanes), each batch file written when its last run
+//! ends. The batch stays the unit of files, resume and
 //! shards; it no longer bounds the parallelism.
 
 use std::path::{Path, PathBuf};
@@ -104,26 +105,37 @@ struct PendingBatch {
     left: usize,
 }
 
-/// The CPU path as a stream: every run of the batches `todo` is taken by whichever thread is
-/// free (rayon's bridge pulls them in order), so no thread waits for a batch's slowest run;
-/// a batch's file is written when its last run ends.
+/// The CPU path as a stream: every run of the batches is taken, in order, by whichever lane
+/// of whichever thread is free (`sim::ensemble::run_jobs`), so no lane waits for a batch's
+/// slowest run; a batch's file is written when its last run ends.
 fn stream_cpu(job: &SweepJob, work: &[Work], header: &[String], progress: &Progress) -> Result<()> {
-    use rayon::prelude::*;
     use std::collections::HashMap;
     use std::sync::Mutex;
     // The batches begun and not yet written.
     let pending: Mutex<HashMap<usize, PendingBatch>> = Mutex::new(HashMap::new());
-    let runs = work
+    // Every run of every batch, in order; a job's id is its place in this list.
+    let places: Vec<(usize, usize)> = work
         .iter()
         .enumerate()
-        .flat_map(|(w, item)| (0..item.runs.len()).map(move |j| (w, j)));
-    runs.par_bridge().try_for_each(|(w, j)| -> Result<()> {
+        .flat_map(|(w, item)| (0..item.runs.len()).map(move |j| (w, j)))
+        .collect();
+    let jobs = places.iter().enumerate().map(|(id, &(w, j))| {
+        let mut run = job.plan.run(work[w].runs[j]);
+        crate::steady::start::resolve_start(job.db, &mut run.spec).map_err(Error::Invalid)?;
+        Ok(crate::sim::ensemble::Job {
+            id,
+            model: run.spec.aero_model(job.db)?,
+            spec: run.spec,
+        })
+    });
+    // Each run goes to a free lane (the SIMD kernel) or thread (scalar) as it comes.
+    let done = |ran: &crate::sim::ensemble::Job, result| -> Result<()> {
+        let (w, j) = places[ran.id];
         let item = &work[w];
         let n = item.runs.len();
         let mut run = job.plan.run(item.runs[j]);
-        crate::steady::start::resolve_start(job.db, &mut run.spec).map_err(Error::Invalid)?;
-        let model = run.spec.aero_model(job.db)?;
-        let result = crate::sim::run::simulate(&model, &run.spec, 0);
+        // The row shows the start as the run used it (an equilibrium start solved).
+        run.spec = ran.spec.clone();
         let r = row(&run, &result, item.level);
         let complete = {
             let mut p = pending.lock().expect("no thread panics holding it");
@@ -145,7 +157,13 @@ fn stream_cpu(job: &SweepJob, work: &[Work], header: &[String], progress: &Progr
         }
         progress.inc(1);
         Ok(())
-    })
+    };
+    crate::sim::ensemble::run_jobs(
+        crate::sim::ensemble::kernel(),
+        rayon::current_num_threads(),
+        jobs,
+        &done,
+    )
 }
 
 /// Progress of a sweep: a bar on a terminal, else a plain line every 10 s (and none at all

@@ -434,7 +434,7 @@ pub fn verify(
         Ok(g) => g,
         Err(e) => return Ok(Err(e)),
     };
-    let c_short = crate::sim::run::simulate_ensemble(db, &short, 0)?;
+    let c_short = crate::sim::ensemble::simulate_ensemble(db, &short, 0)?;
     let mut rel = Vec::new();
     for (c, g) in c_short.iter().zip(&g_short) {
         let (a, b) = (c.final_state.to_array(), g.final_state.to_array());
@@ -452,7 +452,7 @@ pub fn verify(
         Ok(g) => g,
         Err(e) => return Ok(Err(e)),
     };
-    let c_full = crate::sim::run::simulate_ensemble(db, &full, 0)?;
+    let c_full = crate::sim::ensemble::simulate_ensemble(db, &full, 0)?;
     let mut mode_pairs = Vec::new();
     let mut da = Vec::new();
     let mut dr = Vec::new();

@@ -167,7 +167,7 @@ pub struct AeroOutput {
 
 /// How the static and control terms are evaluated.
 #[derive(Debug, Clone)]
-enum StaticControl {
+pub(crate) enum StaticControl {
     /// One (alpha, beta) table holding the sum for this configuration.
     Folded(GridTable),
     /// The five lookups, as written in the buildup (when the grids do not allow folding).
@@ -179,28 +179,28 @@ enum StaticControl {
 pub struct AeroModel {
     pub options: AeroOptions,
     pub controls: Controls,
-    bounds: Bounds,
+    pub(crate) bounds: Bounds,
     /// Span and chord of the airframe, ft (nondimensional rates, CG transfer).
-    b_ft: f64,
-    cbar_ft: f64,
+    pub(crate) b_ft: f64,
+    pub(crate) cbar_ft: f64,
     /// CG offset from the moment reference, body axes, ft.
-    cg_offset_ft: [f64; 3],
-    base: StaticControl,
+    pub(crate) cg_offset_ft: [f64; 3],
+    pub(crate) base: StaticControl,
     /// The oscillation and rotary tables, widened to all six outputs (zeros where a table has
     /// none) so every lookup is the same fixed-size loop.
-    roll: Arc<GridTable>,
-    pitch: Arc<GridTable>,
-    yaw: Arc<GridTable>,
-    rotary: Arc<GridTable>,
+    pub(crate) roll: Arc<GridTable>,
+    pub(crate) pitch: Arc<GridTable>,
+    pub(crate) yaw: Arc<GridTable>,
+    pub(crate) rotary: Arc<GridTable>,
     /// Alpha located once for the static, roll, pitch, yaw and rotary tables; beta once for
     /// the static and rotary tables.
-    alpha_axes: AxisUnion<5>,
-    beta_axes: AxisUnion<2>,
-    static_grid: [Axis; 2],
+    pub(crate) alpha_axes: AxisUnion<5>,
+    pub(crate) beta_axes: AxisUnion<2>,
+    pub(crate) static_grid: [Axis; 2],
     /// Effects overlay: factors on the oscillation and rotary terms, static asymmetry.
-    osc_scale: f64,
-    rotary_scale: f64,
-    asymmetry: Option<StaticAsymmetry>,
+    pub(crate) osc_scale: f64,
+    pub(crate) rotary_scale: f64,
+    pub(crate) asymmetry: Option<StaticAsymmetry>,
 }
 
 impl AeroModel {
@@ -335,6 +335,14 @@ impl AeroModel {
         matches!(self.base, StaticControl::Folded(_))
     }
 
+    /// The folded static and control table, if the grids allowed folding.
+    pub(crate) fn folded(&self) -> Option<&GridTable> {
+        match &self.base {
+            StaticControl::Folded(t) => Some(t),
+            StaticControl::Direct(_) => None,
+        }
+    }
+
     /// Evaluates the model: coefficients about the CG and the blending split.
     #[inline]
     pub fn eval(&self, s: &AeroState) -> AeroOutput {
@@ -431,7 +439,12 @@ impl AeroModel {
 /// and added into `acc`: the weighted corner sum of [`GridTable::interpolate_cells`] with the
 /// sizes fixed at compile time and no allocation (the hot loop of the simulation).
 #[inline]
-fn interp6<const N: usize>(t: &GridTable, cells: &[Cell; N], scale: f64, acc: &mut [f64; 6]) {
+pub(crate) fn interp6<const N: usize>(
+    t: &GridTable,
+    cells: &[Cell; N],
+    scale: f64,
+    acc: &mut [f64; 6],
+) {
     debug_assert_eq!(t.n_out(), 6);
     let strides = t.strides();
     let mut base = 0;

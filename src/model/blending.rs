@@ -5,6 +5,8 @@
 use std::fmt;
 use std::str::FromStr;
 
+use crate::model::lanes::{Lanes, Mask};
+
 /// A blending method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase", try_from = "String")]
@@ -215,6 +217,91 @@ fn kalviste((p, q, r): (f64, f64, f64), d: (f64, f64, f64)) -> Split {
         }
     }
     Split::steady(0.0, (p, q, r), d, Some(3))
+}
+
+/// [`split`] over the lanes of the CPU ensemble kernel, for one method: the same candidate
+/// splits, each computed in every lane, and the scalar code's choice made by masks. The
+/// operations are the scalar ones in the same order, so every lane equals [`split`] bit for
+/// bit (`tests/ensemble.rs`).
+#[inline(always)]
+pub fn split_lanes<const L: usize>(
+    method: Method,
+    (p, q, r): (Lanes<L>, Lanes<L>, Lanes<L>),
+    alpha_deg: Lanes<L>,
+    (ca, sa, cb, sb): (Lanes<L>, Lanes<L>, Lanes<L>, Lanes<L>),
+) -> [Lanes<L>; 4] {
+    let d = (ca * cb, sb, sa * cb);
+    let steady = steady_lanes;
+    let zero = Lanes::ZERO;
+    match method {
+        Method::Dir | Method::Rbo => {
+            let omega = p * d.0 + q * d.1 + r * d.2;
+            let s = steady(omega, (p, q, r), d);
+            if method == Method::Rbo {
+                [s[0], zero, zero, zero]
+            } else {
+                s
+            }
+        }
+        Method::Foo => steady(zero, (p, q, r), d),
+        Method::Hykal => kalviste_lanes((p, q, r), d),
+        Method::Kal2d => kalviste_lanes((p, q, r), (ca, zero, sa)),
+        Method::Exrr => {
+            let k = kalviste_lanes((p, q, r), d);
+            let (case2, ok2) = kalviste_case2_lanes((p, q, r), d);
+            let high = pick(ok2, case2, steady(zero, (p, q, r), d));
+            pick(alpha_deg.lt(Lanes::splat(EXRR_MIN_ALPHA_DEG)), k, high)
+        }
+    }
+}
+
+type Rates<const L: usize> = (Lanes<L>, Lanes<L>, Lanes<L>);
+
+/// [`Split::steady`] in lanes: (Omega_ss, p_osc, q_osc, r_osc).
+#[inline(always)]
+fn steady_lanes<const L: usize>(
+    omega: Lanes<L>,
+    (p, q, r): Rates<L>,
+    d: Rates<L>,
+) -> [Lanes<L>; 4] {
+    [omega, p - omega * d.0, q - omega * d.1, r - omega * d.2]
+}
+
+#[inline(always)]
+fn pick<const L: usize>(m: Mask<L>, a: [Lanes<L>; 4], b: [Lanes<L>; 4]) -> [Lanes<L>; 4] {
+    crate::model::lanes::array(|k| m.select(a[k], b[k]))
+}
+
+/// HY-KAL case 2 in every lane, and where it is defined (|sa cb| above the guard).
+#[inline(always)]
+fn kalviste_case2_lanes<const L: usize>(
+    (p, q, r): Rates<L>,
+    d: Rates<L>,
+) -> ([Lanes<L>; 4], Mask<L>) {
+    let omega = r / d.2;
+    let s = [omega, p - omega * d.0, q - omega * d.1, Lanes::ZERO];
+    (s, d.2.abs().gt(Lanes::splat(DIVISION_GUARD)))
+}
+
+/// [`kalviste`] in every lane: case 2 where it qualifies, else case 1 where it does, else 3.
+#[inline(always)]
+fn kalviste_lanes<const L: usize>((p, q, r): Rates<L>, d: Rates<L>) -> [Lanes<L>; 4] {
+    let zero = Lanes::ZERO;
+    let (c2, defined2) = kalviste_case2_lanes((p, q, r), d);
+    let ok2 = r
+        .ne(zero)
+        .and(defined2)
+        .and(c2[1].abs().le(p.abs()))
+        .and((c2[1] * p).ge(zero));
+    let omega1 = p / d.0;
+    let c1 = [omega1, zero, q - omega1 * d.1, r - omega1 * d.2];
+    let ok1 = p
+        .ne(zero)
+        .and(d.0.abs().gt(Lanes::splat(DIVISION_GUARD)))
+        .and(c1[3].abs().le(r.abs()))
+        .and((c1[3] * r).ge(zero));
+    let c3 = [zero, p - zero * d.0, q - zero * d.1, r - zero * d.2];
+    pick(ok2, c2, pick(ok1, c1, c3))
 }
 
 #[cfg(test)]

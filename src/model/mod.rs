@@ -12,6 +12,7 @@
 //! overlay of effects missing from the tables, `import` NASA's MAT file.
 
 pub mod aero;
+pub mod aero_lanes;
 pub mod airframe;
 pub mod blending;
 pub mod coeffs;
@@ -20,5 +21,6 @@ pub mod database;
 pub mod effects;
 pub mod fold;
 pub mod import;
+pub mod lanes;
 pub mod point;
 pub mod table;

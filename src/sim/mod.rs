@@ -8,7 +8,9 @@
 //! ```
 
 pub mod dynamics;
+pub mod ensemble;
 pub mod initial;
+pub mod roofline;
 pub mod run;
 pub mod settle;
 pub mod spin;

@@ -1,7 +1,6 @@
 //! The CPU reference path: integrate one run, collect the window statistics and (optionally)
 //! a time history.
 
-use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::error::Result;
@@ -142,11 +141,7 @@ impl HistoryRow {
     }
 }
 
-/// Omega b / (2V) with Omega = |omega|.
-pub fn spin_rate_hat(s: &State, b_ft: f64) -> f64 {
-    let v = s.speed().max(crate::model::aero::MIN_AIRSPEED_FPS);
-    norm3(s.omega) * b_ft / (2.0 * v)
-}
+pub use crate::sim::spin::spin_rate_hat;
 
 /// The outcome of a run.
 #[derive(Debug, Clone, PartialEq)]
@@ -216,76 +211,133 @@ pub fn simulate_from(
     let body = RigidBody::from_airframe(&spec.effective_airframe());
     let mut loads = AeroLoads::new(model, &spec.airframe, spec.rho_slug_ft3);
     loads.tether = spec.effects.tether;
-    let b = spec.airframe.geometry.b_ft;
-    let th = &spec.thresholds;
-    let n = spec.steps();
-    let window_start = ((spec.duration_s - spec.window_s).max(0.0) / spec.dt_s).round() as usize;
-    let mut acc = SpinAccumulator::new();
-    let mut settler = (spec.stop == Stop::Settled).then(|| Settler::new(spec.settle, *th));
+    let mut track = RunTrack::new(spec, &s0, history_every);
     let mut s = s0;
-    let mut history = Vec::new();
-    if history_every > 0 {
-        history.push(HistoryRow::of(0.0, &s, b));
-    }
-    for i in 1..=n {
+    for _ in 0..track.steps_asked() {
         s = rk4_step(&body, &loads, &s, spec.dt_s);
-        let t = i as f64 * spec.dt_s;
-        if let Some(reason) = divergence(&s, th) {
-            return RunResult {
-                characteristics: SpinCharacteristics::divergent(),
-                final_state: s,
-                steps: i,
-                history,
-                divergence: Some(format!("{reason} at t = {t:.2} s")),
-            };
-        }
-        if history_every > 0 && i % history_every == 0 {
-            history.push(HistoryRow::of(t, &s, b));
-        }
-        if i >= window_start || settler.is_some() {
-            let a = s.aero_state();
-            let sample = Sample {
-                t,
-                alpha_deg: a.flow.alpha_deg,
-                beta_deg: a.beta_deg,
-                spin_rate_hat: spin_rate_hat(&s, b),
-                v_fps: a.v,
-                vertical_rate: s.vertical_rate(),
-            };
-            if i >= window_start {
-                acc.push(sample);
-            }
-            if let Some(c) = settler.as_mut().and_then(|st| st.push(sample)) {
-                return RunResult {
-                    characteristics: c,
-                    final_state: s,
-                    steps: i,
-                    history,
-                    divergence: None,
-                };
-            }
+        if let Some(result) = track.after_step(&s) {
+            return result;
         }
     }
-    RunResult {
-        characteristics: acc.finish(th),
-        final_state: s,
-        steps: n,
-        history,
-        divergence: None,
-    }
+    track.finish(s)
 }
 
-/// Simulates every run on the CPU reference path, in parallel.
-pub fn simulate_ensemble(
-    db: &Database,
-    specs: &[RunSpec],
+/// One run's bookkeeping between steps, whichever kernel takes them: the divergence check,
+/// the time history, the window's statistics and the settling rule. The scalar loop above and
+/// the lanes of `sim::ensemble` both call it after every step, so a run ends the same way on
+/// either.
+pub struct RunTrack {
+    b_ft: f64,
+    dt_s: f64,
+    thresholds: ModeThresholds,
+    steps: usize,
+    window_start: usize,
     history_every: usize,
-) -> Result<Vec<RunResult>> {
-    specs
-        .par_iter()
-        .map(|s| {
-            let model = s.aero_model(db)?;
-            Ok(simulate(&model, s, history_every))
-        })
-        .collect()
+    /// Steps taken so far.
+    taken: usize,
+    acc: SpinAccumulator,
+    settler: Option<Settler>,
+    history: Vec<HistoryRow>,
+}
+
+impl RunTrack {
+    /// The bookkeeping of `spec` from the state `s0` (the first history row, if one is kept).
+    pub fn new(spec: &RunSpec, s0: &State, history_every: usize) -> Self {
+        let b_ft = spec.airframe.geometry.b_ft;
+        let mut history = Vec::new();
+        if history_every > 0 {
+            history.push(HistoryRow::of(0.0, s0, b_ft));
+        }
+        RunTrack {
+            b_ft,
+            dt_s: spec.dt_s,
+            thresholds: spec.thresholds,
+            steps: spec.steps(),
+            window_start: ((spec.duration_s - spec.window_s).max(0.0) / spec.dt_s).round() as usize,
+            history_every,
+            taken: 0,
+            acc: SpinAccumulator::new(),
+            settler: (spec.stop == Stop::Settled)
+                .then(|| Settler::new(spec.settle, spec.thresholds)),
+            history,
+        }
+    }
+
+    /// The steps the run asks for (its duration over its step).
+    pub fn steps_asked(&self) -> usize {
+        self.steps
+    }
+
+    /// Takes note of the state `s` after the next step; the run's result once it ends
+    /// (divergent, settled, or at its last step).
+    #[inline]
+    pub fn after_step(&mut self, s: &State) -> Option<RunResult> {
+        let b_ft = self.b_ft;
+        self.after_step_with(s, true, |t| Sample::of(t, s, b_ft))
+    }
+
+    /// Whether the next step's sample will be used (the window has begun, or a settling rule
+    /// watches): the lanes compute the samples only then.
+    pub fn wants_sample(&self) -> bool {
+        self.taken + 1 >= self.window_start || self.settler.is_some()
+    }
+
+    /// As [`RunTrack::after_step`], for a caller that tested divergence itself (`check`:
+    /// whether [`divergence`] may find something) and computes the sample at time t
+    /// ([`Sample::of`], or the same in lanes).
+    #[inline]
+    pub fn after_step_with(
+        &mut self,
+        s: &State,
+        check: bool,
+        sample: impl FnOnce(f64) -> Sample,
+    ) -> Option<RunResult> {
+        self.taken += 1;
+        let i = self.taken;
+        let t = i as f64 * self.dt_s;
+        let th = &self.thresholds;
+        if let Some(reason) = check.then(|| divergence(s, th)).flatten() {
+            return Some(RunResult {
+                characteristics: SpinCharacteristics::divergent(),
+                final_state: *s,
+                steps: i,
+                history: std::mem::take(&mut self.history),
+                divergence: Some(format!("{reason} at t = {t:.2} s")),
+            });
+        }
+        if self.history_every > 0 && i.is_multiple_of(self.history_every) {
+            self.history.push(HistoryRow::of(t, s, self.b_ft));
+        }
+        if i >= self.window_start || self.settler.is_some() {
+            let sample = sample(t);
+            if i >= self.window_start {
+                self.acc.push(sample);
+            }
+            if let Some(c) = self.settler.as_mut().and_then(|st| st.push(sample)) {
+                return Some(RunResult {
+                    characteristics: c,
+                    final_state: *s,
+                    steps: i,
+                    history: std::mem::take(&mut self.history),
+                    divergence: None,
+                });
+            }
+        }
+        (i >= self.steps).then(|| self.finish_at(*s))
+    }
+
+    /// The result of a run that took all its steps, ending at `s`.
+    pub fn finish(mut self, s: State) -> RunResult {
+        self.finish_at(s)
+    }
+
+    fn finish_at(&mut self, s: State) -> RunResult {
+        RunResult {
+            characteristics: self.acc.finish(&self.thresholds),
+            final_state: s,
+            steps: self.taken,
+            history: std::mem::take(&mut self.history),
+            divergence: None,
+        }
+    }
 }

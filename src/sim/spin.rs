@@ -196,6 +196,28 @@ pub struct Sample {
     pub vertical_rate: f64,
 }
 
+/// Omega b / (2V) with Omega = |omega|.
+pub fn spin_rate_hat(s: &crate::sim::dynamics::State, b_ft: f64) -> f64 {
+    let v = s.speed().max(crate::model::aero::MIN_AIRSPEED_FPS);
+    crate::sim::dynamics::norm3(s.omega) * b_ft / (2.0 * v)
+}
+
+impl Sample {
+    /// The sample of the state `s` at time `t` (b_ft: the span, for Omega b / 2V).
+    #[inline]
+    pub fn of(t: f64, s: &crate::sim::dynamics::State, b_ft: f64) -> Sample {
+        let a = s.aero_state();
+        Sample {
+            t,
+            alpha_deg: a.flow.alpha_deg,
+            beta_deg: a.beta_deg,
+            spin_rate_hat: spin_rate_hat(s, b_ft),
+            v_fps: a.v,
+            vertical_rate: s.vertical_rate(),
+        }
+    }
+}
+
 /// The accumulator's contents as plain numbers: what the GPU kernel keeps per trajectory
 /// (shaders/spin.wgsl), turned back into a [`SpinAccumulator`] so both paths share `finish`.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

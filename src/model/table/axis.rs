@@ -106,15 +106,32 @@ impl Axis {
     /// fraction, which propagates into the result rather than being hidden.
     #[inline]
     pub fn locate(&self, x: f64, bounds: Bounds) -> Cell {
+        let x = self.bounded(x, bounds);
+        let index = self.cell_index(x);
+        Cell {
+            index,
+            frac: self.fraction(x, index),
+        }
+    }
+
+    /// The input a lookup uses: `x` itself when extrapolating, else held to the breakpoints
+    /// (f64::clamp keeps NaN as NaN, as wanted).
+    #[inline(always)]
+    pub fn bounded(&self, x: f64, bounds: Bounds) -> f64 {
+        match bounds {
+            Bounds::Extrapolate => x,
+            Bounds::Clamp => x.clamp(self.min(), self.max()),
+        }
+    }
+
+    /// The cell of a bounded input: the number of interior breakpoints <= x (edge cells
+    /// extrapolate). The ensemble kernel calls it lane by lane, so both paths pick the same
+    /// cell.
+    #[inline(always)]
+    pub fn cell_index(&self, x: f64) -> usize {
         let bp = &self.breakpoints;
         let n = bp.len();
-        let x = match bounds {
-            Bounds::Extrapolate => x,
-            // f64::clamp would keep NaN as NaN, as wanted.
-            Bounds::Clamp => x.clamp(bp[0], bp[n - 1]),
-        };
-        // The cell: the number of interior breakpoints <= x (edge cells extrapolate).
-        let index = if self.guess.is_empty() {
+        if self.guess.is_empty() {
             Self::binary_cell(bp, x)
         } else if x.is_nan() || x <= bp[0] {
             0 // below the table, at its first breakpoint, or NaN
@@ -129,12 +146,15 @@ impl Axis {
                 i += 1;
             }
             i
-        };
-        // A division, not a multiply by a stored inverse: it keeps the result exact at nodes.
-        Cell {
-            index,
-            frac: (x - bp[index]) / (bp[index + 1] - bp[index]),
         }
+    }
+
+    /// The fraction of a bounded input across cell `index`. A division, not a multiply by a
+    /// stored inverse: it keeps the result exact at nodes.
+    #[inline(always)]
+    pub fn fraction(&self, x: f64, index: usize) -> f64 {
+        let bp = &self.breakpoints;
+        (x - bp[index]) / (bp[index + 1] - bp[index])
     }
 }
 
@@ -170,9 +190,7 @@ impl<const M: usize> AxisUnion<M> {
     /// The cell of `x` on each member (which must be the axes given to [`AxisUnion::new`]).
     #[inline]
     pub fn locate(&self, x: f64, bounds: Bounds, members: [&Axis; M]) -> [Cell; M] {
-        // Extrapolate here: the union's cell only selects the members' cells.
-        let u = self.union.locate(x, Bounds::Extrapolate).index;
-        let row = &self.cells[u];
+        let row = self.member_cells(x);
         let mut out = [Cell {
             index: 0,
             frac: 0.0,
@@ -180,16 +198,35 @@ impl<const M: usize> AxisUnion<M> {
         for m in 0..M {
             let a = members[m];
             let i = row[m] as usize;
-            let bp = &a.breakpoints;
-            let xm = match bounds {
-                Bounds::Extrapolate => x,
-                Bounds::Clamp => x.clamp(bp[0], bp[bp.len() - 1]),
-            };
             out[m] = Cell {
                 index: i,
-                frac: (xm - bp[i]) / (bp[i + 1] - bp[i]),
+                frac: a.fraction(a.bounded(x, bounds), i),
             };
         }
         out
+    }
+
+    /// Each member's cell index for `x` (unbounded: the union's cell only selects them).
+    #[inline(always)]
+    pub fn member_cells(&self, x: f64) -> &[u16; M] {
+        &self.cells[self.union_cell(x)]
+    }
+
+    /// The union of the members' breakpoints, as one axis.
+    #[inline(always)]
+    pub fn union(&self) -> &Axis {
+        &self.union
+    }
+
+    /// The cell of `x` on the union of the members' breakpoints.
+    #[inline(always)]
+    pub fn union_cell(&self, x: f64) -> usize {
+        self.union.cell_index(x)
+    }
+
+    /// Member `m`'s cell for inputs in union cell `u`.
+    #[inline(always)]
+    pub fn member_cell(&self, u: usize, m: usize) -> usize {
+        self.cells[u][m] as usize
     }
 }
