@@ -9,7 +9,7 @@
 mod common;
 
 use spinx::model::aero::{AeroModel, AeroOptions, AeroState, Controls};
-use spinx::model::aero_lanes::{AeroLanes, LaneModels};
+use spinx::model::aero_lanes::{AeroLanes, CellHints, LaneModels};
 use spinx::model::airframe::Preset;
 use spinx::model::blending::Method;
 use spinx::model::effects::{Effects, StaticAsymmetry, Tether};
@@ -127,7 +127,8 @@ fn lanes_evaluate_the_model_bit_for_bit_as_the_scalar_path() {
                     .expect("model builds")
             })
             .collect();
-        let lanes = LaneModels::<4>::new(std::array::from_fn(|l| &models[l]));
+        let hints = CellHints::new();
+        let lanes = LaneModels::<4>::new(std::array::from_fn(|l| &models[l]), &hints);
         for _ in 0..25 {
             let states: Vec<_> = (0..4).map(|_| random_state(&mut rng)).collect();
             let uvw = std::array::from_fn(|k| Lanes::from_fn(|l| states[l].0[k]));

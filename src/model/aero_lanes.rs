@@ -111,11 +111,78 @@ pub fn cell_index_lanes<const L: usize>(axis: &Axis, x: Lanes<L>) -> [usize; L] 
     index
 }
 
+/// Each lane's last cell at each of the model's cell searches (alpha, beta, the three
+/// forced-oscillation rates at both lookups, the rotary rate). A run moves little in a step,
+/// so its last cell is usually still its cell: two comparisons confirm it, and only a lane
+/// that left it searches. The cell holding x is unique, so the answer is the search's.
+#[derive(Debug)]
+pub struct CellHints<const L: usize>([std::cell::Cell<[usize; L]>; 9]);
+
+impl<const L: usize> CellHints<L> {
+    /// Every hint at the first cell (any start is right: a wrong hint only costs a search).
+    pub fn new() -> Self {
+        CellHints(std::array::from_fn(|_| std::cell::Cell::new([0; L])))
+    }
+}
+
+impl<const L: usize> Default for CellHints<L> {
+    fn default() -> Self {
+        CellHints::new()
+    }
+}
+
+const HINT_ALPHA: usize = 0;
+const HINT_BETA: usize = 1;
+const HINT_RATE: usize = 2; // + 0, 1, 2: roll, pitch, yaw at the (first) lookup
+const HINT_RATE_STEADY: usize = 5; // + 0, 1, 2: the new lookup's second one
+const HINT_ROTARY: usize = 8;
+
+/// [`Axis::cell_index`] lane by lane, starting from each lane's last cell at this search.
+#[inline(always)]
+fn cell_index_hinted<const L: usize>(
+    axis: &Axis,
+    x: Lanes<L>,
+    hint: &std::cell::Cell<[usize; L]>,
+) -> [usize; L] {
+    let bp = &axis.breakpoints;
+    let n = bp.len();
+    let mut index = hint.get();
+    for l in 0..L {
+        let (i, xl) = (index[l], x.0[l]);
+        // Cell i holds x: at or past its lower breakpoint (the first cell takes all below)
+        // and below its upper one (the last cell takes all above). A NaN fails every test
+        // but those two vacuous ones, which is the scalar search's answer (0) on a two-
+        // breakpoint axis.
+        let holds = i + 1 < n && (i == 0 || xl >= bp[i]) && (i + 2 >= n || xl < bp[i + 1]);
+        if !holds {
+            index[l] = axis.cell_index(xl);
+        }
+    }
+    hint.set(index);
+    index
+}
+
 /// [`Axis::locate`] lane by lane.
 #[inline(always)]
 pub fn locate_lanes<const L: usize>(axis: &Axis, x: Lanes<L>, bounds: Bounds) -> LaneCells<L> {
     let x = bounded(axis, x, bounds);
     let index = cell_index_lanes(axis, x);
+    LaneCells {
+        index,
+        frac: fractions(axis, x, index),
+    }
+}
+
+/// [`locate_lanes`] from each lane's last cell at this search.
+#[inline(always)]
+fn locate_hinted<const L: usize>(
+    axis: &Axis,
+    x: Lanes<L>,
+    bounds: Bounds,
+    hint: &std::cell::Cell<[usize; L]>,
+) -> LaneCells<L> {
+    let x = bounded(axis, x, bounds);
+    let index = cell_index_hinted(axis, x, hint);
     LaneCells {
         index,
         frac: fractions(axis, x, index),
@@ -181,6 +248,7 @@ struct AngleCells<const L: usize> {
 /// the lanes' models; the options and axes come from `models[0]`, which all lanes share.
 pub struct LaneModels<'a, const L: usize> {
     models: [&'a AeroModel; L],
+    hints: &'a CellHints<L>,
     statics: [&'a GridTable; L],
     /// The roll, pitch and yaw forced-oscillation tables and the rotary table of each lane.
     oscillation: [[&'a GridTable; L]; 3],
@@ -198,12 +266,13 @@ pub struct LaneModels<'a, const L: usize> {
 impl<'a, const L: usize> LaneModels<'a, L> {
     /// The lanes' models, which must be [`lane_compatible`] with `models[0]`.
     #[inline(always)]
-    pub fn new(models: [&'a AeroModel; L]) -> Self {
+    pub fn new(models: [&'a AeroModel; L], hints: &'a CellHints<L>) -> Self {
         // Plain loops (this runs once per step, `std::array::from_fn` did not inline).
         let m0 = models[0];
         let folded = |m: &'a AeroModel| m.folded().expect("lane models are folded");
         let mut lanes = LaneModels {
             models,
+            hints,
             statics: [folded(m0); L],
             oscillation: [[&*m0.roll; L], [&*m0.pitch; L], [&*m0.yaw; L]],
             rotary: [&*m0.rotary; L],
@@ -256,8 +325,9 @@ impl<'a, const L: usize> LaneModels<'a, L> {
     fn locate_angles(&self, alpha: Lanes<L>, beta: Lanes<L>) -> AngleCells<L> {
         let m0 = self.models[0];
         let bounds = m0.bounds;
-        let ua = cell_index_lanes(m0.alpha_axes.union(), alpha);
-        let ub = cell_index_lanes(m0.beta_axes.union(), beta);
+        let h = &self.hints.0;
+        let ua = cell_index_hinted(m0.alpha_axes.union(), alpha, &h[HINT_ALPHA]);
+        let ub = cell_index_hinted(m0.beta_axes.union(), beta, &h[HINT_BETA]);
         let mut cells = [[0usize; L]; 7];
         for l in 0..L {
             for m in 0..5 {
@@ -350,12 +420,14 @@ impl<'a, const L: usize> LaneModels<'a, L> {
             let rate_axis = &t[0].axes[1];
             let k = self.osc_scale;
             if m0.options.new_lookup {
-                let at_full = locate_lanes(rate_axis, full[i], bounds);
+                let h = &self.hints.0;
+                let at_full = locate_hinted(rate_axis, full[i], bounds, &h[HINT_RATE + i]);
                 interp6_lanes::<2, L>(t, [ca, at_full], k, &mut acc);
-                let at_steady = locate_lanes(rate_axis, full[i] - osc[i], bounds);
+                let steady = full[i] - osc[i];
+                let at_steady = locate_hinted(rate_axis, steady, bounds, &h[HINT_RATE_STEADY + i]);
                 interp6_lanes::<2, L>(t, [ca, at_steady], -k, &mut acc);
             } else {
-                let at = locate_lanes(rate_axis, osc[i], bounds);
+                let at = locate_hinted(rate_axis, osc[i], bounds, &self.hints.0[HINT_RATE + i]);
                 interp6_lanes::<2, L>(t, [ca, at], k, &mut acc);
             }
         }
@@ -364,7 +436,12 @@ impl<'a, const L: usize> LaneModels<'a, L> {
         let rt = self.rotary;
         let cells = [
             a_rot,
-            locate_lanes(&rt[0].axes[1], omega_hat, bounds),
+            locate_hinted(
+                &rt[0].axes[1],
+                omega_hat,
+                bounds,
+                &self.hints.0[HINT_ROTARY],
+            ),
             b_rot,
         ];
         interp6_lanes::<3, L>(rt, cells, self.rotary_scale, &mut acc);

@@ -26,7 +26,7 @@ use std::sync::Mutex;
 
 use crate::error::Result;
 use crate::model::aero::AeroModel;
-use crate::model::aero_lanes::{AeroLanes, LaneModels, lane_compatible};
+use crate::model::aero_lanes::{AeroLanes, CellHints, LaneModels, lane_compatible};
 use crate::model::airframe::G_FTPS2;
 use crate::model::database::Database;
 use crate::model::lanes::{Lanes, Mask, array};
@@ -529,6 +529,8 @@ pub struct Block<const L: usize> {
     /// Whether any lane wants the next step's sample, and what the last step observed.
     sampling: bool,
     observed: Option<Observed<L>>,
+    /// Each lane's last cells, where the next step's searches start.
+    hints: CellHints<L>,
 }
 
 impl<const L: usize> Block<L> {
@@ -551,6 +553,7 @@ impl<const L: usize> Block<L> {
             body: LaneBody::splat(&template.spec),
             sampling: false,
             observed: None,
+            hints: CellHints::new(),
         }
     }
 
@@ -576,7 +579,7 @@ impl<const L: usize> Block<L> {
     /// One RK4 step of every lane, with the scalar build of the derivative (a CPU without
     /// the kernel's instructions).
     fn step_body(&mut self) {
-        let models = LaneModels::new(self.models());
+        let models = LaneModels::new(self.models(), &self.hints);
         let body = self.body;
         self.state = rk4_lanes(&body, &self.state, |s| derivative_lanes(&body, &models, s));
         self.observed = Some(observe(&body, &self.state, self.sampling));
@@ -607,7 +610,7 @@ impl<const L: usize> Block<L> {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 fn step_avx2<const L: usize>(b: &mut Block<L>) {
-    let models = LaneModels::new(b.models());
+    let models = LaneModels::new(b.models(), &b.hints);
     let body = b.body;
     b.state = rk4_lanes(&body, &b.state, |s| derivative_avx2(&body, &models, s));
     b.observed = Some(observe(&body, &b.state, b.sampling));
@@ -627,7 +630,7 @@ fn derivative_avx2<const L: usize>(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
 fn step_avx512<const L: usize>(b: &mut Block<L>) {
-    let models = LaneModels::new(b.models());
+    let models = LaneModels::new(b.models(), &b.hints);
     let body = b.body;
     b.state = rk4_lanes(&body, &b.state, |s| derivative_avx512(&body, &models, s));
     b.observed = Some(observe(&body, &b.state, b.sampling));
@@ -940,7 +943,9 @@ fn profile_lanes<const L: usize>(
 ) -> StageTimes {
     use std::hint::black_box;
     use std::time::Instant;
-    let lane_models = LaneModels::<L>::new(std::array::from_fn(|l| &models[l % models.len()]));
+    let hints = CellHints::new();
+    let lane_models =
+        LaneModels::<L>::new(std::array::from_fn(|l| &models[l % models.len()]), &hints);
     let body = LaneBody::<L>::splat(spec);
     let mut blocks: Vec<LaneState<L>> = Vec::new();
     for c in states.chunks_exact(L) {
