@@ -367,13 +367,14 @@ impl<'a, const L: usize> LaneModels<'a, L> {
         let c = self.locate_angles(s.alpha_deg, s.beta_deg);
         let mut sum = c.a_static.frac + c.b_static.frac + c.a_rot.frac + c.b_rot.frac;
         let kb = self.b_ft / (2.0 * s.v.max(MIN_AIRSPEED_FPS));
-        for (axis, x) in [
-            (&m0.roll.axes[1], s.p),
-            (&m0.pitch.axes[1], s.q),
-            (&m0.yaw.axes[1], s.r),
-            (&m0.rotary.axes[1], s.p),
+        let h = &self.hints.0;
+        for (axis, x, hint) in [
+            (&m0.roll.axes[1], s.p, &h[HINT_RATE]),
+            (&m0.pitch.axes[1], s.q, &h[HINT_RATE + 1]),
+            (&m0.yaw.axes[1], s.r, &h[HINT_RATE + 2]),
+            (&m0.rotary.axes[1], s.p, &h[HINT_ROTARY]),
         ] {
-            sum = sum + locate_lanes(axis, x * kb, m0.bounds).frac;
+            sum = sum + locate_hinted(axis, x * kb, m0.bounds, hint).frac;
         }
         sum
     }

@@ -943,9 +943,7 @@ fn profile_lanes<const L: usize>(
 ) -> StageTimes {
     use std::hint::black_box;
     use std::time::Instant;
-    let hints = CellHints::new();
-    let lane_models =
-        LaneModels::<L>::new(std::array::from_fn(|l| &models[l % models.len()]), &hints);
+    let lane_of: [&AeroModel; L] = std::array::from_fn(|l| &models[l % models.len()]);
     let body = LaneBody::<L>::splat(spec);
     let mut blocks: Vec<LaneState<L>> = Vec::new();
     for c in states.chunks_exact(L) {
@@ -959,6 +957,11 @@ fn profile_lanes<const L: usize>(
     for s in &blocks {
         aero.push(AeroLanes::from_body_velocity(s.vel, s.omega));
     }
+    // Each block keeps its own cell hints, as a block of runs does: after the first pass they
+    // hold, as they mostly do from one step to the next.
+    let hints: Vec<CellHints<L>> = blocks.iter().map(|_| CellHints::new()).collect();
+    let lane_models: Vec<LaneModels<L>> =
+        hints.iter().map(|h| LaneModels::new(lane_of, h)).collect();
     let evals = (blocks.len() * L).max(1);
     let reps = (400_000 / evals).max(1);
     let mut ns = [0.0; 5];
@@ -977,7 +980,7 @@ fn profile_lanes<const L: usize>(
             let t0 = Instant::now();
             let mut sink = 0.0;
             for _ in 0..reps {
-                for (s, a) in blocks.iter().zip(&aero) {
+                for ((s, a), lane_models) in blocks.iter().zip(&aero).zip(&lane_models) {
                     let (s, a) = (black_box(s), black_box(a));
                     sink += match stage {
                         Stage::AeroState => {
@@ -986,7 +989,7 @@ fn profile_lanes<const L: usize>(
                         Stage::Lookups => lane_models.lookups(a).0[0],
                         Stage::Blending => lane_models.split(a)[0].0[0],
                         Stage::Model => lane_models.eval(a)[4].0[0],
-                        Stage::Derivative => derivative_lanes(&body, &lane_models, s).omega[1].0[0],
+                        Stage::Derivative => derivative_lanes(&body, lane_models, s).omega[1].0[0],
                     };
                 }
             }
