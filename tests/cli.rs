@@ -104,3 +104,63 @@ fn run_prints_the_spin_characteristics_as_json() {
     assert_eq!(h.lines().count(), 1 + 121);
     assert!(h.starts_with("t_s,x_ft,y_ft,z_ft,"));
 }
+
+/// `--shard auto` as a Slurm array job would run it: tasks 0 and 1 of an `--array=0-1` job,
+/// then `spinx merge`, give the unsharded sweep's results.
+#[test]
+fn shard_auto_from_slurm_array_variables_merges_to_the_whole_sweep() {
+    if common::gtm().is_none() {
+        return;
+    }
+    let d = tempfile::tempdir().unwrap();
+    let scenario = d.path().join("s.toml");
+    std::fs::write(
+        &scenario,
+        common::b29r11_text(
+            1.0,
+            "[sweep]\nbatch = 2\n[[sweep.axis]]\nkey = \"controls.aileron_with_spin\"\nstart = 0.0\nstop = 15.0\nstep = 5.0\n",
+        ),
+    )
+    .unwrap();
+    let sweep = |out: &std::path::Path, task: Option<&str>| {
+        let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_spinx"));
+        c.current_dir(env!("CARGO_MANIFEST_DIR"))
+            .args([
+                "sweep",
+                scenario.to_str().unwrap(),
+                "--backend",
+                "cpu",
+                "--out",
+            ])
+            .arg(out)
+            .env_remove("JOB_COMPLETION_INDEX");
+        if let Some(id) = task {
+            c.args(["--shard", "auto"])
+                .env("SLURM_ARRAY_TASK_ID", id)
+                .env("SLURM_ARRAY_TASK_COUNT", "2")
+                .env("SLURM_ARRAY_TASK_MIN", "0");
+        }
+        let o = c.output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    };
+    sweep(&d.path().join("all"), None);
+    sweep(&d.path().join("t0"), Some("0"));
+    sweep(&d.path().join("t1"), Some("1"));
+    let (code, _, err) = common::spinx(&[
+        "merge",
+        d.path().join("t0").to_str().unwrap(),
+        d.path().join("t1").to_str().unwrap(),
+        "--out",
+        d.path().join("m").to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let read = |p: &str| std::fs::read_to_string(d.path().join(p).join("results.csv")).unwrap();
+    assert_eq!(read("m"), read("all"));
+    // Outside an array job, auto says what it needs.
+    if std::env::var_os("SLURM_ARRAY_TASK_ID").is_some() {
+        return;
+    }
+    let (code, _, err) = common::spinx(&["sweep", scenario.to_str().unwrap(), "--shard", "auto"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("not an array task"), "{err}");
+}

@@ -266,17 +266,17 @@ fn sweep_runs(name: &str) -> Vec<RunSpec> {
     (0..plan.len()).map(|i| plan.run(i).spec).collect()
 }
 
-#[test]
-fn the_thesis_runs_and_a_shipped_map_get_the_same_labels_on_the_lanes() {
+/// Every `every`-th run of the thesis runs and of the rudder x aileron map gets the same
+/// characteristics (labels and means) and steps on the lanes as on the scalar path, with the
+/// scenarios' stop rule and with `stop = "settled"`.
+fn same_labels_on_the_lanes(every: usize) {
     let Some(db) = common::gtm() else { return };
-    for name in ["thesis-runs.toml", "map-rudder-aileron.toml"] {
-        let specs = sweep_runs(name);
-        assert!(specs.len() > 200, "{name}: {} runs", specs.len());
+    let check = |name: &str, specs: Vec<RunSpec>| {
+        let specs: Vec<RunSpec> = specs.into_iter().step_by(every).collect();
         let scalar = simulate_ensemble_with(Kernel::Scalar, db, &specs).expect("scalar runs");
         let lanes = simulate_ensemble_with(Kernel::Avx2x4, db, &specs).expect("lane runs");
         for ((spec, a), b) in specs.iter().zip(&scalar).zip(&lanes) {
-            // The labels, and every characteristic with them: the kernel computes the scalar
-            // path's operations, so nothing differs at all.
+            // The kernel computes the scalar path's operations, so nothing differs at all.
             assert_eq!(
                 a.characteristics, b.characteristics,
                 "{name}: {}",
@@ -284,29 +284,38 @@ fn the_thesis_runs_and_a_shipped_map_get_the_same_labels_on_the_lanes() {
             );
             assert_eq!(a.steps, b.steps, "{name}: {}", spec.name);
         }
-    }
-    // The settling rule, lane by lane: the thesis runs with stop = "settled".
-    let specs: Vec<RunSpec> = sweep_runs("thesis-runs.toml")
+        scalar
+    };
+    let thesis = sweep_runs("thesis-runs.toml");
+    assert_eq!(thesis.len(), 240);
+    check("thesis-runs", thesis.clone());
+    let map = sweep_runs("map-rudder-aileron.toml");
+    assert!(map.len() > 200, "{} runs", map.len());
+    check("map-rudder-aileron", map);
+    // The settling rule, lane by lane.
+    let settled = thesis
         .into_iter()
         .map(|mut s| {
             s.stop = spinx::sim::settle::Stop::Settled;
             s
         })
         .collect();
-    let scalar = simulate_ensemble_with(Kernel::Scalar, db, &specs).expect("scalar runs");
-    let lanes = simulate_ensemble_with(Kernel::Avx2x4, db, &specs).expect("lane runs");
-    assert!(
-        scalar.iter().any(|r| r.steps < 9000),
-        "some runs settle early"
-    );
-    for ((spec, a), b) in specs.iter().zip(&scalar).zip(&lanes) {
-        assert_eq!(
-            a.characteristics, b.characteristics,
-            "settled: {}",
-            spec.name
-        );
-        assert_eq!(a.steps, b.steps, "settled: {}", spec.name);
-    }
+    let r = check("thesis-runs, settled", settled);
+    assert!(r.iter().any(|r| r.steps < 9000), "some runs settle early");
+}
+
+/// CI size: every 8th run (the test profile is unoptimized).
+#[test]
+fn the_thesis_runs_and_a_shipped_map_get_the_same_labels_on_the_lanes() {
+    same_labels_on_the_lanes(8);
+}
+
+/// All 240 thesis runs and all 264 map runs (`cargo test --release --test ensemble --
+/// --ignored`; `spinx reproduce`, byte-identical, covers every shipped sweep).
+#[test]
+#[ignore]
+fn every_thesis_run_and_map_run_gets_the_same_labels_on_the_lanes() {
+    same_labels_on_the_lanes(1);
 }
 
 #[test]

@@ -32,8 +32,9 @@ pub struct SweepArgs {
     #[arg(long)]
     out: Option<PathBuf>,
     /// Run only the deterministic slice K of N (batches b with b mod N = K - 1; a refined sweep:
-    /// the K-th of N stretches of its coarse cells).
-    #[arg(long, value_name = "K/N")]
+    /// the K-th of N stretches of its coarse cells). `auto`: this array task's slice, from
+    /// SLURM_ARRAY_TASK_ID/_COUNT/_MIN, or JOB_COMPLETION_INDEX with SPINX_SHARD_COUNT.
+    #[arg(long, value_name = "K/N|auto")]
     shard: Option<spinx::explore::results::Shard>,
     /// Continue an interrupted sweep in --out, skipping finished batches.
     #[arg(long)]

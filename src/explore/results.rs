@@ -480,7 +480,11 @@ pub struct Shard {
 
 impl std::str::FromStr for Shard {
     type Err = String;
+    /// `K/N`, or `auto`: the array task this process is ([`Shard::from_env`]).
     fn from_str(s: &str) -> std::result::Result<Self, Self::Err> {
+        if s.trim().eq_ignore_ascii_case("auto") {
+            return Shard::from_env(|k| std::env::var(k).ok());
+        }
         let (k, n) = s
             .split_once('/')
             .ok_or_else(|| format!("`{s}`: expected K/N, e.g. 3/8"))?;
@@ -500,7 +504,114 @@ impl std::str::FromStr for Shard {
 }
 
 impl Shard {
+    /// `--shard auto`: the shard of this array task, from the scheduler's variables (read
+    /// through `var`):
+    /// - Slurm: `SLURM_ARRAY_TASK_ID`, `SLURM_ARRAY_TASK_COUNT` and `SLURM_ARRAY_TASK_MIN`
+    ///   (K = ID - MIN + 1, N = COUNT; `--array=0-7` and `--array=1-8` both give 1/8 to 8/8);
+    /// - Kubernetes Indexed Job: `JOB_COMPLETION_INDEX` (0-based) with `SPINX_SHARD_COUNT`,
+    ///   which the manifest sets to its `completions` (Kubernetes gives no count).
+    pub fn from_env(var: impl Fn(&str) -> Option<String>) -> std::result::Result<Shard, String> {
+        let num = |name: &str| -> std::result::Result<Option<usize>, String> {
+            match var(name) {
+                None => Ok(None),
+                Some(v) => v
+                    .trim()
+                    .parse()
+                    .map(Some)
+                    .map_err(|_| format!("--shard auto: {name} = `{v}` is not a whole number")),
+            }
+        };
+        let shard = |k: usize, n: usize, from: &str| {
+            if n == 0 || k == 0 || k > n {
+                Err(format!(
+                    "--shard auto: {from} gives shard {k} of {n}; need 1 <= K <= N"
+                ))
+            } else {
+                Ok(Shard { k, n })
+            }
+        };
+        if let Some(id) = num("SLURM_ARRAY_TASK_ID")? {
+            let n = num("SLURM_ARRAY_TASK_COUNT")?.ok_or(
+                "--shard auto: SLURM_ARRAY_TASK_ID is set but SLURM_ARRAY_TASK_COUNT is not \
+                 (Slurm sets both for an array job: submit with sbatch --array)",
+            )?;
+            let min = num("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
+            let k = (id + 1).saturating_sub(min);
+            return shard(k, n, "SLURM_ARRAY_TASK_ID - SLURM_ARRAY_TASK_MIN + 1");
+        }
+        if let Some(index) = num("JOB_COMPLETION_INDEX")? {
+            let n = num("SPINX_SHARD_COUNT")?.ok_or(
+                "--shard auto: JOB_COMPLETION_INDEX is set but SPINX_SHARD_COUNT is not (set it \
+                 in the Indexed Job's env to its completions)",
+            )?;
+            return shard(index + 1, n, "JOB_COMPLETION_INDEX + 1");
+        }
+        Err(
+            "--shard auto: not an array task (neither SLURM_ARRAY_TASK_ID nor \
+             JOB_COMPLETION_INDEX is set); give --shard K/N"
+                .to_owned(),
+        )
+    }
+
     pub fn owns(&self, batch: usize) -> bool {
         batch % self.n == self.k - 1
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Shard;
+
+    fn env(pairs: &[(&str, &str)]) -> impl Fn(&str) -> Option<String> {
+        let pairs: Vec<(String, String)> = pairs
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect();
+        move |k| pairs.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone())
+    }
+
+    #[test]
+    fn shard_auto_reads_slurm_and_kubernetes_array_tasks() {
+        let slurm0 = [
+            ("SLURM_ARRAY_TASK_ID", "0"),
+            ("SLURM_ARRAY_TASK_COUNT", "8"),
+            ("SLURM_ARRAY_TASK_MIN", "0"),
+        ];
+        assert_eq!(Shard::from_env(env(&slurm0)), Ok(Shard { k: 1, n: 8 }));
+        let slurm1 = [
+            ("SLURM_ARRAY_TASK_ID", "8"),
+            ("SLURM_ARRAY_TASK_COUNT", "8"),
+            ("SLURM_ARRAY_TASK_MIN", "1"),
+        ];
+        assert_eq!(Shard::from_env(env(&slurm1)), Ok(Shard { k: 8, n: 8 }));
+        let k8s = [("JOB_COMPLETION_INDEX", "2"), ("SPINX_SHARD_COUNT", "4")];
+        assert_eq!(Shard::from_env(env(&k8s)), Ok(Shard { k: 3, n: 4 }));
+        let cases: [(&[(&str, &str)], &str); 5] = [
+            (&[], "not an array task"),
+            (
+                &[("SLURM_ARRAY_TASK_ID", "3")],
+                "SLURM_ARRAY_TASK_COUNT is not",
+            ),
+            (
+                &[
+                    ("SLURM_ARRAY_TASK_ID", "x"),
+                    ("SLURM_ARRAY_TASK_COUNT", "2"),
+                ],
+                "`x` is not a whole number",
+            ),
+            (
+                &[
+                    ("SLURM_ARRAY_TASK_ID", "9"),
+                    ("SLURM_ARRAY_TASK_COUNT", "8"),
+                    ("SLURM_ARRAY_TASK_MIN", "1"),
+                ],
+                "shard 9 of 8",
+            ),
+            (&[("JOB_COMPLETION_INDEX", "0")], "SPINX_SHARD_COUNT is not"),
+        ];
+        for (bad, says) in cases {
+            let e = Shard::from_env(env(bad)).unwrap_err();
+            assert!(e.contains(says), "{bad:?}: {e}");
+        }
     }
 }
