@@ -164,3 +164,25 @@ fn shard_auto_from_slurm_array_variables_merges_to_the_whole_sweep() {
     assert_ne!(code, 0);
     assert!(err.contains("not an array task"), "{err}");
 }
+
+#[test]
+fn completions_and_help_say_how_to_use_spinx() {
+    let (code, out, err) = spinx(&["completions", "bash"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("_spinx") && out.contains("sweep") && out.contains("--simd"));
+    let (code, _, err) = spinx(&["completions", "tcsh"]);
+    assert_ne!(code, 0);
+    assert!(err.contains("bash") && err.contains("zsh"), "{err}");
+    let (code, out, _) = spinx(&["--help"]);
+    assert_eq!(code, 0);
+    for v in [
+        "EXAMPLES",
+        "ENVIRONMENT",
+        "SPINX_DB",
+        "SPINX_BACKEND",
+        "SPINX_SIMD",
+        "SPINX_FONT",
+    ] {
+        assert!(out.contains(v), "--help lacks {v}");
+    }
+}

@@ -18,11 +18,27 @@ use spinx::model::aero::AeroOptions;
 use spinx::model::blending::Method;
 use spinx::model::database::{self, Database};
 
+/// Shown after `spinx --help`: the first commands to try and the variables read.
+const AFTER_HELP: &str = "\
+EXAMPLES:
+  spinx run scenarios/b29r11.toml              one thesis run: its mode and characteristics
+  spinx sweep scenarios/thesis-runs.toml       a sweep; rows in out/thesis-runs/results.csv
+  spinx reproduce                              regenerate results/
+  spinx bench                                  steps per second, scalar and SIMD kernels
+
+ENVIRONMENT:
+  SPINX_DB       the GTM database directory (else ../shared/gtm-t2, then ./data/gtm-t2)
+  SPINX_BACKEND  auto, gpu or cpu, when --backend is not given
+  SPINX_SIMD     off, auto, avx2 or avx512, when --simd is not given
+  SPINX_FONT     a .ttf file for plot labels (else DejaVu Sans, Liberation Sans or Arial)
+  RAYON_NUM_THREADS  CPU threads (default: all cores)";
+
 #[derive(Parser)]
 #[command(
     name = "spinx",
     version,
-    about = "Six-degree-of-freedom spin explorer for the NASA Generic Transport Model"
+    about = "Six-degree-of-freedom spin explorer for the NASA Generic Transport Model",
+    after_help = AFTER_HELP
 )]
 struct Cli {
     #[command(subcommand)]
@@ -83,6 +99,11 @@ enum Command {
     Equilibria(steady::EquilibriaArgs),
     /// List the GPU adapters wgpu sees.
     Devices,
+    /// Print a shell completion script: `spinx completions bash > ~/.local/share/bash-completion/completions/spinx`.
+    Completions {
+        /// bash, zsh, fish, elvish or powershell.
+        shell: clap_complete::Shell,
+    },
     /// Run the same work on the GPU and on the CPU and report how well they agree.
     Verify(explore::VerifyArgs),
 }
@@ -120,6 +141,11 @@ pub fn main() -> ExitCode {
         Command::Discover(a) => identify::discover_run(a),
         Command::Equilibria(a) => steady::run(a),
         Command::Devices => explore::devices(),
+        Command::Completions { shell } => {
+            use clap::CommandFactory;
+            clap_complete::generate(shell, &mut Cli::command(), "spinx", &mut std::io::stdout());
+            Ok(())
+        }
         Command::Verify(a) => explore::verify(a),
     };
     match result {
