@@ -99,18 +99,6 @@ fn member<const L: usize>(
     }
 }
 
-/// [`Axis::cell_index`] lane by lane: the scalar search itself, so the cells are the
-/// scalar path's. (A branch-free version, the guess and one correction each way as vector
-/// operations, measured slower: its index arithmetic cost more than the branches it saved.)
-#[inline(always)]
-pub fn cell_index_lanes<const L: usize>(axis: &Axis, x: Lanes<L>) -> [usize; L] {
-    let mut index = [0usize; L];
-    for l in 0..L {
-        index[l] = axis.cell_index(x.0[l]);
-    }
-    index
-}
-
 /// Each lane's last cell at each of the model's cell searches (alpha, beta, the three
 /// forced-oscillation rates at both lookups, the rotary rate). A run moves little in a step,
 /// so its last cell is usually still its cell: two comparisons confirm it, and only a lane
@@ -162,18 +150,7 @@ fn cell_index_hinted<const L: usize>(
     index
 }
 
-/// [`Axis::locate`] lane by lane.
-#[inline(always)]
-pub fn locate_lanes<const L: usize>(axis: &Axis, x: Lanes<L>, bounds: Bounds) -> LaneCells<L> {
-    let x = bounded(axis, x, bounds);
-    let index = cell_index_lanes(axis, x);
-    LaneCells {
-        index,
-        frac: fractions(axis, x, index),
-    }
-}
-
-/// [`locate_lanes`] from each lane's last cell at this search.
+/// [`Axis::locate`] lane by lane, from each lane's last cell at this search.
 #[inline(always)]
 fn locate_hinted<const L: usize>(
     axis: &Axis,
@@ -307,16 +284,6 @@ impl<'a, const L: usize> LaneModels<'a, L> {
             }
         }
         lanes
-    }
-
-    /// Span of each lane's airframe, ft.
-    pub fn b_ft(&self) -> Lanes<L> {
-        self.b_ft
-    }
-
-    /// Chord of each lane's airframe, ft.
-    pub fn cbar_ft(&self) -> Lanes<L> {
-        self.cbar_ft
     }
 
     /// Alpha once for the five tables, beta once for two: each lane's row of member cells,

@@ -209,19 +209,13 @@ impl<const M: usize> AxisUnion<M> {
     /// Each member's cell index for `x` (unbounded: the union's cell only selects them).
     #[inline(always)]
     pub fn member_cells(&self, x: f64) -> &[u16; M] {
-        &self.cells[self.union_cell(x)]
+        &self.cells[self.union.cell_index(x)]
     }
 
     /// The union of the members' breakpoints, as one axis.
     #[inline(always)]
     pub fn union(&self) -> &Axis {
         &self.union
-    }
-
-    /// The cell of `x` on the union of the members' breakpoints.
-    #[inline(always)]
-    pub fn union_cell(&self, x: f64) -> usize {
-        self.union.cell_index(x)
     }
 
     /// Member `m`'s cell for inputs in union cell `u`.

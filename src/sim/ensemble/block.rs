@@ -1,0 +1,266 @@
+//! L runs in flight: a block of lanes, its step compiled per instruction set, and a worker
+//! that refills a lane as its run ends.
+
+use std::collections::VecDeque;
+
+use crate::error::Result;
+use crate::model::aero::AeroModel;
+use crate::model::aero_lanes::{CellHints, LaneModels, lane_compatible};
+use crate::sim::dynamics::State;
+use crate::sim::ensemble::step::{
+    LaneBody, LaneState, Observed, derivative_lanes, observe, rk4_lanes,
+};
+use crate::sim::ensemble::{Job, Kernel, cpu_features, scalar};
+use crate::sim::run::{RunResult, RunTrack};
+use crate::sim::spin::Sample;
+
+/// A lane's run: its job and its bookkeeping (None once it ended).
+struct Lane {
+    job: Job,
+    track: Option<RunTrack>,
+}
+
+/// L lanes in flight.
+pub struct Block<const L: usize> {
+    lanes: Vec<Lane>,
+    state: LaneState<L>,
+    body: LaneBody<L>,
+    /// Whether any lane wants the next step's sample, and what the last step observed.
+    sampling: bool,
+    observed: Option<Observed<L>>,
+    /// Each lane's last cells, where the next step's searches start.
+    hints: CellHints<L>,
+}
+
+impl<const L: usize> Block<L> {
+    /// A block of idle lanes, each a copy of `template` started at `s0` (an idle lane steps
+    /// on and is ignored until [`Block::load`] gives it a run).
+    fn new(template: &Job, s0: &State) -> Self {
+        let lanes = (0..L)
+            .map(|_| Lane {
+                job: Job {
+                    id: template.id,
+                    model: template.model.clone(),
+                    spec: template.spec.clone(),
+                },
+                track: None,
+            })
+            .collect();
+        Block {
+            lanes,
+            state: LaneState::splat(s0),
+            body: LaneBody::splat(&template.spec),
+            sampling: false,
+            observed: None,
+            hints: CellHints::new(),
+        }
+    }
+
+    /// Puts `job` (started at `s0`) into lane `l`.
+    fn load(&mut self, l: usize, job: Job, s0: &State) {
+        self.body.set(l, &job.spec);
+        self.state.set(l, s0);
+        let track = RunTrack::new(&job.spec, s0, 0);
+        self.lanes[l] = Lane {
+            job,
+            track: Some(track),
+        };
+    }
+
+    fn models(&self) -> [&AeroModel; L] {
+        let mut m = [&self.lanes[0].job.model; L];
+        for (l, x) in m.iter_mut().enumerate() {
+            *x = &self.lanes[l].job.model;
+        }
+        m
+    }
+
+    /// One RK4 step of every lane, with the scalar build of the derivative (a CPU without
+    /// the kernel's instructions).
+    fn step_body(&mut self) {
+        let models = LaneModels::new(self.models(), &self.hints);
+        let body = self.body;
+        self.state = rk4_lanes(&body, &self.state, |s| derivative_lanes(&body, &models, s));
+        self.observed = Some(observe(&body, &self.state, self.sampling));
+    }
+
+    /// One RK4 step of every lane with `kernel`'s instructions.
+    pub fn step(&mut self, kernel: Kernel) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            let (avx2, avx512) = cpu_features();
+            if kernel == Kernel::Avx2x4 && avx2 {
+                // SAFETY: the CPU has AVX2 and FMA (checked just above).
+                return unsafe { step_avx2(self) };
+            }
+            if kernel == Kernel::Avx512x8 && avx512 {
+                // SAFETY: the CPU has AVX-512F (checked just above).
+                return unsafe { step_avx512(self) };
+            }
+        }
+        let _ = kernel;
+        self.step_body();
+    }
+}
+
+// The per-instruction-set copies of the hot loops. Each is a `#[target_feature]` function
+// that calls `#[inline(always)]` code directly: code reached through a closure or a call
+// LLVM does not inline is compiled for the baseline CPU, without the vector instructions.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn step_avx2<const L: usize>(b: &mut Block<L>) {
+    let models = LaneModels::new(b.models(), &b.hints);
+    let body = b.body;
+    b.state = rk4_lanes(&body, &b.state, |s| derivative_avx2(&body, &models, s));
+    b.observed = Some(observe(&body, &b.state, b.sampling));
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+fn derivative_avx2<const L: usize>(
+    body: &LaneBody<L>,
+    models: &LaneModels<L>,
+    s: &LaneState<L>,
+) -> LaneState<L> {
+    derivative_lanes(body, models, s)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+fn step_avx512<const L: usize>(b: &mut Block<L>) {
+    let models = LaneModels::new(b.models(), &b.hints);
+    let body = b.body;
+    b.state = rk4_lanes(&body, &b.state, |s| derivative_avx512(&body, &models, s));
+    b.observed = Some(observe(&body, &b.state, b.sampling));
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+#[inline(never)]
+fn derivative_avx512<const L: usize>(
+    body: &LaneBody<L>,
+    models: &LaneModels<L>,
+    s: &LaneState<L>,
+) -> LaneState<L> {
+    derivative_lanes(body, models, s)
+}
+
+/// At most this many runs wait in a worker for a block of other options; past it the block
+/// drains and the next one takes them.
+const MAX_DEFERRED: usize = 256;
+
+/// One worker: takes jobs from `next` until it is empty, runs them in blocks of L lanes with
+/// `kernel` and hands each result to `done` as its run ends (in the order they end).
+pub(super) fn worker<const L: usize>(
+    kernel: Kernel,
+    next: &mut dyn FnMut() -> Option<Result<Job>>,
+    done: &mut dyn FnMut(&Job, RunResult) -> Result<()>,
+) -> Result<()> {
+    let mut feed = Feed {
+        next,
+        deferred: VecDeque::new(),
+        source_empty: false,
+    };
+    while let Some((first, s0)) = feed.take(None, done)? {
+        let mut block = Block::<L>::new(&first, &s0);
+        block.load(0, first, &s0);
+        let mut filling = true;
+        for l in 1..L {
+            match feed.take(Some(&block.lanes[0].job.model), done)? {
+                Some((job, s0)) => block.load(l, job, &s0),
+                None => {
+                    filling = false;
+                    break;
+                }
+            }
+        }
+        // Step until every lane's run has ended; a lane whose run ends takes the next one.
+        while block.lanes.iter().any(|lane| lane.track.is_some()) {
+            block.sampling = block
+                .lanes
+                .iter()
+                .any(|x| x.track.as_ref().is_some_and(RunTrack::wants_sample));
+            block.step(kernel);
+            let o = block.observed.expect("a step observes");
+            for l in 0..L {
+                let Some(track) = block.lanes[l].track.as_mut() else {
+                    continue;
+                };
+                let sample = |t| Sample {
+                    t,
+                    alpha_deg: o.alpha_deg.0[l],
+                    beta_deg: o.beta_deg.0[l],
+                    spin_rate_hat: o.spin_rate_hat.0[l],
+                    v_fps: o.v_fps.0[l],
+                    vertical_rate: o.vertical_rate.0[l],
+                };
+                let s = block.state.get(l);
+                let Some(result) = track.after_step_with(&s, o.flagged.get(l), sample) else {
+                    continue;
+                };
+                block.lanes[l].track = None;
+                done(&block.lanes[l].job, result)?;
+                if filling {
+                    // Every lane's model fits the first one's, so lane l's still stands for
+                    // the block.
+                    match feed.take(Some(&block.lanes[l].job.model), done)? {
+                        Some((job, s0)) => block.load(l, job, &s0),
+                        None => filling = false,
+                    }
+                }
+            }
+        }
+    }
+    Ok(())
+}
+
+/// A worker's supply of runs: the shared source, and the runs it took that did not fit the
+/// block in flight (other options), kept for the next block.
+struct Feed<'a> {
+    next: &'a mut dyn FnMut() -> Option<Result<Job>>,
+    deferred: VecDeque<Job>,
+    source_empty: bool,
+}
+
+impl Feed<'_> {
+    /// The next run a lane of the block keyed by `block` can take, with its start; `None`
+    /// when there is none (the source is empty, or too many runs wait for another block).
+    /// Runs the lanes never take run on the scalar path on the way.
+    fn take(
+        &mut self,
+        block: Option<&AeroModel>,
+        done: &mut dyn FnMut(&Job, RunResult) -> Result<()>,
+    ) -> Result<Option<(Job, State)>> {
+        let fits = |j: &Job| block.is_none_or(|b| lane_compatible(b, &j.model));
+        if let Some(i) = self.deferred.iter().position(fits) {
+            let job = self.deferred.remove(i).expect("index found");
+            let s0 = job
+                .spec
+                .initial
+                .state()
+                .expect("deferred runs have a start");
+            return Ok(Some((job, s0)));
+        }
+        while !self.source_empty && self.deferred.len() < MAX_DEFERRED {
+            let Some(job) = (self.next)() else {
+                self.source_empty = true;
+                break;
+            };
+            let job = job?;
+            match job.spec.initial.state() {
+                Some(s0) if job.model.is_folded() && job.spec.steps() > 0 => {
+                    if fits(&job) {
+                        return Ok(Some((job, s0)));
+                    }
+                    self.deferred.push_back(job);
+                }
+                _ => {
+                    let r = scalar(&job);
+                    done(&job, r)?
+                }
+            }
+        }
+        Ok(None)
+    }
+}
