@@ -30,7 +30,7 @@ ENVIRONMENT:
   SPINX_DB       the GTM database directory (else ../shared/gtm-t2, then ./data/gtm-t2)
   SPINX_BACKEND  auto, gpu or cpu, when --backend is not given
   SPINX_SIMD     off, auto, avx2 or avx512, when --simd is not given
-  SPINX_FONT     a .ttf file for plot labels (else DejaVu Sans, Liberation Sans or Arial)
+  SPINX_FONT     a .ttf file for plot labels (else DejaVu Sans, compiled in)
   RAYON_NUM_THREADS  CPU threads (default: all cores)";
 
 #[derive(Parser)]

@@ -76,41 +76,30 @@ pub fn mode_color(m: Mode) -> RGBColor {
     }
 }
 
-/// The font, registered once from a system TTF file (`$SPINX_FONT`, else DejaVu or
-/// Liberation in the usual places).
+/// The font, registered once: `$SPINX_FONT` (a .ttf file) if set, else DejaVu Sans compiled
+/// into the binary (the `dejavu` crate), so plots need no font on a slim cluster image.
 pub fn ensure_font() -> Result<()> {
     use std::sync::OnceLock;
     static FONT: OnceLock<std::result::Result<(), String>> = OnceLock::new();
     FONT.get_or_init(|| {
-        let mut candidates: Vec<PathBuf> = std::env::var_os("SPINX_FONT")
-            .map(PathBuf::from)
-            .into_iter()
-            .collect();
-        for p in [
-            "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
-            "/usr/share/fonts/TTF/DejaVuSans.ttf",
-            "/usr/share/fonts/dejavu/DejaVuSans.ttf",
-            "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
-            "/usr/share/fonts/liberation-sans/LiberationSans-Regular.ttf",
-            "/Library/Fonts/Arial.ttf",
-            "/System/Library/Fonts/Supplemental/Arial.ttf",
-        ] {
-            candidates.push(PathBuf::from(p));
-        }
-        for p in candidates {
-            if let Ok(bytes) = std::fs::read(&p) {
+        let (bytes, from): (&'static [u8], String) = match std::env::var_os("SPINX_FONT") {
+            Some(p) => {
+                let p = PathBuf::from(p);
+                let bytes =
+                    std::fs::read(&p).map_err(|e| format!("SPINX_FONT={}: {e}", p.display()))?;
                 // The plotting library keeps fonts for the whole process.
-                let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
-                if plotters::style::register_font("sans-serif", FontStyle::Normal, bytes).is_ok() {
-                    return Ok(());
-                }
+                (
+                    Box::leak(bytes.into_boxed_slice()),
+                    format!("SPINX_FONT={}", p.display()),
+                )
             }
-        }
-        Err(
-            "no TrueType font found for the plot labels: set SPINX_FONT to a .ttf file, or \
-             install one (Debian: apt-get install fonts-dejavu-core)"
-                .to_owned(),
-        )
+            None => (
+                dejavu::sans::regular(),
+                "the compiled-in DejaVu Sans".to_owned(),
+            ),
+        };
+        plotters::style::register_font("sans-serif", FontStyle::Normal, bytes)
+            .map_err(|_| format!("{from}: not a TrueType font the plots can use"))
     })
     .clone()
     .map_err(Error::Invalid)
