@@ -12,10 +12,12 @@
 //! plot             PNG maps, time panels, bifurcation diagrams
 //! identify         measured runs, reduction, matching, discovery
 //! explore          scenarios, sweep plans, execution on a backend, results, reproduce
+//! api              what the Python package calls: coeffs, run, sweep as serde requests
 //! ```
 //!
 //! The physics is specified in `../shared/MODEL.md`; section numbers in comments refer to it.
 
+pub mod api;
 pub mod error;
 pub mod explore;
 pub mod gpu;

@@ -5,8 +5,9 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::Path;
 
 /// The library's top-level modules, lowest first: a module may use only those before it.
-const LAYERS: [&str; 10] = [
+const LAYERS: [&str; 11] = [
     "error", "output", "hash", "model", "sim", "steady", "gpu", "plot", "identify", "explore",
+    "api",
 ];
 
 /// Module path (`model::aero`) -> the library source of that file, tests left out.

@@ -186,3 +186,52 @@ fn completions_and_help_say_how_to_use_spinx() {
         assert!(out.contains(v), "--help lacks {v}");
     }
 }
+
+#[test]
+fn run_plot_and_plot_draw_the_standard_pictures_and_mat_histories_are_written() {
+    let Some(_) = common::gtm() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let sc = dir.path().join("short.toml");
+    std::fs::write(&sc, common::b29r11_text(3.0, "")).unwrap();
+    let sc = sc.to_str().unwrap();
+    let pics = dir.path().join("pics");
+    let hist = dir.path().join("hist");
+    let (code, _, err) = spinx(&["run", sc, "--plot", pics.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = spinx(&["run", sc, "--history", hist.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let (code, _, err) = spinx(&[
+        "run",
+        sc,
+        "--history",
+        hist.to_str().unwrap(),
+        "--format",
+        "mat",
+        "--history-every",
+        "10",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    let mut names: Vec<String> = std::fs::read_dir(&pics)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names, ["b29r11-time.png", "b29r11-trajectory.png"]);
+    // The MAT-file holds the CSV's columns, every 10th step of 3 s: 46 rows.
+    let mat = matrw::load_matfile(hist.join("b29r11.mat").to_str().unwrap()).unwrap();
+    assert_eq!(mat["alpha_deg"].dim(), vec![46, 1]);
+    assert_eq!(mat["t_s"].to_vec_f64().unwrap()[1], 10.0 / 150.0);
+    // `spinx plot` on the CSV: the pictures beside it.
+    let csv = hist.join("b29r11.csv");
+    let (code, out, err) = spinx(&["plot", csv.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    assert!(out.contains("b29r11-time.png") && hist.join("b29r11-trajectory.png").is_file());
+    // A damaged history names its line and column.
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    lines[3] = lines[3].replacen(',', ",oops", 1);
+    std::fs::write(&csv, lines.join("\n")).unwrap();
+    let (code, _, err) = spinx(&["plot", csv.to_str().unwrap()]);
+    assert_ne!(code, 0);
+    assert!(err.contains(":4") && err.contains("x_ft"), "{err}");
+}

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::{Result, bail};
 use clap::Args;
+use spinx::output::mat::Format;
 
 use spinx::explore::execution::{self, BackendChoice};
 use spinx::explore::sweep::SweepRequest;
@@ -59,6 +60,9 @@ pub struct SweepArgs {
     /// Runs handed to the GPU at once (default 65536; at least 1).
     #[arg(long, value_name = "N", value_parser = gpu_lanes)]
     gpu_lanes: Option<usize>,
+    /// `mat`: also write DIR/results.mat (MATLAB, the CSV's columns as variables).
+    #[arg(long, value_enum, default_value_t = Format::Csv)]
+    format: Format,
     #[command(flatten)]
     backend: BackendArg,
 }
@@ -179,7 +183,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         ProgressStyle::Lines
     };
     let sweep = spinx::explore::sweep::prepare_sweep(&SweepRequest {
-        scenario: a.scenario.clone(),
+        scenario: a.scenario.clone().into(),
         db: a.db.db.clone(),
         out: a.out.clone(),
         shard: a.shard,
@@ -192,6 +196,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         gpu_lanes: a.gpu_lanes,
         batch: a.batch,
         max_runs: a.max_runs,
+        format: a.format,
         stop: a.stop.as_deref().map(|w| match w {
             "settled" => spinx::sim::settle::Stop::Settled,
             _ => spinx::sim::settle::Stop::Duration,
@@ -222,8 +227,9 @@ pub fn print_summary(s: &spinx::explore::results::Summary, out: &Path) {
     }
 }
 
-pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<()> {
+pub fn merge(dirs: &[PathBuf], out: &Path, format: Format) -> Result<()> {
     let summary = spinx::explore::sweep::merge(dirs, out)?;
+    spinx::explore::sweep::write_results_mat(out, format)?;
     print_summary(&summary, out);
     Ok(())
 }

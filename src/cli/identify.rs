@@ -87,9 +87,13 @@ impl MeasuredRunArg {
 pub struct ReduceArgs {
     #[command(flatten)]
     measured: MeasuredRunArg,
-    /// Output CSV (default RUN_DIR/reduced.csv).
+    /// Output file (default RUN_DIR/reduced.csv, or reduced.mat under --format mat); a
+    /// `.mat` name writes a MATLAB file.
     #[arg(long)]
     out: Option<PathBuf>,
+    /// `csv` or `mat` (default: by the --out extension, else csv).
+    #[arg(long, value_enum)]
+    format: Option<spinx::output::mat::Format>,
 }
 
 #[derive(Args)]
@@ -169,10 +173,12 @@ pub fn reduce(a: ReduceArgs) -> Result<()> {
     for n in &run.notes {
         eprintln!("note: {n}");
     }
-    let out = a
-        .out
-        .unwrap_or_else(|| a.measured.run_dir.join("reduced.csv"));
-    spinx::identify::measure::write_reduced(&out, &rows)?;
+    let out = a.out.unwrap_or_else(|| {
+        let ext = a.format.unwrap_or_default().extension();
+        a.measured.run_dir.join(format!("reduced.{ext}"))
+    });
+    let format = spinx::output::mat::Format::of(&out, a.format);
+    spinx::identify::measure::write_reduced(&out, &rows, format)?;
     println!("wrote {} ({} samples)", out.display(), rows.len());
     Ok(())
 }

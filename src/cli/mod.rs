@@ -78,6 +78,9 @@ enum Command {
         /// Where to write the merged results.csv and summary.json.
         #[arg(long)]
         out: PathBuf,
+        /// `mat`: also write OUT/results.mat (MATLAB).
+        #[arg(long, value_enum, default_value_t = spinx::output::mat::Format::Csv)]
+        format: spinx::output::mat::Format,
     },
     /// Draw a PNG map of sweep results: spin modes (or one characteristic) over two inputs.
     Map(explore::MapArgs),
@@ -97,6 +100,16 @@ enum Command {
     /// Find the steady spins of a scenario's runs (equilibria in the frame turning with the
     /// spin), their stability, and continue them over a scenario key.
     Equilibria(steady::EquilibriaArgs),
+    /// Draw a run's standard spin pictures from its time history (a `spinx run --history` CSV):
+    /// NAME-time.png (alpha, beta, Omega b/2V, V, p q r) and NAME-trajectory.png (a 3-view).
+    Plot {
+        /// History CSV files.
+        #[arg(required = true)]
+        histories: Vec<PathBuf>,
+        /// Where to write the pictures (default: beside each file).
+        #[arg(long, value_name = "DIR")]
+        out: Option<PathBuf>,
+    },
     /// List the GPU adapters wgpu sees.
     Devices,
     /// Print a shell completion script: `spinx completions bash > ~/.local/share/bash-completion/completions/spinx`.
@@ -132,7 +145,7 @@ pub fn main() -> ExitCode {
         Command::ImportGtm { mat, outdir } => model::import(&mat, &outdir),
         Command::Bench(a) => explore::bench(a),
         Command::Sweep(a) => explore::sweep(a),
-        Command::Merge { dirs, out } => explore::merge(&dirs, &out),
+        Command::Merge { dirs, out, format } => explore::merge(&dirs, &out, format),
         Command::Map(a) => explore::map(a),
         Command::Reproduce(a) => explore::reproduce(a),
         Command::Synth(a) => identify::synth(a),
@@ -140,6 +153,7 @@ pub fn main() -> ExitCode {
         Command::Match(a) => identify::match_run(a),
         Command::Discover(a) => identify::discover_run(a),
         Command::Equilibria(a) => steady::run(a),
+        Command::Plot { histories, out } => run::plot(&histories, out.as_deref()),
         Command::Devices => explore::devices(),
         Command::Completions { shell } => {
             use clap::CommandFactory;

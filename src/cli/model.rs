@@ -5,10 +5,7 @@ use std::path::Path;
 use anyhow::Result;
 use clap::Args;
 
-use spinx::model::aero::Controls;
 use spinx::model::airframe::{Cg, Preset};
-use spinx::model::coeffs::{BODY, SPLIT};
-use spinx::model::point::{StateDeg, coefficients_at};
 
 use super::{AeroArgs, DbArg};
 
@@ -73,47 +70,32 @@ pub fn parse_cg(s: &str) -> Result<Cg, String> {
 }
 
 pub fn coeffs(a: CoeffsArgs) -> Result<()> {
-    let state = StateDeg {
-        alpha_deg: a.alpha,
-        beta_deg: a.beta,
-        p_deg_s: a.p,
-        q_deg_s: a.q,
-        r_deg_s: a.r,
-        v_fps: a.v,
-    };
-    // The state first: a bad one needs no database to be refused.
-    state.check()?;
-    let db = a.db.load(None)?;
-    let mut airframe = a.model.unwrap_or(Preset::Target).airframe();
-    if let Some(cg) = a.cg {
-        airframe.cg = cg;
-    }
-    let controls = Controls {
+    let opts = a.aero.options();
+    let req = spinx::api::CoeffsRequest {
+        alpha: a.alpha,
+        beta: a.beta,
+        p: a.p,
+        q: a.q,
+        r: a.r,
+        v: a.v,
         rudder: a.rudder,
         aileron_left: a.aileron_left,
         aileron_right: a.aileron_right,
         elevator: a.elevator,
+        model: a.model.map(|m| m.name().to_owned()),
+        cg: a.cg.map(|c| [c.x, c.y, c.z]),
+        method: opts.method.name().to_owned(),
+        new_lookup: opts.new_lookup,
+        symmetric_rotary: opts.symmetric_rotary,
+        clamp: opts.clamp,
+        osc_through_zero: opts.osc_through_zero,
+        strict: a.strict,
+        db: a.db.db.clone(),
     };
-    let (out, warnings) =
-        coefficients_at(&db, a.aero.options(), controls, &airframe, &state, a.strict)?;
+    let (json, warnings) = spinx::api::coeffs(&req)?;
     for w in warnings {
         eprintln!("warning: {w}");
     }
-    let mut json: serde_json::Map<String, serde_json::Value> = BODY
-        .iter()
-        .zip(out.coeffs)
-        .map(|(k, v)| (k.to_string(), v.into()))
-        .collect();
-    let split = [
-        out.omega_ss_hat,
-        out.p_osc_hat,
-        out.q_osc_hat,
-        out.r_osc_hat,
-    ];
-    for (k, v) in SPLIT.iter().zip(split) {
-        json.insert(k.to_string(), v.into());
-    }
-    json.insert("kalviste_case".into(), out.kalviste_case.into());
     println!("{}", serde_json::Value::Object(json));
     Ok(())
 }

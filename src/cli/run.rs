@@ -24,9 +24,16 @@ pub struct RunArgs {
     /// Write each run's time history as CSV into this directory.
     #[arg(long, value_name = "DIR")]
     history: Option<PathBuf>,
+    /// The histories' format: `csv`, or `mat` (MATLAB, one variable per column).
+    #[arg(long, value_enum, default_value_t = spinx::output::mat::Format::Csv)]
+    format: spinx::output::mat::Format,
     /// Record every N-th step in the time history (1 = 150 Hz).
     #[arg(long, default_value_t = 1, value_name = "N")]
     history_every: usize,
+    /// Draw each run's standard spin pictures into this directory: NAME-time.png (alpha,
+    /// beta, Omega b/2V, V, p q r, the controls) and NAME-trajectory.png (a 3-view).
+    #[arg(long, value_name = "DIR")]
+    plot: Option<PathBuf>,
     /// Refuse controls outside the tables' range instead of warning.
     #[arg(long)]
     strict: bool,
@@ -39,11 +46,12 @@ pub struct RunArgs {
 
 pub fn run(a: RunArgs) -> Result<()> {
     let req = RunRequest {
-        scenarios: a.scenarios.clone(),
+        scenarios: a.scenarios.iter().cloned().map(Into::into).collect(),
         db: a.db.db.clone(),
         effects_file: a.effects.clone(),
         strict: a.strict,
-        history_every: if a.history.is_some() {
+        // The pictures are drawn from the time history: recorded when either is asked for.
+        history_every: if a.history.is_some() || a.plot.is_some() {
             a.history_every.max(1)
         } else {
             0
@@ -59,18 +67,22 @@ pub fn run(a: RunArgs) -> Result<()> {
     let runs = plan.simulate(&mut |m| eprintln!("warning: {m}"))?;
     if let Some(dir) = &a.history {
         for (spec, result) in &runs {
-            write_history(dir, spec, result)?;
+            write_history(dir, spec, result, a.format)?;
+        }
+    }
+    if let Some(dir) = &a.plot {
+        for (spec, result) in &runs {
+            let c = &spec.controls;
+            let controls = [c.rudder, c.aileron_left, c.aileron_right, c.elevator];
+            let cols = spinx::plot::HistoryColumns::of(&result.history, Some(controls));
+            for p in spinx::plot::plot_run(dir, &spec.name, &cols)? {
+                eprintln!("wrote {}", p.display());
+            }
         }
     }
     if a.json {
         for (spec, r) in &runs {
-            let mut obj = serde_json::to_value(r.characteristics)?;
-            obj["name"] = serde_json::Value::String(spec.name.clone());
-            obj["method"] = serde_json::Value::String(spec.aero.method.name().into());
-            if let Some(why) = &r.divergence {
-                obj["divergence"] = serde_json::Value::String(why.clone());
-            }
-            println!("{obj}");
+            println!("{}", spinx::api::run_json(spec, r)?);
         }
     } else {
         let table: Vec<_> = runs
@@ -129,4 +141,26 @@ pub fn print_table(rows: &[(RunSpec, SpinCharacteristics)]) {
             fmt_opt(c.rms_v_fps, 1),
         );
     }
+}
+
+/// `spinx plot`: each history's pictures, beside it or in `out`.
+pub fn plot(histories: &[PathBuf], out: Option<&std::path::Path>) -> Result<()> {
+    for h in histories {
+        let cols = spinx::plot::HistoryColumns::read_csv(h)?;
+        let name = h
+            .file_stem()
+            .map_or_else(|| "run".to_owned(), |s| s.to_string_lossy().into_owned());
+        let dir = out.map_or_else(
+            || {
+                h.parent()
+                    .unwrap_or(std::path::Path::new("."))
+                    .to_path_buf()
+            },
+            std::path::Path::to_path_buf,
+        );
+        for p in spinx::plot::plot_run(&dir, &name, &cols)? {
+            println!("wrote {}", p.display());
+        }
+    }
+    Ok(())
 }

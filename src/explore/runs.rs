@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 use crate::explore::execution::{self, Backend, BackendChoice};
-use crate::explore::scenario::Scenario;
+use crate::explore::scenario::{Scenario, ScenarioSource};
 use crate::model::controls::check_controls;
 use crate::model::database::{self, Database};
 use crate::model::effects::Effects;
@@ -16,8 +16,8 @@ use crate::sim::run::{RunResult, RunSpec};
 /// What to simulate and how.
 #[derive(Debug, Clone, Default)]
 pub struct RunRequest {
-    /// The scenario files (none may be a sweep).
-    pub scenarios: Vec<PathBuf>,
+    /// The scenarios (none may be a sweep).
+    pub scenarios: Vec<ScenarioSource>,
     /// `--db`: overrides every scenario's own `db`.
     pub db: Option<PathBuf>,
     /// An effects overlay file for every run (it replaces the scenarios' own effects).
@@ -52,11 +52,12 @@ pub struct RunPlan {
 pub const MAX_HISTORY_ROWS: usize = 4_000_000;
 
 /// Loads each scenario, refusing a sweep (it belongs to `spinx sweep`).
-fn load_scenarios(paths: &[PathBuf]) -> Result<Vec<Scenario>> {
-    paths
+fn load_scenarios(sources: &[ScenarioSource]) -> Result<Vec<Scenario>> {
+    sources
         .iter()
-        .map(|path| {
-            let sc = Scenario::load(path)?;
+        .map(|source| {
+            let path = source.origin();
+            let sc = source.load()?;
             if sc.sweep.is_some() {
                 return Err(Error::Invalid(format!(
                     "{}: this scenario is a sweep (it has a [sweep] section): use `spinx sweep`",
@@ -219,21 +220,28 @@ fn choose_backend(
     ))
 }
 
-/// The file a run's history goes to: its name, `/` made `_`, `.csv`.
+/// The file a run's history goes to: its name, `/` made `_`, then `.csv` (or `.mat`).
 fn history_file_name(spec: &RunSpec) -> String {
     format!("{}.csv", spec.name.replace('/', "_"))
 }
 
-/// Writes a run's time history as CSV into `dir`, named after the run.
-pub fn write_history(dir: &Path, spec: &RunSpec, result: &RunResult) -> Result<PathBuf> {
-    let file = dir.join(history_file_name(spec));
-    crate::output::write_atomic(&file, |w| {
-        let mut csv = csv::Writer::from_writer(w);
-        for row in &result.history {
-            csv.serialize(row)?;
-        }
-        csv.flush()
-    })?;
+/// Writes a run's time history into `dir`, named after the run, as CSV or as a MAT-file
+/// (the same columns).
+pub fn write_history(
+    dir: &Path,
+    spec: &RunSpec,
+    result: &RunResult,
+    format: crate::output::mat::Format,
+) -> Result<PathBuf> {
+    use crate::output::mat::{self, Format};
+    let file = dir
+        .join(history_file_name(spec))
+        .with_extension(format.extension());
+    let text = mat::csv_text(&result.history)?;
+    match format {
+        Format::Csv => crate::output::write_atomic(&file, |w| w.write_all(&text))?,
+        Format::Mat => mat::write_table(&file, &text)?,
+    }
     Ok(file)
 }
 

@@ -211,6 +211,38 @@ impl ScenarioFile {
     }
 }
 
+/// Where a scenario's text comes from: a file, or text a caller holds (a Python dict, turned
+/// into TOML), named by `origin` in messages; a relative `db` is read against `origin`'s
+/// directory in both cases.
+#[derive(Debug, Clone)]
+pub enum ScenarioSource {
+    File(PathBuf),
+    Text { origin: PathBuf, text: String },
+}
+
+impl ScenarioSource {
+    /// The path that names it in messages (and anchors a relative `db`).
+    pub fn origin(&self) -> &Path {
+        match self {
+            ScenarioSource::File(p) => p,
+            ScenarioSource::Text { origin, .. } => origin,
+        }
+    }
+
+    pub fn load(&self) -> Result<Scenario> {
+        match self {
+            ScenarioSource::File(p) => Scenario::load(p),
+            ScenarioSource::Text { origin, text } => Scenario::parse(origin, text),
+        }
+    }
+}
+
+impl From<PathBuf> for ScenarioSource {
+    fn from(p: PathBuf) -> Self {
+        ScenarioSource::File(p)
+    }
+}
+
 /// A loaded scenario: where it came from, its database (if it names one) and its runs.
 #[derive(Debug, Clone)]
 pub struct Scenario {

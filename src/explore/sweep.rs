@@ -107,6 +107,14 @@ pub fn run_sweep(job: &SweepJob, notice: &mut dyn FnMut(&str)) -> Result<Summary
     assemble(&parts, job.out, &meta, &header)
 }
 
+/// Under `Format::Mat`, `DIR/results.mat` from `DIR/results.csv`: the same columns.
+pub fn write_results_mat(dir: &Path, format: crate::output::mat::Format) -> Result<()> {
+    if format == crate::output::mat::Format::Mat {
+        crate::output::mat::convert_csv_file(&dir.join("results.csv"), &dir.join("results.mat"))?;
+    }
+    Ok(())
+}
+
 /// Merges shard directories into `out`: every batch of the sweep must be present once.
 pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
     // Writing into one of the inputs would overwrite its sweep.json (and its results).
@@ -264,10 +272,10 @@ fn merge_refined(dirs: &[PathBuf], metas: &[SweepMeta], out: &Path) -> Result<Su
 }
 
 /// A sweep as the command line (or a Python caller) asks for it.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct SweepRequest {
     /// The sweep scenario (TOML with a `[sweep]` section).
-    pub scenario: PathBuf,
+    pub scenario: crate::explore::scenario::ScenarioSource,
     /// `--db`: overrides the scenario's own `db`.
     pub db: Option<PathBuf>,
     /// Output directory (default `out/NAME`).
@@ -295,6 +303,33 @@ pub struct SweepRequest {
     pub stop: Option<crate::sim::settle::Stop>,
     /// Runs per batch (overrides `[sweep] batch`).
     pub batch: Option<usize>,
+    /// `Mat`: `results.mat` too, beside `results.csv` (which resume and merge read).
+    pub format: crate::output::mat::Format,
+}
+
+impl SweepRequest {
+    /// The sweep of `scenario` with every option at its default: the scenario's own database,
+    /// `out/NAME`, all batches, no overlay, `$SPINX_BACKEND` else auto, no progress shown,
+    /// CSV only.
+    pub fn new(scenario: crate::explore::scenario::ScenarioSource) -> Self {
+        SweepRequest {
+            scenario,
+            db: None,
+            out: None,
+            shard: None,
+            resume: false,
+            strict: false,
+            effects_file: None,
+            backend: None,
+            steps_per_dispatch: crate::gpu::DEFAULT_STEPS_PER_DISPATCH,
+            progress: ProgressStyle::Hidden,
+            gpu_lanes: None,
+            max_runs: None,
+            stop: None,
+            batch: None,
+            format: crate::output::mat::Format::Csv,
+        }
+    }
 }
 
 /// A sweep ready to run: its plan, database and backend, and what the user should hear first.
@@ -319,11 +354,11 @@ pub struct PreparedSweep {
 /// controls and chooses the backend.
 pub fn prepare_sweep(req: &SweepRequest) -> Result<PreparedSweep> {
     use crate::explore::execution::{BackendChoice, select_for};
-    let sc = crate::explore::scenario::Scenario::load(&req.scenario)?;
+    let sc = req.scenario.load()?;
     let Some(mut spec) = sc.sweep.clone() else {
         return Err(Error::Invalid(format!(
             "{}: no [sweep] section (use `spinx run` for a plain scenario)",
-            req.scenario.display()
+            req.scenario.origin().display()
         )));
     };
     let mut cases = sc.runs.clone();
@@ -348,7 +383,7 @@ pub fn prepare_sweep(req: &SweepRequest) -> Result<PreparedSweep> {
     if let Some(m) = req.max_runs {
         spec.max_runs = Some(m);
     }
-    let plan = crate::explore::plan::plan(&req.scenario, &spec, cases)?;
+    let plan = crate::explore::plan::plan(req.scenario.origin(), &spec, cases)?;
     let db = crate::model::database::load(req.db.as_deref().or(sc.db.as_deref()))?;
     let mut warnings = Vec::new();
     for case in &plan.cases {
@@ -394,7 +429,7 @@ impl PreparedSweep {
             backend: &self.backend,
             steps_per_dispatch: self.req.steps_per_dispatch,
             out: &self.out,
-            scenario_path: &self.req.scenario,
+            scenario_path: self.req.scenario.origin(),
             scenario_text: &self.scenario_text,
             shard: self.req.shard,
             resume: self.req.resume,
@@ -403,6 +438,8 @@ impl PreparedSweep {
             stop: self.req.stop,
             gpu_lanes: self.req.gpu_lanes,
         };
-        run_sweep(&job, notice)
+        let summary = run_sweep(&job, notice)?;
+        write_results_mat(&self.out, self.req.format)?;
+        Ok(summary)
     }
 }

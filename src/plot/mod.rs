@@ -1,12 +1,15 @@
-//! Pictures (PNG, each written atomically): maps of sweep results, stacked time histories, and
-//! bifurcation diagrams of steady spins. `style` holds what they share.
+//! Pictures (PNG, each written atomically): maps of sweep results, stacked time histories, a
+//! run's standard spin pictures (`history`), and bifurcation diagrams of steady spins. `style`
+//! holds what they share.
 
 pub mod bifurcation;
+pub mod history;
 pub mod map;
 pub mod panels;
 pub mod style;
 
 pub use bifurcation::{BranchCurve, BranchMarker, OverlayPoint, bifurcation};
+pub use history::{HistoryColumns, plot_run};
 pub use map::{MapSpec, draw_map};
 pub use panels::{Panel, Series, time_panels};
 pub use style::{ensure_font, label, mode_color};

@@ -21,8 +21,12 @@ pub struct Panel {
     pub series: Vec<Series>,
 }
 
-/// Stacked time-history panels sharing the time axis (PNG, written atomically; the legend is
-/// drawn in the first panel).
+/// Width of the legend strip at the right of each panel, px: the legend sits beside the
+/// data, never on it.
+const LEGEND_W: u32 = 180;
+
+/// Stacked time-history panels sharing the time axis (PNG, written atomically); each panel's
+/// legend is drawn in a strip at its right.
 pub fn time_panels(path: &Path, title: &str, panels: &[Panel], size: (u32, u32)) -> Result<()> {
     ensure_font()?;
     let points = || {
@@ -44,9 +48,12 @@ pub fn time_panels(path: &Path, title: &str, panels: &[Panel], size: (u32, u32))
     let draw = |tmp: &Path| -> std::result::Result<(), Box<dyn std::error::Error>> {
         let root = BitMapBackend::new(tmp, size).into_drawing_area();
         root.fill(&WHITE)?;
-        let root = root.titled(title, ("sans-serif", 22))?;
+        let root = root.titled(title, ("sans-serif", 20))?;
         let areas = root.split_evenly((panels.len(), 1));
         for (k, (panel, area)) in panels.iter().zip(&areas).enumerate() {
+            let last = k + 1 == panels.len();
+            let (w, _) = area.dim_in_pixel();
+            let (plot_area, legend_area) = area.split_horizontally(w.saturating_sub(LEGEND_W));
             let (lo, hi) = panel
                 .series
                 .iter()
@@ -57,32 +64,36 @@ pub fn time_panels(path: &Path, title: &str, panels: &[Panel], size: (u32, u32))
                 });
             let (lo, hi) = if lo <= hi { (lo, hi) } else { (0.0, 1.0) };
             let pad = ((hi - lo) * 0.05).max(1e-6);
-            let mut chart = ChartBuilder::on(area)
+            let mut chart = ChartBuilder::on(&plot_area)
                 .margin(6)
-                .x_label_area_size(28)
-                .y_label_area_size(60)
+                // The last panel carries the time axis's tick labels and its name below them.
+                .x_label_area_size(if last { 48 } else { 24 })
+                .y_label_area_size(70)
                 .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))?;
             chart
                 .configure_mesh()
                 .light_line_style(WHITE)
                 .y_desc(panel.ylabel.as_str())
-                .x_desc(if k + 1 == panels.len() { "t, s" } else { "" })
+                .x_desc(if last { "t, s" } else { "" })
                 .label_style(("sans-serif", 13))
+                .axis_desc_style(("sans-serif", 15))
                 .draw()?;
             for s in &panel.series {
-                let color = s.color;
-                chart
-                    .draw_series(LineSeries::new(s.points.iter().copied(), color))?
-                    .label(s.label.clone())
-                    .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], color));
+                chart.draw_series(LineSeries::new(s.points.iter().copied(), s.color))?;
             }
-            if k == 0 {
-                chart
-                    .configure_series_labels()
-                    .background_style(WHITE.mix(0.8))
-                    .border_style(BLACK)
-                    .label_font(("sans-serif", 13))
-                    .draw()?;
+            // The legend: a short line and the label per series, top down.
+            for (i, s) in panel
+                .series
+                .iter()
+                .filter(|s| !s.label.is_empty())
+                .enumerate()
+            {
+                let y = 16 + 20 * i as i32;
+                legend_area.draw(&PathElement::new(
+                    vec![(8, y), (32, y)],
+                    s.color.stroke_width(2),
+                ))?;
+                legend_area.draw(&Text::new(s.label.clone(), (38, y - 7), ("sans-serif", 14)))?;
             }
         }
         root.present()?;

@@ -288,13 +288,16 @@ pub fn load_reduced(dir: &Path, opts: &ReduceOptions) -> Result<(Run, Vec<Reduce
     Ok((run, rows))
 }
 
-/// Writes the reduced samples as CSV, atomically.
-pub fn write_reduced(path: &Path, rows: &[Reduced]) -> Result<()> {
-    write_atomic(path, |w| {
-        let mut csv = csv::Writer::from_writer(w);
-        for r in rows {
-            csv.serialize(r)?;
-        }
-        csv.flush()
-    })
+/// Writes the reduced samples as CSV or as a MAT-file (the same columns), atomically.
+pub fn write_reduced(
+    path: &Path,
+    rows: &[Reduced],
+    format: crate::output::mat::Format,
+) -> Result<()> {
+    use crate::output::mat::{self, Format};
+    let text = mat::csv_text(rows)?;
+    match format {
+        Format::Csv => write_atomic(path, |w| std::io::Write::write_all(w, &text)),
+        Format::Mat => mat::write_table(path, &text),
+    }
 }

@@ -9,6 +9,8 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 
+pub mod mat;
+
 /// The directory `path` goes into (`.` for a bare file name), created if need be.
 fn target_dir(path: &Path) -> Result<&Path> {
     let dir = match path.parent() {

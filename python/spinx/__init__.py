@@ -1,0 +1,265 @@
+"""spinx: six-degree-of-freedom spins of the NASA Generic Transport Model, from Python.
+
+The same library as the ``spinx`` command line, called in process (no subprocess).
+
+Conventions (``../shared/MODEL.md`` of the repository):
+
+* body axes x forward, y right, z down; angles in degrees, rates in deg/s, speeds in ft/s,
+  positions in ft (north, east, down), times in s;
+* rudder positive trailing edge left (+TEL); ailerons and elevator positive trailing edge
+  down (+TED); a right spin has a positive yaw rate;
+* ``spin_rate_hat`` is the non-dimensional spin rate Omega b / 2V.
+
+The GTM database is found as the CLI finds it: the ``db`` argument, else ``$SPINX_DB``, else
+``../shared/gtm-t2`` or ``./data/gtm-t2`` from the working directory.
+
+Errors in the input are ``ValueError`` with the CLI's message; warnings (controls outside
+the tables, a GPU fallback) are ``SpinxWarning``.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+import tempfile
+import warnings
+from typing import Any, Mapping, Optional, Sequence, Union
+
+from . import _native
+
+__version__ = _native.__version__
+
+__all__ = ["coeffs", "run", "runs", "sweep", "SpinxWarning", "__version__"]
+
+Scenario = Union[str, "os.PathLike[str]", Mapping[str, Any]]
+
+
+class SpinxWarning(UserWarning):
+    """A warning from spinx: an input outside the tables, a fallback, a note."""
+
+
+def _warn(messages: Sequence[str]) -> None:
+    for m in messages:
+        warnings.warn(m, SpinxWarning, stacklevel=3)
+
+
+def _path(p: Optional[Union[str, "os.PathLike[str]"]]) -> Optional[str]:
+    return None if p is None else os.fspath(p)
+
+
+def _source(scenario: Scenario) -> tuple[str, str]:
+    """("path", PATH) or ("dict", JSON) for the native module."""
+    if isinstance(scenario, Mapping):
+        return ("dict", json.dumps(scenario, allow_nan=False))
+    if isinstance(scenario, (str, os.PathLike)):
+        return ("path", os.fspath(scenario))
+    raise TypeError(
+        f"a scenario is a path to a TOML file or a dict of its sections, not {type(scenario).__name__}"
+    )
+
+
+def coeffs(
+    alpha: float,
+    beta: float,
+    v: float,
+    p: float = 0.0,
+    q: float = 0.0,
+    r: float = 0.0,
+    *,
+    method: str = "hykal",
+    rudder: float = 0.0,
+    aileron_left: float = 0.0,
+    aileron_right: float = 0.0,
+    elevator: float = 0.0,
+    model: Optional[str] = None,
+    cg: Optional[Sequence[float]] = None,
+    new_lookup: bool = False,
+    symmetric_rotary: bool = False,
+    clamp: bool = False,
+    osc_through_zero: bool = False,
+    strict: bool = False,
+    db: Optional[Union[str, "os.PathLike[str]"]] = None,
+) -> dict:
+    """The blended aerodynamic model at one state, as ``spinx coeffs``.
+
+    Parameters
+    ----------
+    alpha, beta : angle of attack and sideslip, deg.
+    v : airspeed, ft/s (positive).
+    p, q, r : body roll, pitch and yaw rates, deg/s.
+    method : blending method: ``dir``, ``hykal``, ``kal2d``, ``exrr``, ``foo`` or ``rbo``.
+    rudder : deg, +TEL.  aileron_left, aileron_right, elevator : deg, +TED.
+    model : free-spin model preset for CG and geometry (``target``, ``m1s9``, ``m2s2``,
+        ``m2s4``); default ``target`` (CG at 25% MAC).
+    cg : (x, y, z) in percent MAC, with the free-spin model's geometry.
+    new_lookup, symmetric_rotary, clamp, osc_through_zero : the thesis' model options.
+    strict : raise ``ValueError`` for controls outside the tables instead of warning.
+    db : the database directory.
+
+    Returns
+    -------
+    dict with ``CX CY CZ Cl Cm Cn`` (body axes, about the CG), the rate split
+    ``omega_ss_hat p_osc_hat q_osc_hat r_osc_hat`` (non-dimensional) and ``kalviste_case``.
+    """
+    request = {
+        "alpha": alpha,
+        "beta": beta,
+        "v": v,
+        "p": p,
+        "q": q,
+        "r": r,
+        "method": method,
+        "rudder": rudder,
+        "aileron_left": aileron_left,
+        "aileron_right": aileron_right,
+        "elevator": elevator,
+        "model": model,
+        "cg": None if cg is None else [float(c) for c in cg],
+        "new_lookup": new_lookup,
+        "symmetric_rotary": symmetric_rotary,
+        "clamp": clamp,
+        "osc_through_zero": osc_through_zero,
+        "strict": strict,
+        "db": _path(db),
+    }
+    try:
+        text = json.dumps(request, allow_nan=False)
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"coeffs: {e} (every state and control must be a finite number)") from None
+    result, notes = _native.coeffs(text)
+    _warn(notes)
+    return json.loads(result)
+
+
+def runs(
+    scenario: Union[Scenario, Sequence[Scenario]],
+    *,
+    history: bool = False,
+    history_every: int = 1,
+    db: Optional[Union[str, "os.PathLike[str]"]] = None,
+    effects: Optional[Union[str, "os.PathLike[str]"]] = None,
+    strict: bool = False,
+    backend: Optional[str] = None,
+) -> list:
+    """Every run of one scenario (or of a list of them), as ``spinx run --json``.
+
+    Parameters
+    ----------
+    scenario : a TOML file's path, a dict of its sections (``{"aero": {"method": "hykal"},
+        "initial": {...}, "run": {"duration_s": 60}}``), or a list of them. Not a sweep (see
+        ``sweep``).
+    history : also return each run's time history, as a ``pandas.DataFrame`` under
+        ``"history"`` (the columns of ``spinx run --history``: ``t_s``, ``x_ft y_ft z_ft``
+        north-east-down, ``u_fps v_fps w_fps``, ``phi_deg theta_deg psi_deg``,
+        ``p_deg_s q_deg_s r_deg_s``, ``alpha_deg beta_deg airspeed_fps spin_rate_hat``).
+    history_every : keep every N-th RK4 step (1 = 150 Hz).
+    db : the database directory (overrides the scenario's ``db``).
+    effects : an effects overlay file (such as the effects.toml of ``spinx discover``).
+    strict : raise ``ValueError`` for controls outside the tables instead of warning.
+    backend : ``auto``, ``gpu`` or ``cpu`` (default ``$SPINX_BACKEND``, else auto; a history
+        is recorded on the CPU).
+
+    Returns
+    -------
+    list of dicts, one per run, in order: ``name``, ``method``, ``mode`` (``none``,
+    ``steep_nonoscillatory``, ``oscillatory``, ``flat``, ``erratic``, ``divergent``),
+    ``direction`` (``left``/``right``/None), the window means and RMS (``mean_alpha_deg``,
+    ``mean_spin_rate_hat``, ``mean_sec_per_turn``, ``mean_v_fps``, ...), ``turns``, and
+    ``divergence`` when the run diverged.
+    """
+    items = scenario if isinstance(scenario, (list, tuple)) else [scenario]
+    sources = [_source(s) for s in items]
+    if history and (not isinstance(history_every, int) or history_every < 1):
+        raise ValueError(f"history_every: {history_every!r}: expected a whole number >= 1")
+    options = {
+        "db": _path(db),
+        "effects": _path(effects),
+        "strict": strict,
+        "history_every": history_every if history else 0,
+        "backend": backend,
+    }
+    result, notes, _backend_line = _native.run(sources, json.dumps(options))
+    _warn(notes)
+    out = json.loads(result)
+    for r in out:
+        text = r.pop("history_csv", None)
+        if text is not None:
+            import pandas
+
+            r["history"] = pandas.read_csv(io.StringIO(text))
+    return out
+
+
+def run(scenario: Scenario, **kwargs: Any) -> dict:
+    """The one run of a scenario, as ``spinx run --json``; see ``runs`` for the arguments
+    and the keys. A scenario with several cases is a ``ValueError``: use ``runs``."""
+    out = runs(scenario, **kwargs)
+    if len(out) != 1:
+        names = ", ".join(r["name"] for r in out)
+        raise ValueError(f"the scenario has {len(out)} runs ({names}): use spinx.runs() for several")
+    return out[0]
+
+
+def sweep(
+    scenario: Scenario,
+    out: Optional[Union[str, "os.PathLike[str]"]] = None,
+    *,
+    db: Optional[Union[str, "os.PathLike[str]"]] = None,
+    shard: Optional[str] = None,
+    resume: bool = False,
+    strict: bool = False,
+    effects: Optional[Union[str, "os.PathLike[str]"]] = None,
+    backend: Optional[str] = None,
+    max_runs: Optional[int] = None,
+    stop: Optional[str] = None,
+    batch: Optional[int] = None,
+    format: str = "csv",
+):
+    """A sweep, as ``spinx sweep``: one row per run, as a ``pandas.DataFrame``.
+
+    Parameters
+    ----------
+    scenario : a sweep scenario (with a ``[sweep]`` section): a path or a dict.
+    out : the output directory (``results.csv``, ``summary.json``, ``sweep.json``, and
+        ``results.mat`` under ``format="mat"``); default: a temporary directory, removed
+        once the table is read.
+    shard : ``"K/N"`` or ``"auto"`` (the Slurm or Kubernetes array task's slice).
+    resume : continue an interrupted sweep in ``out``.
+    max_runs, stop (``duration``/``settled``), batch, backend, db, effects, strict : as the
+        CLI flags of the same names.
+
+    Returns
+    -------
+    pandas.DataFrame with the columns of ``results.csv``: the inputs of each run (controls
+    in deg, CG in % MAC, the launch state), every swept axis by its dotted name (e.g.
+    ``controls.rudder``), and the characteristics (``mode``, ``direction``,
+    ``mean_alpha_deg``, ``mean_spin_rate_hat``, ...).
+    """
+    import pandas
+
+    kind, value = _source(scenario)
+    options = {
+        "db": _path(db),
+        "shard": shard,
+        "resume": resume,
+        "strict": strict,
+        "effects": _path(effects),
+        "backend": backend,
+        "max_runs": max_runs,
+        "stop": stop,
+        "batch": batch,
+        "format": format,
+    }
+
+    def go(directory: str):
+        options["out"] = directory
+        path, notes, _backend_line = _native.sweep(kind, value, json.dumps(options))
+        _warn(notes)
+        # Text columns stay text; an empty cell (no characteristic) is NaN.
+        return pandas.read_csv(path)
+
+    if out is not None:
+        return go(os.fspath(out))
+    with tempfile.TemporaryDirectory(prefix="spinx-sweep-") as d:
+        return go(os.path.join(d, "out"))

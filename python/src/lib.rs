@@ -1,0 +1,95 @@
+//! `spinx._native`: the spinx library for Python. Each function takes its request as JSON
+//! (built by `spinx/__init__.py`, whose docstrings are the user's documentation), runs
+//! `spinx::api` with the GIL released, and returns JSON. A library error is a `ValueError`
+//! with the CLI's message; a panic is PyO3's `PanicException`, never a crash of the
+//! interpreter.
+
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+
+use spinx::explore::scenario::ScenarioSource;
+
+/// The CLI's message for an error (`error: ...` without the prefix).
+fn value_error(e: spinx::error::Error) -> PyErr {
+    let msg = format!("{:#}", anyhow::Error::from(e)).replace('\n', " ");
+    PyValueError::new_err(msg)
+}
+
+fn bad_json(what: &str, e: serde_json::Error) -> PyErr {
+    PyValueError::new_err(format!("{what}: {e}"))
+}
+
+/// A scenario: ("path", PATH) or ("dict", JSON).
+fn source(kind: &str, value: &str) -> PyResult<ScenarioSource> {
+    match kind {
+        "path" => Ok(ScenarioSource::File(value.into())),
+        "dict" => spinx::api::scenario_from_json(value, "<scenario dict>").map_err(value_error),
+        other => Err(PyValueError::new_err(format!(
+            "scenario kind `{other}`: expected path or dict"
+        ))),
+    }
+}
+
+/// coeffs(request_json) -> (result_json, warnings)
+#[pyfunction]
+fn coeffs(py: Python<'_>, request: &str) -> PyResult<(String, Vec<String>)> {
+    let req: spinx::api::CoeffsRequest =
+        serde_json::from_str(request).map_err(|e| bad_json("coeffs", e))?;
+    let (json, warnings) = py
+        .detach(|| spinx::api::coeffs(&req))
+        .map_err(value_error)?;
+    Ok((serde_json::Value::Object(json).to_string(), warnings))
+}
+
+/// run(sources, options_json) -> (runs_json, warnings, backend_line)
+#[pyfunction]
+fn run(
+    py: Python<'_>,
+    sources: Vec<(String, String)>,
+    options: &str,
+) -> PyResult<(String, Vec<String>, String)> {
+    let opts: spinx::api::RunOptions =
+        serde_json::from_str(options).map_err(|e| bad_json("run options", e))?;
+    let sources = sources
+        .iter()
+        .map(|(k, v)| source(k, v))
+        .collect::<PyResult<Vec<_>>>()?;
+    let out = py
+        .detach(|| spinx::api::run(sources, &opts))
+        .map_err(value_error)?;
+    Ok((
+        serde_json::Value::Array(out.runs).to_string(),
+        out.warnings,
+        out.backend_line,
+    ))
+}
+
+/// sweep(kind, value, options_json) -> (results_csv_path, warnings, backend_line)
+#[pyfunction]
+fn sweep(
+    py: Python<'_>,
+    kind: &str,
+    value: &str,
+    options: &str,
+) -> PyResult<(String, Vec<String>, String)> {
+    let opts: spinx::api::SweepOptions =
+        serde_json::from_str(options).map_err(|e| bad_json("sweep options", e))?;
+    let src = source(kind, value)?;
+    let out = py
+        .detach(|| spinx::api::sweep(src, &opts))
+        .map_err(value_error)?;
+    Ok((
+        out.results_csv.display().to_string(),
+        out.warnings,
+        out.backend_line,
+    ))
+}
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_function(wrap_pyfunction!(coeffs, m)?)?;
+    m.add_function(wrap_pyfunction!(run, m)?)?;
+    m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    Ok(())
+}

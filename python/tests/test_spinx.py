@@ -1,0 +1,202 @@
+"""The Python package against the command line: the same library, so the same numbers.
+
+Run from the repository root (the database is found at ../shared/gtm-t2 from there):
+``pytest python/tests``. With ``$SPINX_BIN`` (the CLI binary, set by .ci/run) the tests also
+compare with the CLI's output, bit for bit.
+"""
+
+import json
+import math
+import os
+import re
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+import scipy.io
+
+import spinx
+
+ROOT = Path(__file__).resolve().parents[2]
+SCENARIOS = ROOT / "scenarios"
+BIN = os.environ.get("SPINX_BIN")
+
+# A short left spin of the thesis' run b29r11 (model m2s2, rudder 30 TEL), 10 s.
+SHORT = {
+    "name": "short",
+    "airframe": {"preset": "m2s2"},
+    "controls": {"rudder": 30.0, "aileron_left": 0.0, "aileron_right": 0.0, "elevator": 0.0},
+    "aero": {"method": "hykal"},
+    "initial": {
+        "type": "launch",
+        "alpha_deg": 50.0,
+        "beta_deg": 0.0,
+        "v_fps": 60.0,
+        "spin_rate_deg_s": -250.0,
+    },
+    "run": {"duration_s": 10.0, "window_s": 5.0},
+}
+
+
+def small_sweep():
+    s = json.loads(json.dumps(SHORT))
+    s["name"] = "small-sweep"
+    s["sweep"] = {
+        "seed": 3,
+        "batch": 4,
+        "axis": [
+            {"key": "controls.rudder", "values": [10.0, 30.0]},
+            {"key": "controls.aileron_with_spin", "values": [0.0, 20.0]},
+        ],
+    }
+    return s
+
+
+@pytest.fixture(autouse=True)
+def at_root(monkeypatch):
+    monkeypatch.chdir(ROOT)
+
+
+def cli(*args):
+    out = subprocess.run([BIN, *args], capture_output=True, text=True, check=True)
+    return out.stdout
+
+
+def test_coeffs_keys_and_units():
+    c = spinx.coeffs(40.0, 5.0, 100.0, p=10.0, r=20.0)
+    assert set(c) == {
+        "CX", "CY", "CZ", "Cl", "Cm", "Cn",
+        "omega_ss_hat", "p_osc_hat", "q_osc_hat", "r_osc_hat", "kalviste_case",
+    }
+    assert all(math.isfinite(c[k]) for k in ("CX", "CZ", "Cm"))
+    # Normal force up at 40 deg angle of attack: CZ negative (z down), nose-down Cm.
+    assert c["CZ"] < -1.0 and c["Cm"] < 0.0
+
+
+@pytest.mark.skipif(BIN is None, reason="SPINX_BIN not set")
+def test_coeffs_equal_the_cli_bit_for_bit():
+    args = dict(alpha=40.0, beta=5.0, v=100.0, p=10.0, q=-3.0, r=20.0, rudder=30.0,
+                aileron_left=5.0, elevator=-2.0)
+    py = spinx.coeffs(**args, method="dir", model="m2s2")
+    flags = [f"--{k.replace('_', '-')}={v}" for k, v in args.items()]
+    ref = json.loads(cli("coeffs", *flags, "--method", "dir", "--model", "m2s2"))
+    assert py == ref
+
+
+def test_a_dict_runs_as_its_toml_file_would(tmp_path):
+    toml = SCENARIOS / "b29r11.toml"
+    text = toml.read_text().replace("duration_s = 60.0", "duration_s = 10.0").replace(
+        "window_s = 30.0", "window_s = 5.0").replace('name = "b29r11"', 'name = "short"')
+    f = tmp_path / "short.toml"
+    f.write_text(text)
+    from_file = spinx.run(f)
+    from_dict = spinx.run(SHORT)
+    assert from_file == from_dict
+    assert from_dict["name"] == "short" and from_dict["method"] == "hykal"
+    assert from_dict["direction"] == "left"
+
+
+def test_history_is_a_dataframe_with_the_csv_columns():
+    r = spinx.run(SHORT, history=True, history_every=15)
+    h = r["history"]
+    assert isinstance(h, pd.DataFrame)
+    assert list(h.columns) == [
+        "t_s", "x_ft", "y_ft", "z_ft", "u_fps", "v_fps", "w_fps",
+        "phi_deg", "theta_deg", "psi_deg", "p_deg_s", "q_deg_s", "r_deg_s",
+        "alpha_deg", "beta_deg", "airspeed_fps", "spin_rate_hat",
+    ]
+    # Every 15th step of 150 Hz: 0.1 s apart, 0 to 10 s.
+    assert len(h) == 101
+    assert np.allclose(np.diff(h["t_s"]), 0.1)
+    # A left spin: negative yaw rate once it is developed.
+    assert h["r_deg_s"].iloc[-20:].mean() < 0.0
+
+
+@pytest.mark.skipif(BIN is None, reason="SPINX_BIN not set")
+def test_history_mat_reads_back_in_scipy_as_the_csv(tmp_path):
+    f = tmp_path / "short.toml"
+    toml = (SCENARIOS / "b29r11.toml").read_text().replace("duration_s = 60.0", "duration_s = 5.0")
+    toml = toml.replace("window_s = 30.0", "window_s = 2.0")
+    f.write_text(toml.replace('name = "b29r11"', 'name = "short"'))
+    cli("run", str(f), "--history", str(tmp_path / "csv"), "--history-every", "5")
+    cli("run", str(f), "--history", str(tmp_path / "mat"), "--history-every", "5",
+        "--format", "mat")
+    csv = pd.read_csv(tmp_path / "csv" / "short.csv")
+    mat = scipy.io.loadmat(tmp_path / "mat" / "short.mat")
+    for col in csv.columns:
+        assert mat[col].shape == (len(csv), 1), col
+        assert np.array_equal(mat[col][:, 0], csv[col].to_numpy()), col
+
+
+def test_runs_of_several_cases_and_run_refuses_them():
+    s = json.loads(json.dumps(SHORT))
+    s["case"] = [{"name": "a", "controls": {"rudder": 30.0}}, {"name": "b", "controls": {"rudder": 10.0}}]
+    out = spinx.runs(s)
+    assert [r["name"] for r in out] == ["short/a", "short/b"]
+    with pytest.raises(ValueError, match="spinx.runs"):
+        spinx.run(s)
+
+
+def test_sweep_gives_a_dataframe_and_a_mat_file(tmp_path):
+    out = tmp_path / "sw"
+    df = spinx.sweep(small_sweep(), out, format="mat")
+    assert len(df) == 4
+    assert sorted(df["controls.rudder"].unique()) == [10.0, 30.0]
+    assert set(df["mode"]) <= {"none", "steep_nonoscillatory", "oscillatory", "flat", "erratic", "divergent"}
+    mat = scipy.io.loadmat(out / "results.mat", simplify_cells=True)
+    # A dotted column is a struct field, named as the CSV has it.
+    assert np.array_equal(mat["controls"]["rudder"], df["controls.rudder"].to_numpy())
+    assert np.array_equal(mat["mean_alpha_deg"], df["mean_alpha_deg"].to_numpy(), equal_nan=True)
+    assert list(mat["mode"]) == list(df["mode"])
+    # Without `out`, nothing is left behind.
+    again = spinx.sweep(small_sweep())
+    pd.testing.assert_frame_equal(again, df)
+
+
+def test_bad_input_is_a_value_error_with_the_cli_message():
+    with pytest.raises(ValueError, match="airspeed must be positive"):
+        spinx.coeffs(40.0, 0.0, -5.0)
+    with pytest.raises(ValueError, match="finite"):
+        spinx.coeffs(float("nan"), 0.0, 100.0)
+    with pytest.raises(ValueError, match="unknown blending method `nosuch`"):
+        spinx.coeffs(40.0, 0.0, 100.0, method="nosuch")
+    with pytest.raises(ValueError, match="unknown blending method"):
+        spinx.run({**SHORT, "aero": {"method": "nosuch"}})
+    with pytest.raises(ValueError, match="no-such-file.toml"):
+        spinx.run("no-such-file.toml")
+    with pytest.raises(ValueError, match="use `spinx sweep`|\\[sweep\\]"):
+        spinx.run(small_sweep())
+    with pytest.raises(ValueError, match="no \\[sweep\\] section"):
+        spinx.sweep(SHORT)
+    with pytest.raises(ValueError, match="not a directory"):
+        spinx.coeffs(40.0, 0.0, 100.0, db="/no/such/db")
+    with pytest.raises(TypeError):
+        spinx.run(42)
+
+
+def test_the_readme_python_example_runs(tmp_path):
+    readme = (ROOT / "README.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", readme, re.S)
+    assert blocks, "README has no ```python block"
+    for code in blocks:
+        exec(compile(code, "README.md", "exec"), {"__name__": "readme"})
+
+
+@pytest.mark.skipif(BIN is None, reason="SPINX_BIN not set")
+def test_the_readme_matlab_example_names_variables_the_files_hold(tmp_path):
+    readme = (ROOT / "README.md").read_text()
+    (code,) = re.findall(r"```matlab\n(.*?)```", readme, re.S)
+    cli("run", str(SCENARIOS / "b29r11.toml"), "--history", str(tmp_path / "h"),
+        "--history-every", "15", "--format", "mat")
+    h = scipy.io.loadmat(tmp_path / "h" / "b29r11.mat", simplify_cells=True)
+    spinx.sweep(small_sweep(), tmp_path / "map", format="mat")
+    m = scipy.io.loadmat(tmp_path / "map" / "results.mat", simplify_cells=True)
+    used = re.findall(r"\b([hm])\.(\w+)(?:\.(\w+))?", code)
+    assert used
+    for var, name, field in used:
+        holder = {"h": h, "m": m}[var]
+        assert name in holder, f"{var}.{name}"
+        if field:
+            assert field in holder[name], f"{var}.{name}.{field}"

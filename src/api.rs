@@ -1,0 +1,375 @@
+//! What a host language calls: the Python package (`python/`) reaches the library through
+//! these functions, in process. Requests are plain serde structs (the package sends them as
+//! JSON), so every option has one name and one default here, shared with the command line.
+//! Errors are the CLI's errors, word for word.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+
+use serde::Deserialize;
+use serde_json::{Map, Value};
+
+use crate::error::{Error, Result};
+use crate::explore::execution::BackendChoice;
+use crate::explore::runs::{RunRequest, plan_runs};
+use crate::explore::scenario::ScenarioSource;
+use crate::explore::sweep::{SweepRequest, prepare_sweep};
+use crate::model::aero::{AeroOptions, Controls};
+use crate::model::airframe::{Cg, Preset};
+use crate::model::blending::Method;
+use crate::model::coeffs::{BODY, SPLIT};
+use crate::model::database::{self, Database};
+use crate::model::point::{StateDeg, coefficients_at};
+use crate::output::mat::Format;
+use crate::sim::run::{RunResult, RunSpec};
+
+/// The model at one state (`spinx coeffs`). Angles in deg, rates in deg/s (body axes), speed
+/// in ft/s; controls in deg (rudder +TEL, ailerons and elevator +TED).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CoeffsRequest {
+    pub alpha: f64,
+    pub beta: f64,
+    #[serde(default)]
+    pub p: f64,
+    #[serde(default)]
+    pub q: f64,
+    #[serde(default)]
+    pub r: f64,
+    pub v: f64,
+    #[serde(default)]
+    pub rudder: f64,
+    #[serde(default)]
+    pub aileron_left: f64,
+    #[serde(default)]
+    pub aileron_right: f64,
+    #[serde(default)]
+    pub elevator: f64,
+    /// Free-spin model preset (target, m1s9, m2s2, m2s4); default target.
+    #[serde(default)]
+    pub model: Option<String>,
+    /// CG as [x, y, z] in percent MAC (with the free-spin model's geometry).
+    #[serde(default)]
+    pub cg: Option<[f64; 3]>,
+    pub method: String,
+    #[serde(default)]
+    pub new_lookup: bool,
+    #[serde(default)]
+    pub symmetric_rotary: bool,
+    #[serde(default)]
+    pub clamp: bool,
+    #[serde(default)]
+    pub osc_through_zero: bool,
+    /// Refuse controls outside the tables instead of warning.
+    #[serde(default)]
+    pub strict: bool,
+    /// Database directory (else `$SPINX_DB`, `../shared/gtm-t2`, `./data/gtm-t2`).
+    #[serde(default)]
+    pub db: Option<PathBuf>,
+}
+
+impl CoeffsRequest {
+    pub fn state(&self) -> StateDeg {
+        StateDeg {
+            alpha_deg: self.alpha,
+            beta_deg: self.beta,
+            p_deg_s: self.p,
+            q_deg_s: self.q,
+            r_deg_s: self.r,
+            v_fps: self.v,
+        }
+    }
+}
+
+/// The databases loaded so far, by directory: a Python loop over `coeffs` reads the tables
+/// once.
+fn database(explicit: Option<&Path>) -> Result<Arc<Database>> {
+    static CACHE: Mutex<Option<HashMap<PathBuf, Arc<Database>>>> = Mutex::new(None);
+    let dir = database::locate(explicit)?;
+    let key = dir.canonicalize().unwrap_or(dir.clone());
+    let mut cache = CACHE.lock().unwrap_or_else(|p| p.into_inner());
+    let cache = cache.get_or_insert_with(HashMap::new);
+    if let Some(db) = cache.get(&key) {
+        return Ok(db.clone());
+    }
+    let db = Arc::new(Database::load(&dir)?);
+    cache.insert(key, db.clone());
+    Ok(db)
+}
+
+/// `CX CY CZ Cl Cm Cn` about the CG, the rate split (`omega_ss_hat p_osc_hat q_osc_hat
+/// r_osc_hat`) and `kalviste_case`, with the warnings (controls or angles outside the tables).
+pub fn coeffs(req: &CoeffsRequest) -> Result<(Map<String, Value>, Vec<String>)> {
+    let state = req.state();
+    // The state first: a bad one needs no database to be refused.
+    state.check()?;
+    let method: Method = req.method.parse().map_err(Error::Invalid)?;
+    let preset: Preset = match &req.model {
+        Some(m) => m.parse().map_err(Error::Invalid)?,
+        None => Preset::Target,
+    };
+    let mut airframe = preset.airframe();
+    if let Some([x, y, z]) = req.cg {
+        if ![x, y, z].iter().all(|c| c.is_finite()) {
+            return Err(Error::Invalid(format!(
+                "cg: [{x}, {y}, {z}]: expected three finite numbers (percent MAC)"
+            )));
+        }
+        airframe.cg = Cg { x, y, z };
+    }
+    let options = AeroOptions {
+        method,
+        new_lookup: req.new_lookup,
+        symmetric_rotary: req.symmetric_rotary,
+        clamp: req.clamp,
+        osc_through_zero: req.osc_through_zero,
+    };
+    let controls = Controls {
+        rudder: req.rudder,
+        aileron_left: req.aileron_left,
+        aileron_right: req.aileron_right,
+        elevator: req.elevator,
+    };
+    let db = database(req.db.as_deref())?;
+    let (out, warnings) = coefficients_at(&db, options, controls, &airframe, &state, req.strict)?;
+    let mut json: Map<String, Value> = BODY
+        .iter()
+        .zip(out.coeffs)
+        .map(|(k, v)| (k.to_string(), v.into()))
+        .collect();
+    let split = [
+        out.omega_ss_hat,
+        out.p_osc_hat,
+        out.q_osc_hat,
+        out.r_osc_hat,
+    ];
+    for (k, v) in SPLIT.iter().zip(split) {
+        json.insert(k.to_string(), v.into());
+    }
+    json.insert("kalviste_case".into(), out.kalviste_case.into());
+    Ok((json, warnings))
+}
+
+/// A scenario given as JSON (a Python dict): TOML text, parsed as a file would be; `origin`
+/// names it in messages, and a relative `db` is read against the working directory.
+pub fn scenario_from_json(json: &str, origin: &str) -> Result<ScenarioSource> {
+    let value: Value = serde_json::from_str(json)
+        .map_err(|e| Error::Invalid(format!("{origin}: not a scenario: {e}")))?;
+    if !value.is_object() {
+        return Err(Error::Invalid(format!(
+            "{origin}: a scenario is a dict of sections ([aero], [initial], ...), not {value}"
+        )));
+    }
+    let toml_value = toml::Value::try_from(&value).map_err(|e| {
+        Error::Invalid(format!(
+            "{origin}: not a scenario: {e} (a value TOML cannot hold, such as None?)"
+        ))
+    })?;
+    let text = toml::to_string(&toml_value)
+        .map_err(|e| Error::Invalid(format!("{origin}: not a scenario: {e}")))?;
+    // A bare name: its parent is empty, so a relative `db` is read against the working
+    // directory.
+    Ok(ScenarioSource::Text {
+        origin: PathBuf::from(origin),
+        text,
+    })
+}
+
+/// How `run` simulates: as `spinx run`'s flags.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunOptions {
+    #[serde(default)]
+    pub db: Option<PathBuf>,
+    #[serde(default)]
+    pub effects: Option<PathBuf>,
+    #[serde(default)]
+    pub strict: bool,
+    /// Record every N-th step of a time history; 0: none.
+    #[serde(default)]
+    pub history_every: usize,
+    /// auto, gpu or cpu (default `$SPINX_BACKEND`, else auto).
+    #[serde(default)]
+    pub backend: Option<String>,
+}
+
+fn backend(b: &Option<String>) -> Result<Option<BackendChoice>> {
+    b.as_deref()
+        .map(|s| s.parse::<BackendChoice>().map_err(Error::Invalid))
+        .transpose()
+}
+
+/// One run's characteristics as `spinx run --json` prints them: the characteristics, `name`,
+/// `method` and, if it diverged, `divergence`.
+pub fn run_json(spec: &RunSpec, r: &RunResult) -> Result<Value> {
+    let mut obj = serde_json::to_value(r.characteristics)
+        .map_err(|e| Error::Invalid(format!("{}: {e}", spec.name)))?;
+    obj["name"] = Value::String(spec.name.clone());
+    obj["method"] = Value::String(spec.aero.method.name().into());
+    if let Some(why) = &r.divergence {
+        obj["divergence"] = Value::String(why.clone());
+    }
+    Ok(obj)
+}
+
+/// What `run` gives back: each run's characteristics (with `history_csv`, the history as the
+/// CSV `spinx run --history` writes, if one was asked for), the warnings and the backend line.
+pub struct RunOutcome {
+    pub runs: Vec<Value>,
+    pub warnings: Vec<String>,
+    pub backend_line: String,
+}
+
+/// Simulates every run of `sources` (`spinx run`).
+pub fn run(sources: Vec<ScenarioSource>, opts: &RunOptions) -> Result<RunOutcome> {
+    let req = RunRequest {
+        scenarios: sources,
+        db: opts.db.clone(),
+        effects_file: opts.effects.clone(),
+        strict: opts.strict,
+        history_every: opts.history_every,
+        backend: backend(&opts.backend)?,
+        steps_per_dispatch: crate::gpu::DEFAULT_STEPS_PER_DISPATCH,
+    };
+    let plan = plan_runs(&req)?;
+    let mut warnings = plan.warnings.clone();
+    let backend_line = plan.backend_line.clone();
+    let results = plan.simulate(&mut |m| warnings.push(m.to_owned()))?;
+    let mut runs = Vec::with_capacity(results.len());
+    for (spec, r) in &results {
+        let mut obj = run_json(spec, r)?;
+        if opts.history_every > 0 {
+            let text = crate::output::mat::csv_text(&r.history)?;
+            obj["history_csv"] = Value::String(String::from_utf8_lossy(&text).into_owned());
+        }
+        runs.push(obj);
+    }
+    Ok(RunOutcome {
+        runs,
+        warnings,
+        backend_line,
+    })
+}
+
+/// How `sweep` runs: as `spinx sweep`'s flags.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SweepOptions {
+    /// The output directory (required here: the Python package passes a temporary one).
+    pub out: PathBuf,
+    #[serde(default)]
+    pub db: Option<PathBuf>,
+    /// `K/N` or `auto`.
+    #[serde(default)]
+    pub shard: Option<String>,
+    #[serde(default)]
+    pub resume: bool,
+    #[serde(default)]
+    pub strict: bool,
+    #[serde(default)]
+    pub effects: Option<PathBuf>,
+    #[serde(default)]
+    pub backend: Option<String>,
+    #[serde(default)]
+    pub max_runs: Option<u64>,
+    /// `duration` or `settled`.
+    #[serde(default)]
+    pub stop: Option<String>,
+    #[serde(default)]
+    pub batch: Option<usize>,
+    /// `csv` or `mat` (results.mat too).
+    #[serde(default)]
+    pub format: Option<String>,
+}
+
+/// What `sweep` gives back: where `results.csv` is, the warnings and the backend line.
+pub struct SweepOutcome {
+    pub results_csv: PathBuf,
+    pub warnings: Vec<String>,
+    pub backend_line: String,
+}
+
+/// Runs the sweep of `source` (`spinx sweep`).
+pub fn sweep(source: ScenarioSource, opts: &SweepOptions) -> Result<SweepOutcome> {
+    let mut req = SweepRequest::new(source);
+    req.out = Some(opts.out.clone());
+    req.db = opts.db.clone();
+    req.shard = opts
+        .shard
+        .as_deref()
+        .map(|s| s.parse().map_err(|e| Error::Invalid(format!("shard: {e}"))))
+        .transpose()?;
+    req.resume = opts.resume;
+    req.strict = opts.strict;
+    req.effects_file = opts.effects.clone();
+    req.backend = backend(&opts.backend)?;
+    req.max_runs = opts.max_runs;
+    req.batch = opts.batch;
+    req.stop = match opts.stop.as_deref() {
+        None => None,
+        Some("duration") => Some(crate::sim::settle::Stop::Duration),
+        Some("settled") => Some(crate::sim::settle::Stop::Settled),
+        Some(other) => {
+            return Err(Error::Invalid(format!(
+                "stop: `{other}`: expected `duration` or `settled`"
+            )));
+        }
+    };
+    req.format = match opts.format.as_deref() {
+        None | Some("csv") => Format::Csv,
+        Some("mat") => Format::Mat,
+        Some(other) => {
+            return Err(Error::Invalid(format!(
+                "format: `{other}`: expected `csv` or `mat`"
+            )));
+        }
+    };
+    let prepared = prepare_sweep(&req)?;
+    let mut warnings = prepared.warnings.clone();
+    let backend_line = prepared.backend_line.clone();
+    prepared.run(&mut |m| warnings.push(m.to_owned()))?;
+    Ok(SweepOutcome {
+        results_csv: prepared.out.join("results.csv"),
+        warnings,
+        backend_line,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_scenario_dict_reads_as_its_toml_would() {
+        let s = scenario_from_json(
+            r#"{"name": "d", "aero": {"method": "hykal"}, "run": {"duration_s": 2}}"#,
+            "<dict>",
+        )
+        .unwrap();
+        let ScenarioSource::Text { text, .. } = &s else {
+            panic!("not text")
+        };
+        assert!(
+            text.contains("[aero]") && text.contains("method = \"hykal\""),
+            "{text}"
+        );
+        let e = scenario_from_json("[1, 2]", "<dict>").unwrap_err();
+        assert!(e.to_string().contains("<dict>"), "{e}");
+        let e = scenario_from_json(r#"{"aero": {"method": null}}"#, "<dict>").unwrap_err();
+        assert!(e.to_string().contains("<dict>"), "{e}");
+    }
+
+    #[test]
+    fn a_bad_coefficient_request_names_what_is_wrong() {
+        let req: CoeffsRequest =
+            serde_json::from_str(r#"{"alpha": 40, "beta": 0, "v": 100, "method": "nosuch"}"#)
+                .unwrap();
+        let e = coeffs(&req).unwrap_err().to_string();
+        assert!(e.contains("nosuch"), "{e}");
+        let req: CoeffsRequest =
+            serde_json::from_str(r#"{"alpha": 40, "beta": 0, "v": -1, "method": "hykal"}"#)
+                .unwrap();
+        assert!(coeffs(&req).is_err());
+    }
+}

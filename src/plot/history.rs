@@ -1,0 +1,350 @@
+//! The standard spin pictures of one run (`spinx plot`, `spinx run --plot`): its time
+//! histories, and a 3-view of its trajectory (a top view of the helix, two side views).
+
+use std::path::{Path, PathBuf};
+
+use plotters::prelude::*;
+
+use super::panels::{Panel, Series, time_panels};
+use super::style::ensure_font;
+use crate::error::{Error, Result};
+use crate::sim::run::HistoryRow;
+
+/// A history's columns, as the plots need them (the CSV's names; times in s, angles in deg,
+/// rates in deg/s, speeds in ft/s, positions in ft north-east-down).
+#[derive(Debug, Clone, Default)]
+pub struct HistoryColumns {
+    pub t_s: Vec<f64>,
+    pub x_ft: Vec<f64>,
+    pub y_ft: Vec<f64>,
+    pub z_ft: Vec<f64>,
+    pub alpha_deg: Vec<f64>,
+    pub beta_deg: Vec<f64>,
+    pub p_deg_s: Vec<f64>,
+    pub q_deg_s: Vec<f64>,
+    pub r_deg_s: Vec<f64>,
+    pub airspeed_fps: Vec<f64>,
+    pub spin_rate_hat: Vec<f64>,
+    /// Rudder (+TEL), ailerons and elevator (+TED), deg: constant over a run.
+    pub controls: Option<[f64; 4]>,
+}
+
+/// The names the columns have in a history CSV, in `HistoryColumns`' order.
+const REQUIRED: [&str; 11] = [
+    "t_s",
+    "x_ft",
+    "y_ft",
+    "z_ft",
+    "alpha_deg",
+    "beta_deg",
+    "p_deg_s",
+    "q_deg_s",
+    "r_deg_s",
+    "airspeed_fps",
+    "spin_rate_hat",
+];
+
+impl HistoryColumns {
+    /// The columns of a simulated run's history; `controls` as the run held them.
+    pub fn of(rows: &[HistoryRow], controls: Option<[f64; 4]>) -> HistoryColumns {
+        let col = |f: fn(&HistoryRow) -> f64| rows.iter().map(f).collect::<Vec<f64>>();
+        HistoryColumns {
+            t_s: col(|r| r.t_s),
+            x_ft: col(|r| r.x_ft),
+            y_ft: col(|r| r.y_ft),
+            z_ft: col(|r| r.z_ft),
+            alpha_deg: col(|r| r.alpha_deg),
+            beta_deg: col(|r| r.beta_deg),
+            p_deg_s: col(|r| r.p_deg_s),
+            q_deg_s: col(|r| r.q_deg_s),
+            r_deg_s: col(|r| r.r_deg_s),
+            airspeed_fps: col(|r| r.airspeed_fps),
+            spin_rate_hat: col(|r| r.spin_rate_hat),
+            controls,
+        }
+    }
+
+    /// Reads a history CSV (as `spinx run --history` writes it): columns by name, in any
+    /// order; each bad cell is an error naming its line and column.
+    pub fn read_csv(path: &Path) -> Result<HistoryColumns> {
+        let mut rdr = csv::Reader::from_path(path)
+            .map_err(|e| Error::input(path, None, None, e.to_string()))?;
+        let header = rdr
+            .headers()
+            .map_err(|e| Error::input(path, Some(1), None, e.to_string()))?
+            .clone();
+        let index: Vec<usize> = REQUIRED
+            .iter()
+            .map(|name| {
+                header.iter().position(|h| h == *name).ok_or_else(|| {
+                    Error::input(
+                        path,
+                        Some(1),
+                        Some(name),
+                        "missing column (is this a `spinx run --history` file?)",
+                    )
+                })
+            })
+            .collect::<Result<_>>()?;
+        let mut cols: Vec<Vec<f64>> = vec![Vec::new(); REQUIRED.len()];
+        for (i, rec) in rdr.records().enumerate() {
+            let line = i + 2;
+            let rec = rec.map_err(|e| Error::input(path, Some(line), None, e.to_string()))?;
+            for ((c, &j), name) in cols.iter_mut().zip(&index).zip(REQUIRED) {
+                let cell = rec.get(j).unwrap_or("");
+                let v: f64 = cell.trim().parse().map_err(|_| {
+                    Error::input(
+                        path,
+                        Some(line),
+                        Some(name),
+                        format!("`{cell}` is not a number"),
+                    )
+                })?;
+                if !v.is_finite() {
+                    return Err(Error::input(
+                        path,
+                        Some(line),
+                        Some(name),
+                        format!("{v} is not finite"),
+                    ));
+                }
+                c.push(v);
+            }
+        }
+        if cols[0].len() < 2 {
+            return Err(Error::input(
+                path,
+                None,
+                None,
+                "fewer than two samples: nothing to plot",
+            ));
+        }
+        let mut it = cols.into_iter();
+        let mut next = || it.next().unwrap_or_default();
+        Ok(HistoryColumns {
+            t_s: next(),
+            x_ft: next(),
+            y_ft: next(),
+            z_ft: next(),
+            alpha_deg: next(),
+            beta_deg: next(),
+            p_deg_s: next(),
+            q_deg_s: next(),
+            r_deg_s: next(),
+            airspeed_fps: next(),
+            spin_rate_hat: next(),
+            controls: None,
+        })
+    }
+}
+
+const BLUE: RGBColor = RGBColor(31, 119, 180);
+const ORANGE: RGBColor = RGBColor(255, 127, 14);
+const GREEN: RGBColor = RGBColor(44, 160, 44);
+const RED: RGBColor = RGBColor(214, 39, 40);
+
+/// Writes `DIR/NAME-time.png` (alpha and beta, Omega b/2V, V, p q r and the controls over
+/// time) and `DIR/NAME-trajectory.png` (the 3-view); returns their paths.
+pub fn plot_run(dir: &Path, name: &str, h: &HistoryColumns) -> Result<Vec<PathBuf>> {
+    let stem = name.replace('/', "_");
+    let series = |label: &str, color: RGBColor, v: &[f64]| Series {
+        label: label.to_owned(),
+        color,
+        points: h.t_s.iter().copied().zip(v.iter().copied()).collect(),
+    };
+    let mut panels = vec![
+        Panel {
+            ylabel: "angle, deg".into(),
+            series: vec![
+                series("angle of attack", BLUE, &h.alpha_deg),
+                series("sideslip", ORANGE, &h.beta_deg),
+            ],
+        },
+        Panel {
+            ylabel: "Omega b/2V".into(),
+            series: vec![series("spin rate", BLUE, &h.spin_rate_hat)],
+        },
+        Panel {
+            ylabel: "V, ft/s".into(),
+            series: vec![series("airspeed", BLUE, &h.airspeed_fps)],
+        },
+        Panel {
+            ylabel: "rate, deg/s".into(),
+            series: vec![
+                series("roll rate p", BLUE, &h.p_deg_s),
+                series("pitch rate q", ORANGE, &h.q_deg_s),
+                series("yaw rate r", GREEN, &h.r_deg_s),
+            ],
+        },
+    ];
+    if let Some(c) = h.controls {
+        let flat = |v: f64| vec![v; h.t_s.len()];
+        panels.push(Panel {
+            ylabel: "control, deg".into(),
+            series: vec![
+                series("rudder (+TEL)", BLUE, &flat(c[0])),
+                series("left aileron (+TED)", ORANGE, &flat(c[1])),
+                series("right aileron (+TED)", GREEN, &flat(c[2])),
+                series("elevator (+TED)", RED, &flat(c[3])),
+            ],
+        });
+    }
+    let time = dir.join(format!("{stem}-time.png"));
+    let height = 260 * panels.len() as u32 + 40;
+    time_panels(
+        &time,
+        &format!("{name}: time histories"),
+        &panels,
+        (1200, height),
+    )?;
+    let traj = dir.join(format!("{stem}-trajectory.png"));
+    three_view(&traj, &format!("{name}: trajectory"), h)?;
+    Ok(vec![time, traj])
+}
+
+/// The range `[lo, hi]` of `v`, widened to at least `min_span` about its middle.
+fn span(v: &[f64], min_span: f64) -> (f64, f64) {
+    let (lo, hi) = v
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        });
+    let mid = 0.5 * (lo + hi);
+    let half = 0.5 * (hi - lo).max(min_span) * 1.05;
+    (mid - half, mid + half)
+}
+
+/// One view of the 3-view: its name, the horizontal axis (label, values), the vertical one.
+type View<'a> = (&'a str, &'a str, &'a [f64], &'a str, &'a [f64]);
+
+/// A top view (north over east: the helix seen from above, at one scale on both axes so it
+/// keeps its shape) and two side views (height over north, height over east; their
+/// horizontal scale is the helix's own, since a spin falls hundreds of times its radius).
+fn three_view(path: &Path, title: &str, h: &HistoryColumns) -> Result<()> {
+    ensure_font()?;
+    let height: Vec<f64> = h.z_ft.iter().map(|z| -z).collect();
+    let drop = h.z_ft.last().copied().unwrap_or(0.0) - h.z_ft.first().copied().unwrap_or(0.0);
+    let views: [View; 3] = [
+        ("top view", "east, ft", &h.y_ft, "north, ft", &h.x_ft),
+        (
+            "side view (horizontal scale enlarged)",
+            "north, ft",
+            &h.x_ft,
+            "height, ft",
+            &height,
+        ),
+        (
+            "front view (horizontal scale enlarged)",
+            "east, ft",
+            &h.y_ft,
+            "height, ft",
+            &height,
+        ),
+    ];
+    let draw = |tmp: &Path| -> std::result::Result<(), Box<dyn std::error::Error>> {
+        let root = BitMapBackend::new(tmp, (1500, 560)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let root = root.titled(
+            &format!(
+                "{title} (fell {:.0} ft in {:.1} s)",
+                drop,
+                h.t_s.last().unwrap_or(&0.0) - h.t_s[0]
+            ),
+            ("sans-serif", 20),
+        )?;
+        let areas = root.split_evenly((1, 3));
+        for (k, ((name, xl, xs, yl, ys), area)) in views.iter().zip(&areas).enumerate() {
+            let (x0, x1) = span(xs, 1.0);
+            let (y0, y1) = span(ys, 1.0);
+            // The top view: one scale on both axes (the larger span, in a square plot).
+            let (sx, sy) = if k == 0 {
+                let s = (x1 - x0).max(y1 - y0);
+                (s, s)
+            } else {
+                (x1 - x0, y1 - y0)
+            };
+            let (xm, ym) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+            let mut chart = ChartBuilder::on(area)
+                .caption(*name, ("sans-serif", 16))
+                .margin(10)
+                .x_label_area_size(45)
+                .y_label_area_size(65)
+                .build_cartesian_2d(xm - sx / 2.0..xm + sx / 2.0, ym - sy / 2.0..ym + sy / 2.0)?;
+            chart
+                .configure_mesh()
+                .light_line_style(WHITE)
+                .x_desc(*xl)
+                .y_desc(*yl)
+                .label_style(("sans-serif", 13))
+                .axis_desc_style(("sans-serif", 15))
+                .draw()?;
+            chart.draw_series(LineSeries::new(
+                xs.iter().copied().zip(ys.iter().copied()),
+                BLUE,
+            ))?;
+            // Where the run began (a circle) and ended (a cross).
+            if let (Some(&xa), Some(&ya)) = (xs.first(), ys.first()) {
+                chart.draw_series(std::iter::once(Circle::new((xa, ya), 5, GREEN.filled())))?;
+            }
+            if let (Some(&xb), Some(&yb)) = (xs.last(), ys.last()) {
+                chart.draw_series(std::iter::once(Cross::new(
+                    (xb, yb),
+                    6,
+                    RED.stroke_width(2),
+                )))?;
+            }
+        }
+        root.present()?;
+        Ok(())
+    };
+    crate::output::write_atomic_with_path(path, draw)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_history_csv_reads_by_name_and_a_bad_cell_names_its_line() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("h.csv");
+        let mut head: Vec<&str> = REQUIRED.to_vec();
+        head.reverse();
+        let row = |t: f64| {
+            REQUIRED
+                .iter()
+                .rev()
+                .map(|n| {
+                    if *n == "t_s" {
+                        t.to_string()
+                    } else {
+                        "1".into()
+                    }
+                })
+                .collect::<Vec<_>>()
+                .join(",")
+        };
+        std::fs::write(
+            &p,
+            format!("{}\n{}\n{}\n", head.join(","), row(0.0), row(0.5)),
+        )
+        .unwrap();
+        let h = HistoryColumns::read_csv(&p).unwrap();
+        assert_eq!(h.t_s, vec![0.0, 0.5]);
+        std::fs::write(
+            &p,
+            format!(
+                "{}\n{}\n{}\n",
+                head.join(","),
+                row(0.0),
+                "x,".repeat(10) + "y"
+            ),
+        )
+        .unwrap();
+        let e = HistoryColumns::read_csv(&p).unwrap_err().to_string();
+        assert!(e.contains(":3") && e.contains("is not a number"), "{e}");
+        std::fs::write(&p, "t_s,alpha_deg\n0,1\n").unwrap();
+        let e = HistoryColumns::read_csv(&p).unwrap_err().to_string();
+        assert!(e.contains("x_ft") && e.contains("missing column"), "{e}");
+    }
+}
