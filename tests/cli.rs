@@ -235,3 +235,30 @@ fn run_plot_and_plot_draw_the_standard_pictures_and_mat_histories_are_written() 
     assert_ne!(code, 0);
     assert!(err.contains(":4") && err.contains("x_ft"), "{err}");
 }
+
+#[test]
+fn quiet_keeps_results_and_drops_the_informational_lines() {
+    let Some(_) = common::gtm() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let sc = dir.path().join("short.toml");
+    std::fs::write(&sc, common::b29r11_text(1.0, "")).unwrap();
+    let sc = sc.to_str().unwrap();
+    let (code, out, err) = spinx(&["run", sc, "--backend", "cpu"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("backend: cpu"), "{err}");
+    let (code, quiet_out, err) = spinx(&["--quiet", "run", sc, "--backend", "cpu"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(!err.contains("backend"), "{err}");
+    assert_eq!(quiet_out, out);
+}
+
+#[test]
+fn a_gpu_probe_without_a_runtime_directory_prints_no_mesa_warning() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_spinx"))
+        .arg("devices")
+        .env_remove("XDG_RUNTIME_DIR")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
+}

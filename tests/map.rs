@@ -37,6 +37,7 @@ fn spec(color: &str) -> MapSpec {
         bins: 8,
         max_levels: 64,
         title: None,
+        direction: false,
     }
 }
 
@@ -240,4 +241,30 @@ fn a_file_size_limit_is_an_error_with_no_leftover_not_a_silent_death() {
     );
     assert!(!out.exists());
     no_leftovers(dir.path());
+}
+
+#[test]
+fn a_direction_map_needs_the_direction_column_and_draws_with_it() {
+    let d = tempfile::tempdir().unwrap();
+    let p = results(d.path());
+    let mut s = spec("mode");
+    s.direction = true;
+    let e = draw_map(&p, &s, &d.path().join("m.png")).unwrap_err();
+    assert!(e.to_string().contains("direction"), "{e}");
+    // With the column: right spins where rudder is negative (TER), left elsewhere.
+    let text = std::fs::read_to_string(&p).unwrap();
+    let mut out = String::new();
+    for (i, line) in text.lines().enumerate() {
+        let dir = if i == 0 {
+            "direction"
+        } else if line.split(',').nth(1) == Some("-30") {
+            "right"
+        } else {
+            "left"
+        };
+        out.push_str(&format!("{line},{dir}\n"));
+    }
+    std::fs::write(&p, out).unwrap();
+    draw_map(&p, &s, &d.path().join("m.png")).unwrap();
+    assert!(is_png(&d.path().join("m.png")));
 }

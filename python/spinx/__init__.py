@@ -26,7 +26,28 @@ import tempfile
 import warnings
 from typing import Any, Mapping, Optional, Sequence, Union
 
-from . import _native
+def _ensure_runtime_dir() -> None:
+    """Mesa's Vulkan drivers warn on every GPU probe when XDG_RUNTIME_DIR names no private
+    directory of ours (batch jobs, containers): give such a process one, as the CLI does."""
+    if os.name != "posix":
+        return
+    d = os.environ.get("XDG_RUNTIME_DIR")
+    try:
+        st = os.stat(d) if d else None
+        if st is not None and st.st_uid == os.getuid() and st.st_mode & 0o077 == 0:
+            return
+        d = os.path.join(tempfile.gettempdir(), f"spinx-runtime-{os.getuid()}")
+        os.makedirs(d, mode=0o700, exist_ok=True)
+        if os.stat(d).st_uid == os.getuid():
+            os.chmod(d, 0o700)
+            os.environ["XDG_RUNTIME_DIR"] = d
+    except OSError:
+        pass
+
+
+_ensure_runtime_dir()
+
+from . import _native  # noqa: E402
 
 __version__ = _native.__version__
 

@@ -89,6 +89,9 @@ pub struct MapArgs {
     /// Title (default: what is mapped over what).
     #[arg(long)]
     title: Option<String>,
+    /// Mark each cell's spin direction (L, R or L/R) on a mode map.
+    #[arg(long)]
+    direction: bool,
     /// Output PNG (default: beside RESULTS, named after the axes).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -177,7 +180,9 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
     use spinx::explore::sweep::ProgressStyle;
     use std::io::IsTerminal;
     let terminal = std::io::stderr().is_terminal();
-    let progress = if terminal {
+    let progress = if super::quiet() {
+        ProgressStyle::Hidden
+    } else if terminal {
         ProgressStyle::Bar
     } else {
         ProgressStyle::Lines
@@ -205,8 +210,8 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
     for w in &sweep.warnings {
         eprintln!("warning: {w}");
     }
-    eprintln!("{}", sweep.backend_line);
-    eprintln!("{}", sweep.header);
+    super::info(&sweep.backend_line);
+    super::info(&sweep.header);
     let summary = sweep.run(&mut |m| eprintln!("warning: {m}"))?;
     print_summary(&summary, &sweep.out);
     Ok(())
@@ -250,6 +255,7 @@ pub fn map(a: MapArgs) -> Result<()> {
         bins: a.bins,
         max_levels: 64,
         title: a.title,
+        direction: a.direction,
     };
     let summary = spinx::plot::draw_map(&a.results, &spec, &out)?;
     println!("wrote {} ({summary})", out.display());
@@ -261,7 +267,7 @@ pub fn reproduce(a: ReproduceArgs) -> Result<()> {
     // The committed results come from the CPU reference path (f64), so that they are the
     // same on every machine; --backend (not $SPINX_BACKEND) chooses another.
     let (chosen, line) = execution::select(a.backend.backend.unwrap_or(BackendChoice::Cpu))?;
-    eprintln!("{line}");
+    super::info(&line);
     let written = spinx::explore::reproduce::reproduce(
         &a.scenarios,
         &a.out,
@@ -269,7 +275,7 @@ pub fn reproduce(a: ReproduceArgs) -> Result<()> {
         &chosen,
         a.backend.steps_per_dispatch,
         None,
-        &mut |m| eprintln!("{m}"),
+        &mut |m| super::info(m),
     )?;
     for w in written {
         println!("wrote {}", w.display());

@@ -171,7 +171,7 @@ pub fn reduce(a: ReduceArgs) -> Result<()> {
     let (run, rows) =
         spinx::identify::measure::load_reduced(&a.measured.run_dir, &a.measured.options())?;
     for n in &run.notes {
-        eprintln!("note: {n}");
+        super::info(&format!("note: {n}"));
     }
     let out = a.out.unwrap_or_else(|| {
         let ext = a.format.unwrap_or_default().extension();
@@ -195,7 +195,7 @@ pub fn match_run(a: MatchArgs) -> Result<()> {
         effects_file: a.effects.clone(),
     })?;
     for n in &found.notes {
-        eprintln!("note: {n}");
+        super::info(&format!("note: {n}"));
     }
     println!(
         "{:<8} {}  {:>9}",
@@ -234,7 +234,7 @@ pub fn discover_run(a: DiscoverArgs) -> Result<()> {
         criterion: spinx::identify::discover::Criterion::default(),
     })?;
     for n in found.runs.iter().flat_map(|r| &r.notes) {
-        eprintln!("note: {n}");
+        super::info(&format!("note: {n}"));
     }
     if let Some((best, mean_rms)) = found.baseline {
         println!(

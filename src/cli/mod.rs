@@ -22,6 +22,8 @@ use spinx::model::database::{self, Database};
 const AFTER_HELP: &str = "\
 EXAMPLES:
   spinx run scenarios/b29r11.toml              one thesis run: its mode and characteristics
+  spinx run scenarios/b29r11.toml --plot out/pics   its time histories and 3-view (PNG)
+  spinx run scenarios/b29r11.toml --history out/h --format mat   its history for MATLAB
   spinx sweep scenarios/thesis-runs.toml       a sweep; rows in out/thesis-runs/results.csv
   spinx reproduce                              regenerate results/
   spinx bench                                  steps per second, scalar and SIMD kernels
@@ -31,7 +33,11 @@ ENVIRONMENT:
   SPINX_BACKEND  auto, gpu or cpu, when --backend is not given
   SPINX_SIMD     off, auto, avx2 or avx512, when --simd is not given
   SPINX_FONT     a .ttf file for plot labels (else DejaVu Sans, compiled in)
-  RAYON_NUM_THREADS  CPU threads (default: all cores)";
+  RAYON_NUM_THREADS  CPU threads (default: all cores)
+  XDG_RUNTIME_DIR    Mesa's runtime directory; where it is unset or not private, spinx sets
+                     it to $TMPDIR/spinx-runtime-UID (no Mesa warning on each GPU probe)
+  SLURM_ARRAY_TASK_ID/_COUNT/_MIN, JOB_COMPLETION_INDEX + SPINX_SHARD_COUNT
+                     the shard of --shard auto (recipes/ has Slurm and Kubernetes jobs)";
 
 #[derive(Parser)]
 #[command(
@@ -48,6 +54,52 @@ struct Cli {
     /// Default: $SPINX_SIMD, else auto.
     #[arg(long, global = true, value_name = "off|auto|avx2|avx512")]
     simd: Option<spinx::sim::ensemble::Simd>,
+    /// Print only results, warnings and errors: no backend line, no progress, no notes.
+    #[arg(long, short = 'q', global = true)]
+    quiet: bool,
+}
+
+/// `--quiet`, for the whole process.
+static QUIET: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Is `--quiet` on?
+pub fn quiet() -> bool {
+    QUIET.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// An informational line on stderr (the backend, progress, notes), unless `--quiet`.
+pub fn info(line: &str) {
+    if !quiet() {
+        eprintln!("{line}");
+    }
+}
+
+/// Mesa's Vulkan drivers print "XDG_RUNTIME_DIR is invalid or not set" on every GPU probe
+/// when the variable names no private directory of ours (batch jobs, containers). Such a
+/// process gets one under the temporary directory. Called first in `main`, before any thread
+/// exists.
+fn ensure_runtime_dir() {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::{MetadataExt, PermissionsExt};
+        let uid = unsafe { libc::getuid() };
+        let valid = std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| {
+            std::fs::metadata(&d)
+                .is_ok_and(|m| m.is_dir() && m.uid() == uid && m.mode() & 0o077 == 0)
+        });
+        if valid {
+            return;
+        }
+        let dir = std::env::temp_dir().join(format!("spinx-runtime-{uid}"));
+        let made = std::fs::create_dir_all(&dir)
+            .and_then(|()| std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)));
+        let ours = std::fs::metadata(&dir).is_ok_and(|m| m.uid() == uid);
+        if made.is_ok() && ours {
+            // SAFETY: main calls this before it starts any thread, so no other thread reads
+            // or writes the environment meanwhile.
+            unsafe { std::env::set_var("XDG_RUNTIME_DIR", &dir) };
+        }
+    }
 }
 
 #[derive(Subcommand)]
@@ -123,7 +175,9 @@ enum Command {
 
 /// Parses the command line, runs the command, and prints an error on one line.
 pub fn main() -> ExitCode {
+    ensure_runtime_dir();
     let cli = Cli::parse();
+    QUIET.store(cli.quiet, std::sync::atomic::Ordering::Relaxed);
     // The CPU kernel, chosen once for the process; a CPU without the instructions says so.
     let mode = match cli
         .simd
@@ -137,7 +191,7 @@ pub fn main() -> ExitCode {
         }
     };
     if let (_, Some(notice)) = spinx::sim::ensemble::configure(mode) {
-        eprintln!("{notice}");
+        info(&notice);
     }
     let result = match cli.command {
         Command::Coeffs(a) => model::coeffs(a),

@@ -63,7 +63,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     for w in &plan.warnings {
         eprintln!("warning: {w}");
     }
-    eprintln!("{}", plan.backend_line);
+    super::info(&plan.backend_line);
     let runs = plan.simulate(&mut |m| eprintln!("warning: {m}"))?;
     if let Some(dir) = &a.history {
         for (spec, result) in &runs {
@@ -76,7 +76,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             let controls = [c.rudder, c.aileron_left, c.aileron_right, c.elevator];
             let cols = spinx::plot::HistoryColumns::of(&result.history, Some(controls));
             for p in spinx::plot::plot_run(dir, &spec.name, &cols)? {
-                eprintln!("wrote {}", p.display());
+                super::info(&format!("wrote {}", p.display()));
             }
         }
     }

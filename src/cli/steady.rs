@@ -126,8 +126,8 @@ pub fn run(a: EquilibriaArgs) -> Result<()> {
         }
     }
     for f in &out.files {
-        eprintln!("wrote {}", f.display());
+        super::info(&format!("wrote {}", f.display()));
     }
-    eprintln!("took {:.3} s", t0.elapsed().as_secs_f64());
+    super::info(&format!("took {:.3} s", t0.elapsed().as_secs_f64()));
     Ok(())
 }

@@ -24,6 +24,9 @@ pub struct MapSpec {
     pub bins: usize,
     pub max_levels: usize,
     pub title: Option<String>,
+    /// On a mode map, mark each cell's spin direction (L, R, or L/R where its spins differ),
+    /// from the `direction` column.
+    pub direction: bool,
 }
 
 /// Cell boundaries for the distinct values of an axis, or equal bins.
@@ -133,6 +136,12 @@ pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
     // axes it refined: sweep.json beside results.csv names them.
     let refined = refined_axes(results);
     let clevel = header.iter().position(|h| h == "level");
+    let cdir = if spec.direction && spec.color == "mode" {
+        Some(col("direction")?)
+    } else {
+        None
+    };
+    let mut dirs: Vec<String> = Vec::new();
     let mut pts: Vec<(f64, f64, String)> = Vec::new();
     let mut levels: Vec<u32> = Vec::new();
     for (i, rec) in reader.records().enumerate() {
@@ -170,6 +179,9 @@ pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
             ));
         }
         pts.push((parse(cx, &spec.x)?, parse(cy, &spec.y)?, color));
+        if let Some(c) = cdir {
+            dirs.push(rec[c].to_owned());
+        }
         levels.push(clevel.and_then(|c| rec[c].parse().ok()).unwrap_or(0));
     }
     if pts.is_empty() {
@@ -225,7 +237,7 @@ pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
     );
     let mut summary = String::new();
     crate::output::write_atomic_with_path(out, |tmp| {
-        render(tmp, &title, spec, (&xs, &ys), &rects, &pts).map(|s| summary = s)
+        render(tmp, &title, spec, (&xs, &ys), &rects, &pts, &dirs).map(|s| summary = s)
     })?;
     Ok(summary)
 }
@@ -341,6 +353,84 @@ fn finite_value(cell: &str) -> Option<f64> {
 
 type DrawResult<T> = std::result::Result<T, Box<dyn std::error::Error>>;
 
+/// Marks each cell's spin direction: `L` or `R` when all its spinning runs (a mode other than
+/// none) turn one way, `L/R` when they differ; cells too small for a letter are left plain.
+fn draw_directions<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    cells: &Rects,
+    pts: &[(f64, f64, String)],
+    dirs: &[String],
+) -> DrawResult<()>
+where
+    DB::ErrorType: 'static,
+{
+    for ((x0, x1, y0, y1), _) in cells {
+        let (a, b) = (
+            chart.backend_coord(&(*x0, *y0)),
+            chart.backend_coord(&(*x1, *y1)),
+        );
+        if (b.0 - a.0).abs() < 16 || (b.1 - a.1).abs() < 14 {
+            continue;
+        }
+        let (mut left, mut right) = (0, 0);
+        for (p, d) in pts.iter().zip(dirs) {
+            let inside = p.0 >= *x0 && p.0 < *x1 && p.1 >= *y0 && p.1 < *y1;
+            if !inside || Mode::parse(&p.2).is_none_or(|m| m == Mode::None) {
+                continue;
+            }
+            match d.as_str() {
+                "left" => left += 1,
+                "right" => right += 1,
+                _ => {}
+            }
+        }
+        let text = match (left > 0, right > 0) {
+            (true, false) => "L",
+            (false, true) => "R",
+            (true, true) => "L/R",
+            (false, false) => continue,
+        };
+        let centre = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+        let style = TextStyle::from(("sans-serif", 13).into_font())
+            .color(&WHITE)
+            .pos(plotters::style::text_anchor::Pos::new(
+                plotters::style::text_anchor::HPos::Center,
+                plotters::style::text_anchor::VPos::Center,
+            ));
+        chart.draw_series(std::iter::once(Text::new(text, centre, style)))?;
+    }
+    Ok(())
+}
+
+/// A round tick step near `raw` (1, 2 or 5 times a power of ten) and the decimals it needs.
+fn nice_step(raw: f64) -> (f64, usize) {
+    if !(raw.is_finite() && raw > 0.0) {
+        return (1.0, 0);
+    }
+    let p = raw.log10().floor();
+    let base = 10f64.powf(p);
+    let f = raw / base;
+    let m = if f < 1.5 {
+        1.0
+    } else if f < 3.5 {
+        2.0
+    } else if f < 7.5 {
+        5.0
+    } else {
+        10.0
+    };
+    let step = m * base;
+    let digits = if step >= 1.0 {
+        0
+    } else {
+        (-step.log10().floor()) as usize
+    };
+    (step, digits)
+}
+
 fn render(
     path: &Path,
     title: &str,
@@ -348,6 +438,7 @@ fn render(
     (xs, ys): (&Cells, &Cells),
     cells: &Rects,
     pts: &[(f64, f64, String)],
+    dirs: &[String],
 ) -> DrawResult<String> {
     let root = BitMapBackend::new(path, (1000, 720)).into_drawing_area();
     root.fill(&WHITE)?;
@@ -387,6 +478,9 @@ fn render(
                 left = right;
             }
         }
+        if !dirs.is_empty() {
+            draw_directions(&mut chart, cells, pts, dirs)?;
+        }
         // Legend: the modes present, with their counts.
         let mut yy = 80;
         legend.draw(&Text::new("mode (runs)", (10, 50), ("sans-serif", 16)))?;
@@ -396,11 +490,24 @@ fn render(
                 mode_color(*m).filled(),
             ))?;
             legend.draw(&Text::new(
-                format!("{} ({k})", m.name()),
+                format!("{} ({k})", m.label()),
                 (42, yy + 2),
                 ("sans-serif", 14),
             ))?;
             yy += 28;
+        }
+        if !dirs.is_empty() {
+            legend.draw(&Text::new(
+                "L, R: the cell's",
+                (10, yy + 16),
+                ("sans-serif", 13),
+            ))?;
+            legend.draw(&Text::new(
+                "spin direction",
+                (10, yy + 32),
+                ("sans-serif", 13),
+            ))?;
+            yy += 44;
         }
         if cells.iter().any(|(_, v)| v.len() > 1) {
             legend.draw(&Text::new(
@@ -449,19 +556,40 @@ fn render(
                 color(v).filled(),
             ))?;
         }
-        legend.draw(&Text::new(
-            format!("{hi:.3}"),
-            (58, top),
-            ("sans-serif", 14),
+        // Ticks at round values, labelled, and the ends' exact values.
+        let y_of = |v: f64| top + ((bottom - top) as f64 * (lo + span - v) / span).round() as i32;
+        let (step, digits) = nice_step(span / 5.0);
+        let mut v = (lo / step).ceil() * step;
+        while v <= lo + span + 1e-9 * span {
+            let y = y_of(v);
+            legend.draw(&PathElement::new(
+                vec![(50, y), (58, y)],
+                BLACK.stroke_width(1),
+            ))?;
+            legend.draw(&Text::new(
+                format!("{v:.digits$}"),
+                (62, y - 7),
+                ("sans-serif", 13),
+            ))?;
+            v += step;
+        }
+        legend.draw(&Rectangle::new(
+            [(20, top), (50, bottom)],
+            BLACK.stroke_width(1),
         ))?;
         legend.draw(&Text::new(
-            format!("{lo:.3}"),
-            (58, bottom - 10),
-            ("sans-serif", 14),
+            format!("max {hi:.3}"),
+            (10, top - 22),
+            ("sans-serif", 12),
+        ))?;
+        legend.draw(&Text::new(
+            format!("min {lo:.3}"),
+            (10, bottom + 8),
+            ("sans-serif", 12),
         ))?;
         legend.draw(&Text::new(
             "blank: no value",
-            (10, bottom + 30),
+            (10, bottom + 34),
             ("sans-serif", 13),
         ))?;
         let blank = pts.iter().filter(|p| finite_value(&p.2).is_none()).count();

@@ -6,6 +6,7 @@ pub mod bifurcation;
 pub mod history;
 pub mod map;
 pub mod panels;
+pub mod sensitivity;
 pub mod style;
 
 pub use bifurcation::{BranchCurve, BranchMarker, OverlayPoint, bifurcation};

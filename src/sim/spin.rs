@@ -54,6 +54,18 @@ impl Mode {
         }
     }
 
+    /// The mode in words, for legends.
+    pub fn label(self) -> &'static str {
+        match self {
+            Mode::None => "no spin",
+            Mode::SteepNonoscillatory => "steep, non-oscillatory",
+            Mode::Oscillatory => "oscillatory",
+            Mode::Flat => "flat",
+            Mode::Erratic => "erratic",
+            Mode::Divergent => "divergent",
+        }
+    }
+
     /// The mode named `name` (as [`Mode::name`] writes it).
     pub fn parse(name: &str) -> Option<Mode> {
         Mode::ALL.into_iter().find(|m| m.name() == name)

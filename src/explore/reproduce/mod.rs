@@ -29,6 +29,37 @@ struct MapJob {
     color: &'static str,
     filter: Option<(&'static str, &'static str)>,
     title: &'static str,
+    kind: PictureKind,
+}
+
+/// How a product's picture shows its runs.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum PictureKind {
+    /// A map over `x` and `y`.
+    Map,
+    /// A mode map whose cells are also marked with their spin direction.
+    MapWithDirection,
+    /// A sensitivity picture over `x`: mode share, mean alpha and Omega b/2V, with the
+    /// spread over the other inputs (`y` unused).
+    Sensitivity,
+}
+
+/// The sensitivity picture of the runs matching `filter`, over `x`.
+const fn sensitivity(
+    file: &'static str,
+    x: &'static str,
+    filter: Option<(&'static str, &'static str)>,
+    title: &'static str,
+) -> MapJob {
+    MapJob {
+        file,
+        x,
+        y: "",
+        color: "mode",
+        filter,
+        title,
+        kind: PictureKind::Sensitivity,
+    }
 }
 
 const fn map(
@@ -45,6 +76,7 @@ const fn map(
         color: "mode",
         filter,
         title,
+        kind: PictureKind::Map,
     }
 }
 
@@ -55,26 +87,23 @@ fn products() -> Vec<(&'static str, Vec<MapJob>)> {
         (
             "aileron-sensitivity",
             vec![
-                map(
+                sensitivity(
                     "b32r2.png",
                     "controls.aileron_with_spin",
-                    "initial.alpha_deg",
                     Some(("case", "aileron-sensitivity/b32r2")),
-                    "b32r2 (m2s2, CG 15%, right spin): mode over with-spin aileron and launch alpha",
+                    "b32r2 (m2s2, CG 15%, right spin): the spin against with-spin aileron, over 4 launch alphas",
                 ),
-                map(
+                sensitivity(
                     "b33r4.png",
                     "controls.aileron_with_spin",
-                    "initial.alpha_deg",
                     Some(("case", "aileron-sensitivity/b33r4")),
-                    "b33r4 (m2s2, CG 15%, left spin): mode over with-spin aileron and launch alpha",
+                    "b33r4 (m2s2, CG 15%, left spin): the spin against with-spin aileron, over 4 launch alphas",
                 ),
-                map(
+                sensitivity(
                     "b42r7.png",
                     "controls.aileron_with_spin",
-                    "initial.alpha_deg",
                     Some(("case", "aileron-sensitivity/b42r7")),
-                    "b42r7 (m2s4, CG 25%, right spin): mode over with-spin aileron and launch alpha",
+                    "b42r7 (m2s4, CG 25%, right spin): the spin against with-spin aileron, over 4 launch alphas",
                 ),
             ],
         ),
@@ -124,6 +153,7 @@ fn products() -> Vec<(&'static str, Vec<MapJob>)> {
                     color: "mean_alpha_deg",
                     filter: None,
                     title: "Rudder 30 TEL: mean angle of attack over elevator and CG",
+                    kind: PictureKind::Map,
                 },
             ],
         ),
@@ -196,13 +226,16 @@ fn products() -> Vec<(&'static str, Vec<MapJob>)> {
         ),
         (
             "map-basin-b29r11",
-            vec![map(
-                "basin.png",
-                "initial.alpha_deg",
-                "initial.spin_rate_deg_s",
-                None,
-                "b29r11: spin mode by launch alpha and launch spin rate (HY-KAL)",
-            )],
+            vec![MapJob {
+                kind: PictureKind::MapWithDirection,
+                ..map(
+                    "basin.png",
+                    "initial.alpha_deg",
+                    "initial.spin_rate_deg_s",
+                    None,
+                    "b29r11: spin mode and direction by launch alpha and launch spin rate (HY-KAL)",
+                )
+            }],
         ),
     ]
 }
@@ -305,9 +338,15 @@ pub fn reproduce(
                 bins: 16,
                 max_levels: 64,
                 title: Some(m.title.into()),
+                direction: m.kind == PictureKind::MapWithDirection,
             };
             let png = dir.join(m.file);
-            match draw_map(&results, &spec, &png) {
+            let drawn = if m.kind == PictureKind::Sensitivity {
+                crate::plot::sensitivity::draw_sensitivity(&results, m.x, m.filter, &png, m.title)
+            } else {
+                draw_map(&results, &spec, &png)
+            };
+            match drawn {
                 Ok(s) => {
                     log(&format!("{}: {s}", png.display()));
                     written.push(png);

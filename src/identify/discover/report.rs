@@ -23,6 +23,8 @@ use crate::sim::spin::SpinCharacteristics;
 
 /// Seconds of coefficient history the report's before/after plots show.
 const PLOT_WINDOW_S: f64 = 10.0;
+/// Seconds of the re-simulated spins `spin.png` shows, from the end of the transient.
+const SPIN_WINDOW_S: f64 = 15.0;
 const BLACK_RGB: plotters::style::RGBColor = plotters::style::RGBColor(0, 0, 0);
 const BLUE_RGB: plotters::style::RGBColor = plotters::style::RGBColor(31, 119, 180);
 const RED_RGB: plotters::style::RGBColor = plotters::style::RGBColor(214, 39, 40);
@@ -330,9 +332,11 @@ pub fn write_report(
             .iter()
             .find(|r| r.t_s >= crit.skip_s)
             .map_or(0.0, |r| r.t_s);
+        // A window of the spin, not all of it: 60 s of oscillation is unreadable.
+        let t_last = t_first + SPIN_WINDOW_S;
         let measured: Vec<(f64, [f64; 3])> = rows
             .iter()
-            .filter(|r| r.t_s >= t_first)
+            .filter(|r| r.t_s >= t_first && r.t_s <= t_last)
             .step_by(3)
             .map(|r| {
                 let om = crate::sim::run::spin_rate_hat(&r.state(), b);
@@ -342,6 +346,7 @@ pub fn write_report(
         let simulated = |res: &crate::sim::run::RunResult| -> Vec<(f64, [f64; 3])> {
             res.history
                 .iter()
+                .take_while(|h| t_first + h.t_s <= t_last)
                 .step_by(3)
                 .map(|h| {
                     (
@@ -351,10 +356,17 @@ pub fn write_report(
                 })
                 .collect()
         };
+        // In words: `aileron effectiveness`, not the catalog's `aileron_effectiveness`.
+        let effect = d.effect.to_string().replace('_', " ");
+        let effect_words = if d.parameters.is_empty() {
+            effect
+        } else {
+            format!("{effect} ({})", format_parameters(&d.parameters))
+        };
         let lines = [
             ("measured", BLACK_RGB, measured),
             ("model", BLUE_RGB, simulated(&spin_before)),
-            ("model + effect", RED_RGB, simulated(&spin_after)),
+            ("model + effect found", RED_RGB, simulated(&spin_after)),
         ];
         let panels: Vec<Panel> = ["alpha, deg", "Omega b/2V", "V, ft/s"]
             .iter()
@@ -375,11 +387,11 @@ pub fn write_report(
         crate::plot::time_panels(
             &p,
             &format!(
-                "{}: the measured spin, and the model's from the same state",
+                "{}: measured, and the model from the same state; effect found: {effect_words}; first {SPIN_WINDOW_S:.0} s",
                 run.info.name
             ),
             &panels,
-            (1200, 800),
+            (1300, 800),
         )?;
         written.push(p);
     }
