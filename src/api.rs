@@ -1,5 +1,5 @@
 //! What a host language calls: the Python package (`python/`) reaches the library through
-//! these functions, in process. Requests are plain serde structs (the package sends them as
+//! these functions, in process (coeffs, run, sweep, equilibria, discover). Requests are plain serde structs (the package sends them as
 //! JSON), so every option has one name and one default here, shared with the command line.
 //! Errors are the CLI's errors, word for word.
 
@@ -334,6 +334,116 @@ pub fn sweep(source: ScenarioSource, opts: &SweepOptions) -> Result<SweepOutcome
         warnings,
         backend_line,
     })
+}
+
+/// How `equilibria` searches: as `spinx equilibria`'s flags; `out` is required here (the
+/// Python package passes a temporary directory).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EquilibriaOptions {
+    pub out: PathBuf,
+    #[serde(default)]
+    pub db: Option<PathBuf>,
+    /// Continue each steady spin over this key (`--continue KEY --from A --to B --step S`).
+    #[serde(default)]
+    pub continuation: Option<(String, f64, f64, f64)>,
+}
+
+/// The files `equilibria` wrote: `equilibria.csv`, and `branch.csv` under a continuation.
+pub struct EquilibriaOutcome {
+    pub equilibria_csv: PathBuf,
+    pub branch_csv: Option<PathBuf>,
+    pub warnings: Vec<String>,
+}
+
+/// A scenario as a file: a text source is written into `dir` (as `scenario.toml`).
+fn as_file(source: ScenarioSource, dir: &Path) -> Result<PathBuf> {
+    match source {
+        ScenarioSource::File(p) => Ok(p),
+        ScenarioSource::Text { text, .. } => {
+            let p = dir.join("scenario.toml");
+            crate::output::write_atomic(&p, |w| w.write_all(text.as_bytes()))?;
+            Ok(p)
+        }
+    }
+}
+
+/// The steady spins of every run of `source` (`spinx equilibria`), and their branches.
+pub fn equilibria(source: ScenarioSource, opts: &EquilibriaOptions) -> Result<EquilibriaOutcome> {
+    use crate::explore::equilibria::{ContinueRequest, EquilibriaRequest};
+    let scenario = as_file(source, &opts.out)?;
+    let req = EquilibriaRequest {
+        scenario,
+        db: opts.db.clone(),
+        continuation: opts
+            .continuation
+            .clone()
+            .map(|(key, from, to, step)| ContinueRequest {
+                key,
+                from,
+                to,
+                step,
+            }),
+        overlay: None,
+        out: Some(opts.out.clone()),
+    };
+    let out = crate::explore::equilibria::equilibria(&req)?;
+    Ok(EquilibriaOutcome {
+        equilibria_csv: opts.out.join("equilibria.csv"),
+        branch_csv: req
+            .continuation
+            .as_ref()
+            .map(|_| opts.out.join("branch.csv")),
+        warnings: out.warnings,
+    })
+}
+
+/// How `discover` reads and tests: as `spinx discover`'s flags.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DiscoverOptions {
+    #[serde(default)]
+    pub db: Option<PathBuf>,
+    /// The baseline blending method (default: chosen with the discovery).
+    #[serde(default)]
+    pub method: Option<String>,
+    /// Where the reports go (default `RUN_DIR/discover`).
+    #[serde(default)]
+    pub out: Option<PathBuf>,
+}
+
+/// `spinx discover` on measured run directories: each run's `report.json`, as written, and
+/// the notes on how the records were read.
+pub fn discover(
+    run_dirs: Vec<PathBuf>,
+    opts: &DiscoverOptions,
+) -> Result<(Vec<Value>, Vec<String>)> {
+    use crate::identify::discover::{Criterion, DiscoverRequest, discover_dirs};
+    let method = opts
+        .method
+        .as_deref()
+        .map(|m| m.parse::<Method>().map_err(Error::Invalid))
+        .transpose()?;
+    let found = discover_dirs(&DiscoverRequest {
+        run_dirs,
+        reduce: crate::identify::measure::ReduceOptions::default(),
+        db: opts.db.clone(),
+        method,
+        out: opts.out.clone(),
+        criterion: Criterion::default(),
+    })?;
+    let mut reports = Vec::new();
+    let mut notes = Vec::new();
+    for r in &found.runs {
+        let p = r.out.join("report.json");
+        let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
+        reports.push(
+            serde_json::from_str(&text)
+                .map_err(|e| Error::Invalid(format!("{}: {e}", p.display())))?,
+        );
+        notes.extend(r.notes.iter().cloned());
+    }
+    Ok((reports, notes))
 }
 
 #[cfg(test)]

@@ -51,7 +51,17 @@ from . import _native  # noqa: E402
 
 __version__ = _native.__version__
 
-__all__ = ["coeffs", "run", "runs", "sweep", "SpinxWarning", "__version__"]
+__all__ = [
+    "coeffs",
+    "run",
+    "runs",
+    "sweep",
+    "equilibria",
+    "continuation",
+    "discover",
+    "SpinxWarning",
+    "__version__",
+]
 
 Scenario = Union[str, "os.PathLike[str]", Mapping[str, Any]]
 
@@ -284,3 +294,99 @@ def sweep(
         return go(os.fspath(out))
     with tempfile.TemporaryDirectory(prefix="spinx-sweep-") as d:
         return go(os.path.join(d, "out"))
+
+
+def _in_dir(out, fn):
+    """fn(directory): in `out`, or in a temporary directory removed afterwards."""
+    if out is not None:
+        return fn(os.fspath(out))
+    with tempfile.TemporaryDirectory(prefix="spinx-") as d:
+        return fn(d)
+
+
+def equilibria(
+    scenario: Scenario,
+    out: Optional[Union[str, "os.PathLike[str]"]] = None,
+    *,
+    db: Optional[Union[str, "os.PathLike[str]"]] = None,
+):
+    """The steady spins of every run of a scenario, as ``spinx equilibria``.
+
+    Returns a ``pandas.DataFrame``, one row per steady spin (``equilibria.csv``): the run
+    (``case``, ``method``), the steady state (``alpha_deg``, ``beta_deg``, ``spin_rate_hat`` =
+    Omega b/2V, ``direction``, ``v_fps``, ``sec_per_turn``, body rates ``p_deg_s q_deg_s
+    r_deg_s``, ``theta_deg``, ``phi_deg``, ``path_from_vertical_deg``, ``helix_radius_ft``),
+    its stability (``stable``, ``max_re`` the largest real part of the eigenvalues in 1/s,
+    ``eigenvalues``) and the ``residual``. ``out`` keeps the files.
+    """
+    import pandas
+
+    kind, value = _source(scenario)
+
+    def go(d: str):
+        options = {"out": d, "db": _path(db)}
+        path, _branch, notes = _native.equilibria(kind, value, json.dumps(options))
+        _warn(notes)
+        return pandas.read_csv(path)
+
+    return _in_dir(out, go)
+
+
+def continuation(
+    scenario: Scenario,
+    key: str,
+    start: float,
+    stop: float,
+    step: float,
+    out: Optional[Union[str, "os.PathLike[str]"]] = None,
+    *,
+    db: Optional[Union[str, "os.PathLike[str]"]] = None,
+):
+    """Each steady spin continued over ``key`` (a sweep axis key such as
+    ``"controls.aileron_with_spin"``, in its unit) from ``start`` to ``stop`` in steps of
+    ``step`` (positive, whichever way ``stop`` lies), as
+    ``spinx equilibria --continue``. Returns the branches (``branch.csv``) as a
+    ``pandas.DataFrame``: the run, the branch, the point, the parameter, the steady spin and
+    its stability; folds and Hopf points are marked. ``out`` keeps the files (with
+    ``bifurcation.png``).
+    """
+    import pandas
+
+    kind, value = _source(scenario)
+
+    def go(d: str):
+        options = {
+            "out": d,
+            "db": _path(db),
+            "continuation": [key, float(start), float(stop), float(step)],
+        }
+        _eq, branch, notes = _native.equilibria(kind, value, json.dumps(options))
+        _warn(notes)
+        return pandas.read_csv(branch)
+
+    return _in_dir(out, go)
+
+
+def discover(
+    run_dir: Union[str, "os.PathLike[str]", Sequence[Union[str, "os.PathLike[str]"]]],
+    out: Optional[Union[str, "os.PathLike[str]"]] = None,
+    *,
+    method: Optional[str] = None,
+    db: Optional[Union[str, "os.PathLike[str]"]] = None,
+):
+    """The effect the model misses in a measured free-spin run, as ``spinx discover``.
+
+    ``run_dir`` is a run directory (``run.toml`` and ``measured.csv``), or a list of them
+    fitted together (one effect, one set of parameters). Reports go to ``out`` (default
+    ``RUN_DIR/discover``). Returns the run's ``report.json`` as a dict (a list of them for
+    several runs): ``effect``, ``parameters`` with ``parameters_se`` and
+    ``parameters_ci95``, ``verdict`` (``named``, ``ambiguous``, ``none`` or
+    ``unexplained``), ``runner_up``, and the RMS gaps before and after.
+    """
+    several = isinstance(run_dir, (list, tuple))
+    dirs = [os.fspath(d) for d in (run_dir if several else [run_dir])]
+    options = {"db": _path(db), "method": method, "out": _path(out)}
+    reports, notes = _native.discover(dirs, json.dumps(options))
+    _warn(notes)
+    out_list = json.loads(reports)
+    return out_list if several else out_list[0]

@@ -85,11 +85,52 @@ fn sweep(
     ))
 }
 
+/// equilibria(kind, value, options_json) -> (equilibria_csv, branch_csv or "", warnings)
+#[pyfunction]
+fn equilibria(
+    py: Python<'_>,
+    kind: &str,
+    value: &str,
+    options: &str,
+) -> PyResult<(String, String, Vec<String>)> {
+    let opts: spinx::api::EquilibriaOptions =
+        serde_json::from_str(options).map_err(|e| bad_json("equilibria options", e))?;
+    let src = source(kind, value)?;
+    let out = py
+        .detach(|| spinx::api::equilibria(src, &opts))
+        .map_err(value_error)?;
+    Ok((
+        out.equilibria_csv.display().to_string(),
+        out.branch_csv
+            .map(|p| p.display().to_string())
+            .unwrap_or_default(),
+        out.warnings,
+    ))
+}
+
+/// discover(run_dirs, options_json) -> (reports_json, notes)
+#[pyfunction]
+fn discover(
+    py: Python<'_>,
+    run_dirs: Vec<String>,
+    options: &str,
+) -> PyResult<(String, Vec<String>)> {
+    let opts: spinx::api::DiscoverOptions =
+        serde_json::from_str(options).map_err(|e| bad_json("discover options", e))?;
+    let dirs = run_dirs.into_iter().map(Into::into).collect();
+    let (reports, notes) = py
+        .detach(|| spinx::api::discover(dirs, &opts))
+        .map_err(value_error)?;
+    Ok((serde_json::Value::Array(reports).to_string(), notes))
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(coeffs, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
+    m.add_function(wrap_pyfunction!(equilibria, m)?)?;
+    m.add_function(wrap_pyfunction!(discover, m)?)?;
     Ok(())
 }

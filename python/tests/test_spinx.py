@@ -200,3 +200,28 @@ def test_the_readme_matlab_example_names_variables_the_files_hold(tmp_path):
         assert name in holder, f"{var}.{name}"
         if field:
             assert field in holder[name], f"{var}.{name}.{field}"
+
+
+def test_equilibria_and_continuation_give_the_steady_spins(tmp_path):
+    eq = spinx.equilibria(SCENARIOS / "b32r2.toml")
+    assert {"case", "alpha_deg", "spin_rate_hat", "stable", "max_re"} <= set(eq.columns)
+    # b32r2 (aileron 20 with the spin): a stable steep spin near 20 deg alpha (README).
+    steep = eq[(eq["stable"]) & (eq["alpha_deg"] < 30)]
+    assert len(steep) >= 1
+    assert steep["spin_rate_hat"].abs().between(0.1, 0.3).all()
+    branch = spinx.continuation(SCENARIOS / "b32r2.toml", "controls.aileron_with_spin",
+                                20.0, 16.0, 2.0, out=tmp_path / "cont")
+    assert "controls.aileron_with_spin" in branch.columns
+    assert (tmp_path / "cont" / "branch.csv").is_file()
+
+
+@pytest.mark.skipif(BIN is None, reason="SPINX_BIN not set")
+def test_discover_names_the_hidden_aileron_effect(tmp_path):
+    run = tmp_path / "run"
+    cli("synth", str(SCENARIOS / "measured-b32r2-aileron.toml"), str(run))
+    report = spinx.discover(run, out=tmp_path / "report", method="hykal")
+    assert report["effect"] == "aileron_effectiveness"
+    assert report["verdict"] in {"named", "ambiguous"}
+    assert set(report["parameters_ci95"]) == set(report["parameters"])
+    with pytest.raises(ValueError, match="no-such-run"):
+        spinx.discover(tmp_path / "no-such-run")
