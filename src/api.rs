@@ -82,17 +82,24 @@ impl CoeffsRequest {
     }
 }
 
-/// The databases loaded so far, by directory: a Python loop over `coeffs` reads the tables
-/// once.
+/// The databases loaded so far: a Python loop over `coeffs` reads the tables once. Keyed by
+/// what decides the directory (the explicit path, `$SPINX_DB`, the working directory), so a
+/// repeated call touches no file.
 fn database(explicit: Option<&Path>) -> Result<Arc<Database>> {
-    static CACHE: Mutex<Option<HashMap<PathBuf, Arc<Database>>>> = Mutex::new(None);
-    let dir = database::locate(explicit)?;
-    let key = dir.canonicalize().unwrap_or(dir.clone());
+    type Cache =
+        HashMap<(Option<PathBuf>, Option<std::ffi::OsString>, Option<PathBuf>), Arc<Database>>;
+    static CACHE: Mutex<Option<Cache>> = Mutex::new(None);
+    let key = (
+        explicit.map(Path::to_path_buf),
+        std::env::var_os("SPINX_DB"),
+        std::env::current_dir().ok(),
+    );
     let mut cache = CACHE.lock().unwrap_or_else(|p| p.into_inner());
     let cache = cache.get_or_insert_with(HashMap::new);
     if let Some(db) = cache.get(&key) {
         return Ok(db.clone());
     }
+    let dir = database::locate(explicit)?;
     let db = Arc::new(Database::load(&dir)?);
     cache.insert(key, db.clone());
     Ok(db)

@@ -262,3 +262,32 @@ fn a_gpu_probe_without_a_runtime_directory_prints_no_mesa_warning() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("XDG_RUNTIME_DIR"), "{err}");
 }
+
+#[test]
+fn reduce_writes_a_mat_file_by_its_extension_with_the_csv_columns() {
+    let Some(_) = common::gtm() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let sc = dir.path().join("m.toml");
+    std::fs::write(&sc, common::b29r11_text(4.0, "")).unwrap();
+    let run = dir.path().join("run");
+    let (code, _, err) = spinx(&["synth", sc.to_str().unwrap(), run.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let r = run.to_str().unwrap();
+    let (code, _, err) = spinx(&["reduce", r]);
+    assert_eq!(code, 0, "{err}");
+    let mat = dir.path().join("reduced.mat");
+    let (code, _, err) = spinx(&["reduce", r, "--out", mat.to_str().unwrap()]);
+    assert_eq!(code, 0, "{err}");
+    let csv = std::fs::read_to_string(run.join("reduced.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let rows = csv.lines().count() - 1;
+    let m = matrw::load_matfile(mat.to_str().unwrap()).unwrap();
+    for h in &header {
+        assert_eq!(m[*h].dim(), vec![rows, 1], "{h}");
+    }
+    // An unwritable .mat path is an error naming it.
+    let bad = run.join("reduced.csv").join("x.mat");
+    let (code, _, err) = spinx(&["reduce", r, "--out", bad.to_str().unwrap()]);
+    assert_ne!(code, 0);
+    assert!(err.contains("reduced.csv"), "{err}");
+}

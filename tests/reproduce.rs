@@ -49,6 +49,18 @@ fn the_shipped_sweeps_run_on_a_reduced_size() {
             csv.lines().count()
         );
     }
+    // The standard pictures of the two pictured runs, and the sensitivity pictures.
+    for png in [
+        "spin-pictures/b29r11-time.png",
+        "spin-pictures/b29r11-trajectory.png",
+        "spin-pictures/b32r2-time.png",
+        "spin-pictures/b32r2-trajectory.png",
+        "map-basin-b29r11/basin.png",
+    ] {
+        let p = out.path().join(png);
+        assert!(written.contains(&p), "{png} not written");
+        assert!(std::fs::read(&p).unwrap().starts_with(b"\x89PNG"), "{png}");
+    }
     for product in ["mc-uncertainty-b32r2", "mc-uncertainty-b29r11"] {
         let csv = std::fs::read_to_string(out.path().join(product).join("results.csv")).unwrap();
         assert_eq!(csv.lines().count(), 1 + 6, "{product}");

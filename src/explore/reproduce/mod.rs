@@ -15,6 +15,7 @@ use crate::output::write_atomic;
 use crate::plot::{MapSpec, draw_map};
 
 mod demos;
+mod pictures;
 mod steady;
 mod summaries;
 
@@ -383,6 +384,7 @@ pub fn reproduce(
         &out.join("aileron-sensitivity").join("results.csv"),
         log,
     )?);
+    written.extend(pictures::spin_pictures(scenarios, out, db, reduced)?);
     for (name, scenario) in DISCOVERIES {
         let dir = out.join(name);
         let (line, files) = discovery_demo(
