@@ -105,12 +105,10 @@ fn database(explicit: Option<&Path>) -> Result<Arc<Database>> {
     Ok(db)
 }
 
-/// `CX CY CZ Cl Cm Cn` about the CG, the rate split (`omega_ss_hat p_osc_hat q_osc_hat
-/// r_osc_hat`) and `kalviste_case`, with the warnings (controls or angles outside the tables).
-pub fn coeffs(req: &CoeffsRequest) -> Result<(Map<String, Value>, Vec<String>)> {
-    let state = req.state();
-    // The state first: a bad one needs no database to be refused.
-    state.check()?;
+/// The configuration a request names: the model options, the controls and the airframe.
+fn configuration(
+    req: &CoeffsRequest,
+) -> Result<(AeroOptions, Controls, crate::model::airframe::Airframe)> {
     let method: Method = req.method.parse().map_err(Error::Invalid)?;
     let preset: Preset = match &req.model {
         Some(m) => m.parse().map_err(Error::Invalid)?,
@@ -138,24 +136,82 @@ pub fn coeffs(req: &CoeffsRequest) -> Result<(Map<String, Value>, Vec<String>)> 
         aileron_right: req.aileron_right,
         elevator: req.elevator,
     };
-    let db = database(req.db.as_deref())?;
-    let (out, warnings) = coefficients_at(&db, options, controls, &airframe, &state, req.strict)?;
-    let mut json: Map<String, Value> = BODY
-        .iter()
-        .zip(out.coeffs)
-        .map(|(k, v)| (k.to_string(), v.into()))
-        .collect();
-    let split = [
+    Ok((options, controls, airframe))
+}
+
+/// The names of what `coeffs` returns, in the order `coeffs_many` lays them out.
+pub const COEFFS_KEYS: [&str; 11] = [
+    BODY[0],
+    BODY[1],
+    BODY[2],
+    BODY[3],
+    BODY[4],
+    BODY[5],
+    SPLIT[0],
+    SPLIT[1],
+    SPLIT[2],
+    SPLIT[3],
+    "kalviste_case",
+];
+
+fn values(out: &crate::model::aero::AeroOutput) -> [f64; 11] {
+    let c = out.coeffs;
+    [
+        c[0],
+        c[1],
+        c[2],
+        c[3],
+        c[4],
+        c[5],
         out.omega_ss_hat,
         out.p_osc_hat,
         out.q_osc_hat,
         out.r_osc_hat,
-    ];
-    for (k, v) in SPLIT.iter().zip(split) {
-        json.insert(k.to_string(), v.into());
-    }
+        out.kalviste_case.map_or(f64::NAN, f64::from),
+    ]
+}
+
+/// `CX CY CZ Cl Cm Cn` about the CG, the rate split (`omega_ss_hat p_osc_hat q_osc_hat
+/// r_osc_hat`) and `kalviste_case`, with the warnings (controls or angles outside the tables).
+pub fn coeffs(req: &CoeffsRequest) -> Result<(Map<String, Value>, Vec<String>)> {
+    let state = req.state();
+    // The state first: a bad one needs no database to be refused.
+    state.check()?;
+    let (options, controls, airframe) = configuration(req)?;
+    let db = database(req.db.as_deref())?;
+    let (out, warnings) = coefficients_at(&db, options, controls, &airframe, &state, req.strict)?;
+    let mut json: Map<String, Value> = COEFFS_KEYS[..10]
+        .iter()
+        .zip(values(&out))
+        .map(|(k, v)| (k.to_string(), v.into()))
+        .collect();
     json.insert("kalviste_case".into(), out.kalviste_case.into());
     Ok((json, warnings))
+}
+
+/// `coeffs` at many states (alpha, beta, p, q, r, v each; the request's own state is
+/// ignored) with the request's configuration: [`COEFFS_KEYS`]' values per state, flat (a
+/// method without a Kalviste case gives NaN for it).
+pub fn coeffs_many(req: &CoeffsRequest, states: &[[f64; 6]]) -> Result<(Vec<f64>, Vec<String>)> {
+    let states: Vec<StateDeg> = states
+        .iter()
+        .map(
+            |&[alpha_deg, beta_deg, p_deg_s, q_deg_s, r_deg_s, v_fps]| StateDeg {
+                alpha_deg,
+                beta_deg,
+                p_deg_s,
+                q_deg_s,
+                r_deg_s,
+                v_fps,
+            },
+        )
+        .collect();
+    let (options, controls, airframe) = configuration(req)?;
+    let db = database(req.db.as_deref())?;
+    let (out, warnings) = crate::model::point::coefficients_many(
+        &db, options, controls, &airframe, &states, req.strict,
+    )?;
+    Ok((out.iter().flat_map(values).collect(), warnings))
 }
 
 /// A scenario given as JSON (a Python dict): TOML text, parsed as a file would be; `origin`

@@ -132,6 +132,10 @@ def coeffs(
     -------
     dict with ``CX CY CZ Cl Cm Cn`` (body axes, about the CG), the rate split
     ``omega_ss_hat p_osc_hat q_osc_hat r_osc_hat`` (non-dimensional) and ``kalviste_case``.
+
+    Arrays: where any of ``alpha beta v p q r`` is an array (numpy broadcasting), the model
+    is built once and evaluated at every state; each value of the dict is then a numpy array
+    of the broadcast shape (``kalviste_case`` NaN where the method has none).
     """
     request = {
         "alpha": alpha,
@@ -154,6 +158,25 @@ def coeffs(
         "strict": strict,
         "db": _path(db),
     }
+    state = (alpha, beta, p, q, r, v)
+    if any(not isinstance(x, (int, float)) for x in state):
+        import numpy as np
+
+        arrays = np.broadcast_arrays(*[np.asarray(x, dtype=float) for x in state])
+        shape = arrays[0].shape
+        flat = np.stack([a.ravel() for a in arrays], axis=-1)
+        if not np.isfinite(flat).all():
+            raise ValueError("coeffs: every state must be finite (a NaN or infinite value was given)")
+        for k, a in zip(("alpha", "beta", "p", "q", "r", "v"), flat[0] if len(flat) else [0.0] * 6):
+            request[k] = float(a)
+        try:
+            text = json.dumps(request, allow_nan=False)
+        except (TypeError, ValueError) as e:
+            raise ValueError(f"coeffs: {e} (every control must be a finite number)") from None
+        keys, values, notes = _native.coeffs_many(text, flat.ravel().tolist())
+        _warn(notes)
+        table = np.asarray(values, dtype=float).reshape(-1, len(keys))
+        return {k: table[:, i].reshape(shape) for i, k in enumerate(keys)}
     try:
         text = json.dumps(request, allow_nan=False)
     except (TypeError, ValueError) as e:

@@ -41,6 +41,36 @@ fn coeffs(py: Python<'_>, request: &str) -> PyResult<(String, Vec<String>)> {
     Ok((serde_json::Value::Object(json).to_string(), warnings))
 }
 
+/// coeffs_many(request_json, states) -> (keys, values, warnings): `states` is flat, six per
+/// state (alpha, beta, p, q, r, v); `values` flat, one per key per state.
+#[pyfunction]
+fn coeffs_many(
+    py: Python<'_>,
+    request: &str,
+    states: Vec<f64>,
+) -> PyResult<(Vec<String>, Vec<f64>, Vec<String>)> {
+    let req: spinx::api::CoeffsRequest =
+        serde_json::from_str(request).map_err(|e| bad_json("coeffs", e))?;
+    if states.len() % 6 != 0 {
+        return Err(PyValueError::new_err(format!(
+            "coeffs: {} state values, not a multiple of six",
+            states.len()
+        )));
+    }
+    let states: Vec<[f64; 6]> = states
+        .chunks_exact(6)
+        .map(|c| [c[0], c[1], c[2], c[3], c[4], c[5]])
+        .collect();
+    let (values, warnings) = py
+        .detach(|| spinx::api::coeffs_many(&req, &states))
+        .map_err(value_error)?;
+    let keys = spinx::api::COEFFS_KEYS
+        .iter()
+        .map(|k| k.to_string())
+        .collect();
+    Ok((keys, values, warnings))
+}
+
 /// run(sources, options_json) -> (runs_json, warnings, backend_line)
 #[pyfunction]
 fn run(
@@ -128,6 +158,7 @@ fn discover(
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(coeffs, m)?)?;
+    m.add_function(wrap_pyfunction!(coeffs_many, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(equilibria, m)?)?;

@@ -225,3 +225,21 @@ def test_discover_names_the_hidden_aileron_effect(tmp_path):
     assert set(report["parameters_ci95"]) == set(report["parameters"])
     with pytest.raises(ValueError, match="no-such-run"):
         spinx.discover(tmp_path / "no-such-run")
+
+
+def test_coeffs_over_arrays_equal_the_scalar_calls():
+    alpha = np.linspace(0.0, 80.0, 7)
+    beta = np.array([[0.0], [5.0]])  # broadcasts to (2, 7)
+    many = spinx.coeffs(alpha, beta, 100.0, r=20.0, rudder=30.0, method="hykal")
+    assert many["CX"].shape == (2, 7)
+    for i in range(2):
+        for j in range(7):
+            one = spinx.coeffs(float(alpha[j]), float(beta[i, 0]), 100.0, r=20.0, rudder=30.0)
+            for k in ("CX", "CY", "CZ", "Cl", "Cm", "Cn", "omega_ss_hat"):
+                assert many[k][i, j] == one[k], (k, i, j)
+    with pytest.warns(spinx.SpinxWarning, match="2 of 3 states lie outside the tables"):
+        spinx.coeffs(np.array([-10.0, 20.0, 88.0]), 0.0, 100.0)
+    with pytest.raises(ValueError, match="state 2"):
+        spinx.coeffs(np.array([10.0, 20.0, 30.0]), 0.0, np.array([100.0, 100.0, -1.0]))
+    with pytest.raises(ValueError, match="finite"):
+        spinx.coeffs(np.array([10.0, np.nan]), 0.0, 100.0)

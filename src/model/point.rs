@@ -61,34 +61,89 @@ pub fn coefficients_at(
     state: &StateDeg,
     strict: bool,
 ) -> Result<(AeroOutput, Vec<String>)> {
-    state.check()?;
-    let s = state;
-    let mut warnings = check_controls(db, &controls, strict, "controls")?;
-    let angles = angles_outside_tables(db, s.alpha_deg, s.beta_deg);
-    if strict && !angles.is_empty() {
-        return Err(Error::Invalid(format!(
-            "{} (refused under --strict)",
-            angles.join("; ")
-        )));
+    let (mut out, warnings) = coefficients_many(
+        db,
+        options,
+        controls,
+        airframe,
+        std::slice::from_ref(state),
+        strict,
+    )?;
+    let one = out
+        .pop()
+        .ok_or_else(|| Error::Invalid("no state to evaluate".into()))?;
+    Ok((one, warnings))
+}
+
+/// [`coefficients_at`] at many states with one configuration, the model built once (the
+/// Python package's array form). With several states, a refusal names the state's index, and
+/// the states outside the tables are counted in one warning.
+pub fn coefficients_many(
+    db: &Database,
+    options: AeroOptions,
+    controls: Controls,
+    airframe: &Airframe,
+    states: &[StateDeg],
+    strict: bool,
+) -> Result<(Vec<AeroOutput>, Vec<String>)> {
+    let several = states.len() > 1;
+    let at = |i: usize, e: Error| -> Error {
+        if several {
+            Error::Invalid(format!("state {i}: {e}"))
+        } else {
+            e
+        }
+    };
+    for (i, s) in states.iter().enumerate() {
+        s.check().map_err(|e| at(i, e))?;
     }
-    warnings.extend(
-        angles
-            .into_iter()
-            .map(|m| format!("{m}; the tables are extrapolated")),
-    );
+    let mut warnings = check_controls(db, &controls, strict, "controls")?;
+    let mut outside: Vec<(usize, Vec<String>)> = Vec::new();
+    for (i, s) in states.iter().enumerate() {
+        let angles = angles_outside_tables(db, s.alpha_deg, s.beta_deg);
+        if strict && !angles.is_empty() {
+            return Err(at(
+                i,
+                Error::Invalid(format!("{} (refused under --strict)", angles.join("; "))),
+            ));
+        }
+        if !angles.is_empty() {
+            outside.push((i, angles));
+        }
+    }
+    match &outside[..] {
+        [] => {}
+        [(_, angles)] if !several => warnings.extend(
+            angles
+                .iter()
+                .map(|m| format!("{m}; the tables are extrapolated")),
+        ),
+        [(i, angles), ..] => warnings.push(format!(
+            "{} of {} states lie outside the tables (the first, state {i}: {}); the tables are \
+             extrapolated",
+            outside.len(),
+            states.len(),
+            angles.join("; ")
+        )),
+    }
     let model = AeroModel::new_direct(db, options, controls, airframe)?;
-    let out = model.eval(&AeroState::from_degrees(
-        s.alpha_deg,
-        s.beta_deg,
-        s.p_deg_s,
-        s.q_deg_s,
-        s.r_deg_s,
-        s.v_fps,
-    ));
-    if out.coeffs.iter().any(|v| !v.is_finite()) {
-        return Err(Error::Invalid(
-            "the model gave a non-finite coefficient at this state".into(),
+    let mut out = Vec::with_capacity(states.len());
+    for (i, s) in states.iter().enumerate() {
+        let o = model.eval(&AeroState::from_degrees(
+            s.alpha_deg,
+            s.beta_deg,
+            s.p_deg_s,
+            s.q_deg_s,
+            s.r_deg_s,
+            s.v_fps,
         ));
+        if o.coeffs.iter().any(|v| !v.is_finite()) {
+            return Err(at(
+                i,
+                Error::Invalid("the model gave a non-finite coefficient at this state".into()),
+            ));
+        }
+        out.push(o);
     }
     Ok((out, warnings))
 }
