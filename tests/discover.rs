@@ -1013,23 +1013,24 @@ fn discover_disturbed_with_error(
         )
         .find(|(n, _)| n == param)
         .map(|(_, v)| ((v - truth) / truth).abs());
+    // SPINX_VERBOSE: each draw, to see whether a miss is bias or noise (the stated interval).
+    if std::env::var("SPINX_VERBOSE").is_ok() {
+        eprintln!(
+            "  {disturbance} {kind} seed {seed}: truth {truth:.4}, fitted {:?}, se {:?}, ci {:?}, \
+             method {}, rel err {estimate:?}, second {:?}",
+            d.parameters,
+            d.parameters_se,
+            d.parameters_ci95,
+            method.name(),
+            d.second_effect
+                .as_ref()
+                .map(|x| (x.effect.name(), x.share, x.f, x.threshold)),
+        );
+    }
     (
         d.effect.name().to_owned(),
         d.verdict.name().to_owned(),
-        d.second_effect.as_ref().map(|x| {
-            if std::env::var("SPINX_VERBOSE").is_ok() {
-                format!(
-                    "{} (share {:.3}, F {:.1}/{:.1}, method {})",
-                    x.effect.name(),
-                    x.share,
-                    x.f,
-                    x.threshold,
-                    method.name()
-                )
-            } else {
-                x.effect.name().to_owned()
-            }
-        }),
+        d.second_effect.as_ref().map(|x| x.effect.name().to_owned()),
         estimate,
     )
 }
