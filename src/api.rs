@@ -369,24 +369,18 @@ pub fn sweep(source: ScenarioSource, opts: &SweepOptions) -> Result<SweepOutcome
     req.backend = backend(&opts.backend)?;
     req.max_runs = opts.max_runs;
     req.batch = opts.batch;
-    req.stop = match opts.stop.as_deref() {
-        None => None,
-        Some("duration") => Some(crate::sim::settle::Stop::Duration),
-        Some("settled") => Some(crate::sim::settle::Stop::Settled),
-        Some(other) => {
-            return Err(Error::Invalid(format!(
-                "stop: `{other}`: expected `duration` or `settled`"
-            )));
-        }
-    };
+    req.stop = opts
+        .stop
+        .as_deref()
+        .map(|w| {
+            crate::sim::settle::Stop::parse(w).ok_or_else(|| {
+                Error::Invalid(format!("stop: `{w}`: expected `duration` or `settled`"))
+            })
+        })
+        .transpose()?;
     req.format = match opts.format.as_deref() {
-        None | Some("csv") => Format::Csv,
-        Some("mat") => Format::Mat,
-        Some(other) => {
-            return Err(Error::Invalid(format!(
-                "format: `{other}`: expected `csv` or `mat`"
-            )));
-        }
+        None => Format::Csv,
+        Some(f) => Format::parse(f)?,
     };
     let prepared = prepare_sweep(&req)?;
     let mut warnings = prepared.warnings.clone();

@@ -202,10 +202,8 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         batch: a.batch,
         max_runs: a.max_runs,
         format: a.format,
-        stop: a.stop.as_deref().map(|w| match w {
-            "settled" => spinx::sim::settle::Stop::Settled,
-            _ => spinx::sim::settle::Stop::Duration,
-        }),
+        // clap let only the two names through.
+        stop: a.stop.as_deref().and_then(spinx::sim::settle::Stop::parse),
     })?;
     for w in &sweep.warnings {
         eprintln!("warning: {w}");

@@ -72,9 +72,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     }
     if let Some(dir) = &a.plot {
         for (spec, result) in &runs {
-            let c = &spec.controls;
-            let controls = [c.rudder, c.aileron_left, c.aileron_right, c.elevator];
-            let cols = spinx::plot::HistoryColumns::of(&result.history, Some(controls));
+            let cols = spinx::plot::HistoryColumns::of_run(spec, result);
             for p in spinx::plot::plot_run(dir, &spec.name, &cols)? {
                 super::info(&format!("wrote {}", p.display()));
             }

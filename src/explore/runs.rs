@@ -233,15 +233,10 @@ pub fn write_history(
     result: &RunResult,
     format: crate::output::mat::Format,
 ) -> Result<PathBuf> {
-    use crate::output::mat::{self, Format};
     let file = dir
         .join(history_file_name(spec))
         .with_extension(format.extension());
-    let text = mat::csv_text(&result.history)?;
-    match format {
-        Format::Csv => crate::output::write_atomic(&file, |w| w.write_all(&text))?,
-        Format::Mat => mat::write_table(&file, &text)?,
-    }
+    crate::output::mat::write_rows(&file, &result.history, format)?;
     Ok(file)
 }
 

@@ -44,6 +44,12 @@ impl Format {
         })
     }
 
+    /// The format named `name` (`csv` or `mat`, as the CLI's `--format` takes them).
+    pub fn parse(name: &str) -> Result<Format> {
+        <Format as clap::ValueEnum>::from_str(name, true)
+            .map_err(|_| Error::Invalid(format!("format: `{name}`: expected `csv` or `mat`")))
+    }
+
     /// The file extension, without the dot.
     pub fn extension(self) -> &'static str {
         match self {
@@ -222,6 +228,15 @@ pub fn convert_csv_file(csv_path: &Path, mat_path: &Path) -> Result<()> {
     let text = std::fs::read(csv_path).map_err(|e| Error::io(csv_path, e))?;
     let mat = table_from_csv(&text, &csv_path.display().to_string())?;
     write(mat_path, mat)
+}
+
+/// Writes `rows` to `path` as CSV or as a MAT-file (the same columns), atomically.
+pub fn write_rows<T: serde::Serialize>(path: &Path, rows: &[T], format: Format) -> Result<()> {
+    let text = csv_text(rows)?;
+    match format {
+        Format::Csv => crate::output::write_atomic(path, |w| w.write_all(&text)),
+        Format::Mat => write_table(path, &text),
+    }
 }
 
 /// Serializes `rows` as CSV text (header from the first row's fields).

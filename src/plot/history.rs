@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use plotters::prelude::*;
 
 use super::panels::{Panel, Series, time_panels};
-use super::style::ensure_font;
+use super::style::{ensure_font, extent};
 use crate::error::{Error, Result};
 use crate::sim::run::HistoryRow;
 
@@ -62,6 +62,15 @@ impl HistoryColumns {
             spin_rate_hat: col(|r| r.spin_rate_hat),
             controls,
         }
+    }
+
+    /// The columns of a run simulated with its history, with the controls it held.
+    pub fn of_run(spec: &crate::sim::run::RunSpec, result: &crate::sim::run::RunResult) -> Self {
+        let c = &spec.controls;
+        Self::of(
+            &result.history,
+            Some([c.rudder, c.aileron_left, c.aileron_right, c.elevator]),
+        )
     }
 
     /// Reads a history CSV (as `spinx run --history` writes it): columns by name, in any
@@ -204,11 +213,7 @@ pub fn plot_run(dir: &Path, name: &str, h: &HistoryColumns) -> Result<Vec<PathBu
 
 /// The range `[lo, hi]` of `v`, widened to at least `min_span` about its middle.
 fn span(v: &[f64], min_span: f64) -> (f64, f64) {
-    let (lo, hi) = v
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-            (a.min(x), b.max(x))
-        });
+    let (lo, hi) = extent(v.iter().copied());
     let mid = 0.5 * (lo + hi);
     let half = 0.5 * (hi - lo).max(min_span) * 1.05;
     (mid - half, mid + half)

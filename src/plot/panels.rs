@@ -4,7 +4,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::style::ensure_font;
+use super::style::{ensure_font, extent};
 use crate::error::{Error, Result};
 
 /// One line of a time-history panel.
@@ -35,9 +35,7 @@ pub fn time_panels(path: &Path, title: &str, panels: &[Panel], size: (u32, u32))
             .flat_map(|p| &p.series)
             .flat_map(|s| &s.points)
     };
-    let (t0, t1) = points().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-        (a.min(p.0), b.max(p.0))
-    });
+    let (t0, t1) = extent(points().map(|p| p.0));
     // Also false for an empty plot (infinite bounds) and NaN times.
     if t0.partial_cmp(&t1) != Some(std::cmp::Ordering::Less) || !(t1 - t0).is_finite() {
         return Err(Error::Invalid(format!(
@@ -54,14 +52,14 @@ pub fn time_panels(path: &Path, title: &str, panels: &[Panel], size: (u32, u32))
             let last = k + 1 == panels.len();
             let (w, _) = area.dim_in_pixel();
             let (plot_area, legend_area) = area.split_horizontally(w.saturating_sub(LEGEND_W));
-            let (lo, hi) = panel
-                .series
-                .iter()
-                .flat_map(|s| &s.points)
-                .filter(|p| p.1.is_finite())
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
-                    (a.min(p.1), b.max(p.1))
-                });
+            let (lo, hi) = extent(
+                panel
+                    .series
+                    .iter()
+                    .flat_map(|s| &s.points)
+                    .map(|p| p.1)
+                    .filter(|v| v.is_finite()),
+            );
             let (lo, hi) = if lo <= hi { (lo, hi) } else { (0.0, 1.0) };
             let pad = ((hi - lo) * 0.05).max(1e-6);
             let mut chart = ChartBuilder::on(&plot_area)

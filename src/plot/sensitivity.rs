@@ -9,7 +9,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::style::{ensure_font, label, mode_color};
+use super::style::{ensure_font, extent, label, mode_color};
 use crate::error::{Error, Result};
 use crate::sim::spin::Mode;
 
@@ -103,12 +103,7 @@ pub fn draw_sensitivity(
         .filter(|m| pts.iter().any(|p| p.mode == *m))
         .collect();
     let range = |f: fn(&Point) -> Option<f64>| {
-        let (lo, hi) = pts
-            .iter()
-            .filter_map(f)
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-                (a.min(v), b.max(v))
-            });
+        let (lo, hi) = extent(pts.iter().filter_map(f));
         if lo <= hi {
             let pad = ((hi - lo) * 0.08).max(1e-3);
             (lo - pad, hi + pad)
@@ -178,11 +173,7 @@ pub fn draw_sensitivity(
                 if vals.is_empty() {
                     continue;
                 }
-                let (mn, mx) = vals
-                    .iter()
-                    .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
-                        (a.min(*v), b.max(*v))
-                    });
+                let (mn, mx) = extent(vals.iter().copied());
                 chart.draw_series(std::iter::once(PathElement::new(
                     vec![(xv, mn), (xv, mx)],
                     RGBColor(150, 150, 150).stroke_width(1),

@@ -64,6 +64,16 @@ pub fn label(column: &str) -> String {
         .map_or_else(|| column.to_owned(), |(_, l)| l.to_string())
 }
 
+/// The least and greatest of `values` (`(inf, -inf)` when there are none, so `lo <= hi` says
+/// whether there was one).
+pub fn extent(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
+    values
+        .into_iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), x| {
+            (a.min(x), b.max(x))
+        })
+}
+
 /// The colour of each mode on a map.
 pub fn mode_color(m: Mode) -> RGBColor {
     match m {

@@ -32,11 +32,18 @@ pub enum Stop {
 }
 
 impl Stop {
+    pub const ALL: [Stop; 2] = [Stop::Duration, Stop::Settled];
+
     pub fn name(self) -> &'static str {
         match self {
             Stop::Duration => "duration",
             Stop::Settled => "settled",
         }
+    }
+
+    /// The stop named `name` (as [`Stop::name`] writes it).
+    pub fn parse(name: &str) -> Option<Stop> {
+        Stop::ALL.into_iter().find(|s| s.name() == name)
     }
 }
 

@@ -37,12 +37,11 @@ pub fn spin_pictures(
         let result = simulate_ensemble(db, std::slice::from_ref(&spec), 1)?
             .pop()
             .ok_or_else(|| Error::Invalid(format!("{name}: not simulated")))?;
-        let c = &spec.controls;
-        let cols = HistoryColumns::of(
-            &result.history,
-            Some([c.rudder, c.aileron_left, c.aileron_right, c.elevator]),
-        );
-        written.extend(plot_run(&dir, &spec.name, &cols)?);
+        written.extend(plot_run(
+            &dir,
+            &spec.name,
+            &HistoryColumns::of_run(&spec, &result),
+        )?);
     }
     Ok(written)
 }

@@ -7,7 +7,6 @@ use serde::Serialize;
 
 use crate::error::{Error, Result};
 use crate::model::airframe::G_FTPS2;
-use crate::output::write_atomic;
 use crate::sim::dynamics::{State, quat_from_euler, quat_to_dcm};
 
 use super::filter::{fourier_lowpass, local_poly, unwrap_deg};
@@ -294,10 +293,5 @@ pub fn write_reduced(
     rows: &[Reduced],
     format: crate::output::mat::Format,
 ) -> Result<()> {
-    use crate::output::mat::{self, Format};
-    let text = mat::csv_text(rows)?;
-    match format {
-        Format::Csv => write_atomic(path, |w| std::io::Write::write_all(w, &text)),
-        Format::Mat => mat::write_table(path, &text),
-    }
+    crate::output::mat::write_rows(path, rows, format)
 }
