@@ -849,6 +849,86 @@ fn two_effects_at_once_are_both_named_stepwise() {
 }
 
 #[test]
+fn a_tether_rejected_alone_is_named_beside_a_loss_of_aileron_power() {
+    // Deflected ailerons move Cm too: fitted alone, a tether takes up the aileron's Cm, its
+    // CX and Cm then imply different pulls and it is rejected (nor is it clean after the
+    // aileron alone, which took up part of its Cm). Fitted beside the aileron, it is one pull.
+    if common::gtm().is_none() {
+        return;
+    }
+    let s = spec(
+        Controls {
+            rudder: 25.0,
+            aileron_left: -12.0,
+            aileron_right: 12.0,
+            ..Controls::default()
+        },
+        Effects {
+            aileron_effectiveness: Some(0.4),
+            tether: Some(Tether {
+                rearward_lb: 0.3,
+                down_lb: 0.0,
+                arm_ft: Tether::DEFAULT_ARM_FT,
+            }),
+            ..Default::default()
+        },
+    );
+    let d = run_discover(&s, &measure_noise());
+    let all: Vec<(String, f64)> = d
+        .parameters
+        .iter()
+        .chain(d.second_effect.iter().flat_map(|s| s.parameters.iter()))
+        .cloned()
+        .collect();
+    eprintln!(
+        "tether beside the ailerons: {} then {:?} ({}): {all:?}; tether alone rejected: {:?}",
+        d.effect,
+        d.second_effect.as_ref().map(|s| s.effect),
+        d.verdict.name(),
+        d.ranking
+            .iter()
+            .find(|c| c.effect.name() == "tether")
+            .and_then(|c| c.rejected.clone()),
+    );
+    let mut named = vec![d.effect.name().to_owned()];
+    named.extend(d.second_effect.iter().map(|s| s.effect.name().to_owned()));
+    named.sort();
+    assert_eq!(named, ["aileron_effectiveness", "tether"]);
+    assert_eq!(d.verdict.name(), "named");
+    let get = |n: &str| all.iter().find(|(k, _)| k == n).unwrap().1;
+    assert!((get("factor") - 0.4).abs() < 0.04, "{all:?}");
+    assert!((get("rearward_lb") - 0.3).abs() < 0.03, "{all:?}");
+}
+
+#[test]
+fn the_named_parameters_are_refitted_with_the_noise_of_each_axis() {
+    // A loss of aileron power puts most of the discrepancy in Cl, so the selection's weights
+    // (one over each axis' residual before any fit) weigh Cl down; refitted with the residual
+    // the fit leaves, Cl counts as the noise it carries: the standard error falls, and the
+    // stated interval still holds the truth.
+    if common::gtm().is_none() {
+        return;
+    }
+    let (s, _, truth) = drawn("aileron_effectiveness", 5003);
+    let d = run_discover(&s, &measure_noise());
+    assert_eq!(d.effect.name(), "aileron_effectiveness");
+    let selection = d
+        .ranking
+        .iter()
+        .find(|c| c.effect.name() == "aileron_effectiveness")
+        .unwrap();
+    let (se0, se) = (selection.parameters_se[0].1, d.parameters_se[0].1);
+    let ci = d.parameters_ci95[0].1;
+    eprintln!(
+        "aileron factor {:.4} (selection {:.4}), true {truth:.4}; se {se:.4} (selection \
+         {se0:.4}), 95% {ci:?}",
+        d.parameters[0].1, selection.parameters[0].1
+    );
+    assert!(se < 0.9 * se0, "{se} vs {se0}");
+    assert!(ci[0] <= truth && truth <= ci[1], "{truth} outside {ci:?}");
+}
+
+#[test]
 fn a_wrong_cg_in_run_toml_is_left_unexplained() {
     // The CG the record states is 10% MAC off the true one: moments off by force times arm, a
     // discrepancy the catalog does not hold.
@@ -1094,9 +1174,14 @@ fn disturbance_campaign() {
         "{:<12} {:<24} {:>8} {:>8} {:>8}  outcomes",
         "disturbance", "hidden", "right", "wrong", "in tol."
     );
+    // SPINX_ONLY=effect and SPINX_DISTURBANCE=name narrow the campaign to one row or column.
+    let chosen = |var: &str, name: &str| std::env::var(var).map_or(true, |v| v == name);
     for disturbance in DISTURBANCES {
+        if !chosen("SPINX_DISTURBANCE", disturbance) {
+            continue;
+        }
         for kind in kinds() {
-            if std::env::var("SPINX_ONLY").is_ok_and(|o| o != kind) {
+            if !chosen("SPINX_ONLY", kind) {
                 continue;
             }
             let (mut right, mut wrong) = (0, 0);

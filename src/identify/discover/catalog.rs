@@ -35,7 +35,10 @@ pub enum Effect {
     RudderEffectiveness,
     /// A factor on the elevator's increments.
     ElevatorEffectiveness,
-    /// Offsets of CY, Cl and Cn quadratic in alpha (fitted stepwise: offsets first).
+    /// Offsets of CY, Cl and Cn. The overlay's form is quadratic in alpha; discovery fits the
+    /// offsets only: one spin spans a narrow alpha band, over which the alpha terms take up
+    /// the baseline's own errors instead (admitted by a partial F test, they put the yaw
+    /// offset outside 10% of its truth in 5 of 38 disturbed campaign draws, against 1).
     StaticAsymmetry,
     /// The unmeasured product of inertia, slug ft^2 (it changes the measured moments).
     Ixz,
@@ -94,10 +97,7 @@ impl Effect {
     pub fn parameters(self) -> Vec<String> {
         match self {
             Effect::Tether => vec!["rearward_lb".into(), "down_lb".into()],
-            Effect::StaticAsymmetry => ["cy", "cl", "cn"]
-                .iter()
-                .flat_map(|axis| (0..3).map(move |j| format!("{axis}{j}")))
-                .collect(),
+            Effect::StaticAsymmetry => vec!["cy0".into(), "cl0".into(), "cn0".into()],
             Effect::Ixz => vec!["ixz_slug_ft2".into()],
             Effect::AileronEffectiveness
             | Effect::RudderEffectiveness
@@ -112,20 +112,6 @@ impl Effect {
     /// are.
     pub fn reported(self, theta: f64) -> f64 {
         if self.is_factor() { 1.0 + theta } else { theta }
-    }
-
-    /// For an effect fitted stepwise, the columns of the smaller fit tried first (the static
-    /// asymmetry's offsets: a spin spans a narrow alpha band, which the alpha terms would
-    /// otherwise overfit); the others only enter if significant in turn.
-    pub fn stepwise_base(self, names: &[String]) -> Option<Vec<usize>> {
-        match self {
-            Effect::StaticAsymmetry => Some(
-                (0..names.len())
-                    .filter(|j| names[*j].ends_with('0'))
-                    .collect(),
-            ),
-            _ => None,
-        }
     }
 
     /// Regressor columns at every sample: `cols[j][i][k]` is d(coefficient k at sample i) /
@@ -167,24 +153,15 @@ impl Effect {
                     .map(|s| [0.0, 0.0, 1.0 / s.qs, 0.0, 0.0, 0.0])
                     .collect(),
             ],
-            Effect::StaticAsymmetry => {
-                let mut cols = Vec::new();
-                for k in [1, 3, 5] {
-                    for j in 0..3 {
-                        cols.push(
-                            samples
-                                .iter()
-                                .map(|s| {
-                                    let mut v = [0.0; 6];
-                                    v[k] = StaticAsymmetry::basis(s.r.alpha_deg)[j];
-                                    v
-                                })
-                                .collect(),
-                        );
-                    }
-                }
-                cols
-            }
+            // A unit offset of CY, Cl, Cn in turn (the basis' constant term).
+            Effect::StaticAsymmetry => [1, 3, 5]
+                .iter()
+                .map(|&k| {
+                    let mut v = [0.0; 6];
+                    v[k] = 1.0;
+                    vec![v; samples.len()]
+                })
+                .collect(),
             Effect::Ixz => {
                 // Moments reduced with Ixz = 0 exceed the true ones by Ixz (rdot + p q,
                 // r^2 - p^2, pdot - q r), the model matching the true ones. The angular
@@ -228,6 +205,15 @@ impl Effect {
             | Effect::RateDamping
             | Effect::RotaryScale => unreachable!("factor effects returned above"),
         })
+    }
+
+    /// The columns its rejection test reads: a tether's rearward pull, on which CX and Cm
+    /// must agree. None for an effect without a rejection test.
+    pub fn checked_columns(self) -> &'static [usize] {
+        match self {
+            Effect::Tether => &[0],
+            _ => &[],
+        }
     }
 
     /// Why a significant fit cannot be this effect, if it cannot. A tether must explain CX

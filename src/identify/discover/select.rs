@@ -65,6 +65,11 @@ pub struct Criterion {
     pub unexplained_ratio: f64,
     /// Refits of the residual bootstrap that checks the named effect's standard errors. 200.
     pub bootstrap_draws: usize,
+    /// Refits of the named effects with axis weights from the residual they leave (the noise
+    /// of each axis; `refit_noise_weighted`), for their parameters and standard errors. 2 (a
+    /// third moves them by less than 0.1% of their standard errors on 20 drawn runs of five
+    /// effects).
+    pub noise_weight_refits: usize,
 }
 
 impl Default for Criterion {
@@ -82,6 +87,7 @@ impl Default for Criterion {
             ambiguity_correlation: 0.75,
             unexplained_ratio: 0.6,
             bootstrap_draws: 200,
+            noise_weight_refits: 2,
         }
     }
 }
@@ -337,27 +343,16 @@ pub fn discover_runs(
         offsets.push(offsets.last().unwrap() + p.samples.len());
     }
     let n = *offsets.last().unwrap();
-    // The nuisance columns of one run are zero on the others' samples, so projecting them
-    // off the stacked series is projecting each run's off its own samples.
-    let project = |w: &[f64; 6], series: &dyn Fn(&Part) -> &[[f64; 6]]| {
-        let mut out = Vec::with_capacity(n);
-        let mut coefs = Vec::with_capacity(parts.len());
-        for p in &parts {
-            let (v, d) = project_off(&p.nuisance, w, series(p));
-            out.extend(v);
-            coefs.push(d);
-        }
-        (out, coefs)
-    };
+    let project =
+        |w: &[f64; 6], series: &dyn Fn(&Part) -> &[[f64; 6]]| project_stacked(&parts, w, series);
     let raw: Vec<[f64; 6]> = parts.iter().flat_map(|p| p.raw.iter().copied()).collect();
     // Axis weights from the residual's scale (so each axis counts alike), and the tunnel
     // speed's nuisance parameters projected off everything (weights set again once they are).
-    let weights = |r: &[[f64; 6]]| rms_per_axis(r).map(|x| 1.0 / x.max(1e-9).powi(2));
     let kn: usize = parts.iter().map(|p| p.nuisance.len()).sum();
-    let mut w = weights(&raw);
+    let mut w = axis_weights(&raw);
     let (mut res, mut delta) = project(&w, &|p: &Part| &p.raw);
     if kn > 0 {
-        w = weights(&res);
+        w = axis_weights(&res);
         (res, delta) = project(&w, &|p: &Part| &p.raw);
     }
     let all_axes = [0, 1, 2, 3, 4, 5];
@@ -371,38 +366,13 @@ pub fn discover_runs(
     // Each candidate's weighted residual sum of squares alone (as `fits`, by catalog order).
     let mut single_rss: Vec<f64> = Vec::new();
     for (ci, effect) in Effect::ALL.into_iter().enumerate() {
-        let mut names = parts[0].candidates[ci].0.clone();
+        let names = parts[0].candidates[ci].0.clone();
         // The regressors stacked over the runs, off the nuisance; `dcoef[j][run]`: column
         // j's nuisance coefficients in each run (for the joint pitot-error estimate).
-        let (mut cols, mut dcoef): (Columns, Vec<Vec<Vec<f64>>>) = (0..names.len())
+        let (cols, dcoef): (Columns, Vec<Vec<Vec<f64>>>) = (0..names.len())
             .map(|j| project(&w, &|p: &Part| &p.candidates[ci].1[j]))
             .unzip();
-        let (mut theta, mut rss1) = fit(&cols, &res, &w, &all_axes);
-        if let Some(base) = effect.stepwise_base(&names) {
-            // Stepwise: the base columns first; the others only if significant in turn.
-            let c0: Columns = base.iter().map(|&j| cols[j].clone()).collect();
-            let (t0, r0) = fit(&c0, &res, &w, &all_axes);
-            let e1 = weighted_after(&res, &cols, &theta, &w);
-            // NOTE: the base's column indices are passed where the runs' sample offsets
-            // belong, so this test's effective sample size is counted over a few samples
-            // only (and clamped). Kept as landed in this refactor, whose results must stay
-            // byte-identical; to be mended with its own before/after campaign figures.
-            let (f, fcrit, _) = partial_f(
-                r0,
-                rss1,
-                cols.len() - c0.len(),
-                kn + c0.len(),
-                &e1,
-                &base,
-                crit.significance,
-            );
-            if f <= fcrit {
-                names = base.iter().map(|&j| names[j].clone()).collect();
-                dcoef = base.iter().map(|&j| dcoef[j].clone()).collect();
-                cols = c0;
-                (theta, rss1) = (t0, r0);
-            }
-        }
+        let (theta, rss1) = fit(&cols, &res, &w, &all_axes);
         let p = names.len();
         let e1 = weighted_after(&res, &cols, &theta, &w);
         let (f, fcrit, neff) = partial_f(rss0, rss1, p, kn, &e1, &offsets, crit.significance);
@@ -556,57 +526,97 @@ pub fn discover_runs(
         }
         // Two effects, then: the best pair of all (the lowest joint PSE), which need not hold
         // the best single effect (one effect alone can absorb parts of two), its second
-        // member tested as above.
-        let pick = pick.map(|(rss_pick, c, fit_pick, stats)| {
-            // Every candidate: one rejected alone (a tether whose CX and Cm disagree because
-            // another effect is in them) may be clean beside the other member.
-            let cands: Vec<&Candidate> = ranking.iter().collect();
-            let after = |cols: &Columns, theta: &[f64]| residual_after(&res, cols, theta);
-            let sigma2 = rss0 / nobs;
-            let pse_of =
-                |rss: f64, p: usize, neff: f64| rss / nobs + 2.0 * sigma2 * p as f64 / neff;
-            let neff = b.effective_observations;
-            let mut top = (
+        // member tested as above. When no effect passes as a second to the best, the pairs
+        // that hold the best are tried all the same: an effect rejected alone (a tether whose
+        // CX and Cm disagree because another effect is in them) may be clean beside it. (A
+        // pair without the best, tried then, can split one effect between two: a static
+        // asymmetry and a rate damping took an aileron's roll on the campaign.)
+        let cands: Vec<&Candidate> = ranking.iter().collect();
+        let after = |cols: &Columns, theta: &[f64]| residual_after(&res, cols, theta);
+        let sigma2 = rss0 / nobs;
+        let pse_of = |rss: f64, p: usize, neff: f64| rss / nobs + 2.0 * sigma2 * p as f64 / neff;
+        let neff = b.effective_observations;
+        let mut top = pick.map(|(rss_pick, c, fit_pick, stats)| {
+            (
                 pse_of(rss_pick, fit_pick.1.len(), neff),
                 b,
                 c,
                 fit_pick,
                 stats,
-            );
-            for (i, x) in cands.iter().enumerate() {
-                for y in &cands[i + 1..] {
-                    let ((_, xc, _, xd), rss_x) = fit_of(x.effect);
-                    let ((_, yc, _, yd), _) = fit_of(y.effect);
-                    // The second member (the one ranked lower alone) must add significantly.
-                    let (union, tu, rss_u, f, fc) = add_columns(xc, rss_x, yc, crit.significance);
-                    let pse = pse_of(rss_u, union.len(), neff);
-                    if pse >= top.0 {
-                        continue;
-                    }
-                    let share = (rss_x - rss_u) / rss0.max(1e-300);
-                    // Each member clean on what the other leaves (its part of the joint fit
-                    // taken off).
-                    let px = xc.len();
-                    let clean = x
-                        .effect
-                        .rejection(xc, &after(yc, &tu[px..]), &w, crit.tether_consistency)
-                        .is_none()
-                        && y.effect
-                            .rejection(yc, &after(xc, &tu[..px]), &w, crit.tether_consistency)
-                            .is_none();
-                    if f > fc
-                        && share > crit.min_reduction
-                        && x.score > x.threshold
-                        && x.reduction > crit.min_reduction
-                        && clean
-                    {
-                        let dd = xd.iter().chain(yd.iter()).cloned().collect();
-                        top = (pse, *x, *y, (x.effect, union, tu, dd), [f, fc, share]);
-                    }
+            )
+        });
+        // A pair must predict better than the stepwise pair, or with none, than the best
+        // effect alone.
+        let stepwise_found = top.is_some();
+        let mut bar = top.as_ref().map_or(b.pse, |t| t.0);
+        for (i, x) in cands.iter().enumerate() {
+            for y in &cands[i + 1..] {
+                if !stepwise_found && x.effect != b.effect && y.effect != b.effect {
+                    continue;
+                }
+                let ((_, xc, _, xd), rss_x) = fit_of(x.effect);
+                let ((_, yc, _, yd), rss_y) = fit_of(y.effect);
+                // The second member (the one ranked lower alone) must add significantly, and
+                // the first must add to it as well: each member significant beside the other.
+                let (union, tu, rss_u, f, fc) = add_columns(xc, rss_x, yc, crit.significance);
+                let pse = pse_of(rss_u, union.len(), neff);
+                if pse >= bar {
+                    continue;
+                }
+                let (.., f_x, fc_x) = add_columns(yc, rss_y, xc, crit.significance);
+                if f_x <= fc_x {
+                    continue;
+                }
+                let share = (rss_x - rss_u) / rss0.max(1e-300);
+                // Each member clean on what the other leaves (its part of the joint fit taken
+                // off).
+                let px = xc.len();
+                let clean = x
+                    .effect
+                    .rejection(xc, &after(yc, &tu[px..]), &w, crit.tether_consistency)
+                    .is_none()
+                    && y.effect
+                        .rejection(yc, &after(xc, &tu[..px]), &w, crit.tether_consistency)
+                        .is_none();
+                // A member rejected alone, admitted beside the other, must owe its place to
+                // what its rejection test checks: a tether significant by its down force alone
+                // (a CZ discrepancy, which a tunnel-speed error makes too) with no rearward
+                // pull is no tether the data can confirm.
+                let checked = |m: &Candidate, start: usize| {
+                    m.rejected.is_none()
+                        || m.effect.checked_columns().iter().all(|&j| {
+                            let others: Columns = (0..union.len())
+                                .filter(|&i| i != start + j)
+                                .map(|i| union[i].clone())
+                                .collect();
+                            let (_, rss_o) = fit(&others, &res, &w, &all_axes);
+                            let e_u = weighted_after(&res, &union, &tu, &w);
+                            let (fj, fcj, _) = partial_f(
+                                rss_o,
+                                rss_u,
+                                1,
+                                kn + others.len(),
+                                &e_u,
+                                &offsets,
+                                crit.significance,
+                            );
+                            fj > fcj
+                        })
+                };
+                let clean = clean && checked(x, 0) && checked(y, px);
+                if f > fc
+                    && share > crit.min_reduction
+                    && x.score > x.threshold
+                    && x.reduction > crit.min_reduction
+                    && clean
+                {
+                    let dd = xd.iter().chain(yd.iter()).cloned().collect();
+                    top = Some((pse, *x, *y, (x.effect, union, tu, dd), [f, fc, share]));
+                    bar = pse;
                 }
             }
-            (top.1, top.2, top.3, top.4)
-        });
+        }
+        let pick = top.map(|t| (t.1, t.2, t.3, t.4));
         if let Some((first, c, fit_u, [f, fc, share])) = pick {
             let p1 = first.parameters.len();
             if first.effect != b.effect {
@@ -651,14 +661,34 @@ pub fn discover_runs(
                 share: c.reduction,
             });
     }
-    let fitted = joint.as_ref();
-    let weighted_left = match fitted {
+    let weighted_left = match &joint {
         Some((_, cols, theta, _)) => weighted_after(&res, cols, theta, &w),
         None => weighted_after(&res, &[], &[], &w),
     };
-    // The slow part over one second of samples.
+    // The slow part over one second of samples (under the selection's weights, which the
+    // threshold was set with).
     let slow_samples = crit.sample_hz.round().max(2.0) as usize;
     let residual_over_noise = residual_over_noise(&weighted_left, &offsets, slow_samples);
+    if let Some((first, _, theta, _)) = &joint {
+        // The named parameters, fitted again with each axis weighted by the noise it carries.
+        let named: Vec<Effect> = std::iter::once(*first)
+            .chain(second_effect.as_ref().map(|s2| s2.effect))
+            .collect();
+        let after = residual_after(&res, &joint.as_ref().unwrap().1, theta);
+        let r = refit_noise_weighted(&parts, &named, &after, crit.noise_weight_refits);
+        let p1 = parameters.len();
+        for (pv, t) in parameters.iter_mut().zip(&r.theta[..p1]) {
+            pv.1 = first.reported(*t);
+        }
+        if let Some(s2) = second_effect.as_mut() {
+            for (pv, t) in s2.parameters.iter_mut().zip(&r.theta[p1..]) {
+                pv.1 = s2.effect.reported(*t);
+            }
+        }
+        (w, res, delta) = (r.w, r.res, r.delta);
+        joint = Some((*first, r.cols, r.theta, r.dcoef));
+    }
+    let fitted = joint.as_ref();
     let verdict = match effect {
         Found::Effect(_) if ambiguous => Verdict::Ambiguous,
         _ if residual_over_noise > crit.unexplained_ratio => Verdict::Unexplained,
@@ -682,35 +712,32 @@ pub fn discover_runs(
             let block = ((nobs / c.effective_observations).round() as usize).clamp(1, 50);
             let boot = bootstrap_se(cols, &res, &w, theta, &offsets, block, crit.bootstrap_draws);
             let p1 = c.parameters.len();
-            let (se, ci) = if let Some(second) = second_effect.as_mut() {
-                // From the joint fit: its residual over its effective degrees of freedom.
-                let e = weighted_after(&res, cols, theta, &w);
-                let rss: f64 = e.iter().map(|x| x.iter().map(|v| v * v).sum::<f64>()).sum();
-                let neff: f64 = offsets
-                    .windows(2)
-                    .map(|o| super::regress::effective_count(&e[o[0]..o[1]]))
-                    .sum();
-                let (se, t975) = standard_errors(cols, &w, rss, neff, kn);
+            // From the (re)fit: its residual over its effective degrees of freedom.
+            let e = weighted_after(&res, cols, theta, &w);
+            let rss: f64 = e.iter().map(|x| x.iter().map(|v| v * v).sum::<f64>()).sum();
+            let neff: f64 = offsets
+                .windows(2)
+                .map(|o| super::regress::effective_count(&e[o[0]..o[1]]))
+                .sum();
+            let (se, t975) = standard_errors(cols, &w, rss, neff, kn);
+            if let Some(second) = second_effect.as_mut() {
                 second.parameters_se = second
                     .parameters
                     .iter()
                     .map(|(n, _)| n.clone())
                     .zip(se[p1..].iter().copied())
                     .collect();
-                let named: Vec<(String, f64)> = parameters
-                    .iter()
-                    .map(|(n, _)| n.clone())
-                    .zip(se[..p1].iter().copied())
-                    .collect();
-                let ci = parameters
-                    .iter()
-                    .zip(&se[..p1])
-                    .map(|((n, v), e)| (n.clone(), [v - t975 * e, v + t975 * e]))
-                    .collect();
-                (named, ci)
-            } else {
-                (c.parameters_se.clone(), c.parameters_ci95.clone())
-            };
+            }
+            let ci = parameters
+                .iter()
+                .zip(&se[..p1])
+                .map(|((n, v), e)| (n.clone(), [v - t975 * e, v + t975 * e]))
+                .collect();
+            let se = parameters
+                .iter()
+                .map(|(n, _)| n.clone())
+                .zip(se[..p1].iter().copied())
+                .collect();
             (
                 se,
                 ci,
@@ -809,6 +836,83 @@ pub fn discover_runs(
         });
     }
     Ok(out)
+}
+
+/// Each run's `series` with its nuisance columns projected off, stacked: the nuisance
+/// columns of one run are zero on the others' samples, so projecting them off the stacked
+/// series is projecting each run's off its own samples. Returns the series and each run's
+/// nuisance coefficients.
+fn project_stacked(
+    parts: &[Part],
+    w: &[f64; 6],
+    series: &dyn Fn(&Part) -> &[[f64; 6]],
+) -> (Vec<[f64; 6]>, Vec<Vec<f64>>) {
+    let mut out = Vec::new();
+    let mut coefs = Vec::with_capacity(parts.len());
+    for p in parts {
+        let (v, d) = project_off(&p.nuisance, w, series(p));
+        out.extend(v);
+        coefs.push(d);
+    }
+    (out, coefs)
+}
+
+/// Axis weights that make each axis of `r` count alike: one over its mean square.
+fn axis_weights(r: &[[f64; 6]]) -> [f64; 6] {
+    rms_per_axis(r).map(|x| 1.0 / x.max(1e-9).powi(2))
+}
+
+/// The named effects fitted again under noise weights.
+struct Refit {
+    w: [f64; 6],
+    /// The residuals, the columns and each run's nuisance coefficients, off the nuisance
+    /// under `w`.
+    res: Vec<[f64; 6]>,
+    delta: Vec<Vec<f64>>,
+    cols: Columns,
+    dcoef: Vec<Vec<Vec<f64>>>,
+    theta: Vec<f64>,
+}
+
+/// The `named` effects' columns fitted again with each axis weighted by the noise it carries: the weights from the
+/// residual the fit leaves (`left`, then each refit's, `refits` times) instead of the
+/// residual before it, in which the effect's own discrepancy inflates the scale of the axes
+/// it acts on and so cuts their weight (feasible generalized least squares). The selection
+/// keeps the first weights, under which every candidate was compared alike.
+fn refit_noise_weighted(
+    parts: &[Part],
+    named: &[Effect],
+    left: &[[f64; 6]],
+    refits: usize,
+) -> Refit {
+    let mut w = axis_weights(left);
+    let mut out = None;
+    for _ in 0..refits.max(1) {
+        let (res, delta) = project_stacked(parts, &w, &|p: &Part| &p.raw);
+        let (cols, dcoef): (Columns, Vec<Vec<Vec<f64>>>) = named
+            .iter()
+            .flat_map(|e| {
+                let ci = Effect::ALL
+                    .iter()
+                    .position(|x| x == e)
+                    .expect("a catalog effect");
+                (0..parts[0].candidates[ci].1.len()).map(move |j| (ci, j))
+            })
+            .map(|(ci, j)| project_stacked(parts, &w, &|p: &Part| &p.candidates[ci].1[j]))
+            .unzip();
+        let (theta, _) = fit(&cols, &res, &w, &[0, 1, 2, 3, 4, 5]);
+        let next = axis_weights(&residual_after(&res, &cols, &theta));
+        out = Some(Refit {
+            w,
+            res,
+            delta,
+            cols,
+            dcoef,
+            theta,
+        });
+        w = next;
+    }
+    out.expect("at least one refit")
 }
 
 /// The correlation, over the fit's `n` samples, of the corrections two fitted effects make
