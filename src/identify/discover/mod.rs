@@ -21,15 +21,21 @@
 //! ```text
 //! catalog (each effect: name, parameters, regressors, test, overlay, GPU parameters)
 //!   -> regress (low-pass, weighted least squares, effective sample size, partial F,
-//!      pitot errors projected off) -> select (fit every effect, test, name one or two) ->
+//!      pitot errors projected off) -> criterion (the tunables; a candidate's fit)
+//!   -> stack (the runs stacked; each candidate fitted alone,
+//!      columns added, the named refitted under noise weights) -> select (test, name one;
+//!      second: a second effect, stepwise, then the best pair) ->
 //!   verdict (how sure: named, ambiguous, none, unexplained; the runner-up)
 //!   -> report (report.json, report.md, effects.toml, plots)
 //! ```
 
 pub mod catalog;
+mod criterion;
 pub mod regress;
 pub mod report;
+mod second;
 pub mod select;
+mod stack;
 pub mod verdict;
 pub mod workflow;
 
