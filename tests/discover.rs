@@ -929,6 +929,43 @@ fn the_named_parameters_are_refitted_with_the_noise_of_each_axis() {
 }
 
 #[test]
+fn a_steady_tunnel_speed_error_widens_the_tethers_interval() {
+    // The pitot errors are estimated about their mean; the mean error of a held record stays
+    // in the residual and shifts a tether's CX and Cm. Its share is in the standard error
+    // (the bootstrap of the residuals, which cannot see it, stays below), and without pitot
+    // noise there is none.
+    if common::gtm().is_none() {
+        return;
+    }
+    let (s, _, truth) = drawn("tether", 7);
+    let ratio = |pitot_noise_fps: f64| {
+        let d = run_discover(
+            &s,
+            &SynthOptions {
+                pitot_noise_fps,
+                ..measure_noise()
+            },
+        );
+        assert_eq!(d.effect.name(), "tether");
+        let (v, se, boot) = (
+            d.parameters[0].1,
+            d.parameters_se[0].1,
+            d.parameters_se_bootstrap[0].1,
+        );
+        let ci = d.parameters_ci95[0].1;
+        eprintln!(
+            "pitot noise {pitot_noise_fps} ft/s: rearward {v:.4} (true {truth:.4}), se {se:.4}, \
+             bootstrap {boot:.4}, 95% {ci:?}"
+        );
+        assert!(ci[0] <= truth && truth <= ci[1], "{truth} outside {ci:?}");
+        se / boot
+    };
+    let (noisy, clean) = (ratio(1.0), ratio(0.0));
+    assert!(noisy > 1.1 * clean, "{noisy} vs {clean}");
+    assert!(clean < 1.1, "{clean}");
+}
+
+#[test]
 fn a_wrong_cg_in_run_toml_is_left_unexplained() {
     // The CG the record states is 10% MAC off the true one: moments off by force times arm, a
     // discrepancy the catalog does not hold.

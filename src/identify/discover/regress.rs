@@ -153,7 +153,9 @@ pub fn partial_f(
 /// `spacing_s` apart), the change of the residual (measured minus filtered model) per ft/s of
 /// tunnel-speed error there, spread between updates as the record is interpolated. The
 /// sensitivity comes from reducing the run again with the record 1 ft/s higher. Returns the
-/// updates' times and the columns of all but the last (the errors sum to zero).
+/// updates' times, the columns of all but the last (the errors sum to zero), and the column
+/// of a steady error (1 ft/s at every update: the sum of them all), which the data cannot
+/// tell from an effect and so add to its uncertainty.
 pub fn tunnel_columns(
     run: &Run,
     rows: &[Reduced],
@@ -162,7 +164,7 @@ pub fn tunnel_columns(
     reduce: &ReduceOptions,
     keep: &[usize],
     spacing_s: f64,
-) -> Result<(Vec<f64>, Columns)> {
+) -> Result<(Vec<f64>, Columns, Vec<[f64; 6]>)> {
     let h = 1.0;
     let mut shifted = run.clone();
     for v in shifted.data.vtunnel.iter_mut() {
@@ -210,8 +212,16 @@ pub fn tunnel_columns(
     // told from one; the record's noise averages out over the updates. So the errors are
     // constrained to sum to zero: the last is minus the sum of the others.
     // With one update (or none) used there is nothing to estimate.
+    let mut steady = vec![[0.0; 6]; keep.len()];
+    for c in &cols {
+        for (s, v) in steady.iter_mut().zip(c) {
+            for k in 0..6 {
+                s[k] += v[k];
+            }
+        }
+    }
     let Some(last) = cols.pop().filter(|_| !cols.is_empty()) else {
-        return Ok((Vec::new(), Vec::new()));
+        return Ok((Vec::new(), Vec::new(), Vec::new()));
     };
     for c in cols.iter_mut() {
         for (v, l) in c.iter_mut().zip(&last) {
@@ -220,7 +230,7 @@ pub fn tunnel_columns(
             }
         }
     }
-    Ok((times, cols))
+    Ok((times, cols, steady))
 }
 
 /// Weighted projection off the nuisance columns (Frisch-Waugh-Lovell): fitting an effect to

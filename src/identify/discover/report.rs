@@ -462,8 +462,11 @@ pub fn write_report(
         }
         let _ = writeln!(
             md,
-            "\nStandard errors from the weighted fit with the effective sample size; the \
-             bootstrap (moving blocks of residuals, {} refits) checks them.\n",
+            "\nStandard errors from the fit refitted with each axis weighted by the noise it \
+             carries, with the effective sample size, and from a steady tunnel-speed error (the \
+             scatter of the estimated pitot errors over the root of their count), which no \
+             residual shows; the bootstrap (moving blocks of residuals, {} refits) checks the \
+             first part.\n",
             crit.bootstrap_draws
         );
     }

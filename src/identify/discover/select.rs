@@ -21,7 +21,7 @@ use super::regress::{
     bootstrap_se, correction, residual_over_noise, standard_errors, weighted_after,
 };
 use super::second::two_effects;
-use super::stack::{Fit, Fitting, Part, correlation, prepare};
+use super::stack::{Fit, Fitting, Part, correlation, prepare, steady_tunnel_shift};
 use super::verdict::{RunnerUp, SecondEffect, Verdict, named_as_map, separating_run};
 
 impl Discovery {
@@ -41,7 +41,10 @@ pub struct Discovery {
     pub verdict: Verdict,
     #[serde(serialize_with = "named_as_map")]
     pub parameters: Vec<(String, f64)>,
-    /// The named effect's standard errors and 95% intervals (see [`Candidate`]).
+    /// The named effect's standard errors and 95% intervals: as a [`Candidate`]'s, from the
+    /// refit under noise weights, with each run's steady tunnel-speed error added in
+    /// quadrature (its shift of the parameters times the scatter of the run's estimated pitot
+    /// errors over the root of their count).
     #[serde(serialize_with = "named_as_map")]
     pub parameters_se: Vec<(String, f64)>,
     #[serde(serialize_with = "named_as_map")]
@@ -278,9 +281,33 @@ pub fn discover_runs(
         ),
         _ => (Vec::new(), None),
     };
+    // Each run's pitot errors, fitted with the named effects.
+    let pitot: Vec<Vec<(f64, f64)>> = parts
+        .iter()
+        .enumerate()
+        .map(|(r, part)| pitot_errors(part, &delta[r], fitted, r))
+        .collect();
     let (parameters_se, parameters_ci95, parameters_se_bootstrap) = match (best, fitted) {
         (Some(c), Some(j)) => {
-            let e = NamedErrors::of(j, &res, &w, &offsets, kn, nobs, c, crit);
+            // A steady error of each run's tunnel speed, which the fit cannot see: its
+            // standard deviation is the scatter of the run's K estimated errors (about their
+            // mean, so sd sqrt((K - 1) / K) each) over sqrt(K), the updates' errors being
+            // independent.
+            let steady: Vec<(Vec<f64>, f64)> = steady_tunnel_shift(&parts, &offsets, &w, j)
+                .into_iter()
+                .zip(&pitot)
+                .map(|(shift, e)| {
+                    let k = e.len() as f64;
+                    let ss: f64 = e.iter().map(|x| x.1 * x.1).sum();
+                    let sd = if e.len() > 1 {
+                        (ss / (k - 1.0) / k).sqrt()
+                    } else {
+                        0.0
+                    };
+                    (shift, sd)
+                })
+                .collect();
+            let e = NamedErrors::of(j, &res, &w, &offsets, kn, nobs, c, crit, &steady);
             let p1 = c.parameters.len();
             if let Some(second) = second_effect.as_mut() {
                 second.parameters_se = named(&second.parameters, &e.se[p1..]);
@@ -326,7 +353,7 @@ pub fn discover_runs(
             .zip(&corr_r)
             .map(|(x, c)| [0, 1, 2, 3, 4, 5].map(|k| x[k] - c[k]))
             .collect();
-        let pitot_error_fps = pitot_errors(part, &delta[r], fitted, r);
+        let pitot_error_fps = pitot[r].clone();
         let overlay = overlay_of(runs[r].0);
         overlay.check_ixz(&runs[r].0.info.mass).map_err(|m| {
             Error::Invalid(format!(
@@ -396,7 +423,8 @@ fn named<T: Copy>(like: &[(String, f64)], values: &[T]) -> Vec<(String, T)> {
 }
 
 /// The standard errors of a named fit: from its residual over its effective degrees of
-/// freedom (with Student's t at 97.5% for the intervals), and the bootstrap's check.
+/// freedom (with Student's t at 97.5% for the intervals) and from each run's steady
+/// tunnel-speed error, which no residual shows; and the bootstrap's check of the first part.
 struct NamedErrors {
     se: Vec<f64>,
     t975: f64,
@@ -414,6 +442,7 @@ impl NamedErrors {
         nobs: f64,
         best: &Candidate,
         crit: &Criterion,
+        steady: &[(Vec<f64>, f64)],
     ) -> NamedErrors {
         let (cols, theta) = (&fit.cols, &fit.theta);
         // Blocks as long as the residuals' correlation time, in samples.
@@ -426,6 +455,16 @@ impl NamedErrors {
             .map(|o| super::regress::effective_count(&e[o[0]..o[1]]))
             .sum();
         let (se, t975) = standard_errors(cols, w, rss, neff, kn);
+        // With each run's steady tunnel-speed error: its shift of the parameters per ft/s
+        // times its standard deviation, added in quadrature.
+        let se = se
+            .iter()
+            .enumerate()
+            .map(|(j, s)| {
+                let tunnel: f64 = steady.iter().map(|(d, sd)| (d[j] * sd).powi(2)).sum();
+                (s * s + tunnel).sqrt()
+            })
+            .collect();
         NamedErrors {
             se,
             t975,

@@ -30,6 +30,9 @@ pub(super) struct Part {
     pub raw: Vec<[f64; 6]>,
     pub knot_times: Vec<f64>,
     pub nuisance: Columns,
+    /// The residual's change per ft/s of a steady tunnel-speed error (empty when the pitot
+    /// errors are not estimated).
+    pub steady_tunnel: Vec<[f64; 6]>,
     pub candidates: Vec<(Vec<String>, Columns)>,
 }
 
@@ -84,7 +87,7 @@ pub(super) fn prepare(
         )));
     }
     let raw = samples.iter().map(|s| s.res).collect();
-    let (knot_times, nuisance) = if crit.estimate_tunnel_speed {
+    let (knot_times, nuisance, steady_tunnel) = if crit.estimate_tunnel_speed {
         tunnel_columns(
             run,
             rows,
@@ -95,7 +98,7 @@ pub(super) fn prepare(
             crit.tunnel_knot_spacing_s,
         )?
     } else {
-        (Vec::new(), Vec::new())
+        (Vec::new(), Vec::new(), Vec::new())
     };
     let mut candidates = Vec::new();
     for effect in Effect::ALL {
@@ -115,6 +118,7 @@ pub(super) fn prepare(
         raw,
         knot_times,
         nuisance,
+        steady_tunnel,
         candidates,
     })
 }
@@ -385,6 +389,33 @@ impl Fitting {
         }
         out.expect("at least one refit")
     }
+}
+
+/// Per run, the shift of `fit`'s parameters per ft/s of a steady tunnel-speed error in that
+/// run: its steady column projected off the run's nuisance under `w`, fitted with `fit`'s
+/// columns (zero on the other runs' samples). The pitot errors are estimated about their
+/// mean, so a steady error stays in the residual, where an effect that shifts CZ and Cm (a
+/// tether's pull, the elevator's power) takes it up.
+pub(super) fn steady_tunnel_shift(
+    parts: &[Part],
+    offsets: &[usize],
+    w: &[f64; 6],
+    fit: &Fit,
+) -> Vec<Vec<f64>> {
+    let n = *offsets.last().unwrap();
+    parts
+        .iter()
+        .enumerate()
+        .map(|(r, p)| {
+            if p.steady_tunnel.is_empty() {
+                return vec![0.0; fit.cols.len()];
+            }
+            let (col, _) = project_off(&p.nuisance, w, &p.steady_tunnel);
+            let mut y = vec![[0.0; 6]; n];
+            y[offsets[r]..offsets[r + 1]].copy_from_slice(&col);
+            super::regress::fit(&fit.cols, &y, w, &ALL_AXES).0
+        })
+        .collect()
 }
 
 /// The named effects fitted again under noise weights.
