@@ -798,6 +798,21 @@ fn the_pitot_error_estimated_with_the_effects_follows_the_true_one() {
     assert!(rms_err < 0.25 * rms_true, "{rms_err} vs {rms_true}");
 }
 
+/// The effects a discovery named (the first and a second, sorted by name) and all their
+/// parameters.
+fn both_named(d: &spinx::identify::discover::Discovery) -> (Vec<String>, Vec<(String, f64)>) {
+    let mut named = vec![d.effect.name().to_owned()];
+    named.extend(d.second_effect.iter().map(|s| s.effect.name().to_owned()));
+    named.sort();
+    let all = d
+        .parameters
+        .iter()
+        .chain(d.second_effect.iter().flat_map(|s| s.parameters.iter()))
+        .cloned()
+        .collect();
+    (named, all)
+}
+
 #[test]
 fn two_effects_at_once_are_both_named_stepwise() {
     // A tether and a loss of rudder power together: the workflow names one of them, the
@@ -832,16 +847,8 @@ fn two_effects_at_once_are_both_named_stepwise() {
         d.residual_over_noise,
     );
     // Both named, stepwise, each within 10% of the truth.
-    let mut named = vec![d.effect.name().to_owned()];
-    named.extend(d.second_effect.iter().map(|s| s.effect.name().to_owned()));
-    named.sort();
+    let (named, all) = both_named(&d);
     assert_eq!(named, ["rudder_effectiveness", "tether"]);
-    let all: Vec<(String, f64)> = d
-        .parameters
-        .iter()
-        .chain(d.second_effect.iter().flat_map(|s| s.parameters.iter()))
-        .cloned()
-        .collect();
     let get = |n: &str| all.iter().find(|(k, _)| k == n).unwrap().1;
     assert!((get("factor") - 0.5).abs() < 0.05, "{all:?}");
     assert!((get("rearward_lb") - 0.4).abs() < 0.04, "{all:?}");
@@ -874,12 +881,7 @@ fn a_tether_rejected_alone_is_named_beside_a_loss_of_aileron_power() {
         },
     );
     let d = run_discover(&s, &measure_noise());
-    let all: Vec<(String, f64)> = d
-        .parameters
-        .iter()
-        .chain(d.second_effect.iter().flat_map(|s| s.parameters.iter()))
-        .cloned()
-        .collect();
+    let (named, all) = both_named(&d);
     eprintln!(
         "tether beside the ailerons: {} then {:?} ({}): {all:?}; tether alone rejected: {:?}",
         d.effect,
@@ -890,9 +892,6 @@ fn a_tether_rejected_alone_is_named_beside_a_loss_of_aileron_power() {
             .find(|c| c.effect.name() == "tether")
             .and_then(|c| c.rejected.clone()),
     );
-    let mut named = vec![d.effect.name().to_owned()];
-    named.extend(d.second_effect.iter().map(|s| s.effect.name().to_owned()));
-    named.sort();
     assert_eq!(named, ["aileron_effectiveness", "tether"]);
     assert_eq!(d.verdict.name(), "named");
     let get = |n: &str| all.iter().find(|(k, _)| k == n).unwrap().1;
