@@ -54,7 +54,7 @@ pub struct Criterion {
     /// Refits of the named effects with axis weights from the residual they leave (the noise
     /// of each axis; `refit_noise_weighted`), for their parameters and standard errors. 2 (a
     /// third moves them by less than 0.1% of their standard errors on 20 drawn runs of five
-    /// effects).
+    /// effects). 0 counts as 1: the named parameters are always refitted.
     pub noise_weight_refits: usize,
 }
 

@@ -207,11 +207,8 @@ pub fn tunnel_columns(
         .zip(cols)
         .filter(|(_, c)| c.iter().any(|v| v.iter().any(|x| *x != 0.0)))
         .unzip();
-    // Only the errors' variation about their mean: a steady bias of the tunnel speed scales
-    // CZ and Cm together, like an effect that shifts them (the elevator's), and cannot be
-    // told from one; the record's noise averages out over the updates. So the errors are
-    // constrained to sum to zero: the last is minus the sum of the others.
-    // With one update (or none) used there is nothing to estimate.
+    // The steady column: the hat weights sum to one at every sample, so the sum of all the
+    // columns is the residual's change for 1 ft/s at every update.
     let mut steady = vec![[0.0; 6]; keep.len()];
     for c in &cols {
         for (s, v) in steady.iter_mut().zip(c) {
@@ -220,6 +217,11 @@ pub fn tunnel_columns(
             }
         }
     }
+    // Only the errors' variation about their mean: a steady bias of the tunnel speed scales
+    // CZ and Cm together, like an effect that shifts them (the elevator's), and cannot be
+    // told from one; the record's noise averages out over the updates. So the errors are
+    // constrained to sum to zero: the last is minus the sum of the others.
+    // With one update (or none) used there is nothing to estimate.
     let Some(last) = cols.pop().filter(|_| !cols.is_empty()) else {
         return Ok((Vec::new(), Vec::new(), Vec::new()));
     };

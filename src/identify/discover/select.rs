@@ -43,8 +43,11 @@ pub struct Discovery {
     pub parameters: Vec<(String, f64)>,
     /// The named effect's standard errors and 95% intervals: as a [`Candidate`]'s, from the
     /// refit under noise weights, with each run's steady tunnel-speed error added in
-    /// quadrature (its shift of the parameters times the scatter of the run's estimated pitot
-    /// errors over the root of their count).
+    /// quadrature where the pitot errors were estimated (two updates or more): its shift of
+    /// the parameters times the standard deviation of the mean of the updates' errors, taken
+    /// as independent (the scatter of the estimated errors over the root of their count). A
+    /// calibration bias of the pitot, or errors correlated from update to update, are not
+    /// covered.
     #[serde(serialize_with = "named_as_map")]
     pub parameters_se: Vec<(String, f64)>,
     #[serde(serialize_with = "named_as_map")]
@@ -66,14 +69,17 @@ pub struct Discovery {
     /// The slow part of the weighted residual after the fit over what the noise leaves in it
     /// (`regress::residual_over_noise`).
     pub residual_over_noise: f64,
-    /// A second effect named after the first (stepwise), when the data hold two.
+    /// A second effect named beside the first (stepwise, or as the best pair), when the data
+    /// hold two.
     pub second_effect: Option<SecondEffect>,
     /// F of the named effect and its critical value (for `none`: of the most significant
     /// candidate that was not rejected).
     pub criterion_value: f64,
     pub criterion_threshold: f64,
     pub ranking: Vec<Candidate>,
-    /// Per body axis RMS of measured minus model, before and after adding the effect.
+    /// Per body axis RMS of measured minus model, before and after adding the effect (the
+    /// pitot errors estimated under the refit's weights when an effect is named;
+    /// `residual_over_noise` is the selection's, under its own).
     pub rms_before: [f64; 6],
     pub rms_after: [f64; 6],
     /// The overlay that adds the effect to the model.

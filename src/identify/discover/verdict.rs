@@ -44,8 +44,8 @@ impl Verdict {
     }
 }
 
-/// A second effect, named stepwise after the first: its parameters from the joint fit, and
-/// the partial F of its columns added to the first's.
+/// A second effect, named beside the first (stepwise, or as the best pair): its parameters
+/// from the joint fit, and the partial F of its columns added to the first's.
 #[derive(Debug, Clone, Serialize)]
 pub struct SecondEffect {
     pub effect: Effect,
