@@ -121,6 +121,15 @@ pub fn effective_count(e: &[[f64; 6]]) -> f64 {
     total
 }
 
+/// [`effective_count`] of stacked runs' residuals `e`, each run on its own samples (no lag
+/// pairs across two runs); `offsets`: where each run starts, and the end.
+pub fn effective_count_runs(e: &[[f64; 6]], offsets: &[usize]) -> f64 {
+    offsets
+        .windows(2)
+        .map(|w| effective_count(&e[w[0]..w[1]]))
+        .sum()
+}
+
 /// The partial F test of a fit against a nested one: (F, critical F at `significance`,
 /// effective observations). `rss0`, `rss1`: weighted residual sums of squares without and
 /// with the `p` tested parameters, `others` the parameters both fits have; `e1`: the weighted
@@ -136,12 +145,7 @@ pub fn partial_f(
     significance: f64,
 ) -> (f64, f64, f64) {
     let nobs = 6.0 * e1.len() as f64;
-    // Each run's serial correlation on its own samples (no lag pairs across two runs).
-    let neff: f64 = offsets
-        .windows(2)
-        .map(|w| effective_count(&e1[w[0]..w[1]]))
-        .sum();
-    let neff = neff.clamp((p + others) as f64 + 2.0, nobs);
+    let neff = effective_count_runs(e1, offsets).clamp((p + others) as f64 + 2.0, nobs);
     let df2 = neff - (p + others) as f64;
     let f = ((rss0 - rss1) / p as f64) / (rss1 / df2).max(1e-300);
     let fcrit = FisherSnedecor::new(p as f64, df2)

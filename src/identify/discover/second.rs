@@ -26,7 +26,7 @@ pub(super) fn two_effects<'a>(
     best: &'a Candidate,
     crit: &Criterion,
 ) -> Option<Pair<'a>> {
-    let (rss0, nobs, w) = (fitting.rss0, fitting.nobs, &fitting.w);
+    let (rss0, nobs, w) = (fitting.rss0, fitting.nobs(), &fitting.w);
     let (fit_b, rss_b) = singles.of(best.effect);
     let res_b = fitting.after(&fit_b.cols, &fit_b.theta);
     let mut pick: Option<(f64, &Candidate, Fit, [f64; 3])> = None;

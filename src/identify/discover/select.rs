@@ -18,7 +18,8 @@ use crate::model::effects::Effects;
 use super::catalog::{Effect, Found};
 pub use super::criterion::{Candidate, Criterion};
 use super::regress::{
-    bootstrap_se, correction, residual_over_noise, standard_errors, weighted_after,
+    bootstrap_se, correction, effective_count_runs, residual_over_noise, standard_errors,
+    weighted_after,
 };
 use super::second::two_effects;
 use super::stack::{Fit, Fitting, Part, correlation, prepare, steady_tunnel_shift};
@@ -253,7 +254,6 @@ pub fn discover_runs(
         mut w,
         mut res,
         mut delta,
-        nobs,
         ..
     } = fitting;
     if let Some(r) = refit {
@@ -313,7 +313,7 @@ pub fn discover_runs(
                     (shift, sd)
                 })
                 .collect();
-            let e = NamedErrors::of(j, &res, &w, &offsets, kn, nobs, c, crit, &steady);
+            let e = NamedErrors::of(j, &res, &w, &offsets, kn, c, crit, &steady);
             let p1 = c.parameters.len();
             if let Some(second) = second_effect.as_mut() {
                 second.parameters_se = named(&second.parameters, &e.se[p1..]);
@@ -445,21 +445,18 @@ impl NamedErrors {
         w: &[f64; 6],
         offsets: &[usize],
         kn: usize,
-        nobs: f64,
         best: &Candidate,
         crit: &Criterion,
         steady: &[(Vec<f64>, f64)],
     ) -> NamedErrors {
         let (cols, theta) = (&fit.cols, &fit.theta);
         // Blocks as long as the residuals' correlation time, in samples.
+        let nobs = (6 * res.len()) as f64;
         let block = ((nobs / best.effective_observations).round() as usize).clamp(1, 50);
         let bootstrap = bootstrap_se(cols, res, w, theta, offsets, block, crit.bootstrap_draws);
         let e = weighted_after(res, cols, theta, w);
         let rss: f64 = e.iter().map(|x| x.iter().map(|v| v * v).sum::<f64>()).sum();
-        let neff: f64 = offsets
-            .windows(2)
-            .map(|o| super::regress::effective_count(&e[o[0]..o[1]]))
-            .sum();
+        let neff = effective_count_runs(&e, offsets);
         let (se, t975) = standard_errors(cols, w, rss, neff, kn);
         // With each run's steady tunnel-speed error: its shift of the parameters per ft/s
         // times its standard deviation, added in quadrature.

@@ -183,8 +183,6 @@ pub(super) struct Fitting {
     pub delta: Vec<Vec<f64>>,
     /// The baseline's weighted residual sum of squares.
     pub rss0: f64,
-    /// Observations: six per sample.
-    pub nobs: f64,
 }
 
 impl Fitting {
@@ -196,7 +194,6 @@ impl Fitting {
         for p in &parts {
             offsets.push(offsets.last().unwrap() + p.samples.len());
         }
-        let n = *offsets.last().unwrap();
         let raw: Vec<[f64; 6]> = parts.iter().flat_map(|p| p.raw.iter().copied()).collect();
         let kn: usize = parts.iter().map(|p| p.nuisance.len()).sum();
         let mut w = axis_weights(&raw);
@@ -217,7 +214,6 @@ impl Fitting {
             res,
             delta,
             rss0,
-            nobs: (6 * n) as f64,
         }
     }
 
@@ -226,10 +222,15 @@ impl Fitting {
         *self.offsets.last().unwrap()
     }
 
+    /// Observations over all runs: six per sample.
+    pub fn nobs(&self) -> f64 {
+        (6 * self.n()) as f64
+    }
+
     /// Every catalog effect fitted alone to the same residuals: the candidates ranked by
     /// predicted squared error (the selection measure), and each one's fit.
     pub fn candidates(&self, crit: &Criterion) -> (Vec<Candidate>, Singles) {
-        let (res, w, kn, rss0, nobs) = (&self.res, &self.w, self.kn, self.rss0, self.nobs);
+        let (res, w, kn, rss0, nobs) = (&self.res, &self.w, self.kn, self.rss0, self.nobs());
         let mut ranking = Vec::new();
         let mut singles = Vec::new();
         for (ci, effect) in Effect::ALL.into_iter().enumerate() {
