@@ -15,8 +15,9 @@ fn value_error(e: spinx::error::Error) -> PyErr {
     PyValueError::new_err(msg)
 }
 
-fn bad_json(what: &str, e: serde_json::Error) -> PyErr {
-    PyValueError::new_err(format!("{what}: {e}"))
+/// A request or options object from its JSON; a bad one is a `ValueError` naming `what`.
+fn parse<T: serde::de::DeserializeOwned>(what: &str, json: &str) -> PyResult<T> {
+    serde_json::from_str(json).map_err(|e| PyValueError::new_err(format!("{what}: {e}")))
 }
 
 /// A scenario: ("path", PATH) or ("dict", JSON).
@@ -33,8 +34,7 @@ fn source(kind: &str, value: &str) -> PyResult<ScenarioSource> {
 /// coeffs(request_json) -> (result_json, warnings)
 #[pyfunction]
 fn coeffs(py: Python<'_>, request: &str) -> PyResult<(String, Vec<String>)> {
-    let req: spinx::api::CoeffsRequest =
-        serde_json::from_str(request).map_err(|e| bad_json("coeffs", e))?;
+    let req: spinx::api::CoeffsRequest = parse("coeffs", request)?;
     let (json, warnings) = py
         .detach(|| spinx::api::coeffs(&req))
         .map_err(value_error)?;
@@ -49,8 +49,7 @@ fn coeffs_many(
     request: &str,
     states: Vec<f64>,
 ) -> PyResult<(Vec<String>, Vec<f64>, Vec<String>)> {
-    let req: spinx::api::CoeffsRequest =
-        serde_json::from_str(request).map_err(|e| bad_json("coeffs", e))?;
+    let req: spinx::api::CoeffsRequest = parse("coeffs", request)?;
     if states.len() % 6 != 0 {
         return Err(PyValueError::new_err(format!(
             "coeffs: {} state values, not a multiple of six",
@@ -78,8 +77,7 @@ fn run(
     sources: Vec<(String, String)>,
     options: &str,
 ) -> PyResult<(String, Vec<String>, String)> {
-    let opts: spinx::api::RunOptions =
-        serde_json::from_str(options).map_err(|e| bad_json("run options", e))?;
+    let opts: spinx::api::RunOptions = parse("run options", options)?;
     let sources = sources
         .iter()
         .map(|(k, v)| source(k, v))
@@ -102,8 +100,7 @@ fn sweep(
     value: &str,
     options: &str,
 ) -> PyResult<(String, Vec<String>, String)> {
-    let opts: spinx::api::SweepOptions =
-        serde_json::from_str(options).map_err(|e| bad_json("sweep options", e))?;
+    let opts: spinx::api::SweepOptions = parse("sweep options", options)?;
     let src = source(kind, value)?;
     let out = py
         .detach(|| spinx::api::sweep(src, &opts))
@@ -123,8 +120,7 @@ fn equilibria(
     value: &str,
     options: &str,
 ) -> PyResult<(String, String, Vec<String>)> {
-    let opts: spinx::api::EquilibriaOptions =
-        serde_json::from_str(options).map_err(|e| bad_json("equilibria options", e))?;
+    let opts: spinx::api::EquilibriaOptions = parse("equilibria options", options)?;
     let src = source(kind, value)?;
     let out = py
         .detach(|| spinx::api::equilibria(src, &opts))
@@ -145,8 +141,7 @@ fn discover(
     run_dirs: Vec<String>,
     options: &str,
 ) -> PyResult<(String, Vec<String>)> {
-    let opts: spinx::api::DiscoverOptions =
-        serde_json::from_str(options).map_err(|e| bad_json("discover options", e))?;
+    let opts: spinx::api::DiscoverOptions = parse("discover options", options)?;
     let dirs = run_dirs.into_iter().map(Into::into).collect();
     let (reports, notes) = py
         .detach(|| spinx::api::discover(dirs, &opts))
