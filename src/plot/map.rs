@@ -7,7 +7,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::style::{ensure_font, label, mode_color};
+use super::style::{ensure_font, label, mode_color, note_lines};
 use crate::error::{Error, Result};
 use crate::sim::spin::Mode;
 
@@ -497,29 +497,21 @@ fn render(
             yy += 28;
         }
         if !dirs.is_empty() {
-            legend.draw(&Text::new(
-                "L, R: the cell's",
+            note_lines(
+                &legend,
+                &["L, R: the cell's", "spin direction"],
                 (10, yy + 16),
-                ("sans-serif", 13),
-            ))?;
-            legend.draw(&Text::new(
-                "spin direction",
-                (10, yy + 32),
-                ("sans-serif", 13),
-            ))?;
+                16,
+            )?;
             yy += 44;
         }
         if cells.iter().any(|(_, v)| v.len() > 1) {
-            legend.draw(&Text::new(
-                "strips: share of",
+            note_lines(
+                &legend,
+                &["strips: share of", "runs in the cell"],
                 (10, yy + 16),
-                ("sans-serif", 13),
-            ))?;
-            legend.draw(&Text::new(
-                "runs in the cell",
-                (10, yy + 32),
-                ("sans-serif", 13),
-            ))?;
+                16,
+            )?;
         }
         summary = totals
             .iter()

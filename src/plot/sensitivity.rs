@@ -9,7 +9,7 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
-use super::style::{ensure_font, extent, label, mode_color};
+use super::style::{ensure_font, extent, label, mode_color, note_lines};
 use crate::error::{Error, Result};
 use crate::sim::spin::Mode;
 
@@ -210,21 +210,17 @@ pub fn draw_sensitivity(
             ))?;
             y += 26;
         }
-        for (i, line) in [
-            "dots: one run each",
-            "black line: mean",
-            "grey bar: range over",
-            "the other inputs",
-        ]
-        .iter()
-        .enumerate()
-        {
-            legend.draw(&Text::new(
-                *line,
-                (10, y + 20 + 18 * i as i32),
-                ("sans-serif", 13),
-            ))?;
-        }
+        note_lines(
+            &legend,
+            &[
+                "dots: one run each",
+                "black line: mean",
+                "grey bar: range over",
+                "the other inputs",
+            ],
+            (10, y + 20),
+            18,
+        )?;
         root.present()?;
         Ok(())
     };

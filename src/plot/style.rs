@@ -8,6 +8,24 @@ use plotters::prelude::*;
 use crate::error::{Error, Result};
 use crate::sim::spin::Mode;
 
+/// Lines of a legend's note (13 pt), the first at (`x`, `y`), each `step` pixels below the
+/// last.
+pub fn note_lines<DB: DrawingBackend>(
+    area: &DrawingArea<DB, plotters::coord::Shift>,
+    lines: &[&str],
+    (x, y): (i32, i32),
+    step: i32,
+) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    for (i, line) in lines.iter().enumerate() {
+        area.draw(&Text::new(
+            *line,
+            (x, y + step * i as i32),
+            ("sans-serif", 13),
+        ))?;
+    }
+    Ok(())
+}
+
 /// Axis and colour labels with units, for the columns sweeps write.
 pub fn label(column: &str) -> String {
     let known: &[(&str, &str)] = &[
