@@ -443,6 +443,7 @@ pub fn equilibria(source: ScenarioSource, opts: &EquilibriaOptions) -> Result<Eq
             }),
         overlay: None,
         out: Some(opts.out.clone()),
+        no_cycles: true,
     };
     let out = crate::explore::equilibria::equilibria(&req)?;
     Ok(EquilibriaOutcome {

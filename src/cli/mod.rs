@@ -152,6 +152,10 @@ enum Command {
     /// Find the steady spins of a scenario's runs (equilibria in the frame turning with the
     /// spin), their stability, and continue them over a scenario key.
     Equilibria(steady::EquilibriaArgs),
+    /// Find what each run of a scenario settles into (steady, a periodic orbit after k section
+    /// returns, a torus or chaos) and solve the periodic orbit it reached: its period, alpha
+    /// range, means and Floquet multipliers.
+    Periodic(steady::PeriodicArgs),
     /// Draw a run's standard spin pictures from its time history (a `spinx run --history` CSV):
     /// NAME-time.png (alpha, beta, Omega b/2V, V, p q r) and NAME-trajectory.png (a 3-view).
     Plot {
@@ -207,6 +211,7 @@ pub fn main() -> ExitCode {
         Command::Match(a) => identify::match_run(a),
         Command::Discover(a) => identify::discover_run(a),
         Command::Equilibria(a) => steady::run(a),
+        Command::Periodic(a) => steady::periodic(a),
         Command::Plot { histories, out } => run::plot(&histories, out.as_deref()),
         Command::Devices => explore::devices(),
         Command::Completions { shell } => {

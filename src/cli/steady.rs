@@ -1,4 +1,5 @@
-//! `equilibria`: the steady spins of a scenario's runs, their stability, and continuation.
+//! `equilibria`: the steady spins of a scenario's runs, their stability, and continuation;
+//! `periodic`: the attractors the runs reach and their periodic orbits.
 
 use std::path::PathBuf;
 
@@ -6,6 +7,8 @@ use anyhow::Result;
 use clap::Args;
 
 use spinx::explore::equilibria::{ContinueRequest, EquilibriaRequest, equilibria, found_json};
+use spinx::explore::periodic::{PeriodicRequest, periodic_json};
+use spinx::steady::periodic::Orbit;
 
 use super::DbArg;
 
@@ -35,9 +38,14 @@ pub struct EquilibriaArgs {
     /// A sweep's results.csv over the same key: its simulated means drawn on the diagram.
     #[arg(long, value_name = "RESULTS.csv")]
     overlay: Option<PathBuf>,
-    /// Write equilibria.csv (and, with --continue, branch.csv and bifurcation.png) here.
+    /// Write equilibria.csv (and, with --continue, branch.csv, cycles.csv and
+    /// bifurcation.png) here.
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
+    /// With --continue: do not continue the periodic orbits (oscillatory spins) the runs
+    /// reach at either end.
+    #[arg(long, requires = "continue_key")]
+    no_cycles: bool,
 }
 
 pub fn run(a: EquilibriaArgs) -> Result<()> {
@@ -56,6 +64,7 @@ pub fn run(a: EquilibriaArgs) -> Result<()> {
         continuation,
         overlay: a.overlay,
         out: a.out,
+        no_cycles: a.no_cycles,
     };
     let t0 = std::time::Instant::now();
     let out = equilibria(&req)?;
@@ -123,6 +132,98 @@ pub fn run(a: EquilibriaArgs) -> Result<()> {
         }
         for (i, b) in c.branches.iter().enumerate() {
             println!("  branch {i}: {}", b.summary(""));
+        }
+        for (i, b) in c.cycles.iter().enumerate() {
+            println!("  cycle branch {i}: {}", b.summary(""));
+        }
+    }
+    for f in &out.files {
+        super::info(&format!("wrote {}", f.display()));
+    }
+    super::info(&format!("took {:.3} s", t0.elapsed().as_secs_f64()));
+    Ok(())
+}
+
+#[derive(Args)]
+#[command(allow_negative_numbers = true)]
+pub struct PeriodicArgs {
+    /// Scenario file (TOML): the attractor of each of its runs.
+    scenario: PathBuf,
+    #[command(flatten)]
+    db: DbArg,
+    /// One JSON object per run instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// RK4 steps of an orbit per step of the run (default 16: the orbit's step is 1/2400 s).
+    #[arg(long, value_name = "N")]
+    substeps: Option<usize>,
+    /// Write periodic.csv here.
+    #[arg(long, value_name = "DIR")]
+    out: Option<PathBuf>,
+}
+
+/// An orbit in one line: period, alpha range and means, stability.
+fn orbit_line(o: &Orbit) -> String {
+    format!(
+        "k={} T={:.3} s  alpha {:.2}..{:.2} (mean {:.2}) deg  Wb/2V {:.4}  V {:.2} ft/s  {} s/turn {}  \
+         {} (max |mu| {:.4}, |mu1-1| {:.1e})",
+        o.returns,
+        o.period_s,
+        o.alpha_min_deg,
+        o.alpha_max_deg,
+        o.alpha_mean_deg,
+        o.spin_rate_hat,
+        o.v_fps,
+        o.sec_per_turn.map_or("-".to_owned(), |x| format!("{x:.3}")),
+        o.direction.map_or("-", |d| match d {
+            spinx::sim::spin::Direction::Left => "left",
+            spinx::sim::spin::Direction::Right => "right",
+        }),
+        if o.stable { "stable" } else { "unstable" },
+        o.max_multiplier,
+        o.trivial_multiplier_error
+    )
+}
+
+pub fn periodic(a: PeriodicArgs) -> Result<()> {
+    let req = PeriodicRequest {
+        scenario: a.scenario,
+        db: a.db.db,
+        out: a.out,
+        substeps: a.substeps,
+    };
+    let t0 = std::time::Instant::now();
+    let out = spinx::explore::periodic::periodic(&req)?;
+    for w in &out.warnings {
+        eprintln!("warning: {w}");
+    }
+    for c in &out.cases {
+        let name = &c.spec.name;
+        let an = &c.analysis;
+        if a.json {
+            println!("{}", periodic_json(name, an));
+            continue;
+        }
+        println!(
+            "{name} ({}): {}{}",
+            c.spec.aero.method.name(),
+            an.attractor.name(),
+            an.section_alpha_deg.map_or(String::new(), |s| format!(
+                " ({} section returns at alpha {s:.2} deg)",
+                an.evidence.section_returns
+            ))
+        );
+        if let Some(o) = &an.orbit {
+            println!("  orbit     {}", orbit_line(o));
+        }
+        if let Some(o) = &an.period_1 {
+            println!("  period 1  {}", orbit_line(o));
+        }
+        if let Some(l) = an.evidence.lyapunov_per_s {
+            println!("  largest Lyapunov exponent {l:.4} /s");
+        }
+        if let Some(n) = &an.evidence.note {
+            println!("  note: {n}");
         }
     }
     for f in &out.files {

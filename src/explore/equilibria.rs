@@ -13,6 +13,7 @@ use crate::model::database::{self, Database};
 use crate::sim::run::RunSpec;
 use crate::sim::spin::Mode;
 use crate::steady::continuation::{Branch, ContinuationSpec, continue_branch};
+use crate::steady::cycles::{CycleBranch, continue_cycle};
 use crate::steady::plant::Plant;
 use crate::steady::search::{Found, Search, StartGrid, find_all, same};
 
@@ -37,6 +38,8 @@ pub struct EquilibriaRequest {
     /// A sweep's results.csv over the same key, drawn on the diagram.
     pub overlay: Option<PathBuf>,
     pub out: Option<PathBuf>,
+    /// With --continue: skip the periodic orbits (`--no-cycles`).
+    pub no_cycles: bool,
 }
 
 /// The steady spins of one run of the scenario.
@@ -46,6 +49,8 @@ pub struct CaseEquilibria {
     pub search: Search,
     /// The branches through them (with --continue).
     pub branches: Vec<Branch>,
+    /// The branches of periodic orbits the runs reach at either end (with --continue).
+    pub cycles: Vec<CycleBranch>,
 }
 
 /// The answer, and what was written.
@@ -178,6 +183,54 @@ fn branches(db: &Database, spec: &RunSpec, c: &ContinueRequest) -> Result<Vec<Br
             };
             out.push(continue_branch(&family, f.z, &spec));
         }
+    }
+    Ok(out)
+}
+
+/// Continues the periodic orbits the run reaches at both ends of the range (the attractor's
+/// orbit, or the period-1 orbit a torus or chaos circles), each branch once: an end whose orbit
+/// a branch already reached is skipped.
+fn cycle_branches(
+    db: &Database,
+    spec: &RunSpec,
+    c: &ContinueRequest,
+    warnings: &mut Vec<String>,
+) -> Result<Vec<CycleBranch>> {
+    let family = |l: f64| plant_at(db, spec, Some(&c.key), l);
+    let steps = ((c.to - c.from).abs() / c.step).ceil() as usize;
+    let rules = crate::steady::attractor::AttractorRules::default();
+    let mut out: Vec<CycleBranch> = Vec::new();
+    for (from, to) in [(c.from, c.to), (c.to, c.from)] {
+        let mut s = spec.clone();
+        apply(&mut s, &c.key, &AxisValue::Num(from)).map_err(Error::Invalid)?;
+        let a = crate::explore::periodic::analyse_run(db, &s, &rules)?;
+        let Some(orbit) = a.orbit.or(a.period_1) else {
+            continue;
+        };
+        let traced = out.iter().any(|b| {
+            b.points.iter().any(|p| {
+                p.lambda == from
+                    && (p.orbit.alpha_mean_deg - orbit.alpha_mean_deg).abs() < 1e-3
+                    && (p.orbit.period_s - orbit.period_s).abs() < 1e-4
+            })
+        });
+        if traced {
+            continue;
+        }
+        let spec = ContinuationSpec {
+            from,
+            to,
+            step: c.step,
+            max_points: 4 * steps + 40,
+        };
+        let b = continue_cycle(&family, &orbit, &spec);
+        if b.points.is_empty() {
+            warnings.push(format!(
+                "{}: the orbit at {} = {from} could not be continued: {}",
+                s.name, c.key, b.end
+            ));
+        }
+        out.push(b);
     }
     Ok(out)
 }
@@ -360,6 +413,38 @@ fn write_branch_csv(path: &Path, key: &str, cases: &[CaseEquilibria]) -> Result<
     write_csv(path, header, rows)
 }
 
+/// cycles.csv: the run, the cycle branch, the point, the parameter, the orbit's fields
+/// ([`crate::explore::periodic::ORBIT_COLUMNS`]), and `special` (fold, period_doubling, torus,
+/// homoclinic).
+fn write_cycles_csv(path: &Path, key: &str, cases: &[CaseEquilibria]) -> Result<()> {
+    let header = ["case", "branch", "point", key]
+        .into_iter()
+        .chain(crate::explore::periodic::ORBIT_COLUMNS)
+        .chain(["special"])
+        .map(String::from)
+        .collect();
+    let mut rows = Vec::new();
+    for c in cases {
+        for (b, br) in c.cycles.iter().enumerate() {
+            for (i, p) in br.points.iter().enumerate() {
+                let mut r = vec![
+                    c.spec.name.clone(),
+                    b.to_string(),
+                    i.to_string(),
+                    p.lambda.to_string(),
+                ];
+                r.extend(crate::explore::periodic::orbit_cells(Some(&p.orbit)));
+                r.push(p.special.unwrap_or("").to_owned());
+                rows.push(r);
+            }
+        }
+    }
+    write_csv(path, header, rows)
+}
+
+/// The colour of cycle branches (alpha's minimum and maximum over the orbit).
+const CYCLE_COLOR: plotters::style::RGBColor = plotters::style::RGBColor(230, 120, 0);
+
 /// Colours of successive branches.
 const BRANCH_COLORS: [plotters::style::RGBColor; 8] = [
     plotters::style::RGBColor(31, 119, 180),
@@ -402,6 +487,7 @@ pub fn equilibria_in(req: &EquilibriaRequest, db: &Database) -> Result<Equilibri
         let plant = plant_at(db, spec, None, 0.0).map_err(Error::Invalid)?;
         let search = find_all(&plant, &StartGrid::default());
         let mut branches_of = Vec::new();
+        let mut cycles_of = Vec::new();
         if let Some(c) = &req.continuation {
             check_continuation(c, spec)?;
             for v in [c.from, c.to] {
@@ -414,11 +500,15 @@ pub fn equilibria_in(req: &EquilibriaRequest, db: &Database) -> Result<Equilibri
                 );
             }
             branches_of = branches(db, spec, c)?;
+            if !req.no_cycles {
+                cycles_of = cycle_branches(db, spec, c, &mut warnings)?;
+            }
         }
         cases.push(CaseEquilibria {
             spec: spec.clone(),
             search,
             branches: branches_of,
+            cycles: cycles_of,
         });
     }
     let mut files = Vec::new();
@@ -431,6 +521,11 @@ pub fn equilibria_in(req: &EquilibriaRequest, db: &Database) -> Result<Equilibri
             let p = out.join("branch.csv");
             write_branch_csv(&p, &c.key, &cases)?;
             files.push(p);
+            if !req.no_cycles {
+                let p = out.join("cycles.csv");
+                write_cycles_csv(&p, &c.key, &cases)?;
+                files.push(p);
+            }
             let mut overlay = Vec::new();
             if let Some(o) = &req.overlay {
                 for case in &cases {
@@ -470,6 +565,37 @@ pub fn equilibria_in(req: &EquilibriaRequest, db: &Database) -> Result<Equilibri
                             kind: p.special.unwrap_or("fold"),
                             at: (p.lambda, p.found.spin.alpha_deg, p.found.spin.spin_rate_hat),
                         });
+                    }
+                }
+            }
+            for case in &cases {
+                for br in &case.cycles {
+                    let picks: [fn(&crate::steady::periodic::Orbit) -> f64; 2] =
+                        [|o| o.alpha_max_deg, |o| o.alpha_min_deg];
+                    for pick in picks {
+                        curves.push(crate::plot::BranchCurve {
+                            color: CYCLE_COLOR,
+                            points: br
+                                .points
+                                .iter()
+                                .map(|p| {
+                                    (
+                                        p.lambda,
+                                        pick(&p.orbit),
+                                        p.orbit.spin_rate_hat,
+                                        p.orbit.stable,
+                                    )
+                                })
+                                .collect(),
+                        });
+                    }
+                    for p in br.specials() {
+                        for alpha in [p.orbit.alpha_min_deg, p.orbit.alpha_max_deg] {
+                            markers.push(crate::plot::BranchMarker {
+                                kind: p.special.unwrap_or("fold"),
+                                at: (p.lambda, alpha, p.orbit.spin_rate_hat),
+                            });
+                        }
                     }
                 }
             }

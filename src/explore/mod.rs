@@ -15,6 +15,7 @@ pub mod axes;
 pub mod bench;
 pub mod equilibria;
 pub mod execution;
+pub mod periodic;
 pub mod plan;
 pub mod refine;
 pub mod reproduce;

@@ -68,8 +68,9 @@ pub fn bifurcation(
         let root = root.titled(title, ("sans-serif", 22))?;
         let (key_area, root) = root.split_vertically(26);
         key_area.draw(&Text::new(
-            "solid: stable    dashed: unstable    triangle: fold    red cross: Hopf    \
-             dots: simulated mean, coloured by mode as on the maps",
+            "solid: stable    dashed: unstable    orange: periodic orbits (alpha min and max)    \
+             triangle: fold    red cross: Hopf    blue square: period doubling, torus or \
+             homoclinic    dots: simulated mean, by mode",
             (70, 4),
             ("sans-serif", 14),
         ))?;
@@ -138,14 +139,32 @@ pub fn bifurcation(
             )?;
             for m in markers {
                 let at = (m.at.0, pick_m(&m.at));
-                if m.kind == "fold" {
-                    chart.draw_series(std::iter::once(TriangleMarker::new(
-                        at,
-                        9,
-                        BLACK.filled(),
-                    )))?;
-                } else {
-                    chart.draw_series(std::iter::once(Cross::new(at, 8, RED.stroke_width(3))))?;
+                match m.kind {
+                    "fold" => {
+                        chart.draw_series(std::iter::once(TriangleMarker::new(
+                            at,
+                            9,
+                            BLACK.filled(),
+                        )))?;
+                    }
+                    "hopf" => {
+                        chart.draw_series(std::iter::once(Cross::new(
+                            at,
+                            8,
+                            RED.stroke_width(3),
+                        )))?;
+                    }
+                    // A bifurcation of cycles: period doubling, torus, homoclinic.
+                    _ => {
+                        chart.draw_series(std::iter::once(Rectangle::new(
+                            [(at.0, at.1), (at.0, at.1)],
+                            BLACK.stroke_width(1),
+                        )))?;
+                        chart.draw_series(std::iter::once(
+                            EmptyElement::at(at)
+                                + Rectangle::new([(-6, -6), (6, 6)], BLUE.stroke_width(3)),
+                        ))?;
+                    }
                 }
             }
         }

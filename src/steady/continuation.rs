@@ -213,12 +213,19 @@ fn node(plant_at: &PlantAt, sc: &Scaling, y: [f64; 7], prev_t: &[f64; 7]) -> Opt
 }
 
 /// Illinois regula falsi for the root of `g` on (0, hi), g(0) = g0 and g(hi) = g1 of opposite
-/// signs; `g` returns the node at an arc length and its test value.
-fn locate(g: &dyn Fn(f64) -> Option<(Node, f64)>, g0: f64, hi: f64, g1: f64) -> Option<Node> {
+/// signs, in at most `iterations` evaluations; `g` returns the node at an arc length and its
+/// test value (the cycles' continuation shares it).
+pub(crate) fn locate<N>(
+    g: &dyn Fn(f64) -> Option<(N, f64)>,
+    g0: f64,
+    hi: f64,
+    g1: f64,
+    iterations: usize,
+) -> Option<N> {
     let (mut a, mut fa, mut b, mut fb) = (0.0, g0, hi, g1);
     let mut side = 0;
     let mut best = None;
-    for _ in 0..30 {
+    for _ in 0..iterations {
         let c = (a * fb - b * fa) / (fb - fa);
         let (n, fc) = g(c)?;
         if fc.abs() < 1e-9 || (b - a).abs() < 1e-10 {
@@ -320,7 +327,7 @@ pub fn continue_branch(plant_at: &PlantAt, z0: Unknowns, spec: &ContinuationSpec
                 let v = n.t[6];
                 Some((n, v))
             };
-            if let Some(n) = locate(&g, cur.t[6], ds, next.t[6]) {
+            if let Some(n) = locate(&g, cur.t[6], ds, next.t[6], 30) {
                 let (_, l) = sc.unscale(&n.y);
                 points.push(BranchPoint {
                     lambda: l,
@@ -347,7 +354,7 @@ pub fn continue_branch(plant_at: &PlantAt, z0: Unknowns, spec: &ContinuationSpec
                     let v = test(&n.found);
                     v.is_finite().then_some((n, v))
                 };
-                if let Some(n) = locate(&g, ga, ds, gb) {
+                if let Some(n) = locate(&g, ga, ds, gb, 30) {
                     let (_, l) = sc.unscale(&n.y);
                     points.push(BranchPoint {
                         lambda: l,

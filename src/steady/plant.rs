@@ -41,12 +41,17 @@ impl Plant {
         self.airframe.geometry.b_ft
     }
 
+    /// The loads `run` applies: the aerodynamics and the tether.
+    pub fn loads(&self) -> AeroLoads<'_> {
+        let mut loads = AeroLoads::new(&self.model, &self.airframe, self.rho);
+        loads.tether = self.tether;
+        loads
+    }
+
     /// The state derivative of `run` at `s`.
     #[inline]
     pub fn derivative(&self, s: &State) -> State {
-        let mut loads = AeroLoads::new(&self.model, &self.airframe, self.rho);
-        loads.tether = self.tether;
-        derivative(&self.body, &loads, s)
+        derivative(&self.body, &self.loads(), s)
     }
 
     /// Weight, lb.

@@ -1,21 +1,18 @@
 //! The stability of a steady spin: the eigenvalues of the equations of motion linearized about
 //! it, as a fixed point in the frame turning with the spin (MODEL.md section 11).
 //!
-//! The state of the linearization is x = (u, v, w, p, q, r, a1, a2): body velocity (ft/s) and
-//! rates (rad/s) as in section 6, and two coordinates of the earth's down axis k in body axes,
-//! its central projection on the plane tangent at the equilibrium's k*:
-//! a_i = (t_i . k) / (k* . k), with t1, t2 orthonormal to k*. Heading and position are left
-//! out: nothing depends on them, so they add only zero eigenvalues. k obeys dk/dt = k x omega.
+//! The state of the linearization is the reduced state x = (u, v, w, p, q, r, a1, a2) of
+//! [`crate::steady::reduced`], in the chart centred on the equilibrium's down axis. Heading and
+//! position are left out: nothing depends on them, so they add only zero eigenvalues.
 //! The Jacobian is a central difference of the derivative `run` integrates; the eigenvalues
 //! (1/s) come from nalgebra's real Schur decomposition.
 
 use nalgebra::SMatrix;
 use serde::Serialize;
 
-use crate::sim::dynamics::State;
-use crate::sim::initial::attitude_of_down_axis;
 use crate::steady::equilibrium::{Unknowns, down_axis, state};
 use crate::steady::plant::Plant;
+use crate::steady::reduced::Chart;
 
 /// An eigenvalue's real part above this (1/s) is unstable; time to double over 7 hours.
 pub const UNSTABLE_RE: f64 = 1e-5;
@@ -66,50 +63,10 @@ impl Stability {
     }
 }
 
-/// Two unit vectors orthonormal to the unit vector `k`.
-fn tangent_basis(k: [f64; 3]) -> [[f64; 3]; 2] {
-    // Cross with the body axis least aligned with k.
-    let a = if k[0].abs() < 0.6 {
-        [1.0, 0.0, 0.0]
-    } else {
-        [0.0, 1.0, 0.0]
-    };
-    let c = crate::sim::dynamics::cross(k, a);
-    let n = crate::sim::dynamics::norm3(c);
-    let t1 = c.map(|x| x / n);
-    [t1, crate::sim::dynamics::cross(k, t1)]
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-/// The reduced equations of motion at x, about a chart centred on the down axis `k0`.
-fn reduced_derivative(plant: &Plant, k0: [f64; 3], t: &[[f64; 3]; 2], x: &[f64; 8]) -> [f64; 8] {
-    let kk = [0, 1, 2].map(|i| k0[i] + x[6] * t[0][i] + x[7] * t[1][i]);
-    let n = crate::sim::dynamics::norm3(kk);
-    let k = kk.map(|v| v / n);
-    let s = State {
-        pos: [0.0; 3],
-        vel: [x[0], x[1], x[2]],
-        quat: attitude_of_down_axis(k, 0.0),
-        omega: [x[3], x[4], x[5]],
-    };
-    let d = plant.derivative(&s);
-    let kdot = crate::sim::dynamics::cross(k, s.omega);
-    let ck = dot(k0, k);
-    let ckd = dot(k0, kdot);
-    let adot = [0, 1].map(|i| (dot(t[i], kdot) * ck - dot(t[i], k) * ckd) / (ck * ck));
-    [
-        d.vel[0], d.vel[1], d.vel[2], d.omega[0], d.omega[1], d.omega[2], adot[0], adot[1],
-    ]
-}
-
 /// The 8 x 8 Jacobian of the reduced equations at the steady spin `z` (central differences).
 pub fn jacobian(plant: &Plant, z: &Unknowns) -> SMatrix<f64, 8, 8> {
     let s = state(z, plant.b_ft());
-    let k0 = down_axis(z);
-    let t = tangent_basis(k0);
+    let chart = Chart::at(down_axis(z));
     let x0 = [
         s.vel[0], s.vel[1], s.vel[2], s.omega[0], s.omega[1], s.omega[2], 0.0, 0.0,
     ];
@@ -131,8 +88,8 @@ pub fn jacobian(plant: &Plant, z: &Unknowns) -> SMatrix<f64, 8, 8> {
         let mut xm = x0;
         xp[c] += h[c];
         xm[c] -= h[c];
-        let fp = reduced_derivative(plant, k0, &t, &xp);
-        let fm = reduced_derivative(plant, k0, &t, &xm);
+        let fp = chart.derivative(plant, &xp);
+        let fm = chart.derivative(plant, &xm);
         for i in 0..8 {
             j[(i, c)] = (fp[i] - fm[i]) / (2.0 * h[c]);
         }
@@ -219,20 +176,5 @@ mod tests {
             .find(|d| d.kind == "divergence")
             .unwrap();
         assert!((div.re - 0.3).abs() < 1e-12);
-    }
-
-    #[test]
-    fn the_chart_of_the_down_axis_is_orthonormal() {
-        for k in [
-            [1.0, 0.0, 0.0],
-            [0.0, 0.0, 1.0],
-            [0.6, 0.0, 0.8],
-            [0.36, 0.48, 0.8],
-        ] {
-            let [t1, t2] = tangent_basis(k);
-            assert!(dot(t1, k).abs() < 1e-15 && dot(t2, k).abs() < 1e-15);
-            assert!(dot(t1, t2).abs() < 1e-15);
-            assert!((dot(t1, t1) - 1.0).abs() < 1e-15 && (dot(t2, t2) - 1.0).abs() < 1e-15);
-        }
     }
 }

@@ -55,6 +55,7 @@ pub fn equilibria_product(
                 search: find_all(&plant, &StartGrid::default()),
                 spec,
                 branches: Vec::new(),
+                cycles: Vec::new(),
             });
         }
     }
@@ -74,6 +75,8 @@ pub fn equilibria_product(
         }),
         overlay: Some(sensitivity.to_path_buf()),
         out: Some(cont.clone()),
+        // The cycles of this continuation are results/periodic's.
+        no_cycles: true,
     };
     let answer = equilibria_in(&req, db)?;
     written.extend(answer.files.iter().cloned());

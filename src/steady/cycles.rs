@@ -1,0 +1,475 @@
+//! A branch of periodic orbits (oscillatory spins) followed over a parameter by
+//! pseudo-arclength continuation, and the bifurcations of cycles on it, located.
+//!
+//! The unknowns are Y = (x0 / scale, T / T0, lambda / L): the orbit's reduced state on the
+//! section (in the chart of [`crate::steady::reduced`] fixed at the branch's first point), its
+//! period over the first period, and the parameter over the range's length. The nine equations
+//! are those of [`crate::steady::periodic`] (the state comes back after T; x0 on the section
+//! alpha = alpha_s, alpha_s the first orbit's mean alpha, fixed along the branch). From a point
+//! Y_k with unit tangent t_k (the null vector of the 9 x 10 Jacobian, oriented as the last),
+//! the predictor is Y_k + ds t_k and Newton corrects with t_k . (Y - Y_k) = ds, as the steady
+//! spins' continuation does.
+//!
+//! Special points, from the Floquet multipliers other than the trivial one:
+//! - a **fold** of cycles: the tangent's lambda component changes sign (a real multiplier
+//!   passes +1 there);
+//! - a **period doubling**: a real multiplier passes -1;
+//! - a **torus** (Neimark-Sacker) bifurcation: a complex pair crosses the unit circle;
+//! - **homoclinic**: the period grows without bound (past [`HOMOCLINIC_PERIOD_RATIO`] times the
+//!   first), the orbit reaching toward an equilibrium.
+//!
+//! Each is located between the two points that bracket it by regula falsi on its test
+//! function (the tangent's lambda component; the real multiplier nearest -1, plus 1; the
+//! modulus of the complex pair nearest the circle, minus 1).
+
+use nalgebra::{DMatrix, DVector};
+use rayon::prelude::*;
+
+use crate::steady::continuation::{ContinuationSpec, PlantAt, locate};
+use crate::steady::periodic::{Flow, Orbit, PlantFlow, Shot, describe, floquet, modulus};
+use crate::steady::plant::Plant;
+use crate::steady::reduced::{Chart, Reduced, down_axis_of};
+
+/// A branch whose period grows past this multiple of its first is heading for a homoclinic
+/// orbit (or the section has lost it): it ends there.
+pub const HOMOCLINIC_PERIOD_RATIO: f64 = 5.0;
+/// Newton's tolerance on the scaled residual.
+const TOL: f64 = 1e-9;
+/// Newton iterations per corrector.
+const MAX_ITERATIONS: usize = 10;
+/// Evaluations to locate a special point.
+const LOCATE_ITERATIONS: usize = 8;
+/// A multiplier with an imaginary part below this is real.
+const REAL_IM: f64 = 1e-7;
+
+/// A point of a cycle branch.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CyclePoint {
+    pub lambda: f64,
+    pub orbit: Orbit,
+    /// "fold", "period_doubling", "torus" or "homoclinic" at a located special point.
+    pub special: Option<&'static str>,
+}
+
+/// A branch of cycles and why it ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CycleBranch {
+    pub points: Vec<CyclePoint>,
+    pub end: String,
+}
+
+impl CycleBranch {
+    /// The located special points.
+    pub fn specials(&self) -> impl Iterator<Item = &CyclePoint> {
+        self.points.iter().filter(|p| p.special.is_some())
+    }
+
+    /// In words: "N points, why it ended; fold at X`unit` (alpha A..B), ...".
+    pub fn summary(&self, unit: &str) -> String {
+        let specials: Vec<String> = self
+            .specials()
+            .map(|p| {
+                format!(
+                    "{} at {:.3}{unit} (alpha {:.1}..{:.1}, T {:.3} s)",
+                    p.special.unwrap_or(""),
+                    p.lambda,
+                    p.orbit.alpha_min_deg,
+                    p.orbit.alpha_max_deg,
+                    p.orbit.period_s
+                )
+            })
+            .collect();
+        format!(
+            "{} points, {}; {}",
+            self.points.len(),
+            self.end,
+            if specials.is_empty() {
+                "no bifurcation of cycles".to_owned()
+            } else {
+                specials.join(", ")
+            }
+        )
+    }
+}
+
+/// The unstable nontrivial multipliers: (real above +1, real below -1, complex pairs outside
+/// the circle).
+fn unstable_counts(o: &Orbit) -> (usize, usize, usize) {
+    let m = nontrivial(o);
+    let real = |x: &[f64; 2]| x[1].abs() <= REAL_IM;
+    (
+        m.iter().filter(|x| real(x) && x[0] > 1.0).count(),
+        m.iter().filter(|x| real(x) && x[0] < -1.0).count(),
+        m.iter()
+            .filter(|x| !real(x) && x[1] > 0.0 && modulus(x) > 1.0)
+            .count(),
+    )
+}
+
+fn nontrivial(o: &Orbit) -> Vec<[f64; 2]> {
+    let mut m = o.multipliers.clone();
+    if let Some(i) = (0..m.len()).min_by(|&a, &b| {
+        let d = |x: &[f64; 2]| (x[0] - 1.0).hypot(x[1]);
+        d(&m[a]).total_cmp(&d(&m[b]))
+    }) {
+        m.remove(i);
+    }
+    m
+}
+
+/// The period-doubling test function: the real multiplier nearest -1, plus 1 (NaN if none).
+fn doubling_test(o: &Orbit) -> f64 {
+    nontrivial(o)
+        .iter()
+        .filter(|x| x[1].abs() <= REAL_IM && x[0] < 0.0)
+        .map(|x| x[0] + 1.0)
+        .min_by(|a, b| a.abs().total_cmp(&b.abs()))
+        .unwrap_or(f64::NAN)
+}
+
+/// The torus test function: the modulus of the complex pair nearest the circle, minus 1.
+fn torus_test(o: &Orbit) -> f64 {
+    nontrivial(o)
+        .iter()
+        .filter(|x| x[1] > REAL_IM)
+        .map(|x| modulus(x) - 1.0)
+        .min_by(|a, b| a.abs().total_cmp(&b.abs()))
+        .unwrap_or(f64::NAN)
+}
+
+/// The scaled problem of one branch.
+struct Family<'a> {
+    plant_at: &'a PlantAt<'a>,
+    chart: Chart,
+    section_alpha_deg: f64,
+    speed: f64,
+    rate: f64,
+    steps: usize,
+    t0: f64,
+    len: f64,
+    returns: usize,
+}
+
+type Y = [f64; 10];
+
+impl Family<'_> {
+    fn sc(&self) -> [f64; 8] {
+        let (v, w) = (self.speed, self.rate);
+        [v, v, v, w, w, w, 1.0, 1.0]
+    }
+
+    fn unscale(&self, y: &Y) -> (Reduced, f64, f64) {
+        let sc = self.sc();
+        (
+            std::array::from_fn(|i| y[i] * sc[i]),
+            y[8] * self.t0,
+            y[9] * self.len,
+        )
+    }
+
+    fn scale(&self, x: &Reduced, t: f64, lambda: f64) -> Y {
+        let sc = self.sc();
+        let mut y = [0.0; 10];
+        for i in 0..8 {
+            y[i] = x[i] / sc[i];
+        }
+        y[8] = t / self.t0;
+        y[9] = lambda / self.len;
+        y
+    }
+
+    fn flow_of<'p>(&self, plant: &'p Plant) -> PlantFlow<'p> {
+        PlantFlow {
+            plant,
+            chart: self.chart,
+            section_alpha: self.section_alpha_deg.to_radians(),
+            speed: self.speed,
+            rate: self.rate,
+        }
+    }
+
+    /// The 9 equations at Y, the monodromy matrix and the 9 x 10 Jacobian (forward
+    /// differences; the 11 trajectories run in parallel).
+    fn linearize(&self, y: &Y) -> Option<(DVector<f64>, DMatrix<f64>, DMatrix<f64>)> {
+        let (x, t, lambda) = self.unscale(y);
+        let sc = self.sc();
+        let plant = (self.plant_at)(lambda).ok()?;
+        let flow = self.flow_of(&plant);
+        let h: [f64; 10] = std::array::from_fn(|j| match j {
+            0..8 => 1e-6 * sc[j],
+            8 => 1e-6 * t,
+            _ => 1e-6 * self.len,
+        });
+        let plant_h = (self.plant_at)(lambda + h[9]).ok()?;
+        let flow_h = self.flow_of(&plant_h);
+        let steps = self.steps;
+        let ends: Vec<Option<Vec<f64>>> = (0..=10)
+            .into_par_iter()
+            .map(|j| match j {
+                0..8 => {
+                    let mut xp = x;
+                    xp[j] += h[j];
+                    flow.flow(&xp, t, steps)
+                }
+                8 => flow.flow(&x, t + h[8], steps),
+                9 => flow_h.flow(&x, t, steps),
+                _ => flow.flow(&x, t, steps),
+            })
+            .collect();
+        let end = ends[10].as_ref()?;
+        let mut f = DVector::zeros(9);
+        for i in 0..8 {
+            f[i] = (end[i] - x[i]) / sc[i];
+        }
+        f[8] = flow.section(&x);
+        let mut jac = DMatrix::zeros(9, 10);
+        let mut mono = DMatrix::zeros(8, 8);
+        let s0 = f[8];
+        for j in 0..10 {
+            let e = ends[j].as_ref()?;
+            for i in 0..8 {
+                let d = (e[i] - end[i]) / h[j];
+                jac[(i, j)] = match j {
+                    0..8 => {
+                        mono[(i, j)] = d;
+                        (d - if i == j { 1.0 } else { 0.0 }) * sc[j] / sc[i]
+                    }
+                    8 => d * self.t0 / sc[i],
+                    _ => d * self.len / sc[i],
+                };
+            }
+            if j < 8 {
+                let mut xp = x;
+                xp[j] += h[j];
+                jac[(8, j)] = (flow.section(&xp) - s0) / h[j] * sc[j];
+            }
+        }
+        (f.iter().chain(jac.iter()).all(|v| v.is_finite())).then_some((f, jac, mono))
+    }
+
+    /// Newton on F(Y) = 0 with a tenth equation `g(Y) = 0` whose gradient is `dg`, from `y`.
+    fn newton(&self, mut y: Y, g: &dyn Fn(&Y) -> f64, dg: &Y) -> Option<(Y, usize)> {
+        for it in 0..=MAX_ITERATIONS {
+            let (f, jac, _) = self.linearize(&y)?;
+            let gv = g(&y);
+            if f.norm() < TOL && gv.abs() < TOL {
+                return Some((y, it));
+            }
+            if it == MAX_ITERATIONS {
+                return None;
+            }
+            let mut a = DMatrix::zeros(10, 10);
+            a.view_mut((0, 0), (9, 10)).copy_from(&jac);
+            for c in 0..10 {
+                a[(9, c)] = dg[c];
+            }
+            let mut r = DVector::zeros(10);
+            r.rows_mut(0, 9).copy_from(&(-f));
+            r[9] = -gv;
+            let mut dz = a.lu().solve(&r)?;
+            let big = dz.amax();
+            if big > 0.2 {
+                dz *= 0.2 / big;
+            }
+            for i in 0..10 {
+                y[i] += dz[i];
+            }
+        }
+        None
+    }
+
+    /// The unit tangent at y oriented by `prev`, and the orbit there.
+    fn node(&self, y: Y, prev: &Y) -> Option<Node> {
+        let (f, jac, mono) = self.linearize(&y)?;
+        let mut a = DMatrix::zeros(10, 10);
+        a.view_mut((0, 0), (9, 10)).copy_from(&jac);
+        for c in 0..10 {
+            a[(9, c)] = prev[c];
+        }
+        let mut rhs = DVector::zeros(10);
+        rhs[9] = 1.0;
+        let t = a.lu().solve(&rhs)?;
+        let n = t.norm();
+        if !(n.is_finite() && n > 0.0) {
+            return None;
+        }
+        let t: Y = std::array::from_fn(|i| t[i] / n);
+        let (x, period, lambda) = self.unscale(&y);
+        let (multipliers, trivial_error, stable) = floquet(&mono)?;
+        let plant = (self.plant_at)(lambda).ok()?;
+        let flow = self.flow_of(&plant);
+        let shot = Shot {
+            y0: x.to_vec(),
+            period,
+            steps: self.steps,
+            multipliers,
+            trivial_error,
+            stable,
+            residual: f.norm(),
+            iterations: 0,
+        };
+        let orbit = describe(
+            &flow,
+            self.chart.state(&x),
+            &shot,
+            self.returns,
+            self.section_alpha_deg,
+        )
+        .ok()?;
+        Some(Node {
+            y,
+            t,
+            lambda,
+            orbit,
+        })
+    }
+
+    /// The corrector from `from` along its tangent by `ds`.
+    fn correct(&self, from: &Node, ds: f64) -> Option<(Node, usize)> {
+        let pred: Y = std::array::from_fn(|i| from.y[i] + ds * from.t[i]);
+        let arc = |y: &Y| (0..10).map(|i| from.t[i] * (y[i] - from.y[i])).sum::<f64>() - ds;
+        let (y, it) = self.newton(pred, &arc, &from.t)?;
+        Some((self.node(y, &from.t)?, it))
+    }
+
+    /// The orbit at the parameter value `lambda`, from the point `near`.
+    fn at_lambda(&self, near: &Node, lambda: f64) -> Option<Node> {
+        let l = lambda / self.len;
+        let mut dg = [0.0; 10];
+        dg[9] = 1.0;
+        let mut y = near.y;
+        y[9] = l;
+        let (y, _) = self.newton(y, &|y: &Y| y[9] - l, &dg)?;
+        self.node(y, &near.t)
+    }
+}
+
+#[derive(Clone)]
+struct Node {
+    y: Y,
+    t: Y,
+    lambda: f64,
+    orbit: Orbit,
+}
+
+/// Follows the cycle branch through `orbit` (solved at `spec.from`) toward `spec.to`.
+pub fn continue_cycle(plant_at: &PlantAt, orbit: &Orbit, spec: &ContinuationSpec) -> CycleBranch {
+    let fail = |why: &str| CycleBranch {
+        points: Vec::new(),
+        end: why.to_owned(),
+    };
+    let len = (spec.to - spec.from).abs().max(1e-9);
+    let fam = Family {
+        plant_at,
+        chart: Chart::at(down_axis_of(&orbit.start)),
+        section_alpha_deg: orbit.section_alpha_deg,
+        speed: orbit.start.speed().max(1.0),
+        rate: crate::sim::dynamics::norm3(orbit.start.omega).max(0.1),
+        steps: ((orbit.period_s / orbit.step_s).round() as usize).max(1),
+        t0: orbit.period_s,
+        len,
+        returns: orbit.returns,
+    };
+    let y0 = fam.scale(&fam.chart.reduce(&orbit.start), orbit.period_s, spec.from);
+    let dir = if spec.to >= spec.from { 1.0 } else { -1.0 };
+    let mut seed = [0.0; 10];
+    seed[9] = dir;
+    let Some(first) = fam.node(y0, &seed) else {
+        return fail("the first orbit's tangent could not be found");
+    };
+    let ds_max = spec.step.abs() / len;
+    let ds_min = ds_max / 64.0;
+    let mut ds = ds_max;
+    let (lo, hi) = (spec.from.min(spec.to), spec.from.max(spec.to));
+    let mut points = vec![CyclePoint {
+        lambda: spec.from,
+        orbit: first.orbit.clone(),
+        special: None,
+    }];
+    let mut cur = first;
+    let end = loop {
+        if points.len() >= spec.max_points {
+            break format!("stopped after {} points", spec.max_points);
+        }
+        let Some((next, iters)) = fam.correct(&cur, ds) else {
+            ds *= 0.5;
+            if ds < ds_min {
+                break format!(
+                    "the corrector stopped converging after {:.6} (the step fell below 1/64 of \
+                     --step)",
+                    cur.lambda
+                );
+            }
+            continue;
+        };
+        let o = &next.orbit;
+        if !(o.alpha_min_deg < fam.section_alpha_deg && fam.section_alpha_deg < o.alpha_max_deg) {
+            break format!(
+                "the section alpha = {:.2} deg left the orbit after {:.6}",
+                fam.section_alpha_deg, cur.lambda
+            );
+        }
+        if o.period_s > HOMOCLINIC_PERIOD_RATIO * fam.t0 {
+            points.push(CyclePoint {
+                lambda: next.lambda,
+                orbit: next.orbit.clone(),
+                special: Some("homoclinic"),
+            });
+            break format!(
+                "the period grew past {HOMOCLINIC_PERIOD_RATIO} times the first ({:.2} s) at {:.6}",
+                o.period_s, next.lambda
+            );
+        }
+        specials(&fam, &cur, &next, ds, &mut points);
+        if next.lambda < lo - 1e-12 || next.lambda > hi + 1e-12 {
+            let edge = if next.lambda > hi { hi } else { lo };
+            if let Some(n) = fam.at_lambda(&next, edge) {
+                points.push(CyclePoint {
+                    lambda: edge,
+                    orbit: n.orbit,
+                    special: None,
+                });
+            }
+            break format!("reached {edge}");
+        }
+        points.push(CyclePoint {
+            lambda: next.lambda,
+            orbit: next.orbit.clone(),
+            special: None,
+        });
+        cur = next;
+        if iters <= 3 {
+            ds = (ds * 1.5).min(ds_max);
+        }
+    };
+    CycleBranch { points, end }
+}
+
+/// The special points between `cur` and `next` (an arc of length `ds`), located and pushed.
+fn specials(fam: &Family, cur: &Node, next: &Node, ds: f64, points: &mut Vec<CyclePoint>) {
+    let mut at = |test: &dyn Fn(&Node) -> f64, kind: &'static str| {
+        let (g0, g1) = (test(cur), test(next));
+        if !(g0.is_finite() && g1.is_finite()) || (g0 > 0.0) == (g1 > 0.0) {
+            return;
+        }
+        let g = |s: f64| {
+            let (n, _) = fam.correct(cur, s)?;
+            let v = test(&n);
+            v.is_finite().then_some((n, v))
+        };
+        let n = locate(&g, g0, ds, g1, LOCATE_ITERATIONS).unwrap_or_else(|| next.clone());
+        points.push(CyclePoint {
+            lambda: n.lambda,
+            orbit: n.orbit,
+            special: Some(kind),
+        });
+    };
+    at(&|n: &Node| n.t[9], "fold");
+    let (a, b) = (unstable_counts(&cur.orbit), unstable_counts(&next.orbit));
+    if a.1 != b.1 {
+        at(&|n: &Node| doubling_test(&n.orbit), "period_doubling");
+    }
+    if a.2 != b.2 {
+        at(&|n: &Node| torus_test(&n.orbit), "torus");
+    }
+}

@@ -1,0 +1,389 @@
+//! The oscillatory spin as a periodic orbit (`spinx periodic`), held against the simulation of
+//! the same model: the orbit's means are a long run's, a run started on a stable orbit stays
+//! on it, the multipliers say how fast a perturbation decays, and the trivial multiplier tends
+//! to 1 as the step is refined.
+
+mod common;
+
+use std::path::Path;
+
+use spinx::explore::equilibria::plant_at;
+use spinx::explore::periodic::{analyse_run, rules_of};
+use spinx::explore::scenario::Scenario;
+use spinx::sim::dynamics::{State, norm3, rk4_step};
+use spinx::sim::run::{RunSpec, simulate};
+use spinx::steady::attractor::{Analysis, Attractor, AttractorRules, lyapunov};
+use spinx::steady::periodic::Orbit;
+use spinx::steady::plant::Plant;
+use spinx::steady::reduced::down_axis_of;
+
+fn scenario_run(name: &str) -> RunSpec {
+    Scenario::load(Path::new(&format!("scenarios/{name}.toml")))
+        .expect("shipped scenario loads")
+        .runs[0]
+        .clone()
+}
+
+fn analysis(db: &spinx::model::database::Database, name: &str, substeps: usize) -> Analysis {
+    analyse_run(db, &scenario_run(name), &rules_of(Some(substeps)).unwrap()).unwrap()
+}
+
+/// The reduced state as a scaled 9-vector: velocity over V, rates over |omega|, down axis.
+fn reduced(s: &State, v: f64, w: f64) -> [f64; 9] {
+    let k = down_axis_of(s);
+    [
+        s.vel[0] / v,
+        s.vel[1] / v,
+        s.vel[2] / v,
+        s.omega[0] / w,
+        s.omega[1] / w,
+        s.omega[2] / w,
+        k[0],
+        k[1],
+        k[2],
+    ]
+}
+
+fn dist(a: &[f64; 9], b: &[f64; 9]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y) * (x - y))
+        .sum::<f64>()
+        .sqrt()
+}
+
+/// The orbit's state after each of `periods` periods, integrated at the orbit's own step.
+fn period_ends(plant: &Plant, o: &Orbit, start: State, periods: usize) -> Vec<State> {
+    let loads = plant.loads();
+    let steps = (o.period_s / o.step_s).round() as usize;
+    let mut s = start;
+    let mut out = Vec::new();
+    for _ in 0..periods {
+        for _ in 0..steps {
+            s = rk4_step(&plant.body, &loads, &s, o.step_s);
+        }
+        out.push(s);
+    }
+    out
+}
+
+/// b29r11 (rudder only, HY-KAL): the orbit's mean alpha, Omega b/2V and V equal those of a
+/// 90-s simulation from the scenario's launch over its last 60 s, taken over whole periods
+/// (from the first upward crossing of the section to the last), to 0.01 deg, 1e-4 and
+/// 0.01 ft/s.
+#[test]
+fn the_orbits_means_are_a_long_simulations() {
+    let Some(db) = common::gtm() else { return };
+    let a = analysis(db, "b29r11", 16);
+    assert_eq!(a.attractor, Attractor::Periodic);
+    let o = a.orbit.as_ref().expect("b29r11's orbit is solved");
+    assert_eq!(o.returns, 1);
+    assert!(o.stable, "{o:?}");
+    let mut spec = scenario_run("b29r11");
+    spec.duration_s = 90.0;
+    let model = spec.aero_model(db).unwrap();
+    let h = simulate(&model, &spec, 1).history;
+    let tail = &h[h.len() - 9000..];
+    let up: Vec<usize> = (1..tail.len())
+        .filter(|&i| {
+            tail[i - 1].alpha_deg < o.section_alpha_deg && tail[i].alpha_deg >= o.section_alpha_deg
+        })
+        .collect();
+    let (i0, i1) = (up[0], *up.last().unwrap());
+    let span = &tail[i0..i1];
+    let mean = |f: &dyn Fn(&spinx::sim::run::HistoryRow) -> f64| {
+        span.iter().map(f).sum::<f64>() / span.len() as f64
+    };
+    let (alpha, rate, v) = (
+        mean(&|r| r.alpha_deg),
+        mean(&|r| r.spin_rate_hat),
+        mean(&|r| r.airspeed_fps),
+    );
+    eprintln!(
+        "orbit: alpha {:.4} deg, Omega b/2V {:.6}, V {:.4} ft/s; simulation over {} periods: \
+         {alpha:.4}, {rate:.6}, {v:.4}",
+        o.alpha_mean_deg,
+        o.spin_rate_hat,
+        o.v_fps,
+        up.len() - 1
+    );
+    assert!((o.alpha_mean_deg - alpha).abs() < 0.01);
+    assert!((o.spin_rate_hat - rate).abs() < 1e-4);
+    assert!((o.v_fps - v).abs() < 0.01);
+    // And the period is the simulation's mean time between returns.
+    let period = (i1 - i0) as f64 * spec.dt_s / (up.len() - 1) as f64;
+    assert!((o.period_s - period).abs() < 2.0 * spec.dt_s / (up.len() - 1) as f64);
+}
+
+/// A run started on b29r11's stable orbit stays on it: its state after each of 34 periods
+/// (20 s) is within 1e-3 of the orbit's start (scaled reduced state).
+#[test]
+fn a_run_started_on_a_stable_orbit_stays_on_it() {
+    let Some(db) = common::gtm() else { return };
+    let spec = scenario_run("b29r11");
+    let a = analysis(db, "b29r11", 16);
+    let o = a.orbit.unwrap();
+    let plant = plant_at(db, &spec, None, 0.0).unwrap();
+    let (v, w) = (o.start.speed(), norm3(o.start.omega));
+    let z0 = reduced(&o.start, v, w);
+    let periods = (20.0 / o.period_s).ceil() as usize;
+    let worst = period_ends(&plant, &o, o.start, periods)
+        .iter()
+        .map(|s| dist(&reduced(s, v, w), &z0))
+        .fold(0.0, f64::max);
+    eprintln!("{periods} periods: largest distance from the orbit {worst:.2e}");
+    assert!(worst < 1e-3, "{worst}");
+}
+
+/// The section returns of a trajectory from `start` over `periods` of the orbit, integrated at
+/// the orbit's step: the scaled reduced state where alpha crosses the section upward.
+fn returns(
+    plant: &Plant,
+    o: &Orbit,
+    start: State,
+    periods: usize,
+    v: f64,
+    w: f64,
+) -> Vec<[f64; 9]> {
+    let loads = plant.loads();
+    let steps = (o.period_s / o.step_s).round() as usize * periods;
+    let mut s = start;
+    let mut out = Vec::new();
+    let mut alpha = s.aero_state().flow.alpha_deg;
+    for _ in 0..steps {
+        let n = rk4_step(&plant.body, &loads, &s, o.step_s);
+        let an = n.aero_state().flow.alpha_deg;
+        if alpha < o.section_alpha_deg && an >= o.section_alpha_deg {
+            let f = (o.section_alpha_deg - alpha) / (an - alpha);
+            let (za, zb) = (reduced(&s, v, w), reduced(&n, v, w));
+            out.push(std::array::from_fn(|j| za[j] + f * (zb[j] - za[j])));
+        }
+        (s, alpha) = (n, an);
+    }
+    out
+}
+
+/// The multipliers say how fast a perturbation of b29r11's orbit dies out. On the section,
+/// the distance of the m-th return from the orbit's point decays as |mu_max|^m once the
+/// dominant pair (0.74; the next is 0.69) leads: fitted over returns 10-30, the decay per
+/// return lies within 10% of |mu_max|.
+#[test]
+fn a_perturbation_of_the_orbit_decays_at_the_rate_of_its_multipliers() {
+    let Some(db) = common::gtm() else { return };
+    let spec = scenario_run("b29r11");
+    let a = analysis(db, "b29r11", 16);
+    let o = a.orbit.unwrap();
+    let plant = plant_at(db, &spec, None, 0.0).unwrap();
+    let (v, w) = (o.start.speed(), norm3(o.start.omega));
+    let z0 = reduced(&o.start, v, w);
+    let mut p = o.start;
+    p.vel[1] += 1e-3 * v;
+    p.omega[0] += 1e-3 * w;
+    let d: Vec<f64> = returns(&plant, &o, p, 32, v, w)
+        .iter()
+        .map(|z| dist(z, &z0))
+        .collect();
+    // Least squares slope of ln d over returns 10..30.
+    let pts: Vec<(f64, f64)> = (10..30).map(|m| (m as f64, d[m].ln())).collect();
+    let n = pts.len() as f64;
+    let (sx, sy) = pts.iter().fold((0.0, 0.0), |(a, b), (x, y)| (a + x, b + y));
+    let (mx, my) = (sx / n, sy / n);
+    let slope = pts.iter().map(|(x, y)| (x - mx) * (y - my)).sum::<f64>()
+        / pts.iter().map(|(x, _)| (x - mx) * (x - mx)).sum::<f64>();
+    let rate = slope.exp();
+    eprintln!(
+        "decay per return {rate:.4}, |mu_max| {:.4}; distances {:?}",
+        o.max_multiplier,
+        &d[..12]
+    );
+    assert!(
+        (rate / o.max_multiplier - 1.0).abs() < 0.1,
+        "decay {rate} vs {}",
+        o.max_multiplier
+    );
+}
+
+/// The trivial multiplier tends to 1 as the orbit's step is refined (2 -> 32 substeps), and
+/// the orbit's means do not move by more than their stated accuracy.
+#[test]
+fn the_trivial_multiplier_tends_to_one_as_the_step_is_refined() {
+    let Some(db) = common::gtm() else { return };
+    let coarse = analysis(db, "b29r11", 2).orbit.unwrap();
+    let fine = analysis(db, "b29r11", 32).orbit.unwrap();
+    eprintln!(
+        "|mu1 - 1|: {:.2e} at 2 substeps, {:.2e} at 32",
+        coarse.trivial_multiplier_error, fine.trivial_multiplier_error
+    );
+    assert!(fine.trivial_multiplier_error < 0.1 * coarse.trivial_multiplier_error);
+    assert!((fine.alpha_mean_deg - coarse.alpha_mean_deg).abs() < 1e-3);
+    assert!((fine.max_multiplier - coarse.max_multiplier).abs() < 1e-3);
+}
+
+/// b34r7 (rudder 15, HY-KAL) repeats only after three section returns: its returns one apart
+/// do not close, three apart they do, and the orbit solved spans three turns of alpha.
+#[test]
+fn a_period_three_orbit_is_told_from_its_returns() {
+    let Some(db) = common::gtm() else { return };
+    let a = analysis(db, "b34r7", 16);
+    assert_eq!(a.attractor, Attractor::Periodic);
+    let o = a.orbit.as_ref().unwrap();
+    assert_eq!(o.returns, 3, "{a:?}");
+    assert!(o.stable);
+    assert!(a.evidence.return_spread.unwrap() < AttractorRules::default().close_tol);
+}
+
+/// The largest Lyapunov exponent by Benettin's method: on b32r2's stable steep spin it is the
+/// largest real part of the steady spin's eigenvalues (the linearization's slowest decay),
+/// within 0.01 /s; on b29r11's periodic orbit it is 0 within 0.02 /s.
+#[test]
+fn the_lyapunov_exponent_is_the_slowest_decay_of_a_steady_spin_and_zero_on_an_orbit() {
+    let Some(db) = common::gtm() else { return };
+    let spec = scenario_run("b32r2");
+    let a = analysis(db, "b32r2", 16);
+    assert_eq!(a.attractor, Attractor::Steady);
+    let plant = plant_at(db, &spec, None, 0.0).unwrap();
+    let found = spinx::steady::search::find_all(&plant, &Default::default()).found;
+    let steep = found
+        .iter()
+        .filter(|f| f.stable())
+        .min_by(|a, b| {
+            (a.spin.alpha_deg - 21.0)
+                .abs()
+                .total_cmp(&(b.spin.alpha_deg - 21.0).abs())
+        })
+        .unwrap();
+    let s = spinx::steady::equilibrium::state(&steep.z, plant.b_ft());
+    let max_re = steep.stability.as_ref().unwrap().max_re();
+    let l = lyapunov(&plant, s, spec.dt_s, 60.0, s.speed(), norm3(s.omega)).unwrap();
+    eprintln!("steep spin: Lyapunov {l:.4} /s, largest real part {max_re:.4} /s");
+    assert!((l - max_re).abs() < 0.01);
+
+    let spec = scenario_run("b29r11");
+    let o = analysis(db, "b29r11", 16).orbit.unwrap();
+    let plant = plant_at(db, &spec, None, 0.0).unwrap();
+    let l = lyapunov(
+        &plant,
+        o.start,
+        spec.dt_s,
+        60.0,
+        o.start.speed(),
+        norm3(o.start.omega),
+    )
+    .unwrap();
+    eprintln!("b29r11's orbit: Lyapunov {l:.4} /s");
+    assert!(l.abs() < 0.02);
+}
+
+/// `spinx periodic --json` prints one object per run with the contract's fields, and
+/// `--out` writes periodic.csv.
+#[test]
+fn periodic_json_carries_the_contracts_fields() {
+    let Some(_) = common::gtm() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let (code, stdout, stderr) =
+        common::spinx(&["periodic", "scenarios/b29r11.toml", "--json", "--out", out]);
+    assert_eq!(code, 0, "{stderr}");
+    let v: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
+    for k in [
+        "case",
+        "returns",
+        "period_s",
+        "alpha_min_deg",
+        "alpha_mean_deg",
+        "alpha_max_deg",
+        "spin_rate_hat",
+        "v_fps",
+        "sec_per_turn",
+        "direction",
+        "multipliers",
+        "trivial_multiplier_error",
+        "stable",
+        "residual",
+        "attractor",
+    ] {
+        assert!(!v[k].is_null(), "{k} missing in {v}");
+    }
+    assert_eq!(v["attractor"], "periodic");
+    assert_eq!(v["direction"], "left");
+    let csv = std::fs::read_to_string(dir.path().join("periodic.csv")).unwrap();
+    assert!(csv.starts_with("case,method,attractor,orbit,returns,period_s"));
+    assert_eq!(csv.lines().count(), 2);
+    let (code, _, stderr) =
+        common::spinx(&["periodic", "scenarios/b29r11.toml", "--substeps", "0"]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("--substeps"), "{stderr}");
+}
+
+/// The section returns' distances from the orbit's point, for a run from the orbit's start
+/// perturbed by 1e-4 (scaled) and integrated `periods` periods at the orbit's step.
+fn perturbed_distances(plant: &Plant, o: &Orbit, periods: usize) -> Vec<f64> {
+    let (v, w) = (o.start.speed(), norm3(o.start.omega));
+    let z0 = reduced(&o.start, v, w);
+    let mut p = o.start;
+    p.vel[1] += 1e-4 * v;
+    p.omega[0] += 1e-4 * w;
+    returns(plant, o, p, periods, v, w)
+        .iter()
+        .map(|z| dist(z, &z0))
+        .collect()
+}
+
+/// b32r2's oscillatory spin continued over the with-spin aileron from 13.5 to 16 deg: a torus
+/// bifurcation (a complex pair of multipliers leaving the unit circle) lies between 14 and 15.3
+/// deg, where the simulations change from the period-1 oscillation to a period-4 one. On each
+/// side, 0.3 deg away, the orbit's stability flag is what a run started 1e-4 from it does over
+/// 60 periods: the stable orbit's returns close in, the unstable one's move away.
+#[test]
+fn the_cycle_branch_locates_a_torus_bifurcation_that_simulations_confirm() {
+    let Some(db) = common::gtm() else { return };
+    let key = "controls.aileron_with_spin";
+    let spec = scenario_run("b32r2");
+    let mut start = spec.clone();
+    spinx::explore::axes::apply(&mut start, key, &spinx::explore::axes::AxisValue::Num(13.5))
+        .unwrap();
+    let a = analyse_run(db, &start, &AttractorRules::default()).unwrap();
+    let orbit = a
+        .orbit
+        .expect("b32r2 at 13.5 deg has a periodic oscillatory spin");
+    assert_eq!(orbit.returns, 1);
+    let family = |l: f64| plant_at(db, &spec, Some(key), l);
+    let branch = spinx::steady::cycles::continue_cycle(
+        &family,
+        &orbit,
+        &spinx::steady::continuation::ContinuationSpec {
+            from: 13.5,
+            to: 16.0,
+            step: 0.5,
+            max_points: 60,
+        },
+    );
+    eprintln!("{}", branch.summary(" deg"));
+    let torus: Vec<_> = branch
+        .specials()
+        .filter(|p| p.special == Some("torus"))
+        .collect();
+    assert_eq!(torus.len(), 1, "{}", branch.summary(" deg"));
+    let at = torus[0].lambda;
+    assert!((14.0..15.3).contains(&at), "torus at {at}");
+    for (side, want_stable) in [(at - 0.3, true), (at + 0.3, false)] {
+        let p = branch
+            .points
+            .iter()
+            .filter(|p| p.special.is_none())
+            .min_by(|a, b| (a.lambda - side).abs().total_cmp(&(b.lambda - side).abs()))
+            .unwrap();
+        assert_eq!(p.orbit.stable, want_stable, "at {}", p.lambda);
+        let plant = plant_at(db, &spec, Some(key), p.lambda).unwrap();
+        let d = perturbed_distances(&plant, &p.orbit, 60);
+        let (first, last) = (
+            d[2..6].iter().sum::<f64>(),
+            d[d.len() - 4..].iter().sum::<f64>(),
+        );
+        eprintln!(
+            "aileron {:.3}: max |mu| {:.4}, returns' distance {first:.2e} -> {last:.2e}",
+            p.lambda, p.orbit.max_multiplier
+        );
+        assert_eq!(last < first, want_stable, "at {}", p.lambda);
+    }
+}
