@@ -448,3 +448,44 @@ fn timings() {
         1e3 * t[0]
     );
 }
+
+/// b32r2's low-alpha branch (the stable spiral near alpha 4 deg found at 0 deg of with-spin
+/// aileron) turns back at 4.95 deg, at the static tables' alpha = 4 deg breakpoint: stable
+/// before, a real eigenvalue past 0 after, though the tangents on either side of the corner do
+/// not show the turn. The fold is marked there.
+#[test]
+fn a_fold_at_a_table_breakpoint_is_marked() {
+    let Some(db) = common::gtm() else { return };
+    let key = "controls.aileron_with_spin";
+    let spec = scenario_run("b32r2");
+    let family = |l: f64| plant_at(db, &spec, Some(key), l);
+    let p0 = family(0.0).unwrap();
+    let found = find_all(&p0, &StartGrid::default()).found;
+    let low = found
+        .iter()
+        .filter(|f| f.stable() && (f.spin.alpha_deg - 3.9).abs() < 0.5)
+        .min_by(|a, b| a.spin.v_fps.total_cmp(&b.spin.v_fps))
+        .expect("the stable spiral near alpha 4 deg at 0 deg of aileron");
+    let br = continue_branch(
+        &family,
+        low.z,
+        &ContinuationSpec {
+            from: 0.0,
+            to: 20.0,
+            step: 0.2,
+            max_points: 500,
+        },
+    );
+    let folds: Vec<_> = br
+        .specials()
+        .filter(|p| p.special == Some("fold"))
+        .collect();
+    assert_eq!(folds.len(), 1, "{}", br.summary(""));
+    let fold = folds[0];
+    assert!((fold.lambda - 4.95).abs() < 0.02, "{}", br.summary(""));
+    // Stable before the fold, unstable by a real eigenvalue after it.
+    let i = br.points.iter().position(|p| p.special.is_some()).unwrap();
+    assert!(br.points[i - 1].found.stable());
+    let after = &br.points[i + 1].found;
+    assert_eq!(after.stability.as_ref().unwrap().unstable_counts(), (1, 0));
+}

@@ -9,7 +9,9 @@
 //! the last), the predictor is Y_k + ds t_k and the corrector solves F = 0 together with
 //! t_k . (Y - Y_k) = ds by damped Newton.
 //!
-//! - A **fold** is where the tangent's lambda component changes sign.
+//! - A **fold** is where the tangent's lambda component changes sign, or where a real
+//!   eigenvalue passes 0 (the determinant of the linearization changes sign) without it: a fold
+//!   at a table breakpoint, where the branch turns at a corner.
 //! - A **Hopf point** is where a complex pair crosses the imaginary axis: the number of unstable
 //!   complex pairs changes while that of unstable real eigenvalues does not.
 //!
@@ -251,6 +253,24 @@ pub(crate) fn locate<N>(
     best
 }
 
+/// The determinant of the linearization (the product of its eigenvalues): its sign changes
+/// where a real eigenvalue passes 0. NaN without eigenvalues.
+fn det_of(f: &Found) -> f64 {
+    f.stability.as_ref().map_or(f64::NAN, |s| {
+        s.eigenvalues
+            .iter()
+            .filter(|e| e[1] >= 0.0)
+            .map(|e| {
+                if e[1] > 0.0 {
+                    e[0] * e[0] + e[1] * e[1]
+                } else {
+                    e[0]
+                }
+            })
+            .product()
+    })
+}
+
 fn counts(f: &Found) -> Option<(usize, usize)> {
     f.stability.as_ref().map(|s| s.unstable_counts())
 }
@@ -319,22 +339,42 @@ pub fn continue_branch(plant_at: &PlantAt, z0: Unknowns, spec: &ContinuationSpec
                 "the branch leaves alpha -{MAX_ALPHA_DEG}..{MAX_ALPHA_DEG} deg after {l_next:.6}"
             );
         }
-        // Folds: the tangent's lambda component changes sign.
-        if (cur.t[6] > 0.0) != (next.t[6] > 0.0) {
-            let g = |s: f64| {
+        // Folds: the tangent's lambda component changes sign, or a real eigenvalue passes 0
+        // (the sign of the determinant, the eigenvalues' product, changes) without it. The
+        // second is a fold at a table breakpoint, where the tables' slopes jump: the branch
+        // turns at a corner, and the tangents on either side need not show it.
+        let turned = (cur.t[6] > 0.0) != (next.t[6] > 0.0);
+        let (d0, d1) = (det_of(&cur.found), det_of(&next.found));
+        let crossed = d0.is_finite() && d1.is_finite() && (d0 > 0.0) != (d1 > 0.0);
+        if turned || crossed {
+            // Located on the test function that changed sign, the tangent's first; at a corner
+            // neither may have a root the corrector can reach, and the fold is then the last
+            // point before the turn.
+            let on_tangent = |s: f64| {
                 let (y, _) = correct(plant_at, &sc, &cur.y, &cur.t, s)?;
                 let n = node(plant_at, &sc, y, &cur.t)?;
                 let v = n.t[6];
                 Some((n, v))
             };
-            if let Some(n) = locate(&g, cur.t[6], ds, next.t[6], 30) {
-                let (_, l) = sc.unscale(&n.y);
-                points.push(BranchPoint {
-                    lambda: l,
-                    found: n.found,
-                    special: Some("fold"),
-                });
-            }
+            let on_det = |s: f64| {
+                let (y, _) = correct(plant_at, &sc, &cur.y, &cur.t, s)?;
+                let n = node(plant_at, &sc, y, &cur.t)?;
+                let v = det_of(&n.found);
+                v.is_finite().then_some((n, v))
+            };
+            let located = turned
+                .then(|| locate(&on_tangent, cur.t[6], ds, next.t[6], 30))
+                .flatten()
+                .or_else(|| crossed.then(|| locate(&on_det, d0, ds, d1, 30)).flatten());
+            let (lambda, found) = match located {
+                Some(n) => (sc.unscale(&n.y).1, n.found),
+                None => (sc.unscale(&cur.y).1, cur.found.clone()),
+            };
+            points.push(BranchPoint {
+                lambda,
+                found,
+                special: Some("fold"),
+            });
         }
         // Hopf points: a complex pair crosses, the real eigenvalues stay.
         if let (Some(a), Some(b)) = (counts(&cur.found), counts(&next.found))
