@@ -444,6 +444,7 @@ pub fn equilibria(source: ScenarioSource, opts: &EquilibriaOptions) -> Result<Eq
         overlay: None,
         out: Some(opts.out.clone()),
         no_cycles: true,
+        cycles_at: Vec::new(),
     };
     let out = crate::explore::equilibria::equilibria(&req)?;
     Ok(EquilibriaOutcome {
@@ -452,6 +453,41 @@ pub fn equilibria(source: ScenarioSource, opts: &EquilibriaOptions) -> Result<Eq
             .continuation
             .as_ref()
             .map(|_| opts.out.join("branch.csv")),
+        warnings: out.warnings,
+    })
+}
+
+/// How `periodic` analyses: as `spinx periodic`'s flags; `out` is required here (the Python
+/// package passes a temporary directory).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PeriodicOptions {
+    pub out: PathBuf,
+    #[serde(default)]
+    pub db: Option<PathBuf>,
+    /// RK4 steps of an orbit per step of the run (`--substeps`).
+    #[serde(default)]
+    pub substeps: Option<usize>,
+}
+
+/// What `periodic` wrote: `periodic.csv`, and what to warn of.
+pub struct PeriodicOutcome {
+    pub periodic_csv: PathBuf,
+    pub warnings: Vec<String>,
+}
+
+/// The attractor and periodic orbit of every run of `source` (`spinx periodic`).
+pub fn periodic(source: ScenarioSource, opts: &PeriodicOptions) -> Result<PeriodicOutcome> {
+    let scenario = as_file(source, &opts.out)?;
+    let req = crate::explore::periodic::PeriodicRequest {
+        scenario,
+        db: opts.db.clone(),
+        out: Some(opts.out.clone()),
+        substeps: opts.substeps,
+    };
+    let out = crate::explore::periodic::periodic(&req)?;
+    Ok(PeriodicOutcome {
+        periodic_csv: opts.out.join("periodic.csv"),
         warnings: out.warnings,
     })
 }

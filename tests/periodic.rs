@@ -12,10 +12,11 @@ use spinx::explore::periodic::{analyse_run, rules_of};
 use spinx::explore::scenario::Scenario;
 use spinx::sim::dynamics::{State, norm3, rk4_step};
 use spinx::sim::run::{RunSpec, simulate};
-use spinx::steady::attractor::{Analysis, Attractor, AttractorRules, lyapunov};
+use spinx::steady::attractor::{
+    Analysis, Attractor, AttractorRules, dist, lyapunov, scaled as reduced,
+};
 use spinx::steady::periodic::Orbit;
 use spinx::steady::plant::Plant;
-use spinx::steady::reduced::down_axis_of;
 
 fn scenario_run(name: &str) -> RunSpec {
     Scenario::load(Path::new(&format!("scenarios/{name}.toml")))
@@ -28,28 +29,12 @@ fn analysis(db: &spinx::model::database::Database, name: &str, substeps: usize) 
     analyse_run(db, &scenario_run(name), &rules_of(Some(substeps)).unwrap()).unwrap()
 }
 
-/// The reduced state as a scaled 9-vector: velocity over V, rates over |omega|, down axis.
-fn reduced(s: &State, v: f64, w: f64) -> [f64; 9] {
-    let k = down_axis_of(s);
-    [
-        s.vel[0] / v,
-        s.vel[1] / v,
-        s.vel[2] / v,
-        s.omega[0] / w,
-        s.omega[1] / w,
-        s.omega[2] / w,
-        k[0],
-        k[1],
-        k[2],
-    ]
-}
-
-fn dist(a: &[f64; 9], b: &[f64; 9]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y) * (x - y))
-        .sum::<f64>()
-        .sqrt()
+/// b29r11's orbit (16 substeps), its plant, and the scales of its start (V, |omega|).
+fn b29r11_orbit(db: &spinx::model::database::Database) -> (Orbit, Plant, f64, f64) {
+    let o = analysis(db, "b29r11", 16).orbit.unwrap();
+    let plant = plant_at(db, &scenario_run("b29r11"), None, 0.0).unwrap();
+    let (v, w) = (o.start.speed(), norm3(o.start.omega));
+    (o, plant, v, w)
 }
 
 /// The orbit's state after each of `periods` periods, integrated at the orbit's own step.
@@ -120,11 +105,7 @@ fn the_orbits_means_are_a_long_simulations() {
 #[test]
 fn a_run_started_on_a_stable_orbit_stays_on_it() {
     let Some(db) = common::gtm() else { return };
-    let spec = scenario_run("b29r11");
-    let a = analysis(db, "b29r11", 16);
-    let o = a.orbit.unwrap();
-    let plant = plant_at(db, &spec, None, 0.0).unwrap();
-    let (v, w) = (o.start.speed(), norm3(o.start.omega));
+    let (o, plant, v, w) = b29r11_orbit(db);
     let z0 = reduced(&o.start, v, w);
     let periods = (20.0 / o.period_s).ceil() as usize;
     let worst = period_ends(&plant, &o, o.start, periods)
@@ -170,11 +151,7 @@ fn returns(
 #[test]
 fn a_perturbation_of_the_orbit_decays_at_the_rate_of_its_multipliers() {
     let Some(db) = common::gtm() else { return };
-    let spec = scenario_run("b29r11");
-    let a = analysis(db, "b29r11", 16);
-    let o = a.orbit.unwrap();
-    let plant = plant_at(db, &spec, None, 0.0).unwrap();
-    let (v, w) = (o.start.speed(), norm3(o.start.omega));
+    let (o, plant, v, w) = b29r11_orbit(db);
     let z0 = reduced(&o.start, v, w);
     let mut p = o.start;
     p.vel[1] += 1e-3 * v;
@@ -351,12 +328,7 @@ fn the_cycle_branch_locates_a_torus_bifurcation_that_simulations_confirm() {
     let branch = spinx::steady::cycles::continue_cycle(
         &family,
         &orbit,
-        &spinx::steady::continuation::ContinuationSpec {
-            from: 13.5,
-            to: 16.0,
-            step: 0.5,
-            max_points: 60,
-        },
+        &spinx::steady::cycles::CycleSpec::over(13.5, 16.0, 0.5, 60),
     );
     eprintln!("{}", branch.summary(" deg"));
     let torus: Vec<_> = branch

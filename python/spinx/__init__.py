@@ -58,6 +58,7 @@ __all__ = [
     "sweep",
     "equilibria",
     "continuation",
+    "periodic",
     "discover",
     "SpinxWarning",
     "__version__",
@@ -349,6 +350,43 @@ def equilibria(
     def go(d: str):
         options = {"out": d, "db": _path(db)}
         path, _branch, notes = _native.equilibria(kind, value, json.dumps(options))
+        _warn(notes)
+        return pandas.read_csv(path)
+
+    return _in_dir(out, go)
+
+
+def periodic(
+    scenario: Scenario,
+    out: Optional[Union[str, "os.PathLike[str]"]] = None,
+    *,
+    db: Optional[Union[str, "os.PathLike[str]"]] = None,
+    substeps: Optional[int] = None,
+):
+    """What every run of a scenario settles into, and the periodic orbit it reached, as
+    ``spinx periodic``.
+
+    Returns a ``pandas.DataFrame``, one row per orbit (``periodic.csv``): the run (``case``,
+    ``method``), its ``attractor`` (``steady``, ``periodic``, ``torus``, ``chaotic`` or
+    ``divergent``), which ``orbit`` the row is (``attractor``, or ``period_1`` nearby), and the
+    orbit: ``returns`` (section returns per period), ``period_s``, ``alpha_min_deg``,
+    ``alpha_mean_deg``, ``alpha_max_deg``, ``beta_mean_deg``, ``spin_rate_hat`` (the mean
+    Omega b/2V), ``v_fps``, ``sec_per_turn``, ``direction``, the Floquet ``multipliers`` (a JSON
+    list of [re, im]), ``max_multiplier`` (the largest modulus but the trivial one's),
+    ``trivial_multiplier_error``, ``stable``, ``residual``, ``step_s`` and
+    ``section_alpha_deg``. A run with no orbit has one row with the orbit's fields empty.
+    ``substeps``: RK4 steps of an orbit per step of the run (default 16). ``out`` keeps the
+    files.
+    """
+    import pandas
+
+    kind, value = _source(scenario)
+    if substeps is not None and (isinstance(substeps, bool) or not isinstance(substeps, int)):
+        raise TypeError(f"substeps must be an int, not {type(substeps).__name__}")
+
+    def go(d: str):
+        options = {"out": d, "db": _path(db), "substeps": substeps}
+        path, notes = _native.periodic(kind, value, json.dumps(options))
         _warn(notes)
         return pandas.read_csv(path)
 

@@ -134,6 +134,22 @@ fn equilibria(
     ))
 }
 
+/// periodic(kind, value, options_json) -> (periodic_csv, warnings)
+#[pyfunction]
+fn periodic(
+    py: Python<'_>,
+    kind: &str,
+    value: &str,
+    options: &str,
+) -> PyResult<(String, Vec<String>)> {
+    let opts: spinx::api::PeriodicOptions = parse("periodic options", options)?;
+    let src = source(kind, value)?;
+    let out = py
+        .detach(|| spinx::api::periodic(src, &opts))
+        .map_err(value_error)?;
+    Ok((out.periodic_csv.display().to_string(), out.warnings))
+}
+
 /// discover(run_dirs, options_json) -> (reports_json, notes)
 #[pyfunction]
 fn discover(
@@ -157,6 +173,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(run, m)?)?;
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(equilibria, m)?)?;
+    m.add_function(wrap_pyfunction!(periodic, m)?)?;
     m.add_function(wrap_pyfunction!(discover, m)?)?;
     Ok(())
 }

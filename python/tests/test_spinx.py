@@ -215,6 +215,20 @@ def test_equilibria_and_continuation_give_the_steady_spins(tmp_path):
     assert (tmp_path / "cont" / "branch.csv").is_file()
 
 
+def test_periodic_gives_the_oscillatory_spins_orbit(tmp_path):
+    orbits = spinx.periodic(SCENARIOS / "b29r11.toml", out=tmp_path / "p")
+    assert (tmp_path / "p" / "periodic.csv").is_file()
+    row = orbits.iloc[0]
+    # b29r11 (rudder only): a stable period-1 orbit of about 0.6 s (README, Periodic spins).
+    assert row["attractor"] == "periodic"
+    assert row["returns"] == 1
+    assert 0.5 < row["period_s"] < 0.7
+    assert row["alpha_min_deg"] < row["alpha_mean_deg"] < row["alpha_max_deg"]
+    assert bool(row["stable"]) and row["max_multiplier"] < 1
+    with pytest.raises(TypeError, match="substeps"):
+        spinx.periodic(SCENARIOS / "b29r11.toml", substeps="4")
+
+
 @pytest.mark.skipif(BIN is None, reason="SPINX_BIN not set")
 def test_discover_names_the_hidden_aileron_effect(tmp_path):
     run = tmp_path / "run"

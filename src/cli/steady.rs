@@ -46,6 +46,10 @@ pub struct EquilibriaArgs {
     /// reach at either end.
     #[arg(long, requires = "continue_key")]
     no_cycles: bool,
+    /// With --continue: also start cycle branches from the periodic orbits the runs reach at
+    /// this value of KEY (repeatable), one branch each way.
+    #[arg(long, value_name = "V", requires = "continue_key")]
+    cycles_at: Vec<f64>,
 }
 
 pub fn run(a: EquilibriaArgs) -> Result<()> {
@@ -65,6 +69,7 @@ pub fn run(a: EquilibriaArgs) -> Result<()> {
         overlay: a.overlay,
         out: a.out,
         no_cycles: a.no_cycles,
+        cycles_at: a.cycles_at,
     };
     let t0 = std::time::Instant::now();
     let out = equilibria(&req)?;

@@ -13,7 +13,7 @@ use crate::model::database::{self, Database};
 use crate::sim::run::RunSpec;
 use crate::sim::spin::Mode;
 use crate::steady::continuation::{Branch, ContinuationSpec, continue_branch};
-use crate::steady::cycles::{CycleBranch, continue_cycle};
+use crate::steady::cycles::{CycleBranch, CycleSpec, continue_cycle};
 use crate::steady::plant::Plant;
 use crate::steady::search::{Found, Search, StartGrid, find_all, same};
 
@@ -40,6 +40,9 @@ pub struct EquilibriaRequest {
     pub out: Option<PathBuf>,
     /// With --continue: skip the periodic orbits (`--no-cycles`).
     pub no_cycles: bool,
+    /// With --continue: parameter values inside the range where the runs' periodic orbits
+    /// start cycle branches too (`--cycles-at`), besides the two ends.
+    pub cycles_at: Vec<f64>,
 }
 
 /// The steady spins of one run of the scenario.
@@ -187,29 +190,42 @@ fn branches(db: &Database, spec: &RunSpec, c: &ContinueRequest) -> Result<Vec<Br
     Ok(out)
 }
 
-/// Continues the periodic orbits the run reaches at both ends of the range (the attractor's
-/// orbit, or the period-1 orbit a torus or chaos circles), each branch once: an end whose orbit
-/// a branch already reached is skipped.
+/// Continues the periodic orbits the run reaches at both ends of the range and at the values
+/// `at` inside it (the attractor's orbit, or the period-1 orbit a torus or chaos circles), each
+/// branch once: a start whose orbit a branch already passed through is skipped. From an end
+/// the branch heads for the other; from inside, one branch heads each way.
 fn cycle_branches(
     db: &Database,
     spec: &RunSpec,
     c: &ContinueRequest,
+    at: &[f64],
     warnings: &mut Vec<String>,
 ) -> Result<Vec<CycleBranch>> {
     let family = |l: f64| plant_at(db, spec, Some(&c.key), l);
     let steps = ((c.to - c.from).abs() / c.step).ceil() as usize;
     let rules = crate::steady::attractor::AttractorRules::default();
+    let (lo, hi) = (c.from.min(c.to), c.from.max(c.to));
+    let mut starts: Vec<(f64, Vec<f64>)> = vec![(c.from, vec![c.to]), (c.to, vec![c.from])];
+    starts.extend(at.iter().map(|&v| (v, vec![c.to, c.from])));
     let mut out: Vec<CycleBranch> = Vec::new();
-    for (from, to) in [(c.from, c.to), (c.to, c.from)] {
+    for (from, towards) in starts {
         let mut s = spec.clone();
         apply(&mut s, &c.key, &AxisValue::Num(from)).map_err(Error::Invalid)?;
         let a = crate::explore::periodic::analyse_run(db, &s, &rules)?;
         let Some(orbit) = a.orbit.or(a.period_1) else {
+            warnings.push(format!(
+                "{}: at {} = {from} the run reaches no periodic orbit ({}): no cycle branch \
+                 starts there",
+                s.name,
+                c.key,
+                a.attractor.name()
+            ));
             continue;
         };
         let traced = out.iter().any(|b| {
             b.points.iter().any(|p| {
-                p.lambda == from
+                (p.lambda - from).abs() <= 1e-9 * (1.0 + from.abs())
+                    && p.orbit.returns == orbit.returns
                     && (p.orbit.alpha_mean_deg - orbit.alpha_mean_deg).abs() < 1e-3
                     && (p.orbit.period_s - orbit.period_s).abs() < 1e-4
             })
@@ -217,20 +233,28 @@ fn cycle_branches(
         if traced {
             continue;
         }
-        let spec = ContinuationSpec {
-            from,
-            to,
-            step: c.step,
-            max_points: 4 * steps + 40,
-        };
-        let b = continue_cycle(&family, &orbit, &spec);
-        if b.points.is_empty() {
-            warnings.push(format!(
-                "{}: the orbit at {} = {from} could not be continued: {}",
-                s.name, c.key, b.end
-            ));
+        for toward in towards {
+            let cs = CycleSpec {
+                from,
+                toward,
+                lo,
+                hi,
+                step: c.step,
+                max_points: 4 * steps + 40,
+            };
+            let b = continue_cycle(&family, &orbit, &cs);
+            if b.points.is_empty() {
+                warnings.push(format!(
+                    "{}: the orbit at {} = {from} could not be continued: {}",
+                    s.name, c.key, b.end
+                ));
+            }
+            let closed = b.end.starts_with("the branch closed");
+            out.push(b);
+            if closed {
+                break;
+            }
         }
-        out.push(b);
     }
     Ok(out)
 }
@@ -385,65 +409,80 @@ pub fn write_equilibria_csv(path: &Path, cases: &[CaseEquilibria]) -> Result<()>
     write_csv(path, header, rows)
 }
 
-/// branch.csv: the run, the branch, the point, the parameter, [`FOUND_COLUMNS`], and
-/// `special` (fold, hopf).
-fn write_branch_csv(path: &Path, key: &str, cases: &[CaseEquilibria]) -> Result<()> {
+/// One point of a branch as CSV cells: the parameter, the point's fields, its special mark.
+type PointCells = (f64, Vec<String>, Option<&'static str>);
+
+/// Writes the branches of every case: the run, the branch, the point, the parameter, the
+/// `columns` (each point's cells) and `special`.
+fn write_branches_csv(
+    path: &Path,
+    key: &str,
+    columns: &[&str],
+    cases: &[CaseEquilibria],
+    branches: impl Fn(&CaseEquilibria) -> Vec<Vec<PointCells>>,
+) -> Result<()> {
     let header = ["case", "branch", "point", key]
         .into_iter()
-        .chain(FOUND_COLUMNS)
+        .chain(columns.iter().copied())
         .chain(["special"])
         .map(String::from)
         .collect();
     let mut rows = Vec::new();
     for c in cases {
-        for (b, br) in c.branches.iter().enumerate() {
-            for (i, p) in br.points.iter().enumerate() {
+        for (b, br) in branches(c).into_iter().enumerate() {
+            for (i, (lambda, cells, special)) in br.into_iter().enumerate() {
                 let mut r = vec![
                     c.spec.name.clone(),
                     b.to_string(),
                     i.to_string(),
-                    p.lambda.to_string(),
+                    lambda.to_string(),
                 ];
-                r.extend(found_cells(&p.found));
-                r.push(p.special.unwrap_or("").to_owned());
+                r.extend(cells);
+                r.push(special.unwrap_or("").to_owned());
                 rows.push(r);
             }
         }
     }
     write_csv(path, header, rows)
+}
+
+/// branch.csv: the run, the branch, the point, the parameter, [`FOUND_COLUMNS`], and
+/// `special` (fold, hopf).
+fn write_branch_csv(path: &Path, key: &str, cases: &[CaseEquilibria]) -> Result<()> {
+    write_branches_csv(path, key, &FOUND_COLUMNS, cases, |c| {
+        c.branches
+            .iter()
+            .map(|b| {
+                b.points
+                    .iter()
+                    .map(|p| (p.lambda, found_cells(&p.found), p.special))
+                    .collect()
+            })
+            .collect()
+    })
 }
 
 /// cycles.csv: the run, the cycle branch, the point, the parameter, the orbit's fields
 /// ([`crate::explore::periodic::ORBIT_COLUMNS`]), and `special` (fold, period_doubling, torus,
 /// homoclinic).
 fn write_cycles_csv(path: &Path, key: &str, cases: &[CaseEquilibria]) -> Result<()> {
-    let header = ["case", "branch", "point", key]
-        .into_iter()
-        .chain(crate::explore::periodic::ORBIT_COLUMNS)
-        .chain(["special"])
-        .map(String::from)
-        .collect();
-    let mut rows = Vec::new();
-    for c in cases {
-        for (b, br) in c.cycles.iter().enumerate() {
-            for (i, p) in br.points.iter().enumerate() {
-                let mut r = vec![
-                    c.spec.name.clone(),
-                    b.to_string(),
-                    i.to_string(),
-                    p.lambda.to_string(),
-                ];
-                r.extend(crate::explore::periodic::orbit_cells(Some(&p.orbit)));
-                r.push(p.special.unwrap_or("").to_owned());
-                rows.push(r);
-            }
-        }
-    }
-    write_csv(path, header, rows)
+    use crate::explore::periodic::{ORBIT_COLUMNS, orbit_cells};
+    write_branches_csv(path, key, &ORBIT_COLUMNS, cases, |c| {
+        c.cycles
+            .iter()
+            .map(|b| {
+                b.points
+                    .iter()
+                    .map(|p| (p.lambda, orbit_cells(Some(&p.orbit)), p.special))
+                    .collect()
+            })
+            .collect()
+    })
 }
 
 /// The colour of cycle branches (alpha's minimum and maximum over the orbit).
-const CYCLE_COLOR: plotters::style::RGBColor = plotters::style::RGBColor(230, 120, 0);
+/// Dark brown: apart from the branches' colours and from the oscillatory mode's orange dots.
+const CYCLE_COLOR: plotters::style::RGBColor = plotters::style::RGBColor(120, 40, 0);
 
 /// Colours of successive branches.
 const BRANCH_COLORS: [plotters::style::RGBColor; 8] = [
@@ -475,6 +514,27 @@ pub fn equilibria_in(req: &EquilibriaRequest, db: &Database) -> Result<Equilibri
             "--overlay draws on the bifurcation diagram: it needs --continue".into(),
         ));
     }
+    if let Some(c) = &req.continuation {
+        for &v in &req.cycles_at {
+            if !(v.is_finite() && c.from.min(c.to) <= v && v <= c.from.max(c.to)) {
+                return Err(Error::Invalid(format!(
+                    "--cycles-at {v}: must lie in the range {}..{} of --continue",
+                    c.from, c.to
+                )));
+            }
+        }
+    } else if !req.cycles_at.is_empty() || req.no_cycles {
+        return Err(Error::Invalid(
+            "--cycles-at and --no-cycles are about the cycles of a continuation: they need \
+             --continue"
+                .into(),
+        ));
+    }
+    if req.continuation.is_some() && req.no_cycles && !req.cycles_at.is_empty() {
+        return Err(Error::Invalid(
+            "--cycles-at starts cycle branches, --no-cycles skips them: give one".into(),
+        ));
+    }
     if req.continuation.is_some() && req.out.is_none() {
         return Err(Error::Invalid(
             "--continue writes branch.csv and bifurcation.png: give --out DIR".into(),
@@ -501,7 +561,7 @@ pub fn equilibria_in(req: &EquilibriaRequest, db: &Database) -> Result<Equilibri
             }
             branches_of = branches(db, spec, c)?;
             if !req.no_cycles {
-                cycles_of = cycle_branches(db, spec, c, &mut warnings)?;
+                cycles_of = cycle_branches(db, spec, c, &req.cycles_at, &mut warnings)?;
             }
         }
         cases.push(CaseEquilibria {
@@ -603,7 +663,14 @@ pub fn equilibria_in(req: &EquilibriaRequest, db: &Database) -> Result<Equilibri
                 .iter()
                 .find(|(k, _)| *k == c.key)
                 .map_or("", |(_, u)| u.split(':').next().unwrap_or(""));
-            let title = format!("{}: steady spins over {}", sc.name, c.key);
+            let title = if cases.iter().any(|c| !c.cycles.is_empty()) {
+                format!(
+                    "{}: steady spins and periodic orbits over {}",
+                    sc.name, c.key
+                )
+            } else {
+                format!("{}: steady spins over {}", sc.name, c.key)
+            };
             let p = out.join("bifurcation.png");
             crate::plot::bifurcation(
                 &p,

@@ -197,6 +197,14 @@ pub fn periodic_in(req: &PeriodicRequest, db: &Database) -> Result<PeriodicOutpu
     let sc = Scenario::load(&req.scenario)?;
     let rules = rules_of(req.substeps)?;
     let mut warnings = Vec::new();
+    if sc.sweep.is_some() {
+        warnings.push(format!(
+            "{}: a sweep: `spinx periodic` analyses its {} case(s) at their own values, not the \
+             sweep's runs",
+            sc.path.display(),
+            sc.runs.len()
+        ));
+    }
     for spec in &sc.runs {
         warnings.extend(check_run_inputs(db, spec, false)?);
     }

@@ -120,8 +120,9 @@ pub struct Analysis {
     pub evidence: Evidence,
 }
 
-/// The reduced state of `s` as a 9-vector (velocity, rates, down axis), scaled.
-fn scaled(s: &State, v: f64, w: f64) -> [f64; 9] {
+/// The reduced state of `s` as a 9-vector, scaled: velocity over `v` (ft/s), rates over `w`
+/// (rad/s), the down axis as a unit vector. Heading and position do not enter.
+pub fn scaled(s: &State, v: f64, w: f64) -> [f64; 9] {
     let k = down_axis_of(s);
     [
         s.vel[0] / v,
@@ -136,7 +137,8 @@ fn scaled(s: &State, v: f64, w: f64) -> [f64; 9] {
     ]
 }
 
-fn dist(a: &[f64; 9], b: &[f64; 9]) -> f64 {
+/// The distance of two scaled reduced states.
+pub fn dist(a: &[f64; 9], b: &[f64; 9]) -> f64 {
     a.iter()
         .zip(b)
         .map(|(x, y)| (x - y) * (x - y))

@@ -25,7 +25,7 @@
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
-use crate::steady::continuation::{ContinuationSpec, PlantAt, locate};
+use crate::steady::continuation::{PlantAt, locate};
 use crate::steady::periodic::{Flow, Orbit, PlantFlow, Shot, describe, floquet, modulus};
 use crate::steady::plant::Plant;
 use crate::steady::reduced::{Chart, Reduced, down_axis_of};
@@ -89,6 +89,36 @@ impl CycleBranch {
                 specials.join(", ")
             }
         )
+    }
+}
+
+/// Where a cycle branch starts, which way it heads, and where it must stay.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CycleSpec {
+    /// The parameter of the first orbit.
+    pub from: f64,
+    /// The branch first heads toward this value.
+    pub toward: f64,
+    /// The branch ends where it leaves lo..hi (which holds `from`).
+    pub lo: f64,
+    pub hi: f64,
+    /// The largest change of the parameter between two points (shortened where the corrector
+    /// needs it, down to 1/64 of this).
+    pub step: f64,
+    pub max_points: usize,
+}
+
+impl CycleSpec {
+    /// From one end of a range to the other.
+    pub fn over(from: f64, to: f64, step: f64, max_points: usize) -> CycleSpec {
+        CycleSpec {
+            from,
+            toward: to,
+            lo: from.min(to),
+            hi: from.max(to),
+            step,
+            max_points,
+        }
     }
 }
 
@@ -352,13 +382,13 @@ struct Node {
     orbit: Orbit,
 }
 
-/// Follows the cycle branch through `orbit` (solved at `spec.from`) toward `spec.to`.
-pub fn continue_cycle(plant_at: &PlantAt, orbit: &Orbit, spec: &ContinuationSpec) -> CycleBranch {
+/// Follows the cycle branch through `orbit` (solved at `spec.from`) toward `spec.toward`.
+pub fn continue_cycle(plant_at: &PlantAt, orbit: &Orbit, spec: &CycleSpec) -> CycleBranch {
     let fail = |why: &str| CycleBranch {
         points: Vec::new(),
         end: why.to_owned(),
     };
-    let len = (spec.to - spec.from).abs().max(1e-9);
+    let len = (spec.hi - spec.lo).abs().max(1e-9);
     let fam = Family {
         plant_at,
         chart: Chart::at(down_axis_of(&orbit.start)),
@@ -371,7 +401,7 @@ pub fn continue_cycle(plant_at: &PlantAt, orbit: &Orbit, spec: &ContinuationSpec
         returns: orbit.returns,
     };
     let y0 = fam.scale(&fam.chart.reduce(&orbit.start), orbit.period_s, spec.from);
-    let dir = if spec.to >= spec.from { 1.0 } else { -1.0 };
+    let dir = if spec.toward >= spec.from { 1.0 } else { -1.0 };
     let mut seed = [0.0; 10];
     seed[9] = dir;
     let Some(first) = fam.node(y0, &seed) else {
@@ -380,7 +410,7 @@ pub fn continue_cycle(plant_at: &PlantAt, orbit: &Orbit, spec: &ContinuationSpec
     let ds_max = spec.step.abs() / len;
     let ds_min = ds_max / 64.0;
     let mut ds = ds_max;
-    let (lo, hi) = (spec.from.min(spec.to), spec.from.max(spec.to));
+    let (lo, hi) = (spec.lo, spec.hi);
     let mut points = vec![CyclePoint {
         lambda: spec.from,
         orbit: first.orbit.clone(),
@@ -421,6 +451,18 @@ pub fn continue_cycle(plant_at: &PlantAt, orbit: &Orbit, spec: &ContinuationSpec
             );
         }
         specials(&fam, &cur, &next, ds, &mut points);
+        // Past the first orbit again: the branch is a closed curve (an isola), traced once.
+        // Compared as orbits, not as points: a period-k orbit may come back through another of
+        // its k section points.
+        if points.len() > 4 && passes(&points[0], &cur.orbit, cur.lambda, &next.orbit, next.lambda)
+        {
+            points.push(CyclePoint {
+                lambda: next.lambda,
+                orbit: next.orbit.clone(),
+                special: None,
+            });
+            break "the branch closed on itself (an isola: born and gone at folds)".to_owned();
+        }
         if next.lambda < lo - 1e-12 || next.lambda > hi + 1e-12 {
             let edge = if next.lambda > hi { hi } else { lo };
             if let Some(n) = fam.at_lambda(&next, edge) {
@@ -445,6 +487,29 @@ pub fn continue_cycle(plant_at: &PlantAt, orbit: &Orbit, spec: &ContinuationSpec
     CycleBranch { points, end }
 }
 
+/// Whether the step from orbit `a` at `la` to `b` at `lb` passes the orbit of `first`: the
+/// step brackets its parameter, and the period and alpha range move over the step by more than
+/// they differ from it.
+fn passes(first: &CyclePoint, a: &Orbit, la: f64, b: &Orbit, lb: f64) -> bool {
+    if (la - first.lambda) * (lb - first.lambda) > 0.0 {
+        return false;
+    }
+    let inv = |o: &Orbit| {
+        [
+            o.period_s,
+            o.alpha_min_deg,
+            o.alpha_max_deg,
+            o.alpha_mean_deg,
+        ]
+    };
+    let (f, ia, ib) = (inv(&first.orbit), inv(a), inv(b));
+    (0..4).all(|i| {
+        let (lo, hi) = (ia[i].min(ib[i]), ia[i].max(ib[i]));
+        let slack = 0.1 * (hi - lo) + 1e-6 * f[i].abs();
+        f[i] >= lo - slack && f[i] <= hi + slack
+    })
+}
+
 /// The special points between `cur` and `next` (an arc of length `ds`), located and pushed.
 fn specials(fam: &Family, cur: &Node, next: &Node, ds: f64, points: &mut Vec<CyclePoint>) {
     let mut at = |test: &dyn Fn(&Node) -> f64, kind: &'static str| {
@@ -458,6 +523,11 @@ fn specials(fam: &Family, cur: &Node, next: &Node, ds: f64, points: &mut Vec<Cyc
             v.is_finite().then_some((n, v))
         };
         let n = locate(&g, g0, ds, g1, LOCATE_ITERATIONS).unwrap_or_else(|| next.clone());
+        // A root that is none (the pair became real on the way, beside a fold) is not a
+        // crossing.
+        if test(&n).abs() > 1e-2 {
+            return;
+        }
         points.push(CyclePoint {
             lambda: n.lambda,
             orbit: n.orbit,

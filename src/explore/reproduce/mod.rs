@@ -15,6 +15,7 @@ use crate::output::write_atomic;
 use crate::plot::{MapSpec, draw_map};
 
 mod demos;
+mod periodic;
 mod pictures;
 mod steady;
 mod summaries;
@@ -382,6 +383,14 @@ pub fn reproduce(
         out,
         db,
         &out.join("aileron-sensitivity").join("results.csv"),
+        log,
+    )?);
+    written.extend(periodic::periodic_product(
+        scenarios,
+        out,
+        db,
+        &out.join("aileron-sensitivity").join("results.csv"),
+        reduced,
         log,
     )?);
     written.extend(pictures::spin_pictures(scenarios, out, db, reduced)?);

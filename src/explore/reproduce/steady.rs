@@ -77,6 +77,7 @@ pub fn equilibria_product(
         out: Some(cont.clone()),
         // The cycles of this continuation are results/periodic's.
         no_cycles: true,
+        cycles_at: Vec::new(),
     };
     let answer = equilibria_in(&req, db)?;
     written.extend(answer.files.iter().cloned());
