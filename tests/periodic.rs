@@ -359,3 +359,89 @@ fn the_cycle_branch_locates_a_torus_bifurcation_that_simulations_confirm() {
         assert_eq!(last < first, want_stable, "at {}", p.lambda);
     }
 }
+
+/// The speed of the orbit computations (a measurement, not a limit): one orbit solve from
+/// b29r11's launch (the 60-s simulation, the section returns, shooting), and b32r2's period-1
+/// cycle branch over with-spin aileron 0 -> 14 deg in steps of 0.14 (about 100 points). Run it
+/// optimized:
+/// `cargo test --release --test periodic speed_of_orbits_and_cycle_continuation -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn speed_of_orbits_and_cycle_continuation() {
+    let Some(db) = common::gtm() else { return };
+    let spec = scenario_run("b29r11");
+    let rules = AttractorRules::default();
+    let t0 = std::time::Instant::now();
+    let n = 5;
+    for _ in 0..n {
+        let a = analyse_run(db, &spec, &rules).unwrap();
+        assert!(a.orbit.is_some());
+    }
+    let per = t0.elapsed().as_secs_f64() / n as f64;
+    // The same on one core: the shooting's perturbed trajectories are the only parallel part.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let t1 = std::time::Instant::now();
+    pool.install(|| analyse_run(db, &spec, &rules).unwrap());
+    let one = t1.elapsed().as_secs_f64();
+    eprintln!(
+        "b29r11: simulation and orbit solve {per:.3} s ({} threads), {one:.3} s on one thread",
+        rayon::current_num_threads()
+    );
+    let key = "controls.aileron_with_spin";
+    let b32 = scenario_run("b32r2");
+    let mut start = b32.clone();
+    spinx::explore::axes::apply(&mut start, key, &spinx::explore::axes::AxisValue::Num(0.0))
+        .unwrap();
+    let orbit = analyse_run(db, &start, &rules).unwrap().orbit.unwrap();
+    let family = |l: f64| plant_at(db, &b32, Some(key), l);
+    let t2 = std::time::Instant::now();
+    let branch = spinx::steady::cycles::continue_cycle(
+        &family,
+        &orbit,
+        &spinx::steady::cycles::CycleSpec::over(0.0, 14.0, 0.14, 400),
+    );
+    eprintln!(
+        "b32r2 cycle branch: {} points in {:.2} s ({}): {}",
+        branch.points.len(),
+        t2.elapsed().as_secs_f64(),
+        rayon::current_num_threads(),
+        branch.summary(" deg")
+    );
+}
+
+/// `--cycles-at` outside the continuation's range is refused, naming the flag, before anything
+/// is computed; `--no-cycles` and `--cycles-at` need `--continue`.
+#[test]
+fn cycle_flags_outside_a_continuation_are_refused() {
+    let Some(_) = common::gtm() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().to_str().unwrap();
+    let (code, _, stderr) = common::spinx(&[
+        "equilibria",
+        "scenarios/b32r2.toml",
+        "--continue",
+        "controls.aileron_with_spin",
+        "--from",
+        "0",
+        "--to",
+        "1",
+        "--step",
+        "0.5",
+        "--cycles-at",
+        "5",
+        "--out",
+        out,
+    ]);
+    assert_eq!(code, 1);
+    assert!(stderr.contains("--cycles-at 5"), "{stderr}");
+    for flag in [&["--no-cycles"][..], &["--cycles-at", "3"][..]] {
+        let mut args = vec!["equilibria", "scenarios/b32r2.toml"];
+        args.extend(flag);
+        let (code, _, stderr) = common::spinx(&args);
+        assert_eq!(code, 2, "{flag:?}: {stderr}");
+        assert!(stderr.contains("--continue"), "{stderr}");
+    }
+}

@@ -523,11 +523,10 @@ pub fn equilibria_in(req: &EquilibriaRequest, db: &Database) -> Result<Equilibri
                 )));
             }
         }
-    } else if !req.cycles_at.is_empty() || req.no_cycles {
+    } else if !req.cycles_at.is_empty() {
+        // (`no_cycles` without a continuation asks for nothing: the API sets it so.)
         return Err(Error::Invalid(
-            "--cycles-at and --no-cycles are about the cycles of a continuation: they need \
-             --continue"
-                .into(),
+            "--cycles-at starts the cycle branches of a continuation: it needs --continue".into(),
         ));
     }
     if req.continuation.is_some() && req.no_cycles && !req.cycles_at.is_empty() {
