@@ -404,6 +404,10 @@ pub struct EquilibriaOptions {
     /// Continue each steady spin over this key (`--continue KEY --from A --to B --step S`).
     #[serde(default)]
     pub continuation: Option<(String, f64, f64, f64)>,
+    /// With a continuation: continue the periodic orbits the runs reach at either end too
+    /// (`cycles.csv` in `out`).
+    #[serde(default)]
+    pub cycles: bool,
 }
 
 /// The files `equilibria` wrote: `equilibria.csv`, and `branch.csv` under a continuation.
@@ -443,7 +447,7 @@ pub fn equilibria(source: ScenarioSource, opts: &EquilibriaOptions) -> Result<Eq
             }),
         overlay: None,
         out: Some(opts.out.clone()),
-        no_cycles: true,
+        no_cycles: !opts.cycles,
         cycles_at: Vec::new(),
     };
     let out = crate::explore::equilibria::equilibria(&req)?;

@@ -389,7 +389,7 @@ fn no_equilibrium_is_said_with_the_starts() {
     let (code, out, err) = common::spinx(&["equilibria", p.to_str().unwrap()]);
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("no steady spin found"), "{out}{err}");
-    assert!(err.contains("152 starts: alpha 0-90 deg"), "{err}");
+    assert!(err.contains("248 starts: alpha 0-90 deg"), "{err}");
     let (code, out, err) = common::spinx(&["equilibria", p.to_str().unwrap(), "--json"]);
     assert_eq!(code, 0, "{err}");
     assert!(out.trim().is_empty(), "{out}");
@@ -412,7 +412,7 @@ fn timings() {
     }
     t.sort_by(f64::total_cmp);
     eprintln!(
-        "solve from all 152 starts: median {:.1} ms (min {:.1})",
+        "solve from all 248 starts: median {:.1} ms (min {:.1})",
         1e3 * t[10],
         1e3 * t[0]
     );
@@ -488,4 +488,31 @@ fn a_fold_at_a_table_breakpoint_is_marked() {
     assert!(br.points[i - 1].found.stable());
     let after = &br.points[i + 1].found;
     assert_eq!(after.stability.as_ref().unwrap().unstable_counts(), (1, 0));
+}
+
+/// The search finds steady spins at large sideslip: b25r4 (rudder only) has a saddle near
+/// alpha 8.7 deg and beta 27.7 deg (one real unstable eigenvalue), which no start at beta 0
+/// reaches (b29r11's twin, at 9.1 and 30.1 deg, is reached from one).
+#[test]
+fn the_search_finds_the_large_sideslip_saddle_of_a_rudder_only_run() {
+    let Some(db) = common::gtm() else { return };
+    let p = plant(db, &scenario_run("b25r4"));
+    let found = find_all(&p, &StartGrid::default()).found;
+    let saddle = found
+        .iter()
+        .find(|f| (f.spin.alpha_deg - 8.7).abs() < 1.0 && (f.spin.beta_deg - 27.7).abs() < 2.0)
+        .expect("the saddle near alpha 8.7 deg, beta 27.7 deg");
+    let st = saddle.stability.as_ref().unwrap();
+    assert_eq!(st.unstable_counts(), (1, 0), "{st:?}");
+    let level = StartGrid {
+        beta_deg: Vec::new(),
+        ..StartGrid::default()
+    };
+    let without = find_all(&p, &level).found;
+    assert!(
+        !without
+            .iter()
+            .any(|f| (f.spin.alpha_deg - 8.7).abs() < 1.0 && (f.spin.beta_deg - 27.7).abs() < 2.0),
+        "a start at beta 0 reaches it too: the test no longer shows what the sideslip starts add"
+    );
 }

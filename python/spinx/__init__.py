@@ -402,6 +402,7 @@ def continuation(
     out: Optional[Union[str, "os.PathLike[str]"]] = None,
     *,
     db: Optional[Union[str, "os.PathLike[str]"]] = None,
+    cycles: bool = False,
 ):
     """Each steady spin continued over ``key`` (a sweep axis key such as
     ``"controls.aileron_with_spin"``, in its unit) from ``start`` to ``stop`` in steps of
@@ -410,20 +411,31 @@ def continuation(
     ``pandas.DataFrame``: the run, the branch, the point, the parameter, the steady spin and
     its stability; folds and Hopf points are marked. ``out`` keeps the files (with
     ``bifurcation.png``).
+
+    With ``cycles=True`` the periodic orbits (oscillatory spins) the runs reach at either end
+    are continued too, and the answer is ``(branches, cycles)``: ``cycles`` the
+    ``cycles.csv`` DataFrame (the run, the cycle branch, the point, the parameter, the orbit's
+    fields as in ``periodic``, and ``special``: fold, period_doubling, torus, homoclinic).
     """
     import pandas
 
     kind, value = _source(scenario)
+    if not isinstance(cycles, bool):
+        raise TypeError(f"cycles must be a bool, not {type(cycles).__name__}")
 
     def go(d: str):
         options = {
             "out": d,
             "db": _path(db),
             "continuation": [key, float(start), float(stop), float(step)],
+            "cycles": cycles,
         }
         _eq, branch, notes = _native.equilibria(kind, value, json.dumps(options))
         _warn(notes)
-        return pandas.read_csv(branch)
+        branches = pandas.read_csv(branch)
+        if cycles:
+            return branches, pandas.read_csv(os.path.join(d, "cycles.csv"))
+        return branches
 
     return _in_dir(out, go)
 

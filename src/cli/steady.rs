@@ -81,7 +81,7 @@ pub fn run(a: EquilibriaArgs) -> Result<()> {
         if c.search.found.is_empty() {
             eprintln!(
                 "{name}: no steady spin found inside the limits (the [modes] airspeed and rate \
-                 limits, |alpha| <= 90 deg), from {}",
+                 limits, -30 <= alpha <= 90 deg, |beta| <= 45 deg), from {}",
                 out.starts
             );
         }
