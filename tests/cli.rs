@@ -60,6 +60,22 @@ fn coeffs_prints_one_json_object_with_the_documented_fields() {
     assert!(v["kalviste_case"].is_null());
 }
 
+/// The body rates default to 0, as in Python's `spinx.coeffs`: the same object as with
+/// `--p 0 --q 0 --r 0`.
+#[test]
+fn coeffs_rates_default_to_zero() {
+    let Some(_) = common::gtm() else { return };
+    let base = [
+        "coeffs", "--alpha", "30", "--beta", "2", "--v", "60", "--method", "hykal",
+    ];
+    let (code, without, err) = spinx(&base);
+    assert_eq!(code, 0, "{err}");
+    let mut args = base.to_vec();
+    args.extend(["--p", "0", "--q", "0", "--r", "0"]);
+    let (_, with, _) = spinx(&args);
+    assert_eq!(without, with);
+}
+
 #[test]
 fn run_prints_the_spin_characteristics_as_json() {
     let Some(_) = common::gtm() else { return };

@@ -19,14 +19,14 @@ pub struct CoeffsArgs {
     /// Sideslip, deg.
     #[arg(long)]
     beta: f64,
-    /// Body roll rate, deg/s.
-    #[arg(long)]
+    /// Body roll rate, deg/s (default 0, as in Python's `spinx.coeffs`).
+    #[arg(long, default_value_t = 0.0)]
     p: f64,
-    /// Body pitch rate, deg/s.
-    #[arg(long)]
+    /// Body pitch rate, deg/s (default 0, as in Python's `spinx.coeffs`).
+    #[arg(long, default_value_t = 0.0)]
     q: f64,
-    /// Body yaw rate, deg/s.
-    #[arg(long)]
+    /// Body yaw rate, deg/s (default 0, as in Python's `spinx.coeffs`).
+    #[arg(long, default_value_t = 0.0)]
     r: f64,
     /// Airspeed, ft/s.
     #[arg(long)]
