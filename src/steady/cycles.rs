@@ -137,14 +137,7 @@ fn unstable_counts(o: &Orbit) -> (usize, usize, usize) {
 }
 
 fn nontrivial(o: &Orbit) -> Vec<[f64; 2]> {
-    let mut m = o.multipliers.clone();
-    if let Some(i) = (0..m.len()).min_by(|&a, &b| {
-        let d = |x: &[f64; 2]| (x[0] - 1.0).hypot(x[1]);
-        d(&m[a]).total_cmp(&d(&m[b]))
-    }) {
-        m.remove(i);
-    }
-    m
+    crate::steady::periodic::nontrivial(&o.multipliers)
 }
 
 /// The period-doubling test function: the real multiplier nearest -1, plus 1 (NaN if none).

@@ -94,13 +94,17 @@ pub struct Shot {
 impl Shot {
     /// The multipliers other than the trivial one.
     pub fn nontrivial(&self) -> Vec<[f64; 2]> {
-        let i = trivial_index(&self.multipliers);
-        let mut m = self.multipliers.clone();
-        if let Some(i) = i {
-            m.remove(i);
-        }
-        m
+        nontrivial(&self.multipliers)
     }
+}
+
+/// The multipliers `m` but the trivial one (the one nearest 1).
+pub fn nontrivial(m: &[[f64; 2]]) -> Vec<[f64; 2]> {
+    let mut m = m.to_vec();
+    if let Some(i) = trivial_index(&m) {
+        m.remove(i);
+    }
+    m
 }
 
 pub fn modulus(m: &[f64; 2]) -> f64 {
