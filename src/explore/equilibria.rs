@@ -366,16 +366,7 @@ pub const FOUND_COLUMNS: [&str; 17] = [
 /// The CSV cells of a steady spin, from its JSON object: numbers as Rust prints them (they
 /// read back exactly), null as empty, the eigenvalues as their JSON text.
 fn found_cells(f: &Found) -> Vec<String> {
-    let j = found_json("", f);
-    FOUND_COLUMNS
-        .iter()
-        .map(|k| match &j[*k] {
-            Value::Null => String::new(),
-            Value::Number(n) => n.as_f64().map_or_else(String::new, |x| x.to_string()),
-            Value::String(t) => t.clone(),
-            v @ (Value::Bool(_) | Value::Array(_) | Value::Object(_)) => v.to_string(),
-        })
-        .collect()
+    crate::output::json_cells(&found_json("", f), &FOUND_COLUMNS)
 }
 
 /// Writes `rows` under `header` to `path` as CSV.

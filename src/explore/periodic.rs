@@ -99,16 +99,7 @@ pub const ORBIT_COLUMNS: [&str; 17] = [
 
 /// The CSV cells of an orbit (empty cells where there is none).
 pub fn orbit_cells(o: Option<&Orbit>) -> Vec<String> {
-    let j = o.map(orbit_json).unwrap_or(Value::Null);
-    ORBIT_COLUMNS
-        .iter()
-        .map(|k| match &j[*k] {
-            Value::Null => String::new(),
-            Value::Number(n) => n.as_f64().map_or_else(String::new, |x| x.to_string()),
-            Value::String(t) => t.clone(),
-            v => v.to_string(),
-        })
-        .collect()
+    crate::output::json_cells(&o.map(orbit_json).unwrap_or(Value::Null), &ORBIT_COLUMNS)
 }
 
 /// periodic.csv: one row per orbit found: the run, its attractor, which orbit (`attractor`,

@@ -78,6 +78,23 @@ pub fn write_atomic_with_path<E: std::fmt::Display>(
     Ok(())
 }
 
+/// The CSV cells of the JSON object `j` under `columns`, in order: numbers as Rust prints them
+/// (they read back exactly), strings as they are, null or absent as empty, and booleans,
+/// arrays and objects as their JSON text. One mapping for every CSV made from an output
+/// contract's JSON (equilibria.csv, branch.csv, periodic.csv, cycles.csv).
+pub fn json_cells(j: &serde_json::Value, columns: &[&str]) -> Vec<String> {
+    use serde_json::Value;
+    columns
+        .iter()
+        .map(|k| match &j[*k] {
+            Value::Null => String::new(),
+            Value::Number(n) => n.as_f64().map_or_else(String::new, |x| x.to_string()),
+            Value::String(t) => t.clone(),
+            v @ (Value::Bool(_) | Value::Array(_) | Value::Object(_)) => v.to_string(),
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     #[cfg(unix)]
