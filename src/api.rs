@@ -449,6 +449,7 @@ pub fn equilibria(source: ScenarioSource, opts: &EquilibriaOptions) -> Result<Eq
         out: Some(opts.out.clone()),
         no_cycles: !opts.cycles,
         cycles_at: Vec::new(),
+        progress: Default::default(),
     };
     let out = crate::explore::equilibria::equilibria(&req)?;
     Ok(EquilibriaOutcome {

@@ -736,3 +736,21 @@ fn a_run_toml_missing_a_section_names_the_section() {
     assert!(e.contains("run.toml") && e.contains("controls"), "{e}");
     assert!(!e.contains("field `name`"), "{e}");
 }
+
+/// Issue 24: `--resample` on a record already on its grid has no departure to cite, and its
+/// note cited "line 0".
+#[test]
+fn a_resample_note_never_cites_line_zero() {
+    let Some((csv, toml)) = run_files() else {
+        return;
+    };
+    let time = measure::TimeOptions {
+        resample: true,
+        fill_gaps: 0,
+    };
+    let r = load_with(&csv, &toml, time).unwrap();
+    assert!(!r.notes.is_empty(), "--resample says what it did");
+    for n in &r.notes {
+        assert!(!n.contains("line 0"), "{n}");
+    }
+}

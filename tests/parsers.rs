@@ -176,6 +176,7 @@ fn good_sweep() -> Option<&'static Path> {
             scenario_text: &text,
             shard: None,
             resume: false,
+            strict: false,
             progress: spinx::explore::sweep::ProgressStyle::Hidden,
             gpu_lanes: None,
             effects_hash: None,

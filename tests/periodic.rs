@@ -288,7 +288,7 @@ fn periodic_json_carries_the_contracts_fields() {
     assert_eq!(csv.lines().count(), 2);
     let (code, _, stderr) =
         common::spinx(&["periodic", "scenarios/b29r11.toml", "--substeps", "0"]);
-    assert_eq!(code, 1);
+    assert_eq!(code, 2, "clap refuses a count of 0: {stderr}");
     assert!(stderr.contains("--substeps"), "{stderr}");
 }
 

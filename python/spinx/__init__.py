@@ -13,14 +13,18 @@ Conventions (``../shared/MODEL.md`` of the repository):
 The GTM database is found as the CLI finds it: the ``db`` argument, else ``$SPINX_DB``, else
 ``../shared/gtm-t2`` or ``./data/gtm-t2`` from the working directory.
 
-Errors in the input are ``ValueError`` with the CLI's message; warnings (controls outside
-the tables, a GPU fallback) are ``SpinxWarning``.
+Every argument is checked by name before anything runs: a value of the wrong type is a
+``TypeError`` (no string is taken for a number), a bad value a ``ValueError`` naming the
+function and the argument, or for a dict scenario the field (``run.duration_s``). Errors in
+files are ``ValueError`` with the CLI's message; warnings (controls outside the tables, a GPU
+fallback) are ``SpinxWarning``.
 """
 
 from __future__ import annotations
 
 import io
 import json
+import numbers
 import os
 import tempfile
 import warnings
@@ -48,6 +52,7 @@ def _ensure_runtime_dir() -> None:
 _ensure_runtime_dir()
 
 from . import _native  # noqa: E402
+from . import _check  # noqa: E402
 
 __version__ = _native.__version__
 
@@ -66,6 +71,8 @@ __all__ = [
 
 Scenario = Union[str, "os.PathLike[str]", Mapping[str, Any]]
 
+_BACKENDS = ("auto", "gpu", "cpu")
+
 
 class SpinxWarning(UserWarning):
     """A warning from spinx: an input outside the tables, a fallback, a note."""
@@ -74,10 +81,6 @@ class SpinxWarning(UserWarning):
 def _warn(messages: Sequence[str]) -> None:
     for m in messages:
         warnings.warn(m, SpinxWarning, stacklevel=3)
-
-
-def _path(p: Optional[Union[str, "os.PathLike[str]"]]) -> Optional[str]:
-    return None if p is None else os.fspath(p)
 
 
 def _source(scenario: Scenario) -> tuple[str, str]:
@@ -138,6 +141,61 @@ def coeffs(
     is built once and evaluated at every state; each value of the dict is then a numpy array
     of the broadcast shape (``kalviste_case`` NaN where the method has none).
     """
+    fn = "coeffs"
+    ck = _check
+    method = ck.method(fn, "method", method)
+    controls = {}
+    for name, x in (("rudder", rudder), ("aileron_left", aileron_left),
+                    ("aileron_right", aileron_right), ("elevator", elevator)):
+        controls[name] = ck.number(fn, name, x, lo=-90.0, hi=90.0, unit="deg")
+    model = ck.optional_text(fn, "model", model, list(_native.PRESETS))
+    if cg is not None:
+        if isinstance(cg, (str, bytes)) or not isinstance(cg, Sequence) and not hasattr(cg, "__len__"):
+            raise TypeError(f"coeffs: cg must be a sequence (x, y, z) of numbers, not {type(cg).__name__}")
+        cg = list(cg)
+        if len(cg) != 3:
+            raise ValueError(f"coeffs: cg must have 3 values (x, y, z in percent MAC), got {len(cg)}")
+        cg = [ck.number(fn, f"cg[{i}]", c, lo=-200.0, hi=200.0, unit="percent MAC") for i, c in enumerate(cg)]
+    for name, x in (("new_lookup", new_lookup), ("symmetric_rotary", symmetric_rotary),
+                    ("clamp", clamp), ("osc_through_zero", osc_through_zero), ("strict", strict)):
+        ck.flag(fn, name, x)
+    db = ck.optional_path(fn, "db", db)
+    names = ("alpha", "beta", "p", "q", "r", "v")
+    state = (alpha, beta, p, q, r, v)
+    scalar = all(isinstance(x, numbers.Real) and not isinstance(x, bool) for x in state)
+    if scalar:
+        for name, x in zip(names, state):
+            ck.number(fn, name, x, positive=(name == "v"))
+    else:
+        import numpy as np
+
+        arrays = []
+        for name, x in zip(names, state):
+            if isinstance(x, (str, bytes, bool)) or x is None:
+                raise TypeError(f"coeffs: {name} must be a number or an array of numbers, not {type(x).__name__} ({x!r})")
+            try:
+                a = np.asarray(x)
+            except Exception as e:  # ragged lists
+                raise ValueError(f"coeffs: {name} is not an array of numbers: {e}") from None
+            if a.dtype.kind not in "iuf":
+                raise TypeError(f"coeffs: {name} must hold numbers, not {a.dtype} values")
+            a = a.astype(float)
+            if a.size == 0:
+                raise ValueError(f"coeffs: {name} is an empty array")
+            def first(bad):
+                i = tuple(int(k) for k in np.argwhere(bad)[0])
+                return f"{name}[{', '.join(map(str, i))}] = {a[i]}"
+
+            if not np.isfinite(a).all():
+                raise ValueError(f"coeffs: {name} must be finite everywhere: {first(~np.isfinite(a))}")
+            if name == "v" and not (a > 0).all():
+                raise ValueError(f"coeffs: v must be positive everywhere (ft/s): {first(~(a > 0))}")
+            arrays.append(a)
+        try:
+            np.broadcast_shapes(*[a.shape for a in arrays])
+        except ValueError:
+            shapes = ", ".join(f"{n} {a.shape}" for n, a in zip(names, arrays))
+            raise ValueError(f"coeffs: the state arrays do not broadcast to one shape: {shapes}") from None
     request = {
         "alpha": alpha,
         "beta": beta,
@@ -146,42 +204,30 @@ def coeffs(
         "q": q,
         "r": r,
         "method": method,
-        "rudder": rudder,
-        "aileron_left": aileron_left,
-        "aileron_right": aileron_right,
-        "elevator": elevator,
+        **controls,
         "model": model,
-        "cg": None if cg is None else [float(c) for c in cg],
+        "cg": cg,
         "new_lookup": new_lookup,
         "symmetric_rotary": symmetric_rotary,
         "clamp": clamp,
         "osc_through_zero": osc_through_zero,
         "strict": strict,
-        "db": _path(db),
+        "db": db,
     }
-    state = (alpha, beta, p, q, r, v)
-    if any(not isinstance(x, (int, float)) for x in state):
-        import numpy as np
-
-        arrays = np.broadcast_arrays(*[np.asarray(x, dtype=float) for x in state])
+    if not scalar:
+        arrays = np.broadcast_arrays(*[arrays[names.index(n)] for n in ("alpha", "beta", "p", "q", "r", "v")])
         shape = arrays[0].shape
         flat = np.stack([a.ravel() for a in arrays], axis=-1)
-        if not np.isfinite(flat).all():
-            raise ValueError("coeffs: every state must be finite (a NaN or infinite value was given)")
         for k, a in zip(("alpha", "beta", "p", "q", "r", "v"), flat[0] if len(flat) else [0.0] * 6):
             request[k] = float(a)
-        try:
-            text = json.dumps(request, allow_nan=False)
-        except (TypeError, ValueError) as e:
-            raise ValueError(f"coeffs: {e} (every control must be a finite number)") from None
+        text = json.dumps(request, allow_nan=False)
         keys, values, notes = _native.coeffs_many(text, flat.ravel().tolist())
         _warn(notes)
         table = np.asarray(values, dtype=float).reshape(-1, len(keys))
         return {k: table[:, i].reshape(shape) for i, k in enumerate(keys)}
-    try:
-        text = json.dumps(request, allow_nan=False)
-    except (TypeError, ValueError) as e:
-        raise ValueError(f"coeffs: {e} (every state and control must be a finite number)") from None
+    for name, x in zip(names, state):
+        request[name] = float(x)
+    text = json.dumps(request, allow_nan=False)
     result, notes = _native.coeffs(text)
     _warn(notes)
     return json.loads(result)
@@ -218,18 +264,23 @@ def runs(
     Returns
     -------
     list of dicts, one per run, in order: ``name``, ``method``, ``mode`` (``none``,
-    ``steep_nonoscillatory``, ``oscillatory``, ``flat``, ``erratic``, ``divergent``),
+    ``steep_nonoscillatory``, ``oscillatory``, ``flat``, ``erratic``, ``divergent``, ``no_start``),
     ``direction`` (``left``/``right``/None), the window means and RMS (``mean_alpha_deg``,
     ``mean_spin_rate_hat``, ``mean_sec_per_turn``, ``mean_v_fps``, ...), ``turns``, and
     ``divergence`` when the run diverged.
     """
-    items = scenario if isinstance(scenario, (list, tuple)) else [scenario]
+    fn = "runs"
+    items = _check.scenarios(fn, "scenario", scenario)
+    _check.flag(fn, "history", history)
+    _check.integer(fn, "history_every", history_every, lo=1)
+    _check.flag(fn, "strict", strict)
+    db = _check.optional_path(fn, "db", db)
+    effects = _check.optional_path(fn, "effects", effects)
+    backend = _check.optional_text(fn, "backend", backend, _BACKENDS)
     sources = [_source(s) for s in items]
-    if history and (not isinstance(history_every, int) or history_every < 1):
-        raise ValueError(f"history_every: {history_every!r}: expected a whole number >= 1")
     options = {
-        "db": _path(db),
-        "effects": _path(effects),
+        "db": db,
+        "effects": effects,
         "strict": strict,
         "history_every": history_every if history else 0,
         "backend": backend,
@@ -293,13 +344,26 @@ def sweep(
     """
     import pandas
 
+    fn = "sweep"
+    _check.scenario(fn, "scenario", scenario)
+    out = _check.optional_path(fn, "out", out)
+    db = _check.optional_path(fn, "db", db)
+    shard = _check.shard(fn, "shard", shard)
+    _check.flag(fn, "resume", resume)
+    _check.flag(fn, "strict", strict)
+    effects = _check.optional_path(fn, "effects", effects)
+    backend = _check.optional_text(fn, "backend", backend, _BACKENDS)
+    max_runs = _check.optional_integer(fn, "max_runs", max_runs, lo=1)
+    stop = _check.optional_text(fn, "stop", stop, ("duration", "settled"))
+    batch = _check.optional_integer(fn, "batch", batch, lo=1)
+    format = _check.text(fn, "format", format, ("csv", "mat"))
     kind, value = _source(scenario)
     options = {
-        "db": _path(db),
+        "db": db,
         "shard": shard,
         "resume": resume,
         "strict": strict,
-        "effects": _path(effects),
+        "effects": effects,
         "backend": backend,
         "max_runs": max_runs,
         "stop": stop,
@@ -315,7 +379,7 @@ def sweep(
         return pandas.read_csv(path)
 
     if out is not None:
-        return go(os.fspath(out))
+        return go(out)
     with tempfile.TemporaryDirectory(prefix="spinx-sweep-") as d:
         return go(os.path.join(d, "out"))
 
@@ -345,10 +409,14 @@ def equilibria(
     """
     import pandas
 
+    fn = "equilibria"
+    _check.scenario(fn, "scenario", scenario)
+    out = _check.optional_path(fn, "out", out)
+    db = _check.optional_path(fn, "db", db)
     kind, value = _source(scenario)
 
     def go(d: str):
-        options = {"out": d, "db": _path(db)}
+        options = {"out": d, "db": db}
         path, _branch, notes = _native.equilibria(kind, value, json.dumps(options))
         _warn(notes)
         return pandas.read_csv(path)
@@ -380,12 +448,15 @@ def periodic(
     """
     import pandas
 
+    fn = "periodic"
+    _check.scenario(fn, "scenario", scenario)
+    out = _check.optional_path(fn, "out", out)
+    db = _check.optional_path(fn, "db", db)
+    substeps = _check.optional_integer(fn, "substeps", substeps, lo=1, hi=64)
     kind, value = _source(scenario)
-    if substeps is not None and (isinstance(substeps, bool) or not isinstance(substeps, int)):
-        raise TypeError(f"substeps must be an int, not {type(substeps).__name__}")
 
     def go(d: str):
-        options = {"out": d, "db": _path(db), "substeps": substeps}
+        options = {"out": d, "db": db, "substeps": substeps}
         path, notes = _native.periodic(kind, value, json.dumps(options))
         _warn(notes)
         return pandas.read_csv(path)
@@ -419,15 +490,35 @@ def continuation(
     """
     import pandas
 
+    fn = "continuation"
+    _check.scenario(fn, "scenario", scenario)
+    key = _check.axis_key(fn, "key", key)
+    if key.startswith("initial."):
+        raise ValueError(
+            f"continuation: key = {key!r}: a steady spin does not depend on the launch state "
+            "(it only picks which spin a run enters); continue a control, CG, airframe, aero "
+            "or effects key"
+        )
+    start = _check.number(fn, "start", start)
+    stop = _check.number(fn, "stop", stop)
+    step = _check.number(fn, "step", step, positive=True)
+    if start == stop:
+        raise ValueError(f"continuation: start and stop are both {start}: give a range")
+    if step > abs(stop - start):
+        raise ValueError(
+            f"continuation: step = {step} is larger than the range {start}..{stop}; a branch "
+            f"needs several points (try step = {abs(stop - start) / 20:g})"
+        )
+    out = _check.optional_path(fn, "out", out)
+    db = _check.optional_path(fn, "db", db)
+    _check.flag(fn, "cycles", cycles)
     kind, value = _source(scenario)
-    if not isinstance(cycles, bool):
-        raise TypeError(f"cycles must be a bool, not {type(cycles).__name__}")
 
     def go(d: str):
         options = {
             "out": d,
-            "db": _path(db),
-            "continuation": [key, float(start), float(stop), float(step)],
+            "db": db,
+            "continuation": [key, start, stop, step],
             "cycles": cycles,
         }
         _eq, branch, notes = _native.equilibria(kind, value, json.dumps(options))
@@ -456,9 +547,18 @@ def discover(
     ``parameters_ci95``, ``verdict`` (``named``, ``ambiguous``, ``none`` or
     ``unexplained``), ``runner_up``, and the RMS gaps before and after.
     """
+    fn = "discover"
     several = isinstance(run_dir, (list, tuple))
-    dirs = [os.fspath(d) for d in (run_dir if several else [run_dir])]
-    options = {"db": _path(db), "method": method, "out": _path(out)}
+    if several and not run_dir:
+        raise ValueError("discover: run_dir is an empty list: give at least one run directory")
+    dirs = [
+        _check.path(fn, f"run_dir[{i}]" if several else "run_dir", d)
+        for i, d in enumerate(run_dir if several else [run_dir])
+    ]
+    method = None if method is None else _check.method(fn, "method", method)
+    out = _check.optional_path(fn, "out", out)
+    db = _check.optional_path(fn, "db", db)
+    options = {"db": db, "method": method, "out": out}
     reports, notes = _native.discover(dirs, json.dumps(options))
     _warn(notes)
     out_list = json.loads(reports)

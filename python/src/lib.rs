@@ -4,15 +4,33 @@
 //! with the CLI's message; a panic is PyO3's `PanicException`, never a crash of the
 //! interpreter.
 
-use pyo3::exceptions::PyValueError;
+use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 
 use spinx::explore::scenario::ScenarioSource;
 
-/// The CLI's message for an error (`error: ...` without the prefix).
+/// The name a dict scenario goes by in the library's messages.
+const DICT_ORIGIN: &str = "<scenario dict>";
+
+/// The CLI's message for an error (`error: ...` without the prefix). An error in a dict
+/// scenario is named by its field path alone (the line of the TOML it was turned into means
+/// nothing to the caller), and a value of the wrong type there is a `TypeError`.
 fn value_error(e: spinx::error::Error) -> PyErr {
-    let msg = format!("{:#}", anyhow::Error::from(e)).replace('\n', " ");
-    PyValueError::new_err(msg)
+    if let spinx::error::Error::Input { location, message } = &e
+        && location.file == std::path::Path::new(DICT_ORIGIN)
+    {
+        let field = location
+            .field
+            .as_deref()
+            .map_or(String::new(), |f| format!(" field `{f}`:"));
+        let msg = format!("scenario:{field} {message}");
+        return if message.starts_with("invalid type") {
+            PyTypeError::new_err(msg)
+        } else {
+            PyValueError::new_err(msg)
+        };
+    }
+    PyValueError::new_err(spinx::error::one_line(&e))
 }
 
 /// A request or options object from its JSON; a bad one is a `ValueError` naming `what`.
@@ -24,7 +42,7 @@ fn parse<T: serde::de::DeserializeOwned>(what: &str, json: &str) -> PyResult<T> 
 fn source(kind: &str, value: &str) -> PyResult<ScenarioSource> {
     match kind {
         "path" => Ok(ScenarioSource::File(value.into())),
-        "dict" => spinx::api::scenario_from_json(value, "<scenario dict>").map_err(value_error),
+        "dict" => spinx::api::scenario_from_json(value, DICT_ORIGIN).map_err(value_error),
         other => Err(PyValueError::new_err(format!(
             "scenario kind `{other}`: expected path or dict"
         ))),
@@ -50,7 +68,7 @@ fn coeffs_many(
     states: Vec<f64>,
 ) -> PyResult<(Vec<String>, Vec<f64>, Vec<String>)> {
     let req: spinx::api::CoeffsRequest = parse("coeffs", request)?;
-    if states.len() % 6 != 0 {
+    if !states.len().is_multiple_of(6) {
         return Err(PyValueError::new_err(format!(
             "coeffs: {} state values, not a multiple of six",
             states.len()
@@ -165,9 +183,35 @@ fn discover(
     Ok((serde_json::Value::Array(reports).to_string(), notes))
 }
 
+/// method_name(text) -> the blending method's name, or None: Rust's own reading of `method`
+/// (any case, the thesis' labels too), for the package's argument check.
+#[pyfunction]
+fn method_name(text: &str) -> Option<String> {
+    text.parse::<spinx::model::blending::Method>()
+        .ok()
+        .map(|m| m.name().to_owned())
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    // The names the package checks its arguments against, from their one source in Rust.
+    let keys: Vec<&str> = spinx::explore::axes::AXIS_KEYS
+        .iter()
+        .map(|k| k.0)
+        .collect();
+    m.add("AXIS_KEYS", keys)?;
+    let methods: Vec<&str> = spinx::model::blending::Method::ALL
+        .iter()
+        .map(|m| m.name())
+        .collect();
+    m.add("METHODS", methods)?;
+    let presets: Vec<&str> = spinx::model::airframe::Preset::ALL
+        .iter()
+        .map(|p| p.name())
+        .collect();
+    m.add("PRESETS", presets)?;
+    m.add_function(wrap_pyfunction!(method_name, m)?)?;
     m.add_function(wrap_pyfunction!(coeffs, m)?)?;
     m.add_function(wrap_pyfunction!(coeffs_many, m)?)?;
     m.add_function(wrap_pyfunction!(run, m)?)?;

@@ -156,11 +156,11 @@ def test_sweep_gives_a_dataframe_and_a_mat_file(tmp_path):
 
 
 def test_bad_input_is_a_value_error_with_the_cli_message():
-    with pytest.raises(ValueError, match="airspeed must be positive"):
+    with pytest.raises(ValueError, match="v must be positive"):
         spinx.coeffs(40.0, 0.0, -5.0)
     with pytest.raises(ValueError, match="finite"):
         spinx.coeffs(float("nan"), 0.0, 100.0)
-    with pytest.raises(ValueError, match="unknown blending method `nosuch`"):
+    with pytest.raises(ValueError, match="method = 'nosuch': unknown blending method"):
         spinx.coeffs(40.0, 0.0, 100.0, method="nosuch")
     with pytest.raises(ValueError, match="unknown blending method"):
         spinx.run({**SHORT, "aero": {"method": "nosuch"}})
@@ -262,7 +262,7 @@ def test_coeffs_over_arrays_equal_the_scalar_calls():
                 assert many[k][i, j] == one[k], (k, i, j)
     with pytest.warns(spinx.SpinxWarning, match="2 of 3 states lie outside the tables"):
         spinx.coeffs(np.array([-10.0, 20.0, 88.0]), 0.0, 100.0)
-    with pytest.raises(ValueError, match="state 2"):
+    with pytest.raises(ValueError, match="v\\[2\\] = -1.0"):
         spinx.coeffs(np.array([10.0, 20.0, 30.0]), 0.0, np.array([100.0, 100.0, -1.0]))
     with pytest.raises(ValueError, match="finite"):
         spinx.coeffs(np.array([10.0, np.nan]), 0.0, 100.0)

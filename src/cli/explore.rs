@@ -23,6 +23,12 @@ fn gpu_lanes(s: &str) -> std::result::Result<usize, String> {
     }
 }
 
+/// `--shard`: checked as it is read, kept as text so that `auto` can say where it looked.
+fn shard_arg(s: &str) -> std::result::Result<String, String> {
+    s.parse::<spinx::explore::results::Shard>()?;
+    Ok(s.to_owned())
+}
+
 #[derive(Args)]
 pub struct SweepArgs {
     /// The sweep scenario (TOML with a [sweep] section).
@@ -35,12 +41,13 @@ pub struct SweepArgs {
     /// Run only the deterministic slice K of N (batches b with b mod N = K - 1; a refined sweep:
     /// the K-th of N stretches of its coarse cells). `auto`: this array task's slice, from
     /// SLURM_ARRAY_TASK_ID/_COUNT/_MIN, or JOB_COMPLETION_INDEX with SPINX_SHARD_COUNT.
-    #[arg(long, value_name = "K/N|auto")]
-    shard: Option<spinx::explore::results::Shard>,
+    #[arg(long, value_name = "K/N|auto", value_parser = shard_arg)]
+    shard: Option<String>,
     /// Continue an interrupted sweep in --out, skipping finished batches.
     #[arg(long)]
     resume: bool,
-    /// Refuse controls outside the tables' range instead of warning.
+    /// Refuse controls outside the tables' range instead of warning, and stop at a run whose
+    /// equilibrium start finds no steady spin instead of recording it as `no_start`.
     #[arg(long)]
     strict: bool,
     /// An effects overlay (e.g. the effects.toml of `spinx discover`) for every run.
@@ -48,14 +55,14 @@ pub struct SweepArgs {
     effects: Option<PathBuf>,
     /// The most runs the sweep may have (default: the scenario's [sweep] max_runs, else
     /// 100000000).
-    #[arg(long, value_name = "N")]
+    #[arg(value_parser = crate::cli::count_u64, long, value_name = "N")]
     max_runs: Option<u64>,
     /// When every run ends (overrides [run] stop): `duration` (the whole run) or `settled`
     /// (once its mode is decided; CPU path).
     #[arg(long, value_name = "WHEN", value_parser = ["duration", "settled"])]
     stop: Option<String>,
     /// Runs per batch, the unit of resume and sharding (overrides [sweep] batch).
-    #[arg(long, value_name = "N")]
+    #[arg(value_parser = crate::cli::count, long, value_name = "N")]
     batch: Option<usize>,
     /// Runs handed to the GPU at once (default 65536; at least 1).
     #[arg(long, value_name = "N", value_parser = gpu_lanes)]
@@ -84,7 +91,7 @@ pub struct MapArgs {
     #[arg(long, value_name = "COLUMN=VALUE", value_parser = parse_filter)]
     filter: Vec<(String, String)>,
     /// Bins per axis for an axis with many distinct values (Monte Carlo).
-    #[arg(long, default_value_t = 16)]
+    #[arg(value_parser = crate::cli::count, long, default_value_t = 16)]
     bins: usize,
     /// Title (default: what is mapped over what).
     #[arg(long)]
@@ -123,10 +130,10 @@ pub struct BenchArgs {
     #[command(flatten)]
     db: DbArg,
     /// Simulated seconds per trajectory.
-    #[arg(long, default_value_t = 60.0)]
+    #[arg(value_parser = crate::cli::finite, long, default_value_t = 60.0)]
     seconds: f64,
     /// Trajectories in the ensemble (spread over all cores).
-    #[arg(long, default_value_t = 64)]
+    #[arg(value_parser = crate::cli::count, long, default_value_t = 64)]
     ensemble: usize,
     /// Blending method of the benchmarked model.
     #[arg(long, default_value = "hykal", value_parser = super::MethodParser)]
@@ -139,7 +146,7 @@ pub struct BenchArgs {
     #[arg(long, value_delimiter = ',', default_value = "1,256,4096,65536")]
     sizes: Vec<usize>,
     /// Simulated seconds per trajectory for --gpu.
-    #[arg(long, default_value_t = 2.0)]
+    #[arg(value_parser = crate::cli::finite, long, default_value_t = 2.0)]
     gpu_seconds: f64,
 }
 
@@ -148,13 +155,13 @@ pub struct VerifyArgs {
     #[command(flatten)]
     db: DbArg,
     /// Random states for the coefficient check.
-    #[arg(long, default_value_t = VerifySize::default().points)]
+    #[arg(value_parser = crate::cli::count, long, default_value_t = VerifySize::default().points)]
     points: usize,
     /// Trajectories for the short-horizon and full-run checks.
-    #[arg(long, default_value_t = VerifySize::default().runs)]
+    #[arg(value_parser = crate::cli::count, long, default_value_t = VerifySize::default().runs)]
     runs: usize,
     /// Length of the full runs, s.
-    #[arg(long, default_value_t = VerifySize::default().run_s)]
+    #[arg(value_parser = crate::cli::finite, long, default_value_t = VerifySize::default().run_s)]
     seconds: f64,
     /// Seed of the random states and runs.
     #[arg(long, default_value_t = VerifySize::default().seed)]
@@ -187,11 +194,26 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
     } else {
         ProgressStyle::Lines
     };
+    use spinx::explore::results::Shard;
+    let shard = match &a.shard {
+        Some(text) => {
+            if text.trim().eq_ignore_ascii_case("auto")
+                && let Some(note) = Shard::auto_note(|k| std::env::var(k).ok())
+            {
+                super::info(&note);
+            }
+            Some(
+                text.parse::<Shard>()
+                    .map_err(|e| anyhow::anyhow!("--shard: {e}"))?,
+            )
+        }
+        None => None,
+    };
     let sweep = spinx::explore::sweep::prepare_sweep(&SweepRequest {
         scenario: a.scenario.clone().into(),
         db: a.db.db.clone(),
         out: a.out.clone(),
-        shard: a.shard,
+        shard,
         resume: a.resume,
         strict: a.strict,
         effects_file: a.effects.clone(),

@@ -18,19 +18,19 @@ pub struct SynthArgs {
     #[command(flatten)]
     db: DbArg,
     /// Photogrammetry position noise (1 sigma), ft.
-    #[arg(long, default_value_t = spinx::identify::measure::SynthOptions::typical().position_noise_ft)]
+    #[arg(value_parser = crate::cli::finite, long, default_value_t = spinx::identify::measure::SynthOptions::typical().position_noise_ft)]
     position_noise_ft: f64,
     /// Photogrammetry angle noise (1 sigma), deg.
-    #[arg(long, default_value_t = spinx::identify::measure::SynthOptions::typical().angle_noise_deg)]
+    #[arg(value_parser = crate::cli::finite, long, default_value_t = spinx::identify::measure::SynthOptions::typical().angle_noise_deg)]
     angle_noise_deg: f64,
     /// Pitot noise (1 sigma) on the tunnel-speed record, ft/s.
-    #[arg(long, default_value_t = spinx::identify::measure::SynthOptions::typical().pitot_noise_fps)]
+    #[arg(value_parser = crate::cli::finite, long, default_value_t = spinx::identify::measure::SynthOptions::typical().pitot_noise_fps)]
     pitot_noise_fps: f64,
     /// Seconds between pitot updates (the record is held in between).
-    #[arg(long, default_value_t = spinx::identify::measure::SynthOptions::typical().pitot_period_s)]
+    #[arg(value_parser = crate::cli::finite, long, default_value_t = spinx::identify::measure::SynthOptions::typical().pitot_period_s)]
     pitot_period_s: f64,
     /// Time constant with which the tunnel speed follows the operator's setting, s.
-    #[arg(long, default_value_t = spinx::identify::measure::SynthOptions::default().tunnel_lag_s)]
+    #[arg(value_parser = crate::cli::finite, long, default_value_t = spinx::identify::measure::SynthOptions::default().tunnel_lag_s)]
     tunnel_lag_s: f64,
     /// The most the tunnel speed changes per second, ft/s^2.
     #[arg(long, default_value_t = spinx::identify::measure::SynthOptions::default().tunnel_max_accel_fps2)]
@@ -49,13 +49,13 @@ pub struct MeasuredRunArg {
     /// A run directory (measured.csv, run.toml).
     run_dir: PathBuf,
     /// Fourier low-pass cutoff of the reduction, Hz.
-    #[arg(long, default_value_t = spinx::identify::measure::ReduceOptions::default().cutoff_hz)]
+    #[arg(value_parser = crate::cli::finite, long, default_value_t = spinx::identify::measure::ReduceOptions::default().cutoff_hz)]
     cutoff_hz: f64,
     /// Only the samples from this time on, s (e.g. after release).
-    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    #[arg(value_parser = crate::cli::finite, long, value_name = "S", allow_negative_numbers = true)]
     start_s: Option<f64>,
     /// Only the samples up to this time, s.
-    #[arg(long, value_name = "S", allow_negative_numbers = true)]
+    #[arg(value_parser = crate::cli::finite, long, value_name = "S", allow_negative_numbers = true)]
     end_s: Option<f64>,
     /// Interpolate a record whose time stamps depart from the nominal grid (beyond the larger
     /// of half their last digit and 0.05 of a step) onto it, with a note of the largest
@@ -110,7 +110,7 @@ pub struct MatchArgs {
     out: Option<PathBuf>,
     /// Seconds of history the plots show from the start of the reduced run (0: all of it;
     /// a whole run is too dense to read).
-    #[arg(long, default_value_t = 10.0)]
+    #[arg(value_parser = crate::cli::finite, long, default_value_t = 10.0)]
     plot_window_s: f64,
     /// An effects overlay for the model (e.g. the effects.toml of `spinx discover`); its Ixz,
     /// if any, replaces the run's in the reduction.

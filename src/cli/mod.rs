@@ -102,14 +102,18 @@ fn ensure_runtime_dir() {
     }
 }
 
+/// Every command takes negative numbers as values (`--gpu-lanes -5`), so that a range check
+/// answers with the flag's name instead of clap's "unexpected argument".
 #[derive(Subcommand)]
 enum Command {
     /// Evaluate the aerodynamic model at one state and print one JSON object.
     #[command(allow_negative_numbers = true)]
     Coeffs(model::CoeffsArgs),
     /// Simulate the runs of one or more scenario files and print their spin characteristics.
+    #[command(allow_negative_numbers = true)]
     Run(run::RunArgs),
     /// Convert NASA's T2_polynomial_aerodatabase.mat into spinx's CSV database layout.
+    #[command(allow_negative_numbers = true)]
     ImportGtm {
         /// The MAT file from the GTM DesignSim package.
         mat: PathBuf,
@@ -118,11 +122,14 @@ enum Command {
     },
     /// Measure RK4 steps per second: one trajectory on one core, and an ensemble on all cores;
     /// with --gpu, the GPU against the CPU over ensembles of 1 to 65536 trajectories.
+    #[command(allow_negative_numbers = true)]
     Bench(explore::BenchArgs),
     /// Run a sweep: a scenario's cases times grids and Monte Carlo samples over its inputs;
     /// writes one CSV row per run and a JSON summary.
+    #[command(allow_negative_numbers = true)]
     Sweep(explore::SweepArgs),
     /// Join the output directories of a sweep's shards into one.
+    #[command(allow_negative_numbers = true)]
     Merge {
         /// Shard output directories.
         #[arg(required = true)]
@@ -135,29 +142,38 @@ enum Command {
         format: spinx::output::mat::Format,
     },
     /// Draw a PNG map of sweep results: spin modes (or one characteristic) over two inputs.
+    #[command(allow_negative_numbers = true)]
     Map(explore::MapArgs),
     /// Regenerate results/: the shipped sweeps (thesis runs, aileron sensitivity, maps) and
     /// their summaries.
+    #[command(allow_negative_numbers = true)]
     Reproduce(explore::ReproduceArgs),
     /// Make a measured free-spin run (measured.csv, run.toml) from a simulated scenario.
+    #[command(allow_negative_numbers = true)]
     Synth(identify::SynthArgs),
     /// Reduce a measured run to states and total aerodynamic coefficients (thesis Appendix A).
+    #[command(allow_negative_numbers = true)]
     Reduce(identify::ReduceArgs),
     /// Evaluate the model along a measured run's states and report the per-axis RMS error of
     /// each blending method (thesis Fig. 4.50), with time-history plots.
+    #[command(allow_negative_numbers = true)]
     Match(identify::MatchArgs),
     /// Find which effect of the catalog the model misses on a measured run, fit it, and show
     /// the gap shrink (report.json, report.md, effects.toml, plots).
+    #[command(allow_negative_numbers = true)]
     Discover(identify::DiscoverArgs),
     /// Find the steady spins of a scenario's runs (equilibria in the frame turning with the
     /// spin), their stability, and continue them over a scenario key.
+    #[command(allow_negative_numbers = true)]
     Equilibria(steady::EquilibriaArgs),
     /// Find what each run of a scenario settles into (steady, a periodic orbit after k section
     /// returns, a torus or chaos) and solve the periodic orbit it reached: its period, alpha
     /// range, means and Floquet multipliers.
+    #[command(allow_negative_numbers = true)]
     Periodic(steady::PeriodicArgs),
     /// Draw a run's standard spin pictures from its time history (a `spinx run --history` CSV):
     /// NAME-time.png (alpha, beta, Omega b/2V, V, p q r) and NAME-trajectory.png (a 3-view).
+    #[command(allow_negative_numbers = true)]
     Plot {
         /// History CSV files.
         #[arg(required = true)]
@@ -167,13 +183,16 @@ enum Command {
         out: Option<PathBuf>,
     },
     /// List the GPU adapters wgpu sees.
+    #[command(allow_negative_numbers = true)]
     Devices,
     /// Print a shell completion script: `spinx completions bash > ~/.local/share/bash-completion/completions/spinx`.
+    #[command(allow_negative_numbers = true)]
     Completions {
         /// bash, zsh, fish, elvish or powershell.
         shell: clap_complete::Shell,
     },
     /// Run the same work on the GPU and on the CPU and report how well they agree.
+    #[command(allow_negative_numbers = true)]
     Verify(explore::VerifyArgs),
 }
 
@@ -194,6 +213,17 @@ pub fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    // rayon ignores a RAYON_NUM_THREADS it cannot read and takes every core without a word.
+    if let Some(v) = std::env::var_os("RAYON_NUM_THREADS") {
+        let text = v.to_string_lossy();
+        if text.trim().parse::<usize>().is_err() {
+            eprintln!(
+                "error: RAYON_NUM_THREADS = `{text}`: not a whole number (the CPU threads; \
+                 unset it or give 0 for every core)"
+            );
+            return ExitCode::FAILURE;
+        }
+    }
     if let (_, Some(notice)) = spinx::sim::ensemble::configure(mode) {
         info(&notice);
     }
@@ -224,7 +254,7 @@ pub fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {}", format!("{e:#}").replace('\n', " "));
+            eprintln!("error: {}", spinx::error::one_line(&*e));
             ExitCode::FAILURE
         }
     }
@@ -244,7 +274,7 @@ pub struct BackendArg {
     #[arg(long, value_name = "auto|gpu|cpu")]
     pub backend: Option<BackendChoice>,
     /// RK4 steps per GPU dispatch.
-    #[arg(long, default_value_t = spinx::gpu::DEFAULT_STEPS_PER_DISPATCH, value_name = "N")]
+    #[arg(value_parser = crate::cli::count_u32, long, default_value_t = spinx::gpu::DEFAULT_STEPS_PER_DISPATCH, value_name = "N")]
     pub steps_per_dispatch: u32,
 }
 
@@ -316,4 +346,32 @@ impl clap::builder::TypedValueParser for MethodParser {
             clap::builder::PossibleValue::new(m.name()).help(m.label())
         })))
     }
+}
+
+/// A number flag's value: finite (clap's own `f64` parser takes `nan` and `inf`).
+pub fn finite(s: &str) -> std::result::Result<f64, String> {
+    match s.trim().parse::<f64>() {
+        Ok(x) if x.is_finite() => Ok(x),
+        Ok(x) => Err(format!("{x} is not a finite number")),
+        Err(_) => Err(format!("`{s}` is not a number")),
+    }
+}
+
+/// A count flag's value: a whole number of at least 1.
+pub fn count(s: &str) -> std::result::Result<usize, String> {
+    match s.trim().parse::<i128>() {
+        Ok(n) if n >= 1 && n <= usize::MAX as i128 => Ok(n as usize),
+        Ok(n) => Err(format!("{n}: must be at least 1")),
+        Err(_) => Err(format!("`{s}` is not a whole number")),
+    }
+}
+
+/// A count flag's value as `u32` / `u64` (through [`count`]).
+pub fn count_u32(s: &str) -> std::result::Result<u32, String> {
+    let n = count(s)?;
+    u32::try_from(n).map_err(|_| format!("{n}: must be at most {}", u32::MAX))
+}
+
+pub fn count_u64(s: &str) -> std::result::Result<u64, String> {
+    count(s).map(|n| n as u64)
 }

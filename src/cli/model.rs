@@ -14,34 +14,34 @@ pub struct CoeffsArgs {
     #[command(flatten)]
     db: DbArg,
     /// Angle of attack, deg.
-    #[arg(long)]
+    #[arg(value_parser = crate::cli::finite, long)]
     alpha: f64,
     /// Sideslip, deg.
-    #[arg(long)]
+    #[arg(value_parser = crate::cli::finite, long)]
     beta: f64,
     /// Body roll rate, deg/s (default 0, as in Python's `spinx.coeffs`).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(value_parser = crate::cli::finite, long, default_value_t = 0.0)]
     p: f64,
     /// Body pitch rate, deg/s (default 0, as in Python's `spinx.coeffs`).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(value_parser = crate::cli::finite, long, default_value_t = 0.0)]
     q: f64,
     /// Body yaw rate, deg/s (default 0, as in Python's `spinx.coeffs`).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(value_parser = crate::cli::finite, long, default_value_t = 0.0)]
     r: f64,
     /// Airspeed, ft/s.
-    #[arg(long)]
+    #[arg(value_parser = crate::cli::finite, long)]
     v: f64,
     /// Rudder, deg (+TEL).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(value_parser = crate::cli::finite, long, default_value_t = 0.0)]
     rudder: f64,
     /// Left aileron, deg (+TED).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(value_parser = crate::cli::finite, long, default_value_t = 0.0)]
     aileron_left: f64,
     /// Right aileron, deg (+TED).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(value_parser = crate::cli::finite, long, default_value_t = 0.0)]
     aileron_right: f64,
     /// Elevator, deg (+TED).
-    #[arg(long, default_value_t = 0.0)]
+    #[arg(value_parser = crate::cli::finite, long, default_value_t = 0.0)]
     elevator: f64,
     /// Free-spin model preset for CG and geometry: target, m1s9, m2s2, m2s4 (default target:
     /// CG at the 25% MAC reference).

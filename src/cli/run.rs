@@ -28,7 +28,7 @@ pub struct RunArgs {
     #[arg(long, value_enum, default_value_t = spinx::output::mat::Format::Csv)]
     format: spinx::output::mat::Format,
     /// Record every N-th step in the time history (1 = 150 Hz).
-    #[arg(long, default_value_t = 1, value_name = "N")]
+    #[arg(value_parser = crate::cli::count, long, default_value_t = 1, value_name = "N")]
     history_every: usize,
     /// Draw each run's standard spin pictures into this directory: NAME-time.png (alpha,
     /// beta, Omega b/2V, V, p q r, the controls) and NAME-trajectory.png (a 3-view).

@@ -27,13 +27,13 @@ pub struct EquilibriaArgs {
     #[arg(long = "continue", value_name = "KEY", requires_all = ["from", "to", "step"])]
     continue_key: Option<String>,
     /// Where the continuation starts.
-    #[arg(long, value_name = "A", requires = "continue_key")]
+    #[arg(value_parser = crate::cli::finite, long, value_name = "A", requires = "continue_key")]
     from: Option<f64>,
     /// Where it ends.
-    #[arg(long, value_name = "B", requires = "continue_key")]
+    #[arg(value_parser = crate::cli::finite, long, value_name = "B", requires = "continue_key")]
     to: Option<f64>,
     /// The largest step of the parameter between two points.
-    #[arg(long, value_name = "S", requires = "continue_key")]
+    #[arg(value_parser = crate::cli::finite, long, value_name = "S", requires = "continue_key")]
     step: Option<f64>,
     /// A sweep's results.csv over the same key: its simulated means drawn on the diagram.
     #[arg(long, value_name = "RESULTS.csv")]
@@ -48,7 +48,7 @@ pub struct EquilibriaArgs {
     no_cycles: bool,
     /// With --continue: also start cycle branches from the periodic orbits the runs reach at
     /// this value of KEY (repeatable), one branch each way.
-    #[arg(long, value_name = "V", requires = "continue_key")]
+    #[arg(value_parser = crate::cli::finite, long, value_name = "V", requires = "continue_key")]
     cycles_at: Vec<f64>,
 }
 
@@ -70,6 +70,11 @@ pub fn run(a: EquilibriaArgs) -> Result<()> {
         out: a.out,
         no_cycles: a.no_cycles,
         cycles_at: a.cycles_at,
+        progress: if crate::cli::quiet() {
+            spinx::explore::sweep::ProgressStyle::Hidden
+        } else {
+            spinx::explore::sweep::ProgressStyle::Lines
+        },
     };
     let t0 = std::time::Instant::now();
     let out = equilibria(&req)?;
@@ -160,7 +165,7 @@ pub struct PeriodicArgs {
     #[arg(long)]
     json: bool,
     /// RK4 steps of an orbit per step of the run (default 16: the orbit's step is 1/2400 s).
-    #[arg(long, value_name = "N")]
+    #[arg(value_parser = crate::cli::count, long, value_name = "N")]
     substeps: Option<usize>,
     /// Write periodic.csv here.
     #[arg(long, value_name = "DIR")]

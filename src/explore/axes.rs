@@ -21,7 +21,7 @@ impl std::fmt::Display for AxisValue {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             AxisValue::Bool(b) => write!(f, "{b}"),
-            AxisValue::Num(x) => write!(f, "{x}"),
+            AxisValue::Num(x) => f.write_str(&crate::error::number(*x)),
             AxisValue::Text(s) => f.write_str(s),
         }
     }
@@ -123,6 +123,18 @@ fn steady_start(key: &str) -> String {
 
 /// Sets input `key` of `s` to `v`.
 pub fn apply(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(), String> {
+    set(s, key, v)?;
+    // The value set must leave the run's inputs in range (a CG of 1e30 is finite).
+    s.check_inputs().map_err(|(field, msg)| {
+        if field == key {
+            format!("`{key}` = {msg}")
+        } else {
+            format!("`{key}` = {v} makes `{field}` {msg}")
+        }
+    })
+}
+
+fn set(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(), String> {
     let c = &mut s.controls;
     match key {
         "controls.rudder" => c.rudder = num(key, v)?,

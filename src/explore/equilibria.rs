@@ -9,6 +9,7 @@ use crate::error::{Error, Result};
 use crate::explore::axes::{AXIS_KEYS, AxisValue, apply};
 use crate::explore::runs::check_run_inputs;
 use crate::explore::scenario::Scenario;
+use crate::explore::stream::ProgressStyle;
 use crate::model::database::{self, Database};
 use crate::sim::run::RunSpec;
 use crate::sim::spin::Mode;
@@ -43,6 +44,8 @@ pub struct EquilibriaRequest {
     /// With --continue: parameter values inside the range where the runs' periodic orbits
     /// start cycle branches too (`--cycles-at`), besides the two ends.
     pub cycles_at: Vec<f64>,
+    /// Progress lines of a continuation on stderr (hidden for a library caller).
+    pub progress: ProgressStyle,
 }
 
 /// The steady spins of one run of the scenario.
@@ -101,9 +104,15 @@ pub fn found_json(case: &str, f: &Found) -> Value {
     })
 }
 
-/// Checks `--continue`: a known numeric key, finite ends that differ, a positive step, not too
-/// many points; each message names the flag.
-fn check_continuation(c: &ContinueRequest, base: &RunSpec) -> Result<()> {
+/// The keys a steady spin does not depend on: the launch state picks which spin a run enters,
+/// not where the spins are.
+const LAUNCH_KEYS: &str = "initial.";
+
+/// Checks `--continue`: a known numeric key that moves a steady spin, finite ends that
+/// differ, a positive step no larger than the range, not too many points, and a range that
+/// stays in the control tables somewhere; each message names the flag. Returns the warnings
+/// (a range partly outside the tables).
+fn check_continuation(c: &ContinueRequest, base: &RunSpec, db: &Database) -> Result<Vec<String>> {
     if !AXIS_KEYS.iter().any(|(k, _)| *k == c.key) {
         return Err(Error::Invalid(format!(
             "--continue: unknown key `{}` (known: {})",
@@ -118,6 +127,14 @@ fn check_continuation(c: &ContinueRequest, base: &RunSpec) -> Result<()> {
             )));
         }
     }
+    if c.key.starts_with(LAUNCH_KEYS) {
+        return Err(Error::Invalid(format!(
+            "--continue {}: a steady spin does not depend on the launch state (it only picks \
+             which spin a run enters), so its branches would be flat; continue a control, CG, \
+             airframe, aero or effects key",
+            c.key
+        )));
+    }
     if c.from == c.to {
         return Err(Error::Invalid(format!(
             "--from and --to are both {}: give a range",
@@ -130,7 +147,18 @@ fn check_continuation(c: &ContinueRequest, base: &RunSpec) -> Result<()> {
             c.step
         )));
     }
-    let n = (c.to - c.from).abs() / c.step;
+    let range = (c.to - c.from).abs();
+    if c.step > range {
+        return Err(Error::Invalid(format!(
+            "--step {}: larger than the range {}..{} ({range}); a branch needs several points \
+             (try --step {})",
+            c.step,
+            c.from,
+            c.to,
+            crate::error::number(range / 20.0)
+        )));
+    }
+    let n = range / c.step;
     if n > MAX_CONTINUATION_POINTS {
         return Err(Error::Invalid(format!(
             "--step {}: {n:.0} points over {}..{}, more than {MAX_CONTINUATION_POINTS}",
@@ -142,7 +170,85 @@ fn check_continuation(c: &ContinueRequest, base: &RunSpec) -> Result<()> {
         apply(&mut s, &c.key, &AxisValue::Num(v))
             .map_err(|e| Error::Invalid(format!("--continue {}: {e}", c.key)))?;
     }
-    Ok(())
+    // Where the key moves a control: a range entirely past the control tables would be
+    // extrapolation only (and far outside, minutes of a corrector that cannot converge).
+    const SAMPLES: usize = 101;
+    let mut outside = Vec::new();
+    for i in 0..SAMPLES {
+        let v = c.from + (c.to - c.from) * i as f64 / (SAMPLES - 1) as f64;
+        let mut s = base.clone();
+        apply(&mut s, &c.key, &AxisValue::Num(v)).map_err(Error::Invalid)?;
+        let w = crate::model::controls::check_controls(db, &s.controls, false, &s.name)?;
+        outside.push(w.first().map(|m| format!("at {v}: {m}")));
+    }
+    if let Some(Some(first)) = outside
+        .iter()
+        .all(Option::is_some)
+        .then(|| outside[0].clone())
+    {
+        return Err(Error::Invalid(format!(
+            "--continue {} from {} to {}: every point lies outside the control tables \
+             ({first}); choose a range that meets them",
+            c.key, c.from, c.to
+        )));
+    }
+    let mut warnings = Vec::new();
+    if outside.iter().any(Option::is_some) {
+        warnings.push(format!(
+            "--continue {} from {} to {}: part of the range lies outside the control tables, \
+             where the branches extrapolate them",
+            c.key, c.from, c.to
+        ));
+    }
+    Ok(warnings)
+}
+
+/// A plain line on stderr every 10 s while a continuation evaluates its plant, so a long one
+/// shows where it is.
+struct Heartbeat {
+    style: ProgressStyle,
+    what: String,
+    start: std::time::Instant,
+    last: std::sync::Mutex<std::time::Instant>,
+    calls: std::sync::atomic::AtomicUsize,
+}
+
+impl Heartbeat {
+    fn new(style: ProgressStyle, what: String) -> Self {
+        let now = std::time::Instant::now();
+        Heartbeat {
+            style,
+            what,
+            start: now,
+            last: std::sync::Mutex::new(now),
+            calls: Default::default(),
+        }
+    }
+
+    fn line(&self, text: &str) {
+        if self.style != ProgressStyle::Hidden {
+            eprintln!("{text}");
+        }
+    }
+
+    fn tick(&self, key: &str, lambda: f64) {
+        let n = self
+            .calls
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+            + 1;
+        if self.style == ProgressStyle::Hidden {
+            return;
+        }
+        let mut last = self.last.lock().unwrap_or_else(|e| e.into_inner());
+        if last.elapsed().as_secs_f64() >= 10.0 {
+            *last = std::time::Instant::now();
+            eprintln!(
+                "{}: at {key} = {lambda:.4}, {n} model evaluations, {:.0} s",
+                self.what,
+                self.start.elapsed().as_secs_f64()
+            );
+        }
+    }
 }
 
 /// The plant of `spec` with `key` set to `lambda` (or `spec` itself without a key).
@@ -162,8 +268,18 @@ pub fn plant_at(
 
 /// Continues every steady spin found at both ends of the range, each branch once: a start
 /// that lies on a branch already traced is skipped.
-fn branches(db: &Database, spec: &RunSpec, c: &ContinueRequest) -> Result<Vec<Branch>> {
-    let family = |l: f64| plant_at(db, spec, Some(&c.key), l);
+fn branches(
+    db: &Database,
+    spec: &RunSpec,
+    c: &ContinueRequest,
+    style: ProgressStyle,
+) -> Result<Vec<Branch>> {
+    let run_name = spec.name.clone();
+    let beat = Heartbeat::new(style, format!("{run_name}: steady-spin branches"));
+    let family = |l: f64| {
+        beat.tick(&c.key, l);
+        plant_at(db, spec, Some(&c.key), l)
+    };
     let steps = ((c.to - c.from).abs() / c.step).ceil() as usize;
     let mut out: Vec<Branch> = Vec::new();
     for (from, to) in [(c.from, c.to), (c.to, c.from)] {
@@ -184,7 +300,16 @@ fn branches(db: &Database, spec: &RunSpec, c: &ContinueRequest) -> Result<Vec<Br
                 step: c.step,
                 max_points: 20 * steps + 100,
             };
-            out.push(continue_branch(&family, f.z, &spec));
+            let b = continue_branch(&family, f.z, &spec);
+            beat.line(&format!(
+                "{}: steady-spin branch {} from {} = {from}: {} points; {}",
+                run_name,
+                out.len(),
+                c.key,
+                b.points.len(),
+                b.end
+            ));
+            out.push(b);
         }
     }
     Ok(out)
@@ -200,8 +325,13 @@ fn cycle_branches(
     c: &ContinueRequest,
     at: &[f64],
     warnings: &mut Vec<String>,
+    style: ProgressStyle,
 ) -> Result<Vec<CycleBranch>> {
-    let family = |l: f64| plant_at(db, spec, Some(&c.key), l);
+    let beat = Heartbeat::new(style, format!("{}: cycle branches", spec.name));
+    let family = |l: f64| {
+        beat.tick(&c.key, l);
+        plant_at(db, spec, Some(&c.key), l)
+    };
     let steps = ((c.to - c.from).abs() / c.step).ceil() as usize;
     let rules = crate::steady::attractor::AttractorRules::default();
     let (lo, hi) = (c.from.min(c.to), c.from.max(c.to));
@@ -243,6 +373,14 @@ fn cycle_branches(
                 max_points: 4 * steps + 40,
             };
             let b = continue_cycle(&family, &orbit, &cs);
+            beat.line(&format!(
+                "{}: cycle branch {} from {} = {from} toward {toward}: {} points; {}",
+                spec.name,
+                out.len(),
+                c.key,
+                b.points.len(),
+                b.end
+            ));
             if b.points.is_empty() {
                 warnings.push(format!(
                     "{}: the orbit at {} = {from} could not be continued: {}",
@@ -296,19 +434,9 @@ pub fn read_overlay(
     for (i, rec) in rdr.records().enumerate() {
         let line = i + 2;
         let rec = rec.map_err(|e| Error::input(path, Some(line), None, e.to_string()))?;
+        // Read as `map` reads a results file: every number of a spin's row finite.
         let num = |c: usize, name: &str| -> Result<f64> {
-            let t = rec.get(c).unwrap_or("");
-            if t.is_empty() {
-                return Ok(f64::NAN);
-            }
-            t.parse::<f64>().map_err(|_| {
-                Error::input(
-                    path,
-                    Some(line),
-                    Some(name),
-                    format!("`{t}` is not a number"),
-                )
-            })
+            crate::error::finite_cell(path, line, name, rec.get(c).unwrap_or(""))
         };
         let mode_text = rec.get(cm).unwrap_or("");
         let mode = Mode::parse(mode_text).ok_or_else(|| {
@@ -319,7 +447,7 @@ pub fn read_overlay(
                 format!("unknown mode `{mode_text}`"),
             )
         })?;
-        if matches!(mode, Mode::None | Mode::Divergent) {
+        if matches!(mode, Mode::None | Mode::Divergent | Mode::NoStart) {
             continue;
         }
         let p = (
@@ -530,6 +658,10 @@ pub fn equilibria_in(req: &EquilibriaRequest, db: &Database) -> Result<Equilibri
             "--continue writes branch.csv and bifurcation.png: give --out DIR".into(),
         ));
     }
+    if let (Some(o), Some(c)) = (&req.overlay, &req.continuation) {
+        // Read once before the continuation, so a bad row is refused in a moment.
+        read_overlay(o, &c.key, "")?;
+    }
     let mut warnings = Vec::new();
     let mut cases = Vec::new();
     for spec in &sc.runs {
@@ -539,7 +671,7 @@ pub fn equilibria_in(req: &EquilibriaRequest, db: &Database) -> Result<Equilibri
         let mut branches_of = Vec::new();
         let mut cycles_of = Vec::new();
         if let Some(c) = &req.continuation {
-            check_continuation(c, spec)?;
+            warnings.extend(check_continuation(c, spec, db)?);
             for v in [c.from, c.to] {
                 let mut s = spec.clone();
                 apply(&mut s, &c.key, &AxisValue::Num(v)).map_err(Error::Invalid)?;
@@ -549,9 +681,10 @@ pub fn equilibria_in(req: &EquilibriaRequest, db: &Database) -> Result<Equilibri
                         .map(|w| format!("--continue {} = {v}: {w}", c.key)),
                 );
             }
-            branches_of = branches(db, spec, c)?;
+            branches_of = branches(db, spec, c, req.progress)?;
             if !req.no_cycles {
-                cycles_of = cycle_branches(db, spec, c, &req.cycles_at, &mut warnings)?;
+                cycles_of =
+                    cycle_branches(db, spec, c, &req.cycles_at, &mut warnings, req.progress)?;
             }
         }
         cases.push(CaseEquilibria {
@@ -563,7 +696,7 @@ pub fn equilibria_in(req: &EquilibriaRequest, db: &Database) -> Result<Equilibri
     }
     let mut files = Vec::new();
     if let Some(out) = &req.out {
-        std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+        crate::output::create_dir(out)?;
         let p = out.join("equilibria.csv");
         write_equilibria_csv(&p, &cases)?;
         files.push(p);

@@ -211,7 +211,7 @@ pub fn periodic_in(req: &PeriodicRequest, db: &Database) -> Result<PeriodicOutpu
         .collect::<Result<Vec<_>>>()?;
     let mut files = Vec::new();
     if let Some(out) = &req.out {
-        std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+        crate::output::create_dir(out)?;
         let p = out.join("periodic.csv");
         write_periodic_csv(&p, &cases)?;
         files.push(p);

@@ -122,6 +122,8 @@ pub struct Plan {
     pub batch: usize,
     /// `[sweep.refine]`: the grid is the finest level, run only where needed.
     pub refine: Option<Refinement>,
+    /// The most runs the sweep may make (`--max-runs`, `[sweep] max_runs`).
+    pub max_runs: u64,
 }
 
 /// Resolves `[sweep]`; `file` names the scenario in messages.
@@ -281,22 +283,38 @@ pub fn plan(file: &std::path::Path, spec: &SweepSpec, cases: Vec<RunSpec>) -> Re
             "must be at least 1",
         ));
     }
-    // Counted without overflow before anything is sized by it.
+    let refine = spec
+        .refine
+        .as_ref()
+        .map(|r| resolve_refinement(file, r, &axes))
+        .transpose()?;
+    // Counted without overflow before anything is sized by it. A refined sweep makes its
+    // coarse grid first, and each level's runs are counted again as it starts
+    // (`refine::run_refined`), so the fine grid's size is no limit of its own.
     let total = axes
         .iter()
-        .map(|a| match a {
-            Axis::Grid { values, .. } => values.len() as u128,
+        .enumerate()
+        .map(|(i, a)| match a {
+            Axis::Grid { values, .. } => match &refine {
+                Some(r) if r.axes.contains(&i) => ((values.len() - 1) >> r.levels) as u128 + 1,
+                _ => values.len() as u128,
+            },
             _ => 1,
         })
         .fold(cases.len() as u128 * samples as u128, u128::saturating_mul);
     let max_runs = spec.max_runs.unwrap_or(DEFAULT_MAX_RUNS);
+    let grid = if refine.is_some() {
+        "coarse grid points"
+    } else {
+        "grid points"
+    };
     if total > max_runs as u128 {
         return Err(Error::input(
             file,
             None,
             Some("sweep"),
             format!(
-                "{total} runs ({} cases x grid points x {samples} samples): more than the limit \
+                "{total} runs ({} cases x {grid} x {samples} samples): more than the limit \
                  of {max_runs}; raise it with --max-runs or [sweep] max_runs, or make the grid \
                  coarser",
                 cases.len()
@@ -306,11 +324,6 @@ pub fn plan(file: &std::path::Path, spec: &SweepSpec, cases: Vec<RunSpec>) -> Re
     if total == 0 {
         return Err(Error::input(file, None, Some("sweep"), "no runs"));
     }
-    let refine = spec
-        .refine
-        .as_ref()
-        .map(|r| resolve_refinement(file, r, &axes))
-        .transpose()?;
     let p = Plan {
         cases,
         axes,
@@ -318,6 +331,7 @@ pub fn plan(file: &std::path::Path, spec: &SweepSpec, cases: Vec<RunSpec>) -> Re
         seed: spec.seed.unwrap_or(1),
         batch,
         refine,
+        max_runs,
     };
     // Every value must apply to every case: try them all once.
     for case in &p.cases {
@@ -580,8 +594,14 @@ pub fn resolve_refinement(
     let grid: Vec<usize> = (0..axes.len())
         .filter(|&i| matches!(axes[i], Axis::Grid { .. }))
         .collect();
+    // Only numbers lie between numbers: a method or a flag has no value halfway between two
+    // of its grid points, so it stays a map of its own (every value at every level).
+    let numeric = |i: usize| match &axes[i] {
+        Axis::Grid { values, .. } => values.iter().all(|v| matches!(v, AxisValue::Num(_))),
+        _ => false,
+    };
     let chosen: Vec<usize> = match &spec.axes {
-        None => grid.clone(),
+        None => grid.iter().copied().filter(|&i| numeric(i)).collect(),
         Some(keys) => {
             let mut v = Vec::new();
             for k in keys {
@@ -597,6 +617,16 @@ pub fn resolve_refinement(
                         format!("`{k}` is a distribution, not a grid axis: only grids refine"),
                     ));
                 }
+                if !numeric(i) {
+                    return Err(bad(
+                        "axes",
+                        format!(
+                            "`{k}` takes names or true/false, not numbers: only numeric grid \
+                             axes refine (leave it out of axes; its every value is mapped at \
+                             every level)"
+                        ),
+                    ));
+                }
                 if v.contains(&i) {
                     return Err(bad("axes", format!("`{k}` given twice")));
                 }
@@ -607,7 +637,10 @@ pub fn resolve_refinement(
         }
     };
     if chosen.is_empty() {
-        return Err(bad("axes", "no grid axis to refine".into()));
+        return Err(bad(
+            "axes",
+            "no numeric grid axis to refine (distributions and named values do not refine)".into(),
+        ));
     }
     let s = 1usize << levels;
     for &i in &chosen {
@@ -617,7 +650,7 @@ pub fn resolve_refinement(
                 "levels",
                 format!(
                     "axis `{}` has {n} points ({} steps), which 2^levels = {s} must divide: \
-                     the coarse grid takes every {s}th point; choose levels or the axis' \
+                     the coarse grid takes one point in {s}; choose levels or the axis' \
                      start/stop/step so that it does",
                     axes[i].key(),
                     n.saturating_sub(1)

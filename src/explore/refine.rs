@@ -232,6 +232,16 @@ pub fn run_refined(
             .filter(|i| !known.contains_key(i))
             .collect();
         let needed: Vec<usize> = needed.into_iter().collect();
+        let total = known.len() + needed.len();
+        if total as u64 > plan.max_runs {
+            return Err(Error::Invalid(format!(
+                "{}: level {level} of the refinement would bring the sweep to {total} runs, more \
+                 than the limit of {}: raise it with --max-runs or [sweep] max_runs (the levels \
+                 done are kept; --resume goes on from them)",
+                job.out.display(),
+                plan.max_runs
+            )));
+        }
         let batches: Vec<Work> = needed
             .chunks(plan.batch)
             .enumerate()

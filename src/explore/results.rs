@@ -553,6 +553,17 @@ impl Shard {
         )
     }
 
+    /// What `--shard auto` should say beside its answer: where both Slurm's and
+    /// Kubernetes' variables are set, which it used.
+    pub fn auto_note(var: impl Fn(&str) -> Option<String>) -> Option<String> {
+        let both = var("SLURM_ARRAY_TASK_ID").is_some() && var("JOB_COMPLETION_INDEX").is_some();
+        both.then(|| {
+            "--shard auto: both SLURM_ARRAY_TASK_ID and JOB_COMPLETION_INDEX are set; Slurm's \
+             array variables are used (give --shard K/N to choose)"
+                .to_owned()
+        })
+    }
+
     pub fn owns(&self, batch: usize) -> bool {
         batch % self.n == self.k - 1
     }

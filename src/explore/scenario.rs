@@ -316,7 +316,8 @@ impl Scenario {
                     ),
                 ));
             }
-            let run = resolve(&base, case, case_name, path, &where_)?;
+            let run = resolve(&base, case, case_name, path, &where_)
+                .map_err(|e| e.with_toml_line(text))?;
             runs.push(run);
         }
         Ok(Scenario {
@@ -524,18 +525,6 @@ fn resolve(
     if let Err(msg) = m.check_inertia() {
         check("airframe.izz", false, &msg)?;
     }
-    let (a0, _, v0) = initial.alpha_beta_v();
-    let solved_later = matches!(initial, InitialCondition::Equilibrium { .. });
-    check(
-        "initial.v_fps",
-        solved_later || (v0 > 0.0 && v0.is_finite()),
-        &format!("must be positive, is {v0}"),
-    )?;
-    check(
-        "initial.alpha_deg",
-        a0.is_finite(),
-        &format!("must be finite, is {a0}"),
-    )?;
     let max_steps = r.max_steps.unwrap_or(DEFAULT_MAX_STEPS);
     let steps = duration_s / dt_s;
     check(
@@ -546,11 +535,25 @@ fn resolve(
              {max_steps} per run (raise it with [run] max_steps)"
         ),
     )?;
-    let settle = case.settle.or(base.settle).unwrap_or_default();
+    let settle_given = case.settle.or(base.settle);
+    let stop = r.stop.unwrap_or_default();
+    if settle_given.is_some() && stop != Stop::Settled {
+        // The rules would be read by nothing: say so rather than run to the full duration.
+        return Err(Error::input(
+            path,
+            None,
+            Some("settle"),
+            format!(
+                "[settle] has no effect: the run ends at its duration; add stop = \"settled\" to \
+                 [run], or remove [settle]{where_}"
+            ),
+        ));
+    }
+    let settle = settle_given.unwrap_or_default();
     if let Err((key, msg)) = settle.check() {
         check(key, false, &msg)?;
     }
-    Ok(RunSpec {
+    let spec = RunSpec {
         name,
         airframe,
         controls,
@@ -561,7 +564,7 @@ fn resolve(
         dt_s,
         rho_slug_ft3: rho,
         thresholds: case.modes.or(base.modes).unwrap_or_default(),
-        stop: r.stop.unwrap_or_default(),
+        stop,
         settle,
         effects: {
             let e = case
@@ -573,5 +576,8 @@ fn resolve(
                 .map_err(|m| Error::input(path, None, Some("effects"), format!("{m}{where_}")))?;
             e
         },
-    })
+    };
+    spec.check_inputs()
+        .map_err(|(field, msg)| Error::input(path, None, Some(field), format!("{msg}{where_}")))?;
+    Ok(spec)
 }

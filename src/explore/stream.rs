@@ -24,6 +24,8 @@ pub struct SweepJob<'a> {
     pub scenario_text: &'a str,
     pub shard: Option<Shard>,
     pub resume: bool,
+    /// Refuse (stop the sweep) where a run has no start, instead of recording it.
+    pub strict: bool,
     /// How to show progress.
     pub progress: ProgressStyle,
     /// Runs handed to the GPU at once (default [`DEFAULT_GPU_LANES`]).
@@ -119,9 +121,20 @@ fn stream_cpu(job: &SweepJob, work: &[Work], header: &[String], progress: &Progr
         .enumerate()
         .flat_map(|(w, item)| (0..item.runs.len()).map(move |j| (w, j)))
         .collect();
+    // Why a run had no start (an equilibrium start without a steady spin), by job id.
+    let no_start: Mutex<HashMap<usize, String>> = Mutex::new(HashMap::new());
     let jobs = places.iter().enumerate().map(|(id, &(w, j))| {
         let mut run = job.plan.run(work[w].runs[j]);
-        crate::steady::start::resolve_start(job.db, &mut run.spec).map_err(Error::Invalid)?;
+        if let Err(why) = crate::steady::start::resolve_start(job.db, &mut run.spec) {
+            if job.strict {
+                return Err(Error::Invalid(format!("{why} (refused under --strict)")));
+            }
+            // The run is recorded without a start (mode no_start) and the sweep goes on.
+            no_start
+                .lock()
+                .expect("no thread panics holding it")
+                .insert(id, why);
+        }
         Ok(crate::sim::ensemble::Job {
             id,
             model: run.spec.aero_model(job.db)?,
@@ -129,35 +142,44 @@ fn stream_cpu(job: &SweepJob, work: &[Work], header: &[String], progress: &Progr
         })
     });
     // Each run goes to a free lane (the SIMD kernel) or thread (scalar) as it comes.
-    let done = |ran: &crate::sim::ensemble::Job, result| -> Result<()> {
-        let (w, j) = places[ran.id];
-        let item = &work[w];
-        let n = item.runs.len();
-        let mut run = job.plan.run(item.runs[j]);
-        // The row shows the start as the run used it (an equilibrium start solved).
-        run.spec = ran.spec.clone();
-        let r = row(&run, &result, item.level);
-        let complete = {
-            let mut p = pending.lock().expect("no thread panics holding it");
-            let batch = p.entry(w).or_insert_with(|| PendingBatch {
-                rows: vec![None; n],
-                left: n,
-            });
-            batch.rows[j] = Some(r);
-            batch.left -= 1;
-            if batch.left == 0 {
-                p.remove(&w).map(|batch| batch.rows)
-            } else {
-                None
+    let done =
+        |ran: &crate::sim::ensemble::Job, result: crate::sim::run::RunResult| -> Result<()> {
+            let (w, j) = places[ran.id];
+            let item = &work[w];
+            let n = item.runs.len();
+            let mut run = job.plan.run(item.runs[j]);
+            // The row shows the start as the run used it (an equilibrium start solved).
+            run.spec = ran.spec.clone();
+            let mut result = result;
+            if let Some(why) = no_start
+                .lock()
+                .expect("no thread panics holding it")
+                .remove(&ran.id)
+            {
+                result.divergence = Some(format!("no start: {why}"));
             }
+            let r = row(&run, &result, item.level);
+            let complete = {
+                let mut p = pending.lock().expect("no thread panics holding it");
+                let batch = p.entry(w).or_insert_with(|| PendingBatch {
+                    rows: vec![None; n],
+                    left: n,
+                });
+                batch.rows[j] = Some(r);
+                batch.left -= 1;
+                if batch.left == 0 {
+                    p.remove(&w).map(|batch| batch.rows)
+                } else {
+                    None
+                }
+            };
+            if let Some(rows) = complete {
+                let rows: Vec<Vec<String>> = rows.into_iter().flatten().collect();
+                write_rows(&item.path, header, &rows)?;
+            }
+            progress.inc(1);
+            Ok(())
         };
-        if let Some(rows) = complete {
-            let rows: Vec<Vec<String>> = rows.into_iter().flatten().collect();
-            write_rows(&item.path, header, &rows)?;
-        }
-        progress.inc(1);
-        Ok(())
-    };
     crate::sim::ensemble::run_jobs(
         crate::sim::ensemble::kernel(),
         rayon::current_num_threads(),

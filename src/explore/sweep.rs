@@ -62,8 +62,7 @@ pub fn run_sweep(job: &SweepJob, notice: &mut dyn FnMut(&str)) -> Result<Summary
         }
         None => {}
     }
-    std::fs::create_dir_all(job.out.join("batches"))
-        .map_err(|e| Error::io(job.out.join("batches"), e))?;
+    crate::output::create_dir(&job.out.join("batches"))?;
     write_meta(job.out, &meta)?;
     let header = header(plan);
     // Temporary files of an interrupted run.
@@ -179,7 +178,7 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Summary> {
             missing.join(", ")
         )));
     }
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    crate::output::create_dir(out)?;
     let list: Vec<(PathBuf, usize)> = parts.into_iter().map(|(b, d)| (d, b)).collect();
     meta.shard = None;
     let summary = assemble(&list, out, &meta, &[])?;
@@ -262,7 +261,7 @@ fn merge_refined(dirs: &[PathBuf], metas: &[SweepMeta], out: &Path) -> Result<Su
             rows.insert(index, (rec, p.clone()));
         }
     }
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    crate::output::create_dir(out)?;
     let rows: Vec<csv::StringRecord> = rows.into_values().map(|(r, _)| r).collect();
     let summary = crate::explore::results::write_results(out, &header.unwrap_or_default(), &rows)?;
     let mut meta = metas[0].clone();
@@ -433,6 +432,7 @@ impl PreparedSweep {
             scenario_text: &self.scenario_text,
             shard: self.req.shard,
             resume: self.req.resume,
+            strict: self.req.strict,
             progress: self.req.progress,
             effects_hash: self.effects_hash.clone(),
             stop: self.req.stop,

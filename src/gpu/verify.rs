@@ -459,7 +459,7 @@ pub fn verify(
     for (c, g) in c_full.iter().zip(&g_full) {
         let (cc, gc) = (&c.characteristics, &g.characteristics);
         mode_pairs.push((cc.mode, gc.mode));
-        let spinning = |m: Mode| !matches!(m, Mode::None | Mode::Divergent);
+        let spinning = |m: Mode| !matches!(m, Mode::None | Mode::Divergent | Mode::NoStart);
         if spinning(cc.mode) && spinning(gc.mode) {
             if let (Some(x), Some(y)) = (cc.mean_alpha_deg, gc.mean_alpha_deg) {
                 da.push((x - y).abs());

@@ -226,7 +226,7 @@ pub fn read_mat(mat: &Path) -> Result<Vec<GridTable>> {
 pub fn import(mat: &Path, outdir: &Path) -> Result<Vec<String>> {
     let tables = read_mat(mat)?;
     let tdir = outdir.join("tables");
-    std::fs::create_dir_all(&tdir).map_err(|e| Error::io(&tdir, e))?;
+    crate::output::create_dir(&tdir)?;
     let mut written = Vec::new();
     for t in &tables {
         let path = tdir.join(format!("{}.csv", t.name));

@@ -11,13 +11,33 @@ use crate::error::{Error, Result};
 
 pub mod mat;
 
+/// Creates directory `dir` and its parents where missing. Where `dir` or a parent is a file,
+/// the error says which, instead of the OS's "File exists" or "Not a directory".
+pub fn create_dir(dir: &Path) -> Result<()> {
+    if let Some(file) = dir
+        .ancestors()
+        .find(|a| std::fs::metadata(a).is_ok_and(|m| !m.is_dir()))
+    {
+        let what = if file == dir {
+            String::new()
+        } else {
+            format!(" (a parent of {})", dir.display())
+        };
+        return Err(Error::Invalid(format!(
+            "{}: is a file, not a directory{what}: name a directory for the output, or move the file",
+            file.display()
+        )));
+    }
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))
+}
+
 /// The directory `path` goes into (`.` for a bare file name), created if need be.
 fn target_dir(path: &Path) -> Result<&Path> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    create_dir(dir)?;
     Ok(dir)
 }
 

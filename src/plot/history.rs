@@ -82,6 +82,12 @@ impl HistoryColumns {
             .headers()
             .map_err(|e| Error::input(path, Some(1), None, e.to_string()))?
             .clone();
+        // A column given twice: which one the plot would draw is a guess.
+        for (k, h) in header.iter().enumerate() {
+            if header.iter().take(k).any(|g| g == h) {
+                return Err(Error::input(path, Some(1), Some(h), "column given twice"));
+            }
+        }
         let index: Vec<usize> = REQUIRED
             .iter()
             .map(|name| {
@@ -100,25 +106,10 @@ impl HistoryColumns {
             let line = i + 2;
             let rec = rec.map_err(|e| Error::input(path, Some(line), None, e.to_string()))?;
             for ((c, &j), name) in cols.iter_mut().zip(&index).zip(REQUIRED) {
-                let cell = rec.get(j).unwrap_or("");
-                let v: f64 = cell.trim().parse().map_err(|_| {
-                    Error::input(
-                        path,
-                        Some(line),
-                        Some(name),
-                        format!("`{cell}` is not a number"),
-                    )
-                })?;
-                if !v.is_finite() {
-                    return Err(Error::input(
-                        path,
-                        Some(line),
-                        Some(name),
-                        format!("{v} is not finite"),
-                    ));
-                }
+                let v = crate::error::finite_cell(path, line, name, rec.get(j).unwrap_or(""))?;
                 c.push(v);
             }
+            check_sample(path, line, &cols)?;
         }
         if cols[0].len() < 2 {
             return Err(Error::input(
@@ -145,6 +136,65 @@ impl HistoryColumns {
             controls: None,
         })
     }
+}
+
+/// The fastest a history's position may move between two samples, ft/s: twice the
+/// divergence speed (a run ends once it passes that, so its last step may exceed it a little).
+const MAX_HISTORY_SPEED_FPS: f64 = 2.0 * 1000.0;
+
+/// The largest rate a history may hold, deg/s: the divergence rate (100 rad/s) with a margin.
+const MAX_HISTORY_RATE_DEG_S: f64 = 2.0 * 100.0 * 180.0 / std::f64::consts::PI;
+
+/// Checks the sample just read (the last of `cols`, in `REQUIRED`'s order) as `reduce` checks a
+/// record: time increasing, angles, rates and speed in their ranges, positions no faster
+/// apart than the airplane can fly. A refusal names the line and the column.
+fn check_sample(path: &Path, line: usize, cols: &[Vec<f64>]) -> Result<()> {
+    let last = |k: usize| cols[k][cols[k].len() - 1];
+    let bad = |name: &str, msg: String| Err(Error::input(path, Some(line), Some(name), msg));
+    let n = cols[0].len();
+    for (k, name, lim) in [
+        (4, "alpha_deg", 180.0),
+        (5, "beta_deg", 180.0),
+        (6, "p_deg_s", MAX_HISTORY_RATE_DEG_S),
+        (7, "q_deg_s", MAX_HISTORY_RATE_DEG_S),
+        (8, "r_deg_s", MAX_HISTORY_RATE_DEG_S),
+    ] {
+        if last(k).abs() > lim {
+            return bad(name, format!("{} is beyond {lim:.0} either way", last(k)));
+        }
+    }
+    let v = last(9);
+    if !(0.0..=MAX_HISTORY_SPEED_FPS).contains(&v) {
+        return bad(
+            "airspeed_fps",
+            format!("{v} ft/s: an airspeed lies within 0 to {MAX_HISTORY_SPEED_FPS} ft/s"),
+        );
+    }
+    if n < 2 {
+        return Ok(());
+    }
+    let (t0, t1) = (cols[0][n - 2], cols[0][n - 1]);
+    if t1 <= t0 {
+        return bad(
+            "t_s",
+            format!("time {t1} s does not follow {t0} s on the line before"),
+        );
+    }
+    for (k, name) in [(1, "x_ft"), (2, "y_ft"), (3, "z_ft")] {
+        let speed = (cols[k][n - 1] - cols[k][n - 2]).abs() / (t1 - t0);
+        if speed > MAX_HISTORY_SPEED_FPS {
+            return bad(
+                name,
+                format!(
+                    "{} ft after {} ft on the line before: {speed:.3e} ft/s, faster than \
+                     {MAX_HISTORY_SPEED_FPS} ft/s; a sample far off its neighbours?",
+                    cols[k][n - 1],
+                    cols[k][n - 2]
+                ),
+            );
+        }
+    }
+    Ok(())
 }
 
 const BLUE: RGBColor = RGBColor(31, 119, 180);
@@ -347,7 +397,7 @@ mod tests {
         )
         .unwrap();
         let e = HistoryColumns::read_csv(&p).unwrap_err().to_string();
-        assert!(e.contains(":3") && e.contains("is not a number"), "{e}");
+        assert!(e.contains(":3") && e.contains("not a finite number"), "{e}");
         std::fs::write(&p, "t_s,alpha_deg\n0,1\n").unwrap();
         let e = HistoryColumns::read_csv(&p).unwrap_err().to_string();
         assert!(e.contains("x_ft") && e.contains("missing column"), "{e}");

@@ -156,15 +156,7 @@ pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
         // The axes must be finite: an infinite one has no cell (and hung the drawing), a NaN
         // one would be left out of the picture while the legend still counted it.
         let parse = |c: usize, name: &str| -> Result<f64> {
-            match rec[c].trim().parse::<f64>() {
-                Ok(x) if x.is_finite() => Ok(x),
-                _ => Err(Error::input(
-                    results,
-                    Some(i + 2),
-                    Some(name),
-                    format!("not a finite number: {:?}", &rec[c]),
-                )),
-            }
+            crate::error::finite_cell(results, i + 2, name, &rec[c])
         };
         let color = rec[ccolor].to_owned();
         if spec.color == "mode" && Mode::parse(&color).is_none() {

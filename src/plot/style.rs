@@ -101,6 +101,7 @@ pub fn mode_color(m: Mode) -> RGBColor {
         Mode::Flat => RGBColor(148, 103, 189),
         Mode::Erratic => RGBColor(214, 39, 40),
         Mode::Divergent => RGBColor(30, 30, 30),
+        Mode::NoStart => RGBColor(255, 255, 255),
     }
 }
 

@@ -87,9 +87,124 @@ impl RunSpec {
         a
     }
 
+    /// Checks the inputs a scenario or a sweep axis can set: each finite and within its
+    /// physical range ([`InputLimits`]); a refusal is the field (as a scenario names it) and
+    /// why. The mass, geometry and durations are checked where they are read
+    /// (`explore::scenario`), the effects by `Effects::validate`.
+    pub fn check_inputs(&self) -> std::result::Result<(), (&'static str, String)> {
+        let l = InputLimits::default();
+        let within = |field: &'static str, v: f64, lo: f64, hi: f64, unit: &str, why: &str| {
+            if v.is_finite() && (lo..=hi).contains(&v) {
+                Ok(())
+            } else {
+                Err((
+                    field,
+                    format!(
+                        "{} {unit}: must be a finite number from {lo} to {hi} {unit} ({why})",
+                        crate::error::number(v)
+                    ),
+                ))
+            }
+        };
+        let c = &self.controls;
+        for (field, v) in [
+            ("controls.rudder", c.rudder),
+            ("controls.aileron_left", c.aileron_left),
+            ("controls.aileron_right", c.aileron_right),
+            ("controls.elevator", c.elevator),
+        ] {
+            let m = l.max_control_deg;
+            within(field, v, -m, m, "deg", "a surface deflection")?;
+        }
+        let g = &self.airframe.cg;
+        for (field, v) in [("cg.x", g.x), ("cg.y", g.y), ("cg.z", g.z)] {
+            let m = l.max_cg_pct_mac;
+            within(field, v, -m, m, "percent MAC", "a CG on the airplane")?;
+        }
+        let (alpha, beta, v) = self.initial.alpha_beta_v();
+        let solved_later = matches!(self.initial, InitialCondition::Equilibrium { .. });
+        within(
+            "initial.alpha_deg",
+            alpha,
+            -180.0,
+            180.0,
+            "deg",
+            "an angle of attack",
+        )?;
+        if !solved_later {
+            within("initial.beta_deg", beta, -90.0, 90.0, "deg", "a sideslip")?;
+            let vmax = self.thresholds.max_speed_fps;
+            if !(v > 0.0 && v <= vmax) {
+                return Err((
+                    "initial.v_fps",
+                    format!(
+                        "{} ft/s: must be positive and at most {vmax} ft/s (the divergence speed)",
+                        crate::error::number(v)
+                    ),
+                ));
+            }
+        }
+        let (rate, heading) = match self.initial {
+            InitialCondition::Launch {
+                spin_rate_deg_s,
+                heading_deg,
+                ..
+            }
+            | InitialCondition::Steady {
+                spin_rate_deg_s,
+                heading_deg,
+                ..
+            } => (spin_rate_deg_s, heading_deg),
+            InitialCondition::Entry { heading_deg, .. }
+            | InitialCondition::Equilibrium { heading_deg, .. } => (0.0, heading_deg),
+        };
+        let rmax = self.thresholds.max_rate_rad_s.to_degrees();
+        within(
+            "initial.spin_rate_deg_s",
+            rate,
+            -rmax,
+            rmax,
+            "deg/s",
+            "below the divergence rate",
+        )?;
+        within(
+            "initial.heading_deg",
+            heading,
+            -l.max_heading_deg,
+            l.max_heading_deg,
+            "deg",
+            "a heading",
+        )?;
+        Ok(())
+    }
+
     /// Number of RK4 steps.
     pub fn steps(&self) -> usize {
         (self.duration_s / self.dt_s).round() as usize
+    }
+}
+
+/// The ranges [`RunSpec::check_inputs`] holds inputs to: wide enough for any study, narrow
+/// enough that a typo (a CG of 1e30, a rudder of 3000) is refused rather than simulated.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct InputLimits {
+    /// Largest control deflection either way, deg. Default 90: past it a surface is not
+    /// deflected but folded back; the tables end near 30.
+    pub max_control_deg: f64,
+    /// Largest CG coordinate either way, percent MAC. Default 200: two chords from the
+    /// reference point is off the airplane.
+    pub max_cg_pct_mac: f64,
+    /// Largest initial heading either way, deg. Default 3600 (ten turns).
+    pub max_heading_deg: f64,
+}
+
+impl Default for InputLimits {
+    fn default() -> Self {
+        InputLimits {
+            max_control_deg: 90.0,
+            max_cg_pct_mac: 200.0,
+            max_heading_deg: 3600.0,
+        }
     }
 }
 
@@ -158,13 +273,13 @@ pub struct RunResult {
 /// Integrates `spec` with the aerodynamic `model` (built for the same run:
 /// [`RunSpec::aero_model`]); the effects' tether and Ixz act here.
 /// `history_every`: record every n-th step (and the initial state); 0 records nothing.
-/// An `equilibrium` start must be solved for first (`explore::equilibria::resolve_start`);
-/// unsolved, the run ends at once as divergent, saying so.
+/// An `equilibrium` start must be solved for first (`steady::start::resolve_start`);
+/// unsolved, the run does not begin: mode `no_start`, saying so.
 pub fn simulate(model: &AeroModel, spec: &RunSpec, history_every: usize) -> RunResult {
     match spec.initial.state() {
         Some(s0) => simulate_from(model, spec, s0, history_every),
         None => RunResult {
-            characteristics: SpinCharacteristics::divergent(),
+            characteristics: SpinCharacteristics::no_start(),
             final_state: State {
                 pos: [f64::NAN; 3],
                 vel: [f64::NAN; 3],

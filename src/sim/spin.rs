@@ -31,16 +31,20 @@ pub enum Mode {
     Erratic,
     /// The integration produced a non-finite value or left sane bounds.
     Divergent,
+    /// The run never began: its `equilibrium` start found no steady spin to start on (the
+    /// row's `divergence` column says why). Not a property of the airplane.
+    NoStart,
 }
 
 impl Mode {
-    pub const ALL: [Mode; 6] = [
+    pub const ALL: [Mode; 7] = [
         Mode::None,
         Mode::SteepNonoscillatory,
         Mode::Oscillatory,
         Mode::Flat,
         Mode::Erratic,
         Mode::Divergent,
+        Mode::NoStart,
     ];
 
     pub fn name(self) -> &'static str {
@@ -51,6 +55,7 @@ impl Mode {
             Mode::Flat => "flat",
             Mode::Erratic => "erratic",
             Mode::Divergent => "divergent",
+            Mode::NoStart => "no_start",
         }
     }
 
@@ -63,6 +68,7 @@ impl Mode {
             Mode::Flat => "flat",
             Mode::Erratic => "erratic",
             Mode::Divergent => "divergent",
+            Mode::NoStart => "no start",
         }
     }
 
@@ -88,6 +94,7 @@ impl Mode {
             Mode::Flat => "flat",
             Mode::Erratic => "erratic",
             Mode::Divergent => "div",
+            Mode::NoStart => "nostart",
         }
     }
 }
@@ -482,6 +489,14 @@ pub struct SpinCharacteristics {
 }
 
 impl SpinCharacteristics {
+    /// A run that never began (no steady spin for its equilibrium start).
+    pub fn no_start() -> Self {
+        SpinCharacteristics {
+            mode: Mode::NoStart,
+            ..Self::divergent()
+        }
+    }
+
     pub fn divergent() -> Self {
         SpinCharacteristics {
             mean_alpha_deg: None,

@@ -105,6 +105,7 @@ pub fn cpu_job<'a>(
         scenario_text: text,
         shard,
         resume,
+        strict: false,
         progress: spinx::explore::sweep::ProgressStyle::Hidden,
         gpu_lanes: None,
         effects_hash: None,

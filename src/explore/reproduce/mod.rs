@@ -295,6 +295,7 @@ pub fn reproduce(
             scenario_text: &text,
             shard: None,
             resume: false,
+            strict: false,
             progress: crate::explore::sweep::ProgressStyle::Hidden,
             gpu_lanes: None,
             stop: None,
@@ -320,7 +321,7 @@ pub fn reproduce(
         } else {
             run_sweep(&job, &mut |m| log(m))?
         };
-        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        crate::output::create_dir(&dir)?;
         for f in ["results.csv", "summary.json", "sweep.json"] {
             std::fs::rename(work.join(f), dir.join(f)).map_err(|e| Error::io(dir.join(f), e))?;
             written.push(dir.join(f));

@@ -159,7 +159,7 @@ pub fn periodic_product(
     log: &mut dyn FnMut(&str),
 ) -> Result<Vec<PathBuf>> {
     let dir = out.join("periodic");
-    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+    crate::output::create_dir(&dir)?;
     let mut written = Vec::new();
     let rules = AttractorRules::default();
     let names: &[&str] = if reduced.is_some() {
@@ -262,6 +262,7 @@ pub fn periodic_product(
             out: Some(cont.clone()),
             no_cycles: false,
             cycles_at: vec![PERIOD_4_AT],
+            progress: Default::default(),
         };
         let answer = equilibria_in(&req, db)?;
         written.extend(answer.files.iter().cloned());

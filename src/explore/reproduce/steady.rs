@@ -42,7 +42,7 @@ pub fn equilibria_product(
     log: &mut dyn FnMut(&str),
 ) -> Result<Vec<PathBuf>> {
     let dir = out.join("equilibria");
-    std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+    crate::output::create_dir(&dir)?;
     let mut written = Vec::new();
     let runs = Scenario::load(&scenarios.join("thesis-runs.toml"))?.runs;
     let mut cases = Vec::new();
@@ -78,6 +78,7 @@ pub fn equilibria_product(
         // The cycles of this continuation are results/periodic's.
         no_cycles: true,
         cycles_at: Vec::new(),
+        progress: Default::default(),
     };
     let answer = equilibria_in(&req, db)?;
     written.extend(answer.files.iter().cloned());

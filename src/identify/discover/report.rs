@@ -188,7 +188,7 @@ pub fn write_report(
     use crate::model::coeffs::WIND as AXES;
     use crate::output::write_atomic;
     use std::fmt::Write as _;
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    crate::output::create_dir(dir)?;
     // Residuals in the axes the thesis matched (CL, CD, CY, Cl, Cm, Cn).
     let wind_rms = |corr: bool| -> [f64; 6] {
         let n = d.samples.len().max(1) as f64;

@@ -501,14 +501,23 @@ fn on_grid(
                 [t, a[1], a[2], a[3], a[4], a[5], a[6], a[7]]
             };
         }
-        notes.push(format!(
-            "{}: resampled onto the {rate_hz} Hz grid (--resample); the largest departure of a \
-             time stamp from it was {:.3e} s ({:.3} of a step), line {}",
-            path.display(),
-            worst.0,
-            worst.0 / step,
-            worst.1
-        ));
+        // No stamp off the grid: no line to cite (the largest departure is none).
+        notes.push(if worst.0 > 0.0 {
+            format!(
+                "{}: resampled onto the {rate_hz} Hz grid (--resample); the largest departure \
+                 of a time stamp from it was {:.3e} s ({:.3} of a step), line {}",
+                path.display(),
+                worst.0,
+                worst.0 / step,
+                worst.1
+            )
+        } else {
+            format!(
+                "{}: --resample: every time stamp was on the {rate_hz} Hz grid already; nothing \
+                 was moved",
+                path.display()
+            )
+        });
     }
     let col = |k: usize| out.iter().map(|v| v[k]).collect::<Vec<f64>>();
     let m = Measured {
@@ -556,7 +565,7 @@ fn between(a: &[f64; 8], b: &[f64; 8], t: f64) -> [f64; 8] {
 
 /// Writes a run directory: `measured.csv` and `run.toml`, each atomically.
 pub fn write_run(dir: &Path, info: &RunInfo, m: &Measured) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    crate::output::create_dir(dir)?;
     write_atomic(&dir.join("measured.csv"), |w| {
         let mut csv = csv::Writer::from_writer(w);
         csv.write_record(MEASURED_COLUMNS)?;
