@@ -482,3 +482,36 @@ fn environment_variables_that_are_not_numbers_are_refused_by_name() {
     assert_names(&run("SPINX_BACKEND", "tpu"), &["SPINX_BACKEND", "tpu"]);
     assert_names(&run("SPINX_SIMD", "avx9"), &["SPINX_SIMD", "avx9"]);
 }
+
+// 3, continued: options of a thing not asked for.
+
+#[test]
+fn options_that_would_do_nothing_are_refused_or_warned_of() {
+    let e = cli_refuses(&["run", "scenarios/b29r11.toml", "--format", "mat"]);
+    assert_names(&e, &["--format mat", "--history"]);
+    let e = cli_refuses(&["run", "scenarios/b29r11.toml", "--history-every", "5"]);
+    assert_names(&e, &["--history-every", "--history"]);
+    if common::gtm().is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let sc = write(
+        dir.path(),
+        "s.toml",
+        &format!("{SCENARIO}[sweep]\n[[sweep.axis]]\nkey = \"cg.x\"\nvalues = [15.0]\n"),
+    );
+    let out = dir.path().join("out");
+    let (code, _, err) = spinx(&[
+        "sweep",
+        &sc,
+        "--out",
+        out.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--gpu-lanes",
+        "8",
+        "-q",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("warning: --gpu-lanes has no effect"), "{err}");
+}

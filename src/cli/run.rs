@@ -45,6 +45,20 @@ pub struct RunArgs {
 }
 
 pub fn run(a: RunArgs) -> Result<()> {
+    // Options of the time history mean nothing without one: refused, not ignored.
+    if a.history.is_none() {
+        if a.format != spinx::output::mat::Format::Csv {
+            anyhow::bail!(
+                "--format {} is the format of the time histories: add --history DIR",
+                a.format.extension()
+            );
+        }
+        if a.history_every != 1 && a.plot.is_none() {
+            anyhow::bail!(
+                "--history-every thins the time history: add --history DIR or --plot DIR"
+            );
+        }
+    }
     let req = RunRequest {
         scenarios: a.scenarios.iter().cloned().map(Into::into).collect(),
         db: a.db.db.clone(),

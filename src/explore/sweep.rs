@@ -396,6 +396,15 @@ pub fn prepare_sweep(req: &SweepRequest) -> Result<PreparedSweep> {
         .unwrap_or_else(|| PathBuf::from("out").join(&sc.name));
     let (backend, backend_line) =
         select_for(BackendChoice::resolve_request(req.backend)?, &plan.cases)?;
+    // GPU settings on the CPU path do nothing: said, not ignored.
+    if matches!(backend, crate::explore::execution::Backend::Cpu) {
+        if req.gpu_lanes.is_some() {
+            warnings.push("--gpu-lanes has no effect: the sweep runs on the CPU".into());
+        }
+        if req.steps_per_dispatch != crate::gpu::DEFAULT_STEPS_PER_DISPATCH {
+            warnings.push("--steps-per-dispatch has no effect: the sweep runs on the CPU".into());
+        }
+    }
     let header = format!(
         "sweep {}: {} runs in {} batches of {}{}",
         sc.name,
