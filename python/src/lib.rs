@@ -30,7 +30,15 @@ fn value_error(e: spinx::error::Error) -> PyErr {
             PyValueError::new_err(msg)
         };
     }
-    PyValueError::new_err(spinx::error::one_line(&e))
+    // The database's messages name the CLI's flag; the package's argument is `db=`.
+    let msg = spinx::error::one_line(&e);
+    if matches!(e, spinx::error::Error::DatabaseNotFound(_)) {
+        return PyValueError::new_err(
+            msg.replace("Pass --db DIR", "Pass db=DIR")
+                .replace("--db ", "db="),
+        );
+    }
+    PyValueError::new_err(msg)
 }
 
 /// A request or options object from its JSON; a bad one is a `ValueError` naming `what`.

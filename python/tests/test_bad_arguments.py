@@ -200,3 +200,11 @@ def test_discover_arguments_are_checked_by_name():
 
 def test_a_method_is_read_as_the_cli_reads_it():
     assert spinx.coeffs(30.0, 0.0, 100.0, method="HY-KAL") == spinx.coeffs(30.0, 0.0, 100.0, method="hykal")
+
+
+def test_the_database_is_found_from_any_directory_and_a_bad_one_is_named_db(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.delenv("SPINX_DB", raising=False)
+    assert "Cn" in spinx.coeffs(30.0, 0.0, 100.0)
+    msg = refused(ValueError, ["db=", "not a directory"], lambda: spinx.coeffs(30.0, 0.0, 100.0, db=str(tmp_path / "none")))
+    assert "--db" not in msg, msg

@@ -186,7 +186,7 @@ def test_the_readme_python_example_runs(tmp_path):
 
 @pytest.mark.skipif(BIN is None, reason="SPINX_BIN not set")
 def test_the_readme_matlab_example_names_variables_the_files_hold(tmp_path):
-    readme = (ROOT / "README.md").read_text()
+    readme = (ROOT / "docs" / "python-matlab.md").read_text()
     (code,) = re.findall(r"```matlab\n(.*?)```", readme, re.S)
     cli("run", str(SCENARIOS / "b29r11.toml"), "--history", str(tmp_path / "h"),
         "--history-every", "15", "--format", "mat")

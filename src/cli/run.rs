@@ -6,6 +6,7 @@ use anyhow::Result;
 use clap::Args;
 
 use spinx::explore::runs::{RunRequest, plan_runs, write_history};
+use spinx::explore::scenario::Observed;
 use spinx::sim::run::RunSpec;
 use spinx::sim::spin::SpinCharacteristics;
 
@@ -78,6 +79,7 @@ pub fn run(a: RunArgs) -> Result<()> {
         eprintln!("warning: {w}");
     }
     super::info(&plan.backend_line);
+    let observed = plan.observed.clone();
     let runs = plan.simulate(&mut |m| eprintln!("warning: {m}"))?;
     if let Some(dir) = &a.history {
         for (spec, result) in &runs {
@@ -101,7 +103,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             .iter()
             .map(|(s, r)| (s.clone(), r.characteristics))
             .collect();
-        print_table(&table);
+        print_table(&table, &observed);
         for (spec, r) in &runs {
             if let Some(why) = &r.divergence {
                 println!("{}: divergent: {why}", spec.name);
@@ -111,9 +113,13 @@ pub fn run(a: RunArgs) -> Result<()> {
     Ok(())
 }
 
-pub fn print_table(rows: &[(RunSpec, SpinCharacteristics)]) {
+/// The table of `spinx run`: one row per run, then the units; where the scenarios say what
+/// the tunnel saw (`[observed]`), its mode beside the model's, and repeated tunnel runs of
+/// one configuration marked.
+pub fn print_table(rows: &[(RunSpec, SpinCharacteristics)], observed: &[Option<Observed>]) {
+    let tunnel = observed.iter().any(Option::is_some);
     println!(
-        "{:<22} {:<7} {:<21} {:<5} {:>7} {:>6} {:>7} {:>6} {:>7} {:>6} {:>7} {:>6} {:>6} {:>5}",
+        "{:<22} {:<7} {:<21} {:<5} {:>7} {:>6} {:>7} {:>6} {:>7} {:>6} {:>7} {:>6} {:>6} {:>5}{}",
         "run",
         "method",
         "mode",
@@ -127,16 +133,35 @@ pub fn print_table(rows: &[(RunSpec, SpinCharacteristics)]) {
         "s/turn",
         "rms",
         "V fps",
-        "rms"
+        "rms",
+        if tunnel { "  tunnel (observed)" } else { "" }
     );
-    for (spec, c) in rows {
+    let mut repeats = Vec::new();
+    for (k, (spec, c)) in rows.iter().enumerate() {
         let dir = match c.direction {
             Some(spinx::sim::spin::Direction::Left) => "left",
             Some(spinx::sim::spin::Direction::Right) => "right",
             None => "-",
         };
+        let obs = observed.get(k).and_then(Option::as_ref);
+        let seen = match obs {
+            Some(o) => {
+                let d = match o.direction {
+                    Some(spinx::sim::spin::Direction::Left) => " left",
+                    Some(spinx::sim::spin::Direction::Right) => " right",
+                    None => "",
+                };
+                if let Some(r) = &o.repeat_of {
+                    repeats.push(format!("{} repeats {r}", spec.name));
+                }
+                let mark = if o.repeat_of.is_some() { " *" } else { "" };
+                format!("  {}{d}{mark}", o.mode)
+            }
+            None if tunnel => "  -".to_owned(),
+            None => String::new(),
+        };
         println!(
-            "{:<22} {:<7} {:<21} {:<5} {:>7} {:>6} {:>7} {:>6} {:>7} {:>6} {:>7} {:>6} {:>6} {:>5}",
+            "{:<22} {:<7} {:<21} {:<5} {:>7} {:>6} {:>7} {:>6} {:>7} {:>6} {:>7} {:>6} {:>6} {:>5}{seen}",
             spec.name,
             spec.aero.method.label(),
             c.mode.name(),
@@ -151,6 +176,27 @@ pub fn print_table(rows: &[(RunSpec, SpinCharacteristics)]) {
             fmt_opt(c.rms_sec_per_turn, 2),
             fmt_opt(c.mean_v_fps, 1),
             fmt_opt(c.rms_v_fps, 1),
+        );
+    }
+    println!(
+        "\nOver the statistics window: alpha, beta in deg; Om^ = Omega b/2V, the nondimensional \
+         spin rate; s/turn, seconds per turn; V fps, airspeed in ft/s; each rms the RMS deviation \
+         about its mean. dir: the sense of the rotation seen from above."
+    );
+    if tunnel {
+        println!(
+            "tunnel: the mode the free-spin tunnel saw (the scenario's [observed], thesis Table \
+             4.1). With 20 deg of aileron with the spin (b32r2, b33r4, b42r7, b42r9) the model \
+             spins steep where the tunnel oscillated: below about 12 deg the model oscillates too \
+             (results/aileron-sensitivity, results/equilibria), and discovery traces the gap to \
+             aileron power (results/discover-b32r2-aileron)."
+        );
+    }
+    if !repeats.is_empty() {
+        println!(
+            "*: a repeated tunnel run of one configuration ({}): the same inputs, so the same \
+             model row.",
+            repeats.join(", ")
         );
     }
 }

@@ -92,7 +92,7 @@ pub fn run(a: EquilibriaArgs) -> Result<()> {
         }
         if a.json {
             for f in &c.search.found {
-                println!("{}", found_json(name, f));
+                println!("{}", found_json(name, f, &c.spec.thresholds));
             }
             continue;
         }
@@ -106,8 +106,8 @@ pub fn run(a: EquilibriaArgs) -> Result<()> {
             continue;
         }
         println!(
-            "  {:<5} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>8}  stability",
-            "dir", "alpha", "beta", "Wb/2V", "V fps", "s/turn", "theta", "phi", "residual"
+            "  {:<5} {:<11} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>7} {:>8}  stability",
+            "dir", "kind", "alpha", "beta", "Wb/2V", "V fps", "s/turn", "theta", "phi", "residual"
         );
         for f in &c.search.found {
             let s = &f.spin;
@@ -128,8 +128,9 @@ pub fn run(a: EquilibriaArgs) -> Result<()> {
                     .join(", "),
             };
             println!(
-                "  {:<5} {:>7.2} {:>7.2} {:>7.4} {:>7.2} {:>7.3} {:>7.1} {:>7.1} {:>8.1e}  {st}",
+                "  {:<5} {:<11} {:>7.2} {:>7.2} {:>7.4} {:>7.2} {:>7.3} {:>7.1} {:>7.1} {:>8.1e}  {st}",
                 s.direction,
+                s.kind(&c.spec.thresholds),
                 s.alpha_deg,
                 s.beta_deg,
                 s.spin_rate_hat,

@@ -12,7 +12,7 @@ use crate::explore::scenario::Scenario;
 use crate::explore::stream::ProgressStyle;
 use crate::model::database::{self, Database};
 use crate::sim::run::RunSpec;
-use crate::sim::spin::Mode;
+use crate::sim::spin::{Mode, ModeThresholds};
 use crate::steady::continuation::{Branch, ContinuationSpec, continue_branch};
 use crate::steady::cycles::{CycleBranch, CycleSpec, continue_cycle};
 use crate::steady::plant::Plant;
@@ -69,8 +69,9 @@ pub struct EquilibriaOutput {
     pub starts: String,
 }
 
-/// The `--json` object of one steady spin (the output contract), with its run's name.
-pub fn found_json(case: &str, f: &Found) -> Value {
+/// The `--json` object of one steady spin (the output contract), with its run's name; `kind`
+/// by the run's thresholds `th` (a spin, or a spiral dive below the stall threshold).
+pub fn found_json(case: &str, f: &Found, th: &ModeThresholds) -> Value {
     let s = &f.spin;
     let (stable, max_re, eig, dep) = match &f.stability {
         Some(st) => (
@@ -87,6 +88,7 @@ pub fn found_json(case: &str, f: &Found) -> Value {
         "beta_deg": s.beta_deg,
         "spin_rate_hat": s.spin_rate_hat,
         "direction": s.direction,
+        "kind": s.kind(th),
         "v_fps": s.v_fps,
         "sec_per_turn": s.sec_per_turn,
         "p_deg_s": s.p_deg_s,
@@ -471,11 +473,12 @@ pub fn read_overlay(
 
 /// The fields of a steady spin in equilibria.csv and branch.csv, in order: those of its
 /// `--json` object ([`found_json`], which gives their values).
-pub const FOUND_COLUMNS: [&str; 17] = [
+pub const FOUND_COLUMNS: [&str; 18] = [
     "alpha_deg",
     "beta_deg",
     "spin_rate_hat",
     "direction",
+    "kind",
     "v_fps",
     "sec_per_turn",
     "p_deg_s",
@@ -493,8 +496,8 @@ pub const FOUND_COLUMNS: [&str; 17] = [
 
 /// The CSV cells of a steady spin, from its JSON object: numbers as Rust prints them (they
 /// read back exactly), null as empty, the eigenvalues as their JSON text.
-fn found_cells(f: &Found) -> Vec<String> {
-    crate::output::json_cells(&found_json("", f), &FOUND_COLUMNS)
+fn found_cells(f: &Found, th: &ModeThresholds) -> Vec<String> {
+    crate::output::json_cells(&found_json("", f, th), &FOUND_COLUMNS)
 }
 
 /// Writes `rows` under `header` to `path` as CSV.
@@ -521,7 +524,7 @@ pub fn write_equilibria_csv(path: &Path, cases: &[CaseEquilibria]) -> Result<()>
     for c in cases {
         for f in &c.search.found {
             let mut r = vec![c.spec.name.clone(), c.spec.aero.method.name().to_owned()];
-            r.extend(found_cells(f));
+            r.extend(found_cells(f, &c.spec.thresholds));
             rows.push(r);
         }
     }
@@ -574,7 +577,13 @@ fn write_branch_csv(path: &Path, key: &str, cases: &[CaseEquilibria]) -> Result<
             .map(|b| {
                 b.points
                     .iter()
-                    .map(|p| (p.lambda, found_cells(&p.found), p.special))
+                    .map(|p| {
+                        (
+                            p.lambda,
+                            found_cells(&p.found, &c.spec.thresholds),
+                            p.special,
+                        )
+                    })
                     .collect()
             })
             .collect()

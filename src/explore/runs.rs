@@ -45,6 +45,8 @@ pub struct RunPlan {
     pub backend_line: String,
     /// Controls outside the tables (extrapolated), one line each.
     pub warnings: Vec<String>,
+    /// What the tunnel saw for each run's configuration (`[observed]`), in the runs' order.
+    pub observed: Vec<Option<crate::explore::scenario::Observed>>,
 }
 
 /// The most time-history rows one `spinx run` may hold (all its runs together): 4 million,
@@ -78,6 +80,7 @@ pub fn plan_runs(req: &RunRequest) -> Result<RunPlan> {
     let mut dbs: Vec<Database> = Vec::new();
     let mut jobs: Vec<(usize, RunSpec)> = Vec::new();
     let mut warnings = Vec::new();
+    let mut observed = Vec::new();
     for sc in &scenarios {
         let explicit = req.db.as_deref().or(sc.db.as_deref());
         let dir = database::locate(explicit)
@@ -98,6 +101,7 @@ pub fn plan_runs(req: &RunRequest) -> Result<RunPlan> {
             }
             crate::steady::start::resolve_start(&dbs[idx], &mut spec).map_err(Error::Invalid)?;
             jobs.push((idx, spec));
+            observed.push(sc.observed.clone());
         }
     }
     if req.history_every > 0 {
@@ -139,6 +143,7 @@ pub fn plan_runs(req: &RunRequest) -> Result<RunPlan> {
         steps_per_dispatch: req.steps_per_dispatch,
         backend_line,
         warnings,
+        observed,
     })
 }
 

@@ -191,6 +191,27 @@ pub struct ScenarioFile {
     pub case: Vec<CaseSection>,
     /// Makes the file a sweep (`spinx sweep`): grids and distributions over the cases.
     pub sweep: Option<crate::explore::plan::SweepSpec>,
+    /// What a free-spin test of this configuration showed (`[observed]`), for comparison.
+    pub observed: Option<Observed>,
+}
+
+/// `[observed]`: what the tunnel saw for this configuration (a thesis run: Table 4.1), printed
+/// beside the model's mode by `spinx run`.
+///
+/// ```toml
+/// [observed]
+/// mode = "oscillatory"        # a mode name (sim::spin::Mode)
+/// direction = "left"          # optional
+/// source = "thesis Table 4.1"  # optional
+/// repeat_of = "b27r5"         # optional: a repeated run of that run's configuration
+/// ```
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Observed {
+    pub mode: String,
+    pub direction: Option<crate::sim::spin::Direction>,
+    pub source: Option<String>,
+    pub repeat_of: Option<String>,
 }
 
 impl ScenarioFile {
@@ -254,6 +275,8 @@ pub struct Scenario {
     pub sweep: Option<crate::explore::plan::SweepSpec>,
     /// The file's text (a sweep's outputs record its hash, so a resume can check it).
     pub text: String,
+    /// What a free-spin test of the configuration showed (`[observed]`).
+    pub observed: Option<Observed>,
 }
 
 impl Scenario {
@@ -270,6 +293,22 @@ impl Scenario {
                 .map(|s| s.to_string_lossy().into_owned())
                 .unwrap_or_else(|| "run".into())
         });
+        if let Some(o) = &file.observed
+            && crate::sim::spin::Mode::parse(&o.mode).is_none()
+        {
+            return Err(Error::input(
+                path,
+                crate::error::toml_line_of(text, "observed.mode"),
+                Some("observed.mode"),
+                format!(
+                    "unknown mode `{}` (expected one of {})",
+                    o.mode,
+                    crate::sim::spin::Mode::ALL
+                        .map(crate::sim::spin::Mode::name)
+                        .join(", ")
+                ),
+            ));
+        }
         let db = file
             .db
             .as_ref()
@@ -327,6 +366,7 @@ impl Scenario {
             runs,
             sweep: file.sweep.clone(),
             text: text.to_owned(),
+            observed: file.observed.clone(),
         })
     }
 }

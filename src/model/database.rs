@@ -19,10 +19,15 @@ pub const BUILTIN_MANIFEST: &str = include_str!("gtm-t2.manifest.toml");
 pub const MANIFEST_FILE: &str = "spinx-db.toml";
 
 const WHERE_TO_GET: &str = "no GTM aerodynamic database found. Pass --db DIR or set SPINX_DB \
-to a directory holding tables/*.csv (looked in ../shared/gtm-t2 and ./data/gtm-t2). The NASA \
+to a directory holding tables/*.csv (looked in ../shared/gtm-t2 and ./data/gtm-t2 from the \
+working directory, and beside the source tree spinx was built from). The NASA \
 Generic Transport Model DesignSim package (NASA Open Source Agreement, from NASA's software \
 catalog, search for 'GTM DesignSim') contains T2_polynomial_aerodatabase.mat; convert it with \
 `spinx import-gtm path/to/T2_polynomial_aerodatabase.mat ./data/gtm-t2`";
+
+/// The database beside the source tree spinx was compiled from (`../shared/gtm-t2` of the
+/// clone): the last place [`locate`] looks.
+pub const BUILT_BESIDE: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../shared/gtm-t2");
 
 /// Finds the database directory (as [`locate`]) and loads it.
 pub fn load(explicit: Option<&Path>) -> Result<Database> {
@@ -53,7 +58,9 @@ pub fn locate(explicit: Option<&Path>) -> Result<PathBuf> {
             )))
         };
     }
-    for candidate in ["../shared/gtm-t2", "./data/gtm-t2"] {
+    // From the working directory, then beside the source tree this binary (or the Python
+    // package) was built from, so that a clone's build finds its database from anywhere.
+    for candidate in ["../shared/gtm-t2", "./data/gtm-t2", BUILT_BESIDE] {
         let dir = PathBuf::from(candidate);
         if dir.join("tables").is_dir() || dir.join(MANIFEST_FILE).is_file() {
             return Ok(dir);

@@ -432,7 +432,23 @@ fn render(
     pts: &[(f64, f64, String)],
     dirs: &[String],
 ) -> DrawResult<String> {
-    let root = BitMapBackend::new(path, (1000, 720)).into_drawing_area();
+    // The legend's column is as wide as its longest line (a mode's label and count), so no
+    // text runs off the canvas.
+    let mut widest = 190u32;
+    if spec.color == "mode" {
+        let font = ("sans-serif", 14).into_font();
+        for m in Mode::ALL {
+            let k: usize = cells
+                .iter()
+                .map(|(_, l)| l.iter().filter(|x| **x == m.name()).count())
+                .sum();
+            if k > 0 {
+                let (w, _) = font.box_size(&format!("{} ({k})", m.label()))?;
+                widest = widest.max(42 + w + 12);
+            }
+        }
+    }
+    let root = BitMapBackend::new(path, (800 + widest, 720)).into_drawing_area();
     root.fill(&WHITE)?;
     let (plot, legend) = root.split_horizontally(800);
     let mut chart = ChartBuilder::on(&plot)

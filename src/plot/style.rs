@@ -96,6 +96,7 @@ pub fn extent(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
 pub fn mode_color(m: Mode) -> RGBColor {
     match m {
         Mode::None => RGBColor(200, 200, 200),
+        Mode::SpiralDive => RGBColor(0, 109, 91),
         Mode::SteepNonoscillatory => RGBColor(31, 119, 180),
         Mode::Oscillatory => RGBColor(255, 127, 14),
         Mode::Flat => RGBColor(148, 103, 189),

@@ -2,9 +2,10 @@
 //! instead of integrating its whole duration.
 //!
 //! - **Divergent** at once (as with `stop = "duration"`).
-//! - **Recovered** (`none`): the angle of attack has stayed below the stall threshold
-//!   ([`ModeThresholds::min_alpha_deg`]) for [`SettleRules::recovered_s`]; the characteristics
-//!   are those of that stretch, whose mean alpha is below the threshold, so the label is `none`.
+//! - **Unstalled** (`none` or `spiral_dive`): the angle of attack has stayed below the stall
+//!   threshold ([`ModeThresholds::min_alpha_deg`]) for [`SettleRules::recovered_s`]; the
+//!   characteristics are those of that stretch, whose mean alpha is below the threshold, so
+//!   the label is `none`, or `spiral_dive` where it kept rotating.
 //! - **A spin** (steep nonoscillatory, oscillatory or flat): from [`SettleRules::start_s`] on,
 //!   time is cut into blocks of whole turns of spin heading (at least
 //!   [`SettleRules::block_turns`] turns and [`SettleRules::block_s`] seconds each; whole turns,

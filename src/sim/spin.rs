@@ -17,8 +17,12 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, PartialOrd, Ord)]
 #[serde(rename_all = "snake_case")]
 pub enum Mode {
-    /// No developed spin in the window (recovered, spiral, or too slow a rotation).
+    /// No developed spin in the window (recovered, or too slow a rotation).
     None,
+    /// A rotation that goes on (turns and Omega b/2V above the `none` limits) with the wing
+    /// unstalled (mean alpha below [`ModeThresholds::min_alpha_deg`]): a steep descending
+    /// turn gathering speed, not a spin (NASA's spin classes start at 20 deg).
+    SpiralDive,
     /// Very steep, nearly steady spin (what the thesis' simulation found with ailerons with
     /// the spin).
     SteepNonoscillatory,
@@ -37,8 +41,9 @@ pub enum Mode {
 }
 
 impl Mode {
-    pub const ALL: [Mode; 7] = [
+    pub const ALL: [Mode; 8] = [
         Mode::None,
+        Mode::SpiralDive,
         Mode::SteepNonoscillatory,
         Mode::Oscillatory,
         Mode::Flat,
@@ -50,6 +55,7 @@ impl Mode {
     pub fn name(self) -> &'static str {
         match self {
             Mode::None => "none",
+            Mode::SpiralDive => "spiral_dive",
             Mode::SteepNonoscillatory => "steep_nonoscillatory",
             Mode::Oscillatory => "oscillatory",
             Mode::Flat => "flat",
@@ -63,6 +69,7 @@ impl Mode {
     pub fn label(self) -> &'static str {
         match self {
             Mode::None => "no spin",
+            Mode::SpiralDive => "spiral dive",
             Mode::SteepNonoscillatory => "steep, non-oscillatory",
             Mode::Oscillatory => "oscillatory",
             Mode::Flat => "flat",
@@ -89,6 +96,7 @@ impl Mode {
     pub fn short(self) -> &'static str {
         match self {
             Mode::None => "none",
+            Mode::SpiralDive => "spiral",
             Mode::SteepNonoscillatory => "steep",
             Mode::Oscillatory => "osc",
             Mode::Flat => "flat",
@@ -115,7 +123,9 @@ pub struct ModeThresholds {
     pub min_turns: f64,
     /// Mean nondimensional spin rate Omega b/(2V) below this: `none`. Default 0.02.
     pub min_spin_rate_hat: f64,
-    /// Mean angle of attack below this (deg): `none`, the wing is not stalled. Default 12.
+    /// The stall threshold, deg. A rotation (at least `min_turns` and `min_spin_rate_hat`,
+    /// in one sense) at a mean angle of attack below it is a `spiral_dive`: the wing is not
+    /// stalled, so it is not a spin; one without such a rotation is `none`. Default 12.
     pub min_alpha_deg: f64,
     /// Mean angle of attack at or above this (deg): `flat`. Default 65.
     pub flat_alpha_deg: f64,
@@ -446,11 +456,16 @@ impl SpinAccumulator {
             / self.alpha.count() as f64;
         let mean_alpha = self.alpha.mean();
         let mean_rate = self.rate.mean();
-        c.mode = if turns < th.min_turns
-            || mean_rate < th.min_spin_rate_hat
-            || mean_alpha < th.min_alpha_deg
-        {
+        c.mode = if turns < th.min_turns || mean_rate < th.min_spin_rate_hat {
             Mode::None
+        } else if mean_alpha < th.min_alpha_deg {
+            // Unstalled: a rotation in one sense is a spiral dive; one that keeps reversing
+            // is no developed motion at all.
+            if reversed > th.max_reversed_fraction {
+                Mode::None
+            } else {
+                Mode::SpiralDive
+            }
         } else if reversed > th.max_reversed_fraction || self.alpha.rms() > th.erratic_rms_alpha_deg
         {
             Mode::Erratic

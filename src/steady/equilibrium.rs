@@ -225,6 +225,18 @@ pub struct SteadySpin {
 }
 
 impl SteadySpin {
+    /// `"spin"`, or `"spiral_dive"` where the wing is not stalled (alpha below the stall
+    /// threshold of `th`): the name a run settling here would get (`Mode::SpiralDive`).
+    pub fn kind(&self, th: &crate::sim::spin::ModeThresholds) -> &'static str {
+        if self.alpha_deg < th.min_alpha_deg {
+            "spiral_dive"
+        } else {
+            "spin"
+        }
+    }
+}
+
+impl SteadySpin {
     pub fn of(z: &Unknowns, b_ft: f64, residual: f64) -> SteadySpin {
         let s = state(z, b_ft);
         let k = down_axis(z);

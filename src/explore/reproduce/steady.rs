@@ -19,6 +19,9 @@ fn describe(f: &crate::steady::search::Found) -> String {
     let s = &f.spin;
     let st = match &f.stability {
         None => "no eigenvalues".to_owned(),
+        Some(st) if st.stable && s.kind(&Default::default()) == "spiral_dive" => {
+            "stable spiral dive".to_owned()
+        }
         Some(st) if st.stable => "stable".to_owned(),
         Some(st) => st
             .departures
@@ -96,8 +99,9 @@ pub fn equilibria_product(
     );
     let _ = writeln!(
         md,
-        "## Stable steady spins, and the steady spin nearest the oscillatory mode (alpha 30-50 deg)\n\n\
-         Each entry: alpha, Omega b/2V, V, direction (stability). The oscillatory spin the runs \
+        "## Stable steady spins and spiral dives, and the steady spin nearest the oscillatory mode (alpha 30-50 deg)\n\n\
+         Each entry: alpha, Omega b/2V, V, direction (stability). Below the stall threshold \
+         (alpha 12 deg) a stable steady rotation is a spiral dive, not a spin. The oscillatory spin the runs \
          reach circles an unstable steady spin whose instability is a complex pair: a limit \
          cycle, as thesis 4.3.1 says, not a stable equilibrium.\n\n\
          | run | method | stable | near the oscillatory mode |\n|---|---|---|---|"
