@@ -516,3 +516,33 @@ fn the_search_finds_the_large_sideslip_saddle_of_a_rudder_only_run() {
         "a start at beta 0 reaches it too: the test no longer shows what the sideslip starts add"
     );
 }
+
+/// Issue 28: b29r11's stable equilibrium near alpha 4 deg is a spiral dive, and a run started on
+/// it says so: the steady rotation's kind and the simulated mode agree (spiral_dive, not the
+/// `none` of before, nor a "stable steady spin").
+#[test]
+fn the_low_alpha_stable_equilibrium_is_a_spiral_dive_and_so_is_a_run_started_on_it() {
+    let Some(db) = common::gtm() else { return };
+    let spec = scenario_run("b29r11");
+    let found = find_all(&plant(db, &spec), &StartGrid::default()).found;
+    let low = stable(&found)
+        .into_iter()
+        .find(|f| f.spin.alpha_deg < 12.0)
+        .expect("a stable low-alpha steady rotation (results/equilibria: 4.1 deg)");
+    assert_eq!(low.spin.kind(&spec.thresholds), "spiral_dive");
+    let mut run = spec.clone();
+    run.initial = InitialCondition::Equilibrium {
+        alpha_deg: low.spin.alpha_deg,
+        direction: None,
+        d_alpha_deg: 0.0,
+        d_spin_rate_pct: 0.0,
+        heading_deg: 0.0,
+    };
+    spinx::steady::start::resolve_start(db, &mut run).unwrap();
+    let c = simulate(&run.aero_model(db).unwrap(), &run, 0).characteristics;
+    assert_eq!(c.mode, Mode::SpiralDive, "{c:?}");
+    assert!(
+        (c.mean_alpha_deg.unwrap() - low.spin.alpha_deg).abs() < 0.2,
+        "{c:?}"
+    );
+}

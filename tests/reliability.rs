@@ -515,3 +515,30 @@ fn options_that_would_do_nothing_are_refused_or_warned_of() {
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("warning: --gpu-lanes has no effect"), "{err}");
 }
+
+// Issue 28: the main table says what the tunnel saw, and which runs repeat another.
+
+#[test]
+fn the_run_table_gives_units_the_tunnel_mode_and_repeated_runs() {
+    if common::gtm().is_none() {
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let text = SCENARIO.replace(
+        "[airframe]",
+        "[observed]\nmode = \"oscillatory\"\ndirection = \"left\"\nrepeat_of = \"b1\"\n[airframe]",
+    );
+    let sc = write(dir.path(), "t.toml", &text);
+    let (code, out, err) = spinx(&["run", &sc, "-q"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        out.lines().next().unwrap().ends_with("tunnel (observed)"),
+        "{out}"
+    );
+    assert!(out.contains("oscillatory left *"), "{out}");
+    assert!(out.contains("Om^ = Omega b/2V"), "{out}");
+    assert!(out.contains("t repeats b1"), "{out}");
+    let bad = text.replace("mode = \"oscillatory\"", "mode = \"wobbly\"");
+    let m = refused(&bad);
+    assert_names(&m, &["sc/t.toml:3", "`observed.mode`", "wobbly"]);
+}

@@ -600,6 +600,46 @@ mod tests {
         assert!((c.turns.unwrap() - 20.0 / spt).abs() < 1e-9);
     }
 
+    /// A run at `alpha_deg` turning at `rate` rad/s about the vertical (sense flipping every
+    /// `flip_s` seconds, if given), Omega b/2V 0.04, 250 ft/s: a spiral dive's numbers.
+    fn low(alpha_deg: f64, rate: f64, flip_s: Option<f64>, seconds: f64) -> SpinCharacteristics {
+        let mut acc = SpinAccumulator::new();
+        for i in 0..=(seconds * 150.0) as usize {
+            let t = i as f64 / 150.0;
+            let sense = match flip_s {
+                Some(f) if (t / f) as u64 % 2 == 1 => -1.0,
+                _ => 1.0,
+            };
+            acc.push(Sample {
+                t,
+                alpha_deg,
+                beta_deg: 0.5,
+                spin_rate_hat: 0.04,
+                v_fps: 250.0,
+                vertical_rate: sense * rate,
+            });
+        }
+        acc.finish(&ModeThresholds::default())
+    }
+
+    #[test]
+    fn a_rotation_below_the_stall_threshold_is_a_spiral_dive_not_none() {
+        // 1.5 rad/s for 30 s: 7.2 turns to the right at alpha 4 deg (issue 28's runs: 5-25
+        // turns at 3-5 deg and 180-300 ft/s).
+        let c = low(4.0, 1.5, None, 30.0);
+        assert_eq!(c.mode, Mode::SpiralDive);
+        assert_eq!(c.direction, Some(Direction::Right));
+        assert!(!c.mode.is_spin());
+        // The same rotation at alpha 14 deg: stalled, so a spin.
+        assert!(low(14.0, 1.5, None, 30.0).mode.is_spin());
+        // Less than a turn, or a rotation that keeps reversing: no developed motion.
+        assert_eq!(low(4.0, 0.1, None, 30.0).mode, Mode::None);
+        assert_eq!(low(4.0, 1.5, Some(2.0), 30.0).mode, Mode::None);
+        // At the threshold itself the wing is stalled (alpha >= min_alpha_deg spins).
+        let th = ModeThresholds::default();
+        assert!(low(th.min_alpha_deg, 1.5, None, 30.0).mode.is_spin());
+    }
+
     #[test]
     fn no_rotation_is_none_and_never_nan() {
         let c = steady(0.0, 5.0).finish(&ModeThresholds::default());
