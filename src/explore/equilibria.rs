@@ -612,17 +612,9 @@ fn write_cycles_csv(path: &Path, key: &str, cases: &[CaseEquilibria]) -> Result<
 /// Dark brown: apart from the branches' colours and from the oscillatory mode's orange dots.
 const CYCLE_COLOR: plotters::style::RGBColor = plotters::style::RGBColor(120, 40, 0);
 
-/// Colours of successive branches.
-const BRANCH_COLORS: [plotters::style::RGBColor; 8] = [
-    plotters::style::RGBColor(31, 119, 180),
-    plotters::style::RGBColor(44, 160, 44),
-    plotters::style::RGBColor(148, 103, 189),
-    plotters::style::RGBColor(140, 86, 75),
-    plotters::style::RGBColor(227, 119, 194),
-    plotters::style::RGBColor(23, 190, 207),
-    plotters::style::RGBColor(188, 189, 34),
-    plotters::style::RGBColor(127, 127, 127),
-];
+/// Steady-spin branches on the diagram, by kind: spins near-black, spiral dives (below the
+/// stall threshold) in the spiral dive's map colour; periodic orbits in [`CYCLE_COLOR`].
+const SPIN_COLOR: plotters::style::RGBColor = plotters::style::RGBColor(30, 30, 30);
 
 /// Solves, continues and writes what was asked.
 pub fn equilibria(req: &EquilibriaRequest) -> Result<EquilibriaOutput> {
@@ -735,23 +727,37 @@ pub fn equilibria_in(req: &EquilibriaRequest, db: &Database) -> Result<Equilibri
             let mut curves = Vec::new();
             let mut markers = Vec::new();
             for case in &cases {
+                let th = &case.spec.thresholds;
+                let spiral = crate::plot::style::mode_color(Mode::SpiralDive);
                 for br in &case.branches {
-                    let color = BRANCH_COLORS[curves.len() % BRANCH_COLORS.len()];
-                    curves.push(crate::plot::BranchCurve {
-                        color,
-                        points: br
-                            .points
-                            .iter()
-                            .map(|p| {
-                                (
-                                    p.lambda,
-                                    p.found.spin.alpha_deg,
-                                    p.found.spin.spin_rate_hat,
-                                    p.found.stable(),
-                                )
-                            })
-                            .collect(),
-                    });
+                    // Cut where the branch crosses the stall threshold, each stretch coloured
+                    // by its kind; neighbouring stretches share their end point.
+                    let pts: Vec<(f64, f64, f64, bool)> = br
+                        .points
+                        .iter()
+                        .map(|p| {
+                            (
+                                p.lambda,
+                                p.found.spin.alpha_deg,
+                                p.found.spin.spin_rate_hat,
+                                p.found.stable(),
+                            )
+                        })
+                        .collect();
+                    let low = |p: &(f64, f64, f64, bool)| p.1 < th.min_alpha_deg;
+                    let mut start = 0;
+                    while start < pts.len() {
+                        let mut end = start;
+                        while end + 1 < pts.len() && low(&pts[end + 1]) == low(&pts[start]) {
+                            end += 1;
+                        }
+                        let upto = (end + 1).min(pts.len() - 1);
+                        curves.push(crate::plot::BranchCurve {
+                            color: if low(&pts[start]) { spiral } else { SPIN_COLOR },
+                            points: pts[start..=upto].to_vec(),
+                        });
+                        start = end + 1;
+                    }
                     for p in br.specials() {
                         markers.push(crate::plot::BranchMarker {
                             kind: p.special.unwrap_or("fold"),
@@ -795,23 +801,24 @@ pub fn equilibria_in(req: &EquilibriaRequest, db: &Database) -> Result<Equilibri
                 .iter()
                 .find(|(k, _)| *k == c.key)
                 .map_or("", |(_, u)| u.split(':').next().unwrap_or(""));
+            // The key in words, from the one table of column labels where it has an entry.
+            let words = crate::plot::style::label(&c.key);
+            let xlabel = if words == c.key {
+                format!("{} ({unit})", c.key)
+            } else {
+                words
+            };
+            let thing = xlabel.split(',').next().unwrap_or(&xlabel).to_owned();
             let title = if cases.iter().any(|c| !c.cycles.is_empty()) {
                 format!(
-                    "{}: steady spins and periodic orbits over {}",
-                    sc.name, c.key
+                    "{}: steady spins and periodic orbits over the {thing}",
+                    sc.name
                 )
             } else {
-                format!("{}: steady spins over {}", sc.name, c.key)
+                format!("{}: steady spins over the {thing}", sc.name)
             };
             let p = out.join("bifurcation.png");
-            crate::plot::bifurcation(
-                &p,
-                &title,
-                &format!("{} ({unit})", c.key),
-                &curves,
-                &markers,
-                &overlay,
-            )?;
+            crate::plot::bifurcation(&p, &title, &xlabel, &curves, &markers, &overlay)?;
             files.push(p);
         }
     }

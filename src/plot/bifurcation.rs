@@ -63,119 +63,123 @@ pub fn bifurcation(
             path.display()
         )));
     }
-    let draw =
-        |tmp: &Path| -> std::result::Result<(), Box<dyn std::error::Error>> {
-            let root = BitMapBackend::new(tmp, (1000, 900)).into_drawing_area();
-            root.fill(&WHITE)?;
-            let root = root.titled(title, ("sans-serif", 22))?;
-            let (key_area, root) = root.split_vertically(44);
-            for (i, line) in [
-            "solid: stable    dashed: unstable    brown: periodic orbits (alpha min and max)    \
-             dots: simulated mean, by mode",
-            "triangle: fold    red cross: Hopf    blue square: period doubling, torus or \
-             homoclinic",
+    let draw = |tmp: &Path| -> std::result::Result<(), Box<dyn std::error::Error>> {
+        let root = BitMapBackend::new(tmp, (1000, 900)).into_drawing_area();
+        root.fill(&WHITE)?;
+        let root = root.titled(title, ("sans-serif", 22))?;
+        let (key_area, root) = root.split_vertically(44);
+        for (i, line) in [
+            "black: steady spins    teal: spiral dives (below the stall)    brown: periodic \
+             orbits (alpha min and max)    solid: stable    dashed: unstable",
+            "dots: simulated means, by mode    triangle: fold    red cross: Hopf    blue \
+             square: period doubling, torus or homoclinic",
         ]
         .into_iter()
         .enumerate()
         {
-            key_area.draw(&Text::new(line, (70, 4 + 19 * i as i32), ("sans-serif", 14)))?;
+            key_area.draw(&Text::new(
+                line,
+                (70, 4 + 19 * i as i32),
+                ("sans-serif", 14),
+            ))?;
         }
-            let areas = root.split_evenly((2, 1));
-            let panels: [PanelPicks; 2] = [
-                ("alpha, deg", |p| p.1, |o| o.1, |m| m.1),
-                ("Omega b/2V", |p| p.2, |o| o.2, |m| m.2),
-            ];
-            for ((ylabel, pick, pick_o, pick_m), area) in panels.into_iter().zip(&areas) {
-                let ys = curves
-                    .iter()
-                    .flat_map(|c| c.points.iter().map(pick))
-                    .chain(overlay.iter().map(pick_o))
-                    .filter(|y| y.is_finite());
-                let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
-                    (a.min(y), b.max(y))
-                });
-                let (lo, hi) = if lo <= hi { (lo, hi) } else { (0.0, 1.0) };
-                let pad = ((hi - lo) * 0.06).max(1e-3);
-                let xpad = (x1 - x0) * 0.02;
-                let mut chart = ChartBuilder::on(area)
-                    .margin(10)
-                    .x_label_area_size(40)
-                    .y_label_area_size(64)
-                    .build_cartesian_2d((x0 - xpad)..(x1 + xpad), (lo - pad)..(hi + pad))?;
-                chart
-                    .configure_mesh()
-                    .light_line_style(WHITE.mix(0.0))
-                    .y_desc(ylabel)
-                    .x_desc(xlabel)
-                    .label_style(("sans-serif", 14))
-                    .draw()?;
-                for c in curves {
-                    // Stretches of one stability, each sharing its end point with the next.
-                    let mut start = 0;
-                    while start + 1 < c.points.len() {
-                        let stable = c.points[start + 1].3 && c.points[start].3;
-                        let mut end = start + 1;
-                        while end + 1 < c.points.len()
-                            && (c.points[end + 1].3 && c.points[end].3) == stable
-                        {
-                            end += 1;
-                        }
-                        let seg: Vec<(f64, f64)> = c.points[start..=end]
-                            .iter()
-                            .map(|p| (p.0, pick(p)))
-                            .collect();
-                        if stable {
-                            chart.draw_series(LineSeries::new(seg, c.color.stroke_width(3)))?;
-                        } else {
-                            chart.draw_series(DashedLineSeries::new(
-                                seg,
-                                8,
-                                6,
-                                c.color.stroke_width(2),
-                            ))?;
-                        }
-                        start = end;
+        let areas = root.split_evenly((2, 1));
+        let panels: [PanelPicks; 2] = [
+            ("alpha, deg", |p| p.1, |o| o.1, |m| m.1),
+            ("Omega b/2V", |p| p.2, |o| o.2, |m| m.2),
+        ];
+        for ((ylabel, pick, pick_o, pick_m), area) in panels.into_iter().zip(&areas) {
+            let ys = curves
+                .iter()
+                .flat_map(|c| c.points.iter().map(pick))
+                .chain(overlay.iter().map(pick_o))
+                .filter(|y| y.is_finite());
+            let (lo, hi) = ys.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), y| {
+                (a.min(y), b.max(y))
+            });
+            let (lo, hi) = if lo <= hi { (lo, hi) } else { (0.0, 1.0) };
+            let pad = ((hi - lo) * 0.06).max(1e-3);
+            let xpad = (x1 - x0) * 0.02;
+            let mut chart = ChartBuilder::on(area)
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(64)
+                .build_cartesian_2d((x0 - xpad)..(x1 + xpad), (lo - pad)..(hi + pad))?;
+            chart
+                .configure_mesh()
+                .light_line_style(WHITE.mix(0.0))
+                .y_desc(ylabel)
+                .x_desc(xlabel)
+                .label_style(("sans-serif", 14))
+                .axis_desc_style(("sans-serif", 15))
+                .draw()?;
+            for c in curves {
+                // Stretches of one stability, each sharing its end point with the next.
+                let mut start = 0;
+                while start + 1 < c.points.len() {
+                    let stable = c.points[start + 1].3 && c.points[start].3;
+                    let mut end = start + 1;
+                    while end + 1 < c.points.len()
+                        && (c.points[end + 1].3 && c.points[end].3) == stable
+                    {
+                        end += 1;
                     }
-                }
-                chart.draw_series(
-                    overlay
+                    let seg: Vec<(f64, f64)> = c.points[start..=end]
                         .iter()
-                        .filter(|o| pick_o(o).is_finite())
-                        .map(|o| Circle::new((o.0, pick_o(o)), 3, mode_color(o.3).filled())),
-                )?;
-                for m in markers {
-                    let at = (m.at.0, pick_m(&m.at));
-                    match m.kind {
-                        "fold" => {
-                            chart.draw_series(std::iter::once(TriangleMarker::new(
-                                at,
-                                9,
-                                BLACK.filled(),
-                            )))?;
-                        }
-                        "hopf" => {
-                            chart.draw_series(std::iter::once(Cross::new(
-                                at,
-                                8,
-                                RED.stroke_width(3),
-                            )))?;
-                        }
-                        // A bifurcation of cycles: period doubling, torus, homoclinic.
-                        _ => {
-                            chart.draw_series(std::iter::once(Rectangle::new(
-                                [(at.0, at.1), (at.0, at.1)],
-                                BLACK.stroke_width(1),
-                            )))?;
-                            chart.draw_series(std::iter::once(
-                                EmptyElement::at(at)
-                                    + Rectangle::new([(-6, -6), (6, 6)], BLUE.stroke_width(3)),
-                            ))?;
-                        }
+                        .map(|p| (p.0, pick(p)))
+                        .collect();
+                    if stable {
+                        chart.draw_series(LineSeries::new(seg, c.color.stroke_width(3)))?;
+                    } else {
+                        chart.draw_series(DashedLineSeries::new(
+                            seg,
+                            8,
+                            6,
+                            c.color.stroke_width(2),
+                        ))?;
+                    }
+                    start = end;
+                }
+            }
+            chart.draw_series(
+                overlay
+                    .iter()
+                    .filter(|o| pick_o(o).is_finite())
+                    .map(|o| Circle::new((o.0, pick_o(o)), 3, mode_color(o.3).filled())),
+            )?;
+            for m in markers {
+                let at = (m.at.0, pick_m(&m.at));
+                match m.kind {
+                    "fold" => {
+                        chart.draw_series(std::iter::once(TriangleMarker::new(
+                            at,
+                            9,
+                            BLACK.filled(),
+                        )))?;
+                    }
+                    "hopf" => {
+                        chart.draw_series(std::iter::once(Cross::new(
+                            at,
+                            8,
+                            RED.stroke_width(3),
+                        )))?;
+                    }
+                    // A bifurcation of cycles: period doubling, torus, homoclinic.
+                    _ => {
+                        chart.draw_series(std::iter::once(Rectangle::new(
+                            [(at.0, at.1), (at.0, at.1)],
+                            BLACK.stroke_width(1),
+                        )))?;
+                        chart.draw_series(std::iter::once(
+                            EmptyElement::at(at)
+                                + Rectangle::new([(-6, -6), (6, 6)], BLUE.stroke_width(3)),
+                        ))?;
                     }
                 }
             }
-            root.present()?;
-            Ok(())
-        };
+        }
+        root.present()?;
+        Ok(())
+    };
     crate::output::write_atomic_with_path(path, draw)
 }
