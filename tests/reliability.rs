@@ -542,3 +542,36 @@ fn the_run_table_gives_units_the_tunnel_mode_and_repeated_runs() {
     let m = refused(&bad);
     assert_names(&m, &["sc/t.toml:3", "`observed.mode`", "wobbly"]);
 }
+
+#[test]
+fn a_time_span_is_checked_and_needs_a_picture() {
+    let e = cli_refuses(&["run", "scenarios/b29r11.toml", "--span", "1:2"]);
+    assert_names(&e, &["--span", "--plot"]);
+    let e = cli_refuses(&["plot", "h.csv", "--span", "40:30"]);
+    assert_names(&e, &["--span", "before the end"]);
+    let Some(text) = history() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let h = write(dir.path(), "h.csv", &text);
+    let pics = dir.path().join("pics");
+    let e = cli_refuses(&[
+        "plot",
+        &h,
+        "--out",
+        pics.to_str().unwrap(),
+        "--span",
+        "100:200",
+    ]);
+    assert_names(&e, &["--span 100:200", "0 samples", "from 0 to 2 s"]);
+    let (code, _, err) = spinx(&[
+        "plot",
+        &h,
+        "--out",
+        pics.to_str().unwrap(),
+        "--span",
+        "0.5:1.5",
+        "--window-s",
+        "1",
+    ]);
+    assert_eq!(code, 0, "{err}");
+    assert!(pics.join("h-time.png").is_file());
+}

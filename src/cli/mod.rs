@@ -181,6 +181,12 @@ enum Command {
         /// Where to write the pictures (default: beside each file).
         #[arg(long, value_name = "DIR")]
         out: Option<PathBuf>,
+        /// Draw only this time span, s (e.g. 30:40: ten seconds of a developed spin).
+        #[arg(long, value_name = "A:B", value_parser = crate::cli::time_span)]
+        span: Option<(f64, f64)>,
+        /// Shade the statistics window: the last S seconds of the history.
+        #[arg(long, value_name = "S", value_parser = crate::cli::finite)]
+        window_s: Option<f64>,
     },
     /// List the GPU adapters wgpu sees.
     #[command(allow_negative_numbers = true)]
@@ -242,7 +248,12 @@ pub fn main() -> ExitCode {
         Command::Discover(a) => identify::discover_run(a),
         Command::Equilibria(a) => steady::run(a),
         Command::Periodic(a) => steady::periodic(a),
-        Command::Plot { histories, out } => run::plot(&histories, out.as_deref()),
+        Command::Plot {
+            histories,
+            out,
+            span,
+            window_s,
+        } => run::plot(&histories, out.as_deref(), span, window_s),
         Command::Devices => explore::devices(),
         Command::Completions { shell } => {
             use clap::CommandFactory;
@@ -355,6 +366,18 @@ pub fn finite(s: &str) -> std::result::Result<f64, String> {
         Ok(x) => Err(format!("{x} is not a finite number")),
         Err(_) => Err(format!("`{s}` is not a number")),
     }
+}
+
+/// `--span A:B`: a time span in seconds, finite, A below B.
+pub fn time_span(s: &str) -> std::result::Result<(f64, f64), String> {
+    let (a, b) = s
+        .split_once(':')
+        .ok_or_else(|| format!("`{s}`: expected A:B in seconds, e.g. 30:40"))?;
+    let (a, b) = (finite(a)?, finite(b)?);
+    if a >= b {
+        return Err(format!("`{s}`: the start must come before the end"));
+    }
+    Ok((a, b))
 }
 
 /// A count flag's value: a whole number of at least 1.

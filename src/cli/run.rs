@@ -35,6 +35,9 @@ pub struct RunArgs {
     /// beta, Omega b/2V, V, p q r, the controls) and NAME-trajectory.png (a 3-view).
     #[arg(long, value_name = "DIR")]
     plot: Option<PathBuf>,
+    /// With --plot: draw only this time span, s (e.g. 30:40).
+    #[arg(long, value_name = "A:B", value_parser = crate::cli::time_span)]
+    span: Option<(f64, f64)>,
     /// Refuse controls outside the tables' range instead of warning.
     #[arg(long)]
     strict: bool,
@@ -46,6 +49,9 @@ pub struct RunArgs {
 }
 
 pub fn run(a: RunArgs) -> Result<()> {
+    if a.span.is_some() && a.plot.is_none() {
+        anyhow::bail!("--span chooses the time span of the pictures: add --plot DIR");
+    }
     // Options of the time history mean nothing without one: refused, not ignored.
     if a.history.is_none() {
         if a.format != spinx::output::mat::Format::Csv {
@@ -89,7 +95,7 @@ pub fn run(a: RunArgs) -> Result<()> {
     if let Some(dir) = &a.plot {
         for (spec, result) in &runs {
             let cols = spinx::plot::HistoryColumns::of_run(spec, result);
-            for p in spinx::plot::plot_run(dir, &spec.name, &cols)? {
+            for p in spinx::plot::plot_run_span(dir, &spec.name, &cols, a.span)? {
                 super::info(&format!("wrote {}", p.display()));
             }
         }
@@ -202,9 +208,18 @@ pub fn print_table(rows: &[(RunSpec, SpinCharacteristics)], observed: &[Option<O
 }
 
 /// `spinx plot`: each history's pictures, beside it or in `out`.
-pub fn plot(histories: &[PathBuf], out: Option<&std::path::Path>) -> Result<()> {
+pub fn plot(
+    histories: &[PathBuf],
+    out: Option<&std::path::Path>,
+    span: Option<(f64, f64)>,
+    window_s: Option<f64>,
+) -> Result<()> {
+    if window_s.is_some_and(|w| w <= 0.0) {
+        anyhow::bail!("--window-s: must be positive");
+    }
     for h in histories {
-        let cols = spinx::plot::HistoryColumns::read_csv(h)?;
+        let mut cols = spinx::plot::HistoryColumns::read_csv(h)?;
+        cols.window_s = window_s;
         let name = h
             .file_stem()
             .map_or_else(|| "run".to_owned(), |s| s.to_string_lossy().into_owned());
@@ -216,7 +231,7 @@ pub fn plot(histories: &[PathBuf], out: Option<&std::path::Path>) -> Result<()> 
             },
             std::path::Path::to_path_buf,
         );
-        for p in spinx::plot::plot_run(&dir, &name, &cols)? {
+        for p in spinx::plot::plot_run_span(&dir, &name, &cols, span)? {
             println!("wrote {}", p.display());
         }
     }

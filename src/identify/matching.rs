@@ -239,6 +239,7 @@ pub fn plot_histories(
                 Series {
                     label: "measured (reduced)".into(),
                     color: BLACK,
+                    width: 1,
                     points: rows
                         .iter()
                         .zip(&measured)
@@ -248,6 +249,7 @@ pub fn plot_histories(
                 Series {
                     label: label.to_owned(),
                     color: RGBColor(214, 39, 40),
+                    width: 1,
                     points: rows.iter().zip(model).map(|(r, v)| (r.t_s, v[k])).collect(),
                 },
             ],

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 
-use super::panels::{Panel, Series, time_panels};
+use super::panels::{Panel, Series, time_panels_shaded};
 use super::style::{ensure_font, extent};
 use crate::error::{Error, Result};
 use crate::sim::run::HistoryRow;
@@ -27,6 +27,8 @@ pub struct HistoryColumns {
     pub spin_rate_hat: Vec<f64>,
     /// Rudder (+TEL), ailerons and elevator (+TED), deg: constant over a run.
     pub controls: Option<[f64; 4]>,
+    /// The statistics window, s (the last `window_s` of the run), shaded on the pictures.
+    pub window_s: Option<f64>,
 }
 
 /// The names the columns have in a history CSV, in `HistoryColumns`' order.
@@ -61,16 +63,63 @@ impl HistoryColumns {
             airspeed_fps: col(|r| r.airspeed_fps),
             spin_rate_hat: col(|r| r.spin_rate_hat),
             controls,
+            window_s: None,
         }
+    }
+
+    /// The samples with `t0 <= t <= t1` (`--span`); an error where none lie there.
+    pub fn span(&self, t0: f64, t1: f64) -> Result<HistoryColumns> {
+        let keep: Vec<bool> = self.t_s.iter().map(|t| (t0..=t1).contains(t)).collect();
+        let n = keep.iter().filter(|k| **k).count();
+        if n < 2 {
+            let (a, b) = extent(self.t_s.iter().copied());
+            return Err(Error::Invalid(format!(
+                "--span {t0}:{t1}: {n} samples lie there; the history runs from {a} to {b} s"
+            )));
+        }
+        let pick = |v: &[f64]| -> Vec<f64> {
+            v.iter()
+                .zip(&keep)
+                .filter(|(_, k)| **k)
+                .map(|(x, _)| *x)
+                .collect()
+        };
+        Ok(HistoryColumns {
+            t_s: pick(&self.t_s),
+            x_ft: pick(&self.x_ft),
+            y_ft: pick(&self.y_ft),
+            z_ft: pick(&self.z_ft),
+            alpha_deg: pick(&self.alpha_deg),
+            beta_deg: pick(&self.beta_deg),
+            p_deg_s: pick(&self.p_deg_s),
+            q_deg_s: pick(&self.q_deg_s),
+            r_deg_s: pick(&self.r_deg_s),
+            airspeed_fps: pick(&self.airspeed_fps),
+            spin_rate_hat: pick(&self.spin_rate_hat),
+            controls: self.controls,
+            window_s: self.window_s,
+        })
+    }
+
+    /// The shaded span: the last `window_s` seconds of the whole run (`end_s`, the history's
+    /// last time before any `--span`).
+    fn window(&self, end_s: f64) -> Option<(f64, f64)> {
+        self.window_s.map(|w| (end_s - w, end_s))
     }
 
     /// The columns of a run simulated with its history, with the controls it held.
     pub fn of_run(spec: &crate::sim::run::RunSpec, result: &crate::sim::run::RunResult) -> Self {
         let c = &spec.controls;
-        Self::of(
+        let mut h = Self::of(
             &result.history,
             Some([c.rudder, c.aileron_left, c.aileron_right, c.elevator]),
-        )
+        );
+        // The window of a run that went its whole duration (a settled run's statistics come
+        // from its last blocks instead).
+        if spec.stop == crate::sim::settle::Stop::Duration && result.divergence.is_none() {
+            h.window_s = Some(spec.window_s);
+        }
+        h
     }
 
     /// Reads a history CSV (as `spinx run --history` writes it): columns by name, in any
@@ -134,6 +183,7 @@ impl HistoryColumns {
             airspeed_fps: next(),
             spin_rate_hat: next(),
             controls: None,
+            window_s: None,
         })
     }
 }
@@ -205,12 +255,34 @@ const RED: RGBColor = RGBColor(214, 39, 40);
 /// Writes `DIR/NAME-time.png` (alpha and beta, Omega b/2V, V, p q r and the controls over
 /// time) and `DIR/NAME-trajectory.png` (the 3-view); returns their paths.
 pub fn plot_run(dir: &Path, name: &str, h: &HistoryColumns) -> Result<Vec<PathBuf>> {
+    plot_run_span(dir, name, h, None)
+}
+
+/// As [`plot_run`], drawing only the samples within `span` (t0, t1 in s; `--span`); the
+/// statistics window stays where the whole run put it.
+pub fn plot_run_span(
+    dir: &Path,
+    name: &str,
+    whole: &HistoryColumns,
+    span: Option<(f64, f64)>,
+) -> Result<Vec<PathBuf>> {
+    let end_s = whole.t_s.last().copied().unwrap_or(0.0);
+    let cropped;
+    let h = match span {
+        Some((a, b)) => {
+            cropped = whole.span(a, b)?;
+            &cropped
+        }
+        None => whole,
+    };
     let stem = name.replace('/', "_");
-    let series = |label: &str, color: RGBColor, v: &[f64]| Series {
+    let line = |label: &str, color: RGBColor, width: u32, v: &[f64]| Series {
         label: label.to_owned(),
         color,
+        width,
         points: h.t_s.iter().copied().zip(v.iter().copied()).collect(),
     };
+    let series = |label: &str, color: RGBColor, v: &[f64]| line(label, color, 1, v);
     let mut panels = vec![
         Panel {
             ylabel: "angle, deg".into(),
@@ -241,20 +313,23 @@ pub fn plot_run(dir: &Path, name: &str, h: &HistoryColumns) -> Result<Vec<PathBu
         panels.push(Panel {
             ylabel: "control, deg".into(),
             series: vec![
-                series("rudder (+TEL)", BLUE, &flat(c[0])),
-                series("left aileron (+TED)", ORANGE, &flat(c[1])),
-                series("right aileron (+TED)", GREEN, &flat(c[2])),
-                series("elevator (+TED)", RED, &flat(c[3])),
+                // Widest first: controls at one value lie on each other, and each stays
+                // visible as a band around the next.
+                line("rudder (+TEL)", BLUE, 8, &flat(c[0])),
+                line("left aileron (+TED)", ORANGE, 6, &flat(c[1])),
+                line("right aileron (+TED)", GREEN, 4, &flat(c[2])),
+                line("elevator (+TED)", RED, 2, &flat(c[3])),
             ],
         });
     }
     let time = dir.join(format!("{stem}-time.png"));
     let height = 260 * panels.len() as u32 + 40;
-    time_panels(
+    time_panels_shaded(
         &time,
         &format!("{name}: time histories"),
         &panels,
         (1200, height),
+        h.window(end_s),
     )?;
     let traj = dir.join(format!("{stem}-trajectory.png"));
     three_view(&traj, &format!("{name}: trajectory"), h)?;

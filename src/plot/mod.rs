@@ -10,7 +10,7 @@ pub mod sensitivity;
 pub mod style;
 
 pub use bifurcation::{BranchCurve, BranchMarker, OverlayPoint, bifurcation};
-pub use history::{HistoryColumns, plot_run};
+pub use history::{HistoryColumns, plot_run, plot_run_span};
 pub use map::{MapSpec, draw_map};
 pub use panels::{Panel, Series, time_panels};
 pub use style::{ensure_font, label, mode_color};

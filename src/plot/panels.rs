@@ -11,6 +11,9 @@ use crate::error::{Error, Result};
 pub struct Series {
     pub label: String,
     pub color: RGBColor,
+    /// Line width, px. Lines that may lie on top of each other (controls held at one value)
+    /// are drawn widest first, so each stays visible as a band around the next.
+    pub width: u32,
     /// (t s, value)
     pub points: Vec<(f64, f64)>,
 }
@@ -28,6 +31,18 @@ const LEGEND_W: u32 = 180;
 /// Stacked time-history panels sharing the time axis (PNG, written atomically); each panel's
 /// legend is drawn in a strip at its right.
 pub fn time_panels(path: &Path, title: &str, panels: &[Panel], size: (u32, u32)) -> Result<()> {
+    time_panels_shaded(path, title, panels, size, None)
+}
+
+/// As [`time_panels`], with the time span `shade` (s) shaded in every panel: the window the
+/// statistics are taken over, labelled in the first panel.
+pub fn time_panels_shaded(
+    path: &Path,
+    title: &str,
+    panels: &[Panel],
+    size: (u32, u32),
+    shade: Option<(f64, f64)>,
+) -> Result<()> {
     ensure_font()?;
     let points = || {
         panels
@@ -76,8 +91,31 @@ pub fn time_panels(path: &Path, title: &str, panels: &[Panel], size: (u32, u32))
                 .label_style(("sans-serif", 13))
                 .axis_desc_style(("sans-serif", 15))
                 .draw()?;
+            if let Some((a, b)) = shade {
+                let (a, b) = (a.max(t0), b.min(t1));
+                if a < b {
+                    chart.draw_series(std::iter::once(Rectangle::new(
+                        [(a, lo - pad), (b, hi + pad)],
+                        RGBColor(232, 232, 232).filled(),
+                    )))?;
+                    if k == 0 {
+                        // Inside the first panel's top left corner of the span.
+                        chart.draw_series(std::iter::once(
+                            EmptyElement::at((a, hi + pad))
+                                + Text::new(
+                                    "statistics window",
+                                    (4, 3),
+                                    ("sans-serif", 13).into_font().color(&RGBColor(90, 90, 90)),
+                                ),
+                        ))?;
+                    }
+                }
+            }
             for s in &panel.series {
-                chart.draw_series(LineSeries::new(s.points.iter().copied(), s.color))?;
+                chart.draw_series(LineSeries::new(
+                    s.points.iter().copied(),
+                    s.color.stroke_width(s.width),
+                ))?;
             }
             // The legend: a short line and the label per series, top down.
             for (i, s) in panel
@@ -89,7 +127,7 @@ pub fn time_panels(path: &Path, title: &str, panels: &[Panel], size: (u32, u32))
                 let y = 16 + 20 * i as i32;
                 legend_area.draw(&PathElement::new(
                     vec![(8, y), (32, y)],
-                    s.color.stroke_width(2),
+                    s.color.stroke_width(s.width.max(2)),
                 ))?;
                 legend_area.draw(&Text::new(s.label.clone(), (38, y - 7), ("sans-serif", 14)))?;
             }

@@ -378,6 +378,7 @@ pub fn write_report(
                     .map(|(label, color, pts)| Series {
                         label: (*label).to_owned(),
                         color: *color,
+                        width: 1,
                         points: pts.iter().map(|(t, v)| (*t, v[k])).collect(),
                     })
                     .collect(),
