@@ -107,6 +107,8 @@ pub fn bifurcation(
                 .build_cartesian_2d((x0 - xpad)..(x1 + xpad), (lo - pad)..(hi + pad))?;
             chart
                 .configure_mesh()
+                .x_label_formatter(&crate::plot::style::tick)
+                .y_label_formatter(&crate::plot::style::tick)
                 .light_line_style(WHITE.mix(0.0))
                 .y_desc(ylabel)
                 .x_desc(xlabel)

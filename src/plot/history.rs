@@ -402,6 +402,8 @@ fn three_view(path: &Path, title: &str, h: &HistoryColumns) -> Result<()> {
                 .build_cartesian_2d(xm - sx / 2.0..xm + sx / 2.0, ym - sy / 2.0..ym + sy / 2.0)?;
             chart
                 .configure_mesh()
+                .x_label_formatter(&crate::plot::style::tick)
+                .y_label_formatter(&crate::plot::style::tick)
                 .light_line_style(WHITE)
                 .x_desc(*xl)
                 .y_desc(*yl)

@@ -459,6 +459,8 @@ fn render(
         .build_cartesian_2d(xs.range(), ys.range())?;
     chart
         .configure_mesh()
+        .x_label_formatter(&crate::plot::style::tick)
+        .y_label_formatter(&crate::plot::style::tick)
         .disable_mesh()
         .x_desc(label(&spec.x))
         .y_desc(label(&spec.y))

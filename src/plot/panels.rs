@@ -85,6 +85,8 @@ pub fn time_panels_shaded(
                 .build_cartesian_2d(t0..t1, (lo - pad)..(hi + pad))?;
             chart
                 .configure_mesh()
+                .x_label_formatter(&crate::plot::style::tick)
+                .y_label_formatter(&crate::plot::style::tick)
                 .light_line_style(WHITE)
                 .y_desc(panel.ylabel.as_str())
                 .x_desc(if last { "t, s" } else { "" })

@@ -1,7 +1,7 @@
 //! A sensitivity picture: how the spin changes along one swept input, with the other inputs
 //! (launch states, Monte Carlo draws) as spread rather than as a second map axis. Three
 //! panels over the input: the share of each mode, the mean angle of attack and the mean spin
-//! rate Omega b/2V (each run a dot in its mode's colour; the line the mean over the runs, the
+//! rate Omega b/2V (each run a dot in its mode's colour; a line per mode its mean, the
 //! bar their range).
 
 use std::collections::BTreeMap;
@@ -126,6 +126,8 @@ pub fn draw_sensitivity(
             .build_cartesian_2d(x0..x1, 0.0..100.0)?;
         chart
             .configure_mesh()
+            .x_label_formatter(&crate::plot::style::tick)
+            .y_label_formatter(&crate::plot::style::tick)
             .disable_x_mesh()
             .y_desc("share of runs, %")
             .label_style(("sans-serif", 13))
@@ -160,13 +162,31 @@ pub fn draw_sensitivity(
                 .build_cartesian_2d(x0..x1, lo..hi)?;
             chart
                 .configure_mesh()
+                .x_label_formatter(&crate::plot::style::tick)
+                .y_label_formatter(&crate::plot::style::tick)
                 .light_line_style(WHITE)
                 .y_desc(ylabel)
                 .x_desc(if last { label(x) } else { String::new() })
                 .label_style(("sans-serif", 13))
                 .axis_desc_style(("sans-serif", 15))
                 .draw()?;
-            let mut means = Vec::new();
+            // One mean per mode at each value: where two modes coexist, the mean of both
+            // would be a value no run reaches.
+            let mut means: Vec<Vec<Option<(f64, f64)>>> = vec![Vec::new(); modes.len()];
+            for (k, runs) in &by_x {
+                let xv = *k as f64 / 1e6;
+                for (i, m) in modes.iter().enumerate() {
+                    let vals: Vec<f64> = runs
+                        .iter()
+                        .filter(|p| p.mode == *m)
+                        .filter_map(|p| f(p))
+                        .collect();
+                    means[i].push(
+                        (!vals.is_empty())
+                            .then(|| (xv, vals.iter().sum::<f64>() / vals.len() as f64)),
+                    );
+                }
+            }
             for (k, runs) in &by_x {
                 let xv = *k as f64 / 1e6;
                 let vals: Vec<f64> = runs.iter().filter_map(|p| f(p)).collect();
@@ -178,7 +198,6 @@ pub fn draw_sensitivity(
                     vec![(xv, mn), (xv, mx)],
                     RGBColor(150, 150, 150).stroke_width(1),
                 )))?;
-                means.push((xv, vals.iter().sum::<f64>() / vals.len() as f64));
                 for p in runs.iter() {
                     if let Some(v) = f(p) {
                         chart.draw_series(std::iter::once(Circle::new(
@@ -189,7 +208,28 @@ pub fn draw_sensitivity(
                     }
                 }
             }
-            chart.draw_series(LineSeries::new(means, BLACK.stroke_width(2)))?;
+            // Each mode's means as lines through the values where it occurs (broken where it
+            // does not), darker than its dots.
+            for (m, pts) in modes.iter().zip(&means) {
+                let c = mode_color(*m);
+                let dark = RGBColor(
+                    (c.0 as f64 * 0.6) as u8,
+                    (c.1 as f64 * 0.6) as u8,
+                    (c.2 as f64 * 0.6) as u8,
+                );
+                for run in pts.split(Option::is_none) {
+                    let line: Vec<(f64, f64)> = run.iter().flatten().copied().collect();
+                    if line.len() == 1 {
+                        chart.draw_series(std::iter::once(Cross::new(
+                            line[0],
+                            4,
+                            dark.stroke_width(2),
+                        )))?;
+                    } else {
+                        chart.draw_series(LineSeries::new(line, dark.stroke_width(2)))?;
+                    }
+                }
+            }
             Ok(())
         };
         panel(&panels[1], "mean angle of attack, deg", |p| p.alpha, false)?;
@@ -214,7 +254,8 @@ pub fn draw_sensitivity(
             &legend,
             &[
                 "dots: one run each",
-                "black line: mean",
+                "lines: the mean of",
+                "each mode (darker)",
                 "grey bar: range over",
                 "the other inputs",
             ],

@@ -134,3 +134,32 @@ pub fn ensure_font() -> Result<()> {
     .clone()
     .map_err(Error::Invalid)
 }
+
+/// A tick label: the fewest decimals that give the value (`10`, not `10.0`; `0.25`). Fewer
+/// decimal points also means fewer of the plotting library's small-size points, which it sets
+/// a pixel high.
+pub fn tick(v: &f64) -> String {
+    let v = *v + 0.0;
+    for d in 0..6 {
+        let s = format!("{v:.d$}");
+        if s.parse::<f64>()
+            .is_ok_and(|r| (r - v).abs() <= 1e-9 * v.abs().max(1.0))
+        {
+            return if s == "-0" { "0".into() } else { s };
+        }
+    }
+    format!("{v:.6}")
+}
+
+#[cfg(test)]
+mod tick_tests {
+    #[test]
+    fn ticks_use_the_fewest_decimals() {
+        use super::tick;
+        assert_eq!(tick(&10.0), "10");
+        assert_eq!(tick(&-500.0), "-500");
+        assert_eq!(tick(&0.25), "0.25");
+        assert_eq!(tick(&0.30000000000000004), "0.3");
+        assert_eq!(tick(&-0.0), "0");
+    }
+}
