@@ -344,6 +344,43 @@ fn span(v: &[f64], min_span: f64) -> (f64, f64) {
     (mid - half, mid + half)
 }
 
+/// The time of one turn of the helix, s: the median time between upward crossings of the
+/// north position through its 4-s running mean (the helix' centre drifts slowly); 1 s where
+/// there are too few crossings to tell.
+fn turn_period_s(h: &HistoryColumns) -> f64 {
+    let centre = turn_mean(&h.t_s, &h.x_ft, 4.0);
+    let d: Vec<f64> = h.x_ft.iter().zip(&centre).map(|(x, c)| x - c).collect();
+    let ups: Vec<f64> = (1..d.len())
+        .filter(|&i| d[i - 1] < 0.0 && d[i] >= 0.0)
+        .map(|i| h.t_s[i])
+        .collect();
+    let mut gaps: Vec<f64> = ups.windows(2).map(|w| w[1] - w[0]).collect();
+    if gaps.len() < 3 {
+        return 1.0;
+    }
+    gaps.sort_by(f64::total_cmp);
+    gaps[gaps.len() / 2]
+}
+
+/// `v` averaged over the samples within half a turn (`turn_s`) either side of each one: the
+/// path of the helix' axis, its rotation averaged out.
+fn turn_mean(t: &[f64], v: &[f64], turn_s: f64) -> Vec<f64> {
+    let (mut lo, mut hi, mut sum) = (0usize, 0usize, 0.0);
+    let mut out = Vec::with_capacity(v.len());
+    for i in 0..v.len() {
+        while hi < v.len() && t[hi] <= t[i] + 0.5 * turn_s {
+            sum += v[hi];
+            hi += 1;
+        }
+        while t[lo] < t[i] - 0.5 * turn_s {
+            sum -= v[lo];
+            lo += 1;
+        }
+        out.push(sum / (hi - lo) as f64);
+    }
+    out
+}
+
 /// One view of the 3-view: its name, the horizontal axis (label, values), the vertical one.
 type View<'a> = (&'a str, &'a str, &'a [f64], &'a str, &'a [f64]);
 
@@ -371,6 +408,7 @@ fn three_view(path: &Path, title: &str, h: &HistoryColumns) -> Result<()> {
             &height,
         ),
     ];
+    let turn_s = turn_period_s(h);
     let draw = |tmp: &Path| -> std::result::Result<(), Box<dyn std::error::Error>> {
         let root = BitMapBackend::new(tmp, (1500, 560)).into_drawing_area();
         root.fill(&WHITE)?;
@@ -410,10 +448,28 @@ fn three_view(path: &Path, title: &str, h: &HistoryColumns) -> Result<()> {
                 .label_style(("sans-serif", 13))
                 .axis_desc_style(("sans-serif", 15))
                 .draw()?;
-            chart.draw_series(LineSeries::new(
-                xs.iter().copied().zip(ys.iter().copied()),
-                BLUE,
-            ))?;
+            if k == 0 {
+                chart.draw_series(LineSeries::new(
+                    xs.iter().copied().zip(ys.iter().copied()),
+                    BLUE,
+                ))?;
+            } else {
+                // A side view squeezes each turn of the helix into a near-horizontal stroke,
+                // which reads as hatching: the path is drawn light, and its running mean (the
+                // spin axis' own path) as the line to read.
+                chart.draw_series(LineSeries::new(
+                    xs.iter().copied().zip(ys.iter().copied()),
+                    BLUE.mix(0.25),
+                ))?;
+                // Over three turns: the oscillation of an oscillatory spin does not repeat
+                // with the turn, and one turn's mean keeps a beat of the two.
+                let w = 3.0 * turn_s;
+                let (mx, my) = (turn_mean(&h.t_s, xs, w), turn_mean(&h.t_s, ys, w));
+                chart.draw_series(LineSeries::new(
+                    mx.into_iter().zip(my),
+                    BLUE.stroke_width(2),
+                ))?;
+            }
             // Where the run began (a circle) and ended (a cross).
             if let (Some(&xa), Some(&ya)) = (xs.first(), ys.first()) {
                 chart.draw_series(std::iter::once(Circle::new((xa, ya), 5, GREEN.filled())))?;
