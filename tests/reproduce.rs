@@ -91,6 +91,25 @@ fn the_shipped_sweeps_run_on_a_reduced_size() {
             assert!(out.path().join(demo).join(f).is_file(), "{demo}/{f}");
         }
     }
+    // results/README.md: the key findings, read from the studies just written, then the
+    // studies; every link names a directory reproduce wrote.
+    let readme = std::fs::read_to_string(out.path().join("README.md")).unwrap();
+    assert!(
+        readme.starts_with("# Results\n\n## Key findings"),
+        "{readme}"
+    );
+    let findings: Vec<&str> = readme
+        .lines()
+        .skip_while(|l| !l.starts_with("## Key findings"))
+        .take_while(|l| !l.starts_with("## The studies"))
+        .filter(|l| l.starts_with("- "))
+        .collect();
+    assert!(findings.len() >= 4, "{readme}");
+    for f in &findings {
+        let link = f.rsplit("](").next().unwrap().split(')').next().unwrap();
+        let dir = link.split('/').next().unwrap();
+        assert!(out.path().join(dir).is_dir(), "{f}: {dir} not written");
+    }
     // No work directories are left behind.
     let hidden: Vec<_> = std::fs::read_dir(out.path())
         .unwrap()

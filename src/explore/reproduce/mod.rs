@@ -15,6 +15,7 @@ use crate::output::write_atomic;
 use crate::plot::{MapSpec, draw_map};
 
 mod demos;
+mod findings;
 mod periodic;
 mod pictures;
 mod steady;
@@ -406,5 +407,7 @@ pub fn reproduce(
         log(&format!("{name}: {line}"));
         written.extend(files);
     }
+    // Last: the findings are read from what the studies above wrote.
+    written.push(findings::write_readme(out)?);
     Ok(written)
 }

@@ -1,0 +1,197 @@
+//! `results/README.md`: the key findings, each a sentence with its number and a link to its
+//! study, read from the studies' own outputs as `reproduce` has just written them; then the
+//! list of studies (`results-readme.md`). A finding whose files a reduced run did not write is
+//! left out.
+
+use std::path::{Path, PathBuf};
+
+use crate::error::Result;
+
+/// The rows of `out/rel` as (header, records), if the file is there.
+fn table(out: &Path, rel: &str) -> Option<(csv::StringRecord, Vec<csv::StringRecord>)> {
+    let mut r = csv::Reader::from_path(out.join(rel)).ok()?;
+    let h = r.headers().ok()?.clone();
+    let rows = r
+        .records()
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .ok()?;
+    Some((h, rows))
+}
+
+fn col(h: &csv::StringRecord, name: &str) -> Option<usize> {
+    h.iter().position(|c| c == name)
+}
+
+fn num(r: &csv::StringRecord, c: usize) -> Option<f64> {
+    r.get(c)?.parse().ok()
+}
+
+/// HY-KAL over the twelve thesis runs (each from several launches): how many spin as the
+/// tunnel did, oscillatory from every launch, and which do not.
+fn thesis(out: &Path) -> Option<String> {
+    let (h, rows) = table(out, "thesis-runs/results.csv")?;
+    let (cm, cmode, ccase) = (col(&h, "method")?, col(&h, "mode")?, col(&h, "case")?);
+    let mut cases: Vec<(&str, bool)> = Vec::new();
+    for r in rows.iter().filter(|r| &r[cm] == "hykal") {
+        let name = r[ccase].rsplit('/').next().unwrap_or(&r[ccase]);
+        let osc = &r[cmode] == "oscillatory";
+        match cases.iter_mut().find(|(n, _)| *n == name) {
+            Some((_, all)) => *all &= osc,
+            None => cases.push((name, osc)),
+        }
+    }
+    let steep: Vec<&str> = cases.iter().filter(|c| !c.1).map(|c| c.0).collect();
+    (!cases.is_empty()).then(|| {
+        format!(
+            "With HY-KAL blending the model spins as the tunnel did, oscillatory, in {} of the \
+             {} free-spin runs; the other {} ({}), with 20 deg of aileron with the spin, spin \
+             steep and nonoscillatory instead ([thesis-runs](thesis-runs/summary.md)).",
+            cases.len() - steep.len(),
+            cases.len(),
+            steep.len(),
+            steep.join(", ")
+        )
+    })
+}
+
+/// The fold where b32r2's steep spin begins.
+fn fold(out: &Path) -> Option<String> {
+    let (h, rows) = table(out, "equilibria/b32r2-aileron/branch.csv")?;
+    let (cs, ca, cl) = (
+        col(&h, "special")?,
+        col(&h, "alpha_deg")?,
+        col(&h, "controls.aileron_with_spin")?,
+    );
+    let at = rows
+        .iter()
+        .filter(|r| &r[cs] == "fold" && num(r, ca).is_some_and(|a| (15.0..35.0).contains(&a)))
+        .filter_map(|r| num(r, cl))
+        .fold(f64::NAN, f64::min);
+    at.is_finite().then(|| {
+        format!(
+            "b32r2's steep spin is a stable steady spin that exists only above {at:.2} deg of \
+             with-spin aileron, where its branch folds; below the fold only the oscillatory spin \
+             remains, which is why the thesis' 12 deg oscillated ([equilibria](equilibria/summary.md))."
+        )
+    })
+}
+
+/// The oscillatory spin as a periodic orbit: its period, and where it loses stability.
+fn orbit(out: &Path) -> Option<String> {
+    let (h, rows) = table(out, "periodic/orbits.csv")?;
+    let (cm, co, cp, ck) = (
+        col(&h, "method")?,
+        col(&h, "orbit")?,
+        col(&h, "period_s")?,
+        col(&h, "returns")?,
+    );
+    let hykal: Vec<&csv::StringRecord> = rows
+        .iter()
+        .filter(|r| &r[cm] == "hykal" && &r[co] == "attractor")
+        .collect();
+    let periods: Vec<f64> = hykal
+        .iter()
+        .filter(|r| &r[ck] == "1")
+        .filter_map(|r| num(r, cp))
+        .collect();
+    let (lo, hi) = crate::plot::style::extent(periods.iter().copied());
+    if periods.is_empty() {
+        return None;
+    }
+    let torus = table(out, "periodic/b32r2-aileron/cycles.csv").and_then(|(h, rows)| {
+        let (cs, cl) = (col(&h, "special")?, col(&h, "controls.aileron_with_spin")?);
+        let at = rows
+            .iter()
+            .filter(|r| &r[cs] == "torus")
+            .filter_map(|r| num(r, cl))
+            .fold(f64::NAN, f64::min);
+        at.is_finite().then_some(at)
+    });
+    Some(format!(
+        "The tunnel's oscillatory spin is a periodic orbit of the model: in {} of the {} \
+         rudder-only runs (HY-KAL) one of period {lo:.2}-{hi:.2} s{} ([periodic](periodic/summary.md)).",
+        periods.len(),
+        hykal.len(),
+        torus.map_or(String::new(), |t| format!(
+            "; on b32r2 it loses its stability at a torus bifurcation at {t:.2} deg of \
+             with-spin aileron"
+        ))
+    ))
+}
+
+/// The uncertainty Monte Carlo of b32r2: how often it spins steep.
+fn uncertainty(out: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(out.join("mc-uncertainty-b32r2/summary.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    let runs = v["runs"].as_u64()?;
+    let f = |m: &str| v["modes"][m]["fraction"].as_f64().unwrap_or(0.0);
+    Some(format!(
+        "Over the model's own aerodynamic uncertainty (rotary, damping, control powers, Cn0), \
+         b32r2 spins steep in {:.0}% of {runs} runs and oscillatory in {:.0}%: the tunnel's \
+         mode is well inside the model's uncertainty ([mc-uncertainty-b32r2](mc-uncertainty-b32r2/summary.md)).",
+        100.0 * f("steep_nonoscillatory"),
+        100.0 * f("oscillatory")
+    ))
+}
+
+/// The spiral dives of the fine map.
+fn spiral(out: &Path) -> Option<String> {
+    let (h, rows) = table(out, "map-rudder-aileron-fine/results.csv")?;
+    let (cmode, cr, ca) = (
+        col(&h, "mode")?,
+        col(&h, "rudder")?,
+        col(&h, "mean_alpha_deg")?,
+    );
+    let dives: Vec<&csv::StringRecord> =
+        rows.iter().filter(|r| &r[cmode] == "spiral_dive").collect();
+    if dives.is_empty() {
+        return None;
+    }
+    let top = dives
+        .iter()
+        .filter_map(|r| num(r, cr).map(f64::abs))
+        .fold(0.0, f64::max);
+    let (lo, hi) = crate::plot::style::extent(dives.iter().filter_map(|r| num(r, ca)));
+    Some(format!(
+        "With {top:.0} deg of rudder or less the airplane need not spin at all: {} of the fine \
+         map's {} runs spiral down at a mean alpha of {lo:.1}-{hi:.1} deg instead \
+         (`spiral_dive`) ([map-rudder-aileron-fine](map-rudder-aileron-fine/)).",
+        dives.len(),
+        rows.len()
+    ))
+}
+
+/// What discovery names on the b32r2 record.
+fn discovery(out: &Path) -> Option<String> {
+    let text = std::fs::read_to_string(out.join("discover-b32r2-aileron/report.json")).ok()?;
+    let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+    let effect = v["effect"].as_str()?;
+    let (name, value) = v["parameters"].as_object()?.iter().next()?;
+    Some(format!(
+        "From a synthetic record of b32r2 made with its ailerons at half power (it oscillates, \
+         as the tunnel's did), discovery names `{effect}` ({name} {:.2}) as what the model \
+         misses, and the model with it spins as measured \
+         ([discover-b32r2-aileron](discover-b32r2-aileron/report.md)).",
+        value.as_f64()?
+    ))
+}
+
+/// Writes `out/README.md`; returns its path.
+pub fn write_readme(out: &Path) -> Result<PathBuf> {
+    let findings: Vec<String> = [thesis, fold, orbit, uncertainty, spiral, discovery]
+        .iter()
+        .filter_map(|f| f(out))
+        .collect();
+    let mut text = String::from(
+        "# Results\n\n## Key findings\n\nRead by `spinx reproduce` from the studies below, as it \
+         wrote them.\n\n",
+    );
+    for f in &findings {
+        text.push_str(&format!("- {f}\n"));
+    }
+    text.push_str("\n## The studies\n\n");
+    text.push_str(include_str!("results-readme.md").trim_start());
+    let p = out.join("README.md");
+    crate::output::write_atomic(&p, |w| w.write_all(text.as_bytes()))?;
+    Ok(p)
+}
