@@ -149,8 +149,20 @@ pub fn bifurcation(
                     .filter(|o| pick_o(o).is_finite())
                     .map(|o| Circle::new((o.0, pick_o(o)), 3, mode_color(o.3).filled())),
             )?;
+            // Markers of one kind closer than about a marker's size are drawn once: the
+            // unstable high-alpha branches fold and Hopf many times at small parameter values,
+            // and the triangles piled up there.
+            let (dx, dy) = ((x1 - x0 + 2.0 * xpad) / 90.0, (hi - lo + 2.0 * pad) / 40.0);
+            let mut drawn: Vec<(&str, f64, f64)> = Vec::new();
             for m in markers {
                 let at = (m.at.0, pick_m(&m.at));
+                if drawn
+                    .iter()
+                    .any(|d| d.0 == m.kind && (d.1 - at.0).abs() < dx && (d.2 - at.1).abs() < dy)
+                {
+                    continue;
+                }
+                drawn.push((m.kind, at.0, at.1));
                 match m.kind {
                     "fold" => {
                         chart.draw_series(std::iter::once(TriangleMarker::new(
