@@ -96,10 +96,11 @@ pub fn run(a: EquilibriaArgs) -> Result<()> {
             }
             continue;
         }
+        let n = c.search.found.len();
         println!(
-            "{name} ({}): {} steady spins from {} starts",
+            "{name} ({}): {n} steady spin{} from {} starts",
             c.spec.aero.method.name(),
-            c.search.found.len(),
+            if n == 1 { "" } else { "s" },
             c.search.tried
         );
         if c.search.found.is_empty() {
