@@ -144,19 +144,13 @@ pub fn print_table(rows: &[(RunSpec, SpinCharacteristics)], observed: &[Option<O
     );
     let mut repeats = Vec::new();
     for (k, (spec, c)) in rows.iter().enumerate() {
-        let dir = match c.direction {
-            Some(spinx::sim::spin::Direction::Left) => "left",
-            Some(spinx::sim::spin::Direction::Right) => "right",
-            None => "-",
-        };
+        let dir = c.direction.map_or("-", |d| d.name());
         let obs = observed.get(k).and_then(Option::as_ref);
         let seen = match obs {
             Some(o) => {
-                let d = match o.direction {
-                    Some(spinx::sim::spin::Direction::Left) => " left",
-                    Some(spinx::sim::spin::Direction::Right) => " right",
-                    None => "",
-                };
+                let d = o
+                    .direction
+                    .map_or(String::new(), |d| format!(" {}", d.name()));
                 if let Some(r) = &o.repeat_of {
                     repeats.push(format!("{} repeats {r}", spec.name));
                 }

@@ -187,10 +187,7 @@ fn orbit_line(o: &Orbit) -> String {
         o.spin_rate_hat,
         o.v_fps,
         o.sec_per_turn.map_or("-".to_owned(), |x| format!("{x:.3}")),
-        o.direction.map_or("-", |d| match d {
-            spinx::sim::spin::Direction::Left => "left",
-            spinx::sim::spin::Direction::Right => "right",
-        }),
+        o.direction.map_or("-", |d| d.name()),
         if o.stable { "stable" } else { "unstable" },
         o.max_multiplier,
         o.trivial_multiplier_error

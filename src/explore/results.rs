@@ -121,11 +121,7 @@ pub fn row(run: &SweepRun, result: &RunResult, level: u32) -> Vec<String> {
     }));
     r.extend(c.values().map(opt));
     r.push(c.mode.name().to_owned());
-    r.push(match c.direction {
-        Some(crate::sim::spin::Direction::Left) => "left".into(),
-        Some(crate::sim::spin::Direction::Right) => "right".into(),
-        None => String::new(),
-    });
+    r.push(c.direction.map_or("", |d| d.name()).to_owned());
     r.push(result.divergence.clone().unwrap_or_default());
     // The simulated time at which the run ended (below duration_s when it diverged or settled).
     // Rounded to the microsecond: 9000 steps of 1/150 s is 60, not 60.00000000000001.

@@ -115,6 +115,16 @@ pub enum Direction {
     Right,
 }
 
+impl Direction {
+    /// `"left"` or `"right"`, as the outputs write it (its serde name too).
+    pub fn name(self) -> &'static str {
+        match self {
+            Direction::Left => "left",
+            Direction::Right => "right",
+        }
+    }
+}
+
 /// Thresholds of the mode labels. Every default is stated with its unit.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]

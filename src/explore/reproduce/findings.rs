@@ -3,38 +3,35 @@
 //! list of studies (`results-readme.md`). A finding whose files a reduced run did not write is
 //! left out.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use crate::error::Result;
 
-/// The rows of `out/rel` as (header, records), if the file is there.
-fn table(out: &Path, rel: &str) -> Option<(csv::StringRecord, Vec<csv::StringRecord>)> {
-    let mut r = csv::Reader::from_path(out.join(rel)).ok()?;
-    let h = r.headers().ok()?.clone();
-    let rows = r
-        .records()
-        .collect::<std::result::Result<Vec<_>, _>>()
-        .ok()?;
-    Some((h, rows))
+/// The rows of `out/rel` (column to text), if the file is there.
+fn table(out: &Path, rel: &str) -> Option<Vec<BTreeMap<String, String>>> {
+    super::summaries::read_rows(&out.join(rel)).ok()
 }
 
-fn col(h: &csv::StringRecord, name: &str) -> Option<usize> {
-    h.iter().position(|c| c == name)
-}
-
-fn num(r: &csv::StringRecord, c: usize) -> Option<f64> {
+/// Cell `c` of row `r` as a number.
+fn num(r: &BTreeMap<String, String>, c: &str) -> Option<f64> {
     r.get(c)?.parse().ok()
+}
+
+/// Cell `c` of row `r` as text ("" where the column is missing).
+fn cell<'a>(r: &'a BTreeMap<String, String>, c: &str) -> &'a str {
+    r.get(c).map_or("", String::as_str)
 }
 
 /// HY-KAL over the twelve thesis runs (each from several launches): how many spin as the
 /// tunnel did, oscillatory from every launch, and which do not.
 fn thesis(out: &Path) -> Option<String> {
-    let (h, rows) = table(out, "thesis-runs/results.csv")?;
-    let (cm, cmode, ccase) = (col(&h, "method")?, col(&h, "mode")?, col(&h, "case")?);
+    let rows = table(out, "thesis-runs/results.csv")?;
+    let (cm, cmode, ccase) = ("method", "mode", "case");
     let mut cases: Vec<(&str, bool)> = Vec::new();
-    for r in rows.iter().filter(|r| &r[cm] == "hykal") {
-        let name = r[ccase].rsplit('/').next().unwrap_or(&r[ccase]);
-        let osc = &r[cmode] == "oscillatory";
+    for r in rows.iter().filter(|r| cell(r, cm) == "hykal") {
+        let name = cell(r, ccase).rsplit('/').next().unwrap_or(cell(r, ccase));
+        let osc = cell(r, cmode) == "oscillatory";
         match cases.iter_mut().find(|(n, _)| *n == name) {
             Some((_, all)) => *all &= osc,
             None => cases.push((name, osc)),
@@ -56,15 +53,11 @@ fn thesis(out: &Path) -> Option<String> {
 
 /// The fold where b32r2's steep spin begins.
 fn fold(out: &Path) -> Option<String> {
-    let (h, rows) = table(out, "equilibria/b32r2-aileron/branch.csv")?;
-    let (cs, ca, cl) = (
-        col(&h, "special")?,
-        col(&h, "alpha_deg")?,
-        col(&h, "controls.aileron_with_spin")?,
-    );
+    let rows = table(out, "equilibria/b32r2-aileron/branch.csv")?;
+    let (cs, ca, cl) = ("special", "alpha_deg", "controls.aileron_with_spin");
     let at = rows
         .iter()
-        .filter(|r| &r[cs] == "fold" && num(r, ca).is_some_and(|a| (15.0..35.0).contains(&a)))
+        .filter(|r| cell(r, cs) == "fold" && num(r, ca).is_some_and(|a| (15.0..35.0).contains(&a)))
         .filter_map(|r| num(r, cl))
         .fold(f64::NAN, f64::min);
     at.is_finite().then(|| {
@@ -78,31 +71,26 @@ fn fold(out: &Path) -> Option<String> {
 
 /// The oscillatory spin as a periodic orbit: its period, and where it loses stability.
 fn orbit(out: &Path) -> Option<String> {
-    let (h, rows) = table(out, "periodic/orbits.csv")?;
-    let (cm, co, cp, ck) = (
-        col(&h, "method")?,
-        col(&h, "orbit")?,
-        col(&h, "period_s")?,
-        col(&h, "returns")?,
-    );
-    let hykal: Vec<&csv::StringRecord> = rows
+    let rows = table(out, "periodic/orbits.csv")?;
+    let (cm, co, cp, ck) = ("method", "orbit", "period_s", "returns");
+    let hykal: Vec<&BTreeMap<String, String>> = rows
         .iter()
-        .filter(|r| &r[cm] == "hykal" && &r[co] == "attractor")
+        .filter(|r| cell(r, cm) == "hykal" && cell(r, co) == "attractor")
         .collect();
     let periods: Vec<f64> = hykal
         .iter()
-        .filter(|r| &r[ck] == "1")
+        .filter(|r| cell(r, ck) == "1")
         .filter_map(|r| num(r, cp))
         .collect();
     let (lo, hi) = crate::plot::style::extent(periods.iter().copied());
     if periods.is_empty() {
         return None;
     }
-    let torus = table(out, "periodic/b32r2-aileron/cycles.csv").and_then(|(h, rows)| {
-        let (cs, cl) = (col(&h, "special")?, col(&h, "controls.aileron_with_spin")?);
+    let torus = table(out, "periodic/b32r2-aileron/cycles.csv").and_then(|rows| {
+        let (cs, cl) = ("special", "controls.aileron_with_spin");
         let at = rows
             .iter()
-            .filter(|r| &r[cs] == "torus")
+            .filter(|r| cell(r, cs) == "torus")
             .filter_map(|r| num(r, cl))
             .fold(f64::NAN, f64::min);
         at.is_finite().then_some(at)
@@ -136,14 +124,12 @@ fn uncertainty(out: &Path) -> Option<String> {
 
 /// The spiral dives of the fine map.
 fn spiral(out: &Path) -> Option<String> {
-    let (h, rows) = table(out, "map-rudder-aileron-fine/results.csv")?;
-    let (cmode, cr, ca) = (
-        col(&h, "mode")?,
-        col(&h, "rudder")?,
-        col(&h, "mean_alpha_deg")?,
-    );
-    let dives: Vec<&csv::StringRecord> =
-        rows.iter().filter(|r| &r[cmode] == "spiral_dive").collect();
+    let rows = table(out, "map-rudder-aileron-fine/results.csv")?;
+    let (cmode, cr, ca) = ("mode", "rudder", "mean_alpha_deg");
+    let dives: Vec<&BTreeMap<String, String>> = rows
+        .iter()
+        .filter(|r| cell(r, cmode) == "spiral_dive")
+        .collect();
     if dives.is_empty() {
         return None;
     }

@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 use crate::sim::spin::Mode;
 
 /// Rows of a results file as maps from column to text.
-fn read_rows(path: &Path) -> Result<Vec<BTreeMap<String, String>>> {
+pub(super) fn read_rows(path: &Path) -> Result<Vec<BTreeMap<String, String>>> {
     let mut r =
         csv::Reader::from_path(path).map_err(|e| Error::input(path, None, None, e.to_string()))?;
     let h = r
