@@ -9,7 +9,7 @@ use crate::error::{Error, Result};
 use crate::explore::axes::{AXIS_KEYS, AxisValue, apply};
 use crate::explore::runs::check_run_inputs;
 use crate::explore::scenario::Scenario;
-use crate::explore::stream::ProgressStyle;
+use crate::explore::stream::{Heartbeat, ProgressStyle};
 use crate::model::database::{self, Database};
 use crate::sim::run::RunSpec;
 use crate::sim::spin::{Mode, ModeThresholds};
@@ -203,54 +203,6 @@ fn check_continuation(c: &ContinueRequest, base: &RunSpec, db: &Database) -> Res
         ));
     }
     Ok(warnings)
-}
-
-/// A plain line on stderr every 10 s while a continuation evaluates its plant, so a long one
-/// shows where it is.
-struct Heartbeat {
-    style: ProgressStyle,
-    what: String,
-    start: std::time::Instant,
-    last: std::sync::Mutex<std::time::Instant>,
-    calls: std::sync::atomic::AtomicUsize,
-}
-
-impl Heartbeat {
-    fn new(style: ProgressStyle, what: String) -> Self {
-        let now = std::time::Instant::now();
-        Heartbeat {
-            style,
-            what,
-            start: now,
-            last: std::sync::Mutex::new(now),
-            calls: Default::default(),
-        }
-    }
-
-    fn line(&self, text: &str) {
-        if self.style != ProgressStyle::Hidden {
-            eprintln!("{text}");
-        }
-    }
-
-    fn tick(&self, key: &str, lambda: f64) {
-        let n = self
-            .calls
-            .fetch_add(1, std::sync::atomic::Ordering::Relaxed)
-            + 1;
-        if self.style == ProgressStyle::Hidden {
-            return;
-        }
-        let mut last = self.last.lock().unwrap_or_else(|e| e.into_inner());
-        if last.elapsed().as_secs_f64() >= 10.0 {
-            *last = std::time::Instant::now();
-            eprintln!(
-                "{}: at {key} = {lambda:.4}, {n} model evaluations, {:.0} s",
-                self.what,
-                self.start.elapsed().as_secs_f64()
-            );
-        }
-    }
 }
 
 /// The plant of `spec` with `key` set to `lambda` (or `spec` itself without a key).

@@ -267,3 +267,51 @@ impl Progress {
         }
     }
 }
+
+/// Progress of work without a count of runs (a continuation): a line when asked, and one
+/// every 10 s while it evaluates its model, as [`Progress`] does for a sweep.
+pub struct Heartbeat {
+    style: ProgressStyle,
+    what: String,
+    start: std::time::Instant,
+    last: std::sync::Mutex<std::time::Instant>,
+    calls: std::sync::atomic::AtomicUsize,
+}
+
+impl Heartbeat {
+    pub fn new(style: ProgressStyle, what: String) -> Self {
+        let now = std::time::Instant::now();
+        Heartbeat {
+            style,
+            what,
+            start: now,
+            last: std::sync::Mutex::new(now),
+            calls: Default::default(),
+        }
+    }
+
+    pub fn line(&self, text: &str) {
+        if self.style != ProgressStyle::Hidden {
+            eprintln!("{text}");
+        }
+    }
+
+    pub fn tick(&self, key: &str, lambda: f64) {
+        let n = self
+            .calls
+            .fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+            + 1;
+        if self.style == ProgressStyle::Hidden {
+            return;
+        }
+        let mut last = self.last.lock().unwrap_or_else(|e| e.into_inner());
+        if last.elapsed().as_secs_f64() >= 10.0 {
+            *last = std::time::Instant::now();
+            eprintln!(
+                "{}: at {key} = {lambda:.4}, {n} model evaluations, {:.0} s",
+                self.what,
+                self.start.elapsed().as_secs_f64()
+            );
+        }
+    }
+}
