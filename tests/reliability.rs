@@ -143,22 +143,29 @@ fn equilibria_overlay_rows_are_read_as_map_reads_them() {
     assert_eq!(pts.len(), 1);
 }
 
-fn continuation(extra: &[&str]) -> Vec<String> {
-    let mut v: Vec<String> = [
+/// `spinx equilibria scenarios/b32r2.toml --continue KEY --no-cycles --out DIR` and `extra`.
+fn continuation(key: &str, extra: &[&str]) -> Vec<String> {
+    let dir = std::env::temp_dir().join(format!("spinx-rel-{}", std::process::id()));
+    let out = dir.to_string_lossy().into_owned();
+    [
         "equilibria",
         "scenarios/b32r2.toml",
         "--continue",
-        "controls.aileron_with_spin",
+        key,
         "--no-cycles",
         "--out",
+        &out,
     ]
     .iter()
+    .chain(extra)
     .map(|s| s.to_string())
-    .collect();
-    let dir = std::env::temp_dir().join(format!("spinx-rel-{}", std::process::id()));
-    v.push(dir.to_string_lossy().into_owned());
-    v.extend(extra.iter().map(|s| s.to_string()));
-    v
+    .collect()
+}
+
+/// The refusal of that continuation.
+fn continuation_refused(key: &str, extra: &[&str]) -> String {
+    let args = continuation(key, extra);
+    cli_refuses(&args.iter().map(String::as_str).collect::<Vec<_>>())
 }
 
 #[test]
@@ -166,9 +173,10 @@ fn a_continuation_step_larger_than_its_range_is_refused() {
     if common::gtm().is_none() {
         return;
     }
-    let args = continuation(&["--from", "0", "--to", "5", "--step", "10"]);
-    let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    let e = cli_refuses(&args);
+    let e = continuation_refused(
+        "controls.aileron_with_spin",
+        &["--from", "0", "--to", "5", "--step", "10"],
+    );
     assert_names(&e, &["--step 10", "larger than the range"]);
 }
 
@@ -177,10 +185,10 @@ fn a_continuation_in_a_launch_key_is_refused_with_the_reason() {
     if common::gtm().is_none() {
         return;
     }
-    let mut args = continuation(&["--from", "40", "--to", "50", "--step", "1"]);
-    args[3] = "initial.alpha_deg".into();
-    let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    let e = cli_refuses(&args);
+    let e = continuation_refused(
+        "initial.alpha_deg",
+        &["--from", "40", "--to", "50", "--step", "1"],
+    );
     assert_names(&e, &["--continue initial.alpha_deg", "launch state"]);
 }
 
@@ -189,10 +197,10 @@ fn a_continuation_outside_every_table_is_refused_not_left_to_hang() {
     if common::gtm().is_none() {
         return;
     }
-    let mut args = continuation(&["--from", "60", "--to", "90", "--step", "0.001"]);
-    args[3] = "controls.rudder".into();
-    let args: Vec<&str> = args.iter().map(String::as_str).collect();
-    let e = cli_refuses(&args);
+    let e = continuation_refused(
+        "controls.rudder",
+        &["--from", "60", "--to", "90", "--step", "0.001"],
+    );
     assert_names(
         &e,
         &["--continue controls.rudder", "outside the control tables"],
@@ -205,8 +213,10 @@ fn a_continuation_prints_progress_lines_and_warns_where_it_leaves_the_tables() {
         return;
     }
     // Rudder -30 to -50: the tables end at -45; the branches start inside them.
-    let mut args = continuation(&["--from", "-44", "--to", "-46", "--step", "1"]);
-    args[3] = "controls.rudder".into();
+    let args = continuation(
+        "controls.rudder",
+        &["--from", "-44", "--to", "-46", "--step", "1"],
+    );
     let args: Vec<&str> = args.iter().map(String::as_str).collect();
     let (code, _, err) = spinx(&args);
     assert_eq!(code, 0, "{err}");
