@@ -445,3 +445,83 @@ fn cycle_flags_outside_a_continuation_are_refused() {
         assert!(stderr.contains("--continue"), "{stderr}");
     }
 }
+
+/// `[sweep] attractor = true` (issue 26, item 4): each spin's row says what it settles into,
+/// as `spinx periodic` says for the same run: b32r2 from the periodic scenario's launch reaches
+/// the period-1 orbit at 0 deg of with-spin aileron, the period-4 orbit of the isola at 15,
+/// and the steady steep spin at 20. Without the option the columns are not there.
+#[test]
+fn the_attractor_column_says_what_each_run_settles_into() {
+    let Some(db) = common::gtm() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let base = std::fs::read_to_string("scenarios/periodic-b32r2.toml").unwrap();
+    let sweep = "\n[sweep]\nattractor = true\n[[sweep.axis]]\nkey = \"controls.aileron_with_spin\"\nvalues = [0.0, 15.0, 20.0]\n";
+    let scenario = dir.path().join("s.toml");
+    std::fs::write(&scenario, format!("{base}{sweep}")).unwrap();
+    let out = dir.path().join("out");
+    let (code, _, stderr) = common::spinx(&[
+        "sweep",
+        scenario.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let mut r = csv::Reader::from_path(out.join("results.csv")).unwrap();
+    let h = r.headers().unwrap().clone();
+    let col = |name: &str| h.iter().position(|c| c == name).unwrap();
+    let (att, ret) = (col("attractor"), col("returns"));
+    let got: Vec<(String, String)> = r
+        .records()
+        .map(|x| {
+            let x = x.unwrap();
+            (x[att].to_owned(), x[ret].to_owned())
+        })
+        .collect();
+    let want = [("periodic", "1"), ("periodic", "4"), ("steady", "")];
+    assert_eq!(
+        got.iter()
+            .map(|(a, k)| (a.as_str(), k.as_str()))
+            .collect::<Vec<_>>(),
+        want
+    );
+    // The same runs as `spinx periodic` classifies them.
+    let spec = Scenario::load(&scenario).unwrap().runs[0].clone();
+    for (value, (a, k)) in [0.0, 15.0, 20.0].iter().zip(&got) {
+        let mut s = spec.clone();
+        spinx::explore::axes::apply(
+            &mut s,
+            "controls.aileron_with_spin",
+            &spinx::explore::axes::AxisValue::Num(*value),
+        )
+        .unwrap();
+        let an = analyse_run(db, &s, &AttractorRules::default()).unwrap();
+        assert_eq!(an.attractor.name(), a, "at {value}");
+        assert_eq!(
+            an.orbit.map_or(String::new(), |o| o.returns.to_string()),
+            *k,
+            "at {value}"
+        );
+    }
+    // Without the option, no such columns.
+    std::fs::write(
+        &scenario,
+        format!("{base}{}", sweep.replace("attractor = true\n", "")),
+    )
+    .unwrap();
+    let out2 = dir.path().join("out2");
+    let (code, _, stderr) = common::spinx(&[
+        "sweep",
+        scenario.to_str().unwrap(),
+        "--out",
+        out2.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+    let text = std::fs::read_to_string(out2.join("results.csv")).unwrap();
+    assert!(!text.lines().next().unwrap().contains("attractor"));
+}

@@ -183,6 +183,43 @@ pub fn analyse_run(db: &Database, spec: &RunSpec, rules: &AttractorRules) -> Res
     ))
 }
 
+/// The `attractor` and `returns` cells of a sweep's row (`[sweep] attractor = true`): the
+/// run's attractor as `spinx periodic` classifies it, over the row's own window (the last
+/// `window_s` before `t_end_s`), simulated again on the CPU in f64 whichever backend made the
+/// row. `returns` is the period in section returns of a periodic attractor. Both are empty
+/// where the run made no stalled rotation to classify (none, spiral dive, divergent, no
+/// start). It costs about ten runs' time per spin (the orbit solve, and for returns that
+/// never repeat the Lyapunov exponent), hence the option.
+pub fn attractor_cells(
+    model: &crate::model::aero::AeroModel,
+    spec: &RunSpec,
+    result: &crate::sim::run::RunResult,
+) -> [String; 2] {
+    use crate::sim::spin::Mode;
+    let classified = matches!(
+        result.characteristics.mode,
+        Mode::Oscillatory | Mode::SteepNonoscillatory | Mode::Flat | Mode::Erratic
+    );
+    let Some(s0) = spec.initial.state().filter(|_| classified) else {
+        return [String::new(), String::new()];
+    };
+    let plant = Plant::new(model.clone(), spec);
+    let t_end = result.steps as f64 * spec.dt_s;
+    let a = analyse(
+        &plant,
+        s0,
+        spec.dt_s,
+        t_end,
+        spec.window_s.min(t_end),
+        &AttractorRules::default(),
+    );
+    let returns = match (a.attractor, &a.orbit) {
+        (crate::steady::attractor::Attractor::Periodic, Some(o)) => o.returns.to_string(),
+        _ => String::new(),
+    };
+    [a.attractor.name().to_owned(), returns]
+}
+
 /// As [`periodic`], with the database given.
 pub fn periodic_in(req: &PeriodicRequest, db: &Database) -> Result<PeriodicOutput> {
     let sc = Scenario::load(&req.scenario)?;

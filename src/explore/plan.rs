@@ -41,6 +41,8 @@ pub struct SweepSpec {
     pub axis: Vec<AxisSpec>,
     /// Adaptive refinement of the grid (`explore::refine`).
     pub refine: Option<RefineSpec>,
+    /// Classify each spin's attractor (`attractor` and `returns` columns): default false.
+    pub attractor: Option<bool>,
 }
 
 /// The most runs a sweep may have unless it says otherwise: 10^8 (about a day of a
@@ -124,6 +126,9 @@ pub struct Plan {
     pub refine: Option<Refinement>,
     /// The most runs the sweep may make (`--max-runs`, `[sweep] max_runs`).
     pub max_runs: u64,
+    /// `[sweep] attractor = true`: each spin's attractor is classified from its section
+    /// returns, as `spinx periodic` does, into the `attractor` and `returns` columns.
+    pub attractor: bool,
 }
 
 /// Resolves `[sweep]`; `file` names the scenario in messages.
@@ -332,6 +337,7 @@ pub fn plan(file: &std::path::Path, spec: &SweepSpec, cases: Vec<RunSpec>) -> Re
         batch,
         refine,
         max_runs,
+        attractor: spec.attractor.unwrap_or(false),
     };
     // Every value must apply to every case: try them all once.
     for case in &p.cases {

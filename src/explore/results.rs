@@ -54,6 +54,10 @@ const INPUTS: [&str; 27] = [
     "stop",
 ];
 
+/// The columns `[sweep] attractor = true` adds at the end of each row
+/// (`explore::periodic::attractor_cells`).
+pub const ATTRACTOR_COLUMNS: [&str; 2] = ["attractor", "returns"];
+
 /// The CSV header of a plan's rows.
 pub fn header(plan: &Plan) -> Vec<String> {
     INPUTS
@@ -62,6 +66,12 @@ pub fn header(plan: &Plan) -> Vec<String> {
         .chain(plan.axes.iter().map(|a| a.key().to_owned()))
         .chain(CHARACTERISTICS.iter().map(|s| s.to_string()))
         .chain(["mode", "direction", "divergence", "t_end_s", "level"].map(String::from))
+        .chain(
+            ATTRACTOR_COLUMNS
+                .iter()
+                .filter(|_| plan.attractor)
+                .map(|s| s.to_string()),
+        )
         .collect()
 }
 

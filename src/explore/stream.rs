@@ -6,6 +6,8 @@
 
 use std::path::{Path, PathBuf};
 
+use rayon::prelude::*;
+
 use crate::error::{Error, Result};
 use crate::explore::execution::{Backend, Simulator};
 use crate::explore::plan::Plan;
@@ -81,11 +83,17 @@ pub fn execute(
                 let mut at = 0;
                 for w in &work[start..i] {
                     let n = w.runs.len();
-                    let rows: Vec<Vec<String>> = runs[at..at + n]
-                        .iter()
+                    let rows = runs[at..at + n]
+                        .par_iter()
                         .zip(&results[at..at + n])
-                        .map(|(r, x)| row(r, x, w.level))
-                        .collect();
+                        .map(|(r, x)| {
+                            let model = match job.plan.attractor {
+                                true => Some(r.spec.aero_model(job.db)?),
+                                false => None,
+                            };
+                            Ok(full_row(r, x, w.level, model.as_ref()))
+                        })
+                        .collect::<Result<Vec<_>>>()?;
                     write_rows(&w.path, header, &rows)?;
                     at += n;
                 }
@@ -94,6 +102,22 @@ pub fn execute(
             Ok(())
         }
     }
+}
+
+/// A run's row, with its attractor cells where `model` is given (`[sweep] attractor`).
+fn full_row(
+    run: &crate::explore::plan::SweepRun,
+    result: &crate::sim::run::RunResult,
+    level: u32,
+    model: Option<&crate::model::aero::AeroModel>,
+) -> Vec<String> {
+    let mut r = row(run, result, level);
+    if let Some(model) = model {
+        r.extend(crate::explore::periodic::attractor_cells(
+            model, &run.spec, result,
+        ));
+    }
+    r
 }
 
 /// Runs in flight on the GPU unless `--gpu-lanes` says otherwise: 65,536, what a
@@ -158,7 +182,12 @@ fn stream_cpu(job: &SweepJob, work: &[Work], header: &[String], progress: &Progr
             {
                 result.divergence = Some(format!("no start: {why}"));
             }
-            let r = row(&run, &result, item.level);
+            let r = full_row(
+                &run,
+                &result,
+                item.level,
+                job.plan.attractor.then_some(&ran.model),
+            );
             let complete = {
                 let mut p = pending.lock().expect("no thread panics holding it");
                 let batch = p.entry(w).or_insert_with(|| PendingBatch {

@@ -329,6 +329,7 @@ pub fn periodic_product(
                 ))
             );
         }
+        md.push_str(&sensitivity_attractors(sensitivity)?);
         log(&format!(
             "periodic: b32r2's {} cycle branches over the with-spin aileron",
             b32.cycles.len()
@@ -338,6 +339,63 @@ pub fn periodic_product(
     write_atomic(&p, |w| w.write_all(md.as_bytes()))?;
     written.push(p);
     Ok(written)
+}
+
+/// What the sensitivity sweep's b32r2 runs settle into, per with-spin aileron (its
+/// `attractor` and `returns` columns, `[sweep] attractor = true`): a table in words, or
+/// nothing where the sweep did not classify them.
+fn sensitivity_attractors(sensitivity: &Path) -> Result<String> {
+    let rows = super::summaries::read_rows(sensitivity)?;
+    let key = "controls.aileron_with_spin";
+    // (aileron, attractor as written in the table) -> runs
+    let mut counts: std::collections::BTreeMap<String, std::collections::BTreeMap<String, usize>> =
+        Default::default();
+    let mut kinds = std::collections::BTreeSet::new();
+    for r in rows
+        .iter()
+        .filter(|r| r.get("case").is_some_and(|c| c.ends_with("b32r2")))
+    {
+        let (Some(att), Some(a)) = (r.get("attractor"), r.get(key)) else {
+            return Ok(String::new());
+        };
+        let name = match (att.as_str(), r.get("returns").map(String::as_str)) {
+            ("", _) => r.get("mode").cloned().unwrap_or_default().replace('_', " "),
+            ("periodic", Some(k)) if !k.is_empty() => format!("periodic {k}"),
+            (other, _) => other.to_owned(),
+        };
+        let a: f64 = a.parse().unwrap_or(f64::NAN);
+        kinds.insert(name.clone());
+        *counts
+            .entry(format!("{a:05.1}"))
+            .or_default()
+            .entry(name)
+            .or_default() += 1;
+    }
+    if counts.is_empty() {
+        return Ok(String::new());
+    }
+    let kinds: Vec<String> = kinds.into_iter().collect();
+    let mut md = String::new();
+    let _ = writeln!(
+        md,
+        "\n### What the sensitivity sweep's b32r2 runs settle into\n\n\
+         Each run of `results/aileron-sensitivity` (four launches per value) classified by its \
+         section returns over its window, as `spinx periodic` does (the `attractor` and \
+         `returns` columns of its `results.csv`, `[sweep] attractor = true`). \
+         \"periodic k\" repeats after k returns; \"steady\" is a steady spin.\n\n\
+         | with-spin aileron, deg | {} |\n|---|{}",
+        kinds.join(" | "),
+        "---|".repeat(kinds.len())
+    );
+    for (a, c) in &counts {
+        let cells: Vec<String> = kinds
+            .iter()
+            .map(|k| c.get(k).map_or(String::new(), |n| n.to_string()))
+            .collect();
+        let a: f64 = a.parse().unwrap_or(f64::NAN);
+        let _ = writeln!(md, "| {a} | {} |", cells.join(" | "));
+    }
+    Ok(md)
 }
 
 /// The stretches of the parameter where a cycle branch of `case` is stable.
