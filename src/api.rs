@@ -497,6 +497,50 @@ pub fn periodic(source: ScenarioSource, opts: &PeriodicOptions) -> Result<Period
     })
 }
 
+/// How `boundaries` runs: as `spinx boundaries`'s flags.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoundariesOptions {
+    pub out: PathBuf,
+    #[serde(default)]
+    pub db: Option<PathBuf>,
+    /// The grid key continued along (`--along`).
+    pub along: String,
+    /// The grid key at each of whose values it is continued (`--over`).
+    pub over: String,
+    /// RK4 steps of an orbit per step of the run (`--substeps`).
+    #[serde(default)]
+    pub substeps: Option<usize>,
+}
+
+/// What `boundaries` wrote: `boundaries.csv`, `stable.csv`, and what to warn of.
+pub struct BoundariesOutcome {
+    pub boundaries_csv: PathBuf,
+    pub stable_csv: PathBuf,
+    pub warnings: Vec<String>,
+}
+
+/// A map scenario's predicted mode boundaries (`spinx boundaries`).
+pub fn boundaries(source: ScenarioSource, opts: &BoundariesOptions) -> Result<BoundariesOutcome> {
+    crate::output::create_dir(&opts.out)?;
+    let scenario = as_file(source, &opts.out)?;
+    let req = crate::explore::boundaries::BoundariesRequest {
+        scenario,
+        db: opts.db.clone(),
+        along: opts.along.clone(),
+        over: opts.over.clone(),
+        out: opts.out.clone(),
+        substeps: opts.substeps,
+        progress: Default::default(),
+    };
+    let out = crate::explore::boundaries::boundaries(&req)?;
+    Ok(BoundariesOutcome {
+        boundaries_csv: opts.out.join("boundaries.csv"),
+        stable_csv: opts.out.join("stable.csv"),
+        warnings: out.warnings,
+    })
+}
+
 /// How `discover` reads and tests: as `spinx discover`'s flags.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]

@@ -38,6 +38,7 @@ fn spec(color: &str) -> MapSpec {
         max_levels: 64,
         title: None,
         direction: false,
+        boundaries: Vec::new(),
     }
 }
 
@@ -267,4 +268,25 @@ fn a_direction_map_needs_the_direction_column_and_draws_with_it() {
     std::fs::write(&p, out).unwrap();
     draw_map(&p, &s, &d.path().join("m.png")).unwrap();
     assert!(is_png(&d.path().join("m.png")));
+}
+
+/// A filter that keeps one value of a refined axis (one CG row of the refined CG map) draws a
+/// one-row map: the finest grid of a single value has no spacing, and it used to give a NaN
+/// axis range and a panic in the plotting library.
+#[test]
+fn one_row_of_a_refined_map_is_drawn() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("row.png");
+    let spec = MapSpec {
+        y: "cg.x".into(),
+        filters: vec![("cg.x".into(), "15".into())],
+        ..spec("mode")
+    };
+    let summary = draw_map(
+        std::path::Path::new("results/map-cg-aileron-b32r2/results.csv"),
+        &spec,
+        &out,
+    )
+    .unwrap();
+    assert!(is_png(&out), "{summary}");
 }

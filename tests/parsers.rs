@@ -225,6 +225,7 @@ fn map(text: &str) -> Result<(), TestCaseError> {
             max_levels: 64,
             title: None,
             direction: color == "mode",
+            boundaries: Vec::new(),
         };
         if let Err(e) = spinx::plot::draw_map(&p, &spec, &d.path().join("m.png")) {
             prop_assert!(e.to_string().contains("results.csv"), "{e}");

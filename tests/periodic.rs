@@ -525,3 +525,225 @@ fn the_attractor_column_says_what_each_run_settles_into() {
     let text = std::fs::read_to_string(out2.join("results.csv")).unwrap();
     assert!(!text.lines().next().unwrap().contains("attractor"));
 }
+
+/// Where a bifurcation of cycles is located, against the step (a measurement, with a check):
+/// b32r2's period-1 orbit continued from 13.5 deg of with-spin aileron at 2, 4, 8, 16 and 32
+/// substeps of the run's step; the torus bifurcation's location and the trivial multiplier's
+/// error there. The tables are piecewise linear, so RK4 loses order where a step straddles a
+/// breakpoint; the location must still settle as the step is halved, within 0.02 deg from 4
+/// substeps on (the boundaries' default, `BOUNDARY_SUBSTEPS`) of the 32-substep value. Run it
+/// optimized:
+/// `cargo test --release --test periodic bifurcation_location_against_the_step -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn bifurcation_location_against_the_step() {
+    let Some(db) = common::gtm() else { return };
+    let key = "controls.aileron_with_spin";
+    let spec = scenario_run("b32r2");
+    let mut start = spec.clone();
+    spinx::explore::axes::apply(&mut start, key, &spinx::explore::axes::AxisValue::Num(13.5))
+        .unwrap();
+    let family = |l: f64| plant_at(db, &spec, Some(key), l);
+    let mut found = Vec::new();
+    for substeps in [2, 4, 8, 16, 32] {
+        let t0 = std::time::Instant::now();
+        let a = analyse_run(db, &start, &rules_of(Some(substeps)).unwrap()).unwrap();
+        let orbit = a.orbit.expect("a periodic oscillatory spin at 13.5 deg");
+        let branch = spinx::steady::cycles::continue_cycle(
+            &family,
+            &orbit,
+            &spinx::steady::cycles::CycleSpec::over(13.5, 16.0, 0.5, 60),
+        );
+        let torus = branch
+            .specials()
+            .find(|p| p.special == Some("torus"))
+            .expect("a torus bifurcation");
+        eprintln!(
+            "{substeps:>2} substeps (1/{:.0} s): torus at {:.5} deg, |mu1 - 1| there {:.2e}, \
+             at the start {:.2e} ({:.2} s)",
+            1.0 / orbit.step_s,
+            torus.lambda,
+            torus.orbit.trivial_multiplier_error,
+            orbit.trivial_multiplier_error,
+            t0.elapsed().as_secs_f64()
+        );
+        found.push((substeps, torus.lambda));
+    }
+    let finest = found.last().unwrap().1;
+    for (substeps, at) in &found[1..] {
+        assert!(
+            (at - finest).abs() < 0.02,
+            "{substeps} substeps: torus at {at}, {finest} at 32"
+        );
+    }
+}
+
+/// `[initial] type = "periodic"` (issue 26, item 8): b29r11 started on the orbit its launch
+/// reaches, half a period past the section. Planned, the start is a point of that orbit: the
+/// orbit integrated from it for the other half of its period comes back to the section crossing
+/// within 1e-6 (scaled reduced state). The run from it at the run's own step stays within 1e-3
+/// of the orbit's section point at every section return for 20 s. A phase outside 0..1 is
+/// refused naming initial.phase and its line, and a launch that reaches no orbit is a
+/// `no_start` row of a sweep, saying why.
+#[test]
+fn a_periodic_start_begins_on_the_orbit_at_its_phase() {
+    let Some(db) = common::gtm() else { return };
+    let text = std::fs::read_to_string("scenarios/b29r11.toml").unwrap();
+    let periodic = text.replace("type = \"launch\"", "type = \"periodic\"\nphase = 0.5");
+    assert_ne!(periodic, text, "b29r11.toml has a launch");
+    let sc = Scenario::parse(Path::new("p.toml"), &periodic).unwrap();
+    let mut spec = sc.runs[0].clone();
+    // Solved over the scenario's 60 s (the section is that window's mean alpha, as for
+    // `b29r11_orbit`), then run for 20 s.
+    spinx::steady::start::resolve_start(db, &mut spec).unwrap();
+    spec.duration_s = 20.0;
+    assert_eq!(spec.initial.kind(), "on_orbit");
+    let (o, plant, v, w) = b29r11_orbit(db);
+    let s0 = spec.initial.state().unwrap();
+    // The other half period at the orbit's step brings it back to the orbit's start.
+    let loads = plant.loads();
+    let steps = (o.period_s / o.step_s).round() as usize;
+    let mut s = s0;
+    for _ in 0..steps - (0.5 * steps as f64).round() as usize {
+        s = rk4_step(&plant.body, &loads, &s, o.step_s);
+    }
+    let back = dist(&reduced(&s, v, w), &reduced(&o.start, v, w));
+    // And the run at its own step stays on it.
+    let mut s = s0;
+    let z0 = reduced(&o.start, v, w);
+    let mut worst: f64 = 0.0;
+    let mut prev_alpha = s.aero_state().flow.alpha_deg;
+    let mut crossings = 0;
+    for _ in 0..spec.steps() {
+        let next = rk4_step(&plant.body, &loads, &s, spec.dt_s);
+        let a = next.aero_state().flow.alpha_deg;
+        if prev_alpha < o.section_alpha_deg && a >= o.section_alpha_deg {
+            let f = (o.section_alpha_deg - prev_alpha) / (a - prev_alpha);
+            let (za, zb) = (reduced(&s, v, w), reduced(&next, v, w));
+            let z: [f64; 9] = std::array::from_fn(|j| za[j] + f * (zb[j] - za[j]));
+            worst = worst.max(dist(&z, &z0));
+            crossings += 1;
+        }
+        prev_alpha = a;
+        s = next;
+    }
+    eprintln!(
+        "periodic start at phase 0.5: back on the orbit's start within {back:.2e}; {crossings} \
+         section returns in 20 s at the run's step, within {worst:.2e} of the orbit's"
+    );
+    assert!(back < 1e-6, "{back}");
+    assert!(
+        crossings >= 30 && worst < 1e-3,
+        "{crossings} returns, {worst}"
+    );
+    // A phase outside 0..1, refused at its line.
+    let bad = periodic.replace("phase = 0.5", "phase = 1.5");
+    let e = Scenario::parse(Path::new("p.toml"), &bad)
+        .unwrap_err()
+        .to_string();
+    let line = bad.lines().position(|l| l.starts_with("phase")).unwrap() + 1;
+    assert!(
+        e.contains("initial.phase") && e.contains(&format!("p.toml:{line}:")),
+        "{e}"
+    );
+    // A launch that reaches no orbit (b32r2's steep spin at 20 deg of aileron) is no start.
+    let steep = std::fs::read_to_string("scenarios/b32r2.toml")
+        .unwrap()
+        .replace("type = \"launch\"", "type = \"periodic\"");
+    let mut spec = Scenario::parse(Path::new("s.toml"), &steep).unwrap().runs[0].clone();
+    let why = spinx::steady::start::resolve_start(db, &mut spec).unwrap_err();
+    assert!(why.contains("reaches no periodic orbit (steady"), "{why}");
+}
+
+/// `spinx boundaries` (issue 26, item 5) on b32r2's CG map at CG 15% only, along the with-spin
+/// aileron from 10 to 17 deg: its steep-spin fold is the one `spinx equilibria --continue`
+/// locates (12.222 deg, `results/periodic/summary.md`) and its torus bifurcation of the
+/// period-1 orbit the one the 16-substep continuation locates (14.652 deg), within 0.02 deg at
+/// the boundaries' 4 substeps. Drawn over the committed refined map's CG-15 row, every
+/// boundary cell is counted once, and none is unexplained.
+#[test]
+fn boundaries_locate_the_fold_and_the_torus_and_explain_the_map_row() {
+    let Some(db) = common::gtm() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let text = std::fs::read_to_string("scenarios/map-cg-aileron-b32r2.toml").unwrap();
+    let start = text.find("[[sweep.axis]]\nkey = \"cg.x\"").unwrap();
+    let end = text[start..]
+        .find("[[sweep.axis]]\nkey = \"initial")
+        .unwrap()
+        + start;
+    let small = format!(
+        "{}[[sweep.axis]]\nkey = \"cg.x\"\nvalues = [15.0]\n\n[[sweep.axis]]\nkey = \
+         \"controls.aileron_with_spin\"\nstart = 10.0\nstop = 17.0\nstep = 0.5\n\n{}",
+        &text[..start],
+        &text[end..]
+    );
+    // One CG: no refinement.
+    let small = small.replace("[sweep.refine]\nlevels = 3\n", "");
+    let path = dir.path().join("cg15.toml");
+    std::fs::write(&path, &small).unwrap();
+    let sc = Scenario::load(&path).unwrap();
+    let req = spinx::explore::boundaries::BoundariesRequest {
+        scenario: path.clone(),
+        along: "controls.aileron_with_spin".into(),
+        over: "cg.x".into(),
+        out: dir.path().join("b"),
+        ..Default::default()
+    };
+    let out = spinx::explore::boundaries::boundaries_in(&req, &sc, db).unwrap();
+    let find = |object: &str, special: &str| -> Vec<f64> {
+        out.boundaries
+            .iter()
+            .filter(|b| b.object == object && b.special == special)
+            .map(|b| b.along)
+            .collect()
+    };
+    // The fold lies on the static tables' alpha = 26 deg breakpoint: the continuation from
+    // 17 deg may lose the branch at its corner instead of turning (an `end`).
+    let folds = [find("steady", "fold"), find("steady", "end")].concat();
+    let tori = find("cycle", "torus");
+    eprintln!("boundaries at CG 15: steady folds {folds:?}, tori {tori:?}");
+    assert!(folds.iter().any(|f| (f - 12.222).abs() < 1e-3), "{folds:?}");
+    assert!(tori.iter().any(|t| (t - 14.652).abs() < 0.02), "{tori:?}");
+    // Over the map's CG-15 row.
+    let png = dir.path().join("row.png");
+    let spec = spinx::plot::MapSpec {
+        x: "controls.aileron_with_spin".into(),
+        y: "cg.x".into(),
+        color: "mode".into(),
+        filters: vec![("cg.x".into(), "15".into())],
+        bins: 16,
+        max_levels: 64,
+        title: None,
+        direction: false,
+        boundaries: vec![req.out.clone()],
+    };
+    let line = spinx::plot::draw_map(
+        Path::new("results/map-cg-aileron-b32r2/results.csv"),
+        &spec,
+        &png,
+    )
+    .unwrap();
+    eprintln!("{line}");
+    let counts: Vec<usize> = line
+        .split("boundary cells")
+        .nth(1)
+        .unwrap()
+        .split(|c: char| !c.is_ascii_digit())
+        .filter(|s| !s.is_empty())
+        .map(|s| s.parse().unwrap())
+        .collect();
+    let total: usize = line
+        .split(" boundary cells")
+        .next()
+        .unwrap()
+        .rsplit(' ')
+        .next()
+        .unwrap()
+        .parse()
+        .unwrap();
+    // near (pct), coexist (pct), past torus (pct), unexplained (pct)
+    let (near, coexist, torus, unexplained) = (counts[0], counts[2], counts[4], counts[6]);
+    assert!(total > 0);
+    assert_eq!(near + coexist + torus + unexplained, total, "{line}");
+    assert_eq!(unexplained, 0, "{line}");
+}

@@ -109,6 +109,7 @@ fn rendered_pictures_keep_their_text_inside_the_canvas() {
         max_levels: 64,
         title: Some("every mode, with counts of six digits".into()),
         direction: true,
+        boundaries: Vec::new(),
     };
     let map = dir.path().join("map.png");
     spinx::plot::draw_map(&results, &spec, &map).unwrap();

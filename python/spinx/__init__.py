@@ -64,6 +64,7 @@ __all__ = [
     "equilibria",
     "continuation",
     "periodic",
+    "boundaries",
     "discover",
     "SpinxWarning",
     "__version__",
@@ -527,6 +528,49 @@ def continuation(
         if cycles:
             return branches, pandas.read_csv(os.path.join(d, "cycles.csv"))
         return branches
+
+    return _in_dir(out, go)
+
+
+def boundaries(
+    scenario: Scenario,
+    along: str,
+    over: str,
+    out: Optional[Union[str, "os.PathLike[str]"]] = None,
+    *,
+    db: Optional[Union[str, "os.PathLike[str]"]] = None,
+    substeps: Optional[int] = None,
+):
+    """A map's predicted mode boundaries, as ``spinx boundaries``: along the map scenario's
+    grid key ``along``, at each grid value of ``over``, the special points of the steady spins
+    and periodic orbits that begin or end a stable one.
+
+    Returns two ``pandas.DataFrame``: the boundary points (``boundaries.csv``: ``case``, the
+    other grid axes, the ``over`` and ``along`` keys, ``object`` (``steady`` or ``cycle``),
+    ``special`` (``fold``, ``hopf``, ``period_doubling``, ``torus``, or ``end`` where the
+    branch was lost), ``mode`` of the stable side, ``returns``, ``alpha_deg``), and the
+    stretches over which each attractor is stable (``stable.csv``: ``object``, ``mode``,
+    ``returns``, ``from``, ``to``). ``substeps``: RK4 steps of an orbit per step of the run
+    (default 4). ``out`` keeps the files (draw them with ``spinx map --boundaries``).
+    """
+    import pandas
+
+    fn = "boundaries"
+    _check.scenario(fn, "scenario", scenario)
+    along = _check.axis_key(fn, "along", along)
+    over = _check.axis_key(fn, "over", over)
+    if along == over:
+        raise ValueError(f"{fn}: along and over are both {along!r}: give the map's two keys")
+    out = _check.optional_path(fn, "out", out)
+    db = _check.optional_path(fn, "db", db)
+    substeps = _check.optional_integer(fn, "substeps", substeps, lo=1, hi=64)
+    kind, value = _source(scenario)
+
+    def go(d: str):
+        options = {"out": d, "db": db, "along": along, "over": over, "substeps": substeps}
+        b, s, notes = _native.boundaries(kind, value, json.dumps(options))
+        _warn(notes)
+        return pandas.read_csv(b), pandas.read_csv(s)
 
     return _in_dir(out, go)
 

@@ -176,6 +176,26 @@ fn periodic(
     Ok((out.periodic_csv.display().to_string(), out.warnings))
 }
 
+/// boundaries(kind, value, options_json) -> (boundaries_csv, stable_csv, warnings)
+#[pyfunction]
+fn boundaries(
+    py: Python<'_>,
+    kind: &str,
+    value: &str,
+    options: &str,
+) -> PyResult<(String, String, Vec<String>)> {
+    let opts: spinx::api::BoundariesOptions = parse("boundaries options", options)?;
+    let src = source(kind, value)?;
+    let out = py
+        .detach(|| spinx::api::boundaries(src, &opts))
+        .map_err(value_error)?;
+    Ok((
+        out.boundaries_csv.display().to_string(),
+        out.stable_csv.display().to_string(),
+        out.warnings,
+    ))
+}
+
 /// discover(run_dirs, options_json) -> (reports_json, notes)
 #[pyfunction]
 fn discover(
@@ -226,6 +246,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(sweep, m)?)?;
     m.add_function(wrap_pyfunction!(equilibria, m)?)?;
     m.add_function(wrap_pyfunction!(periodic, m)?)?;
+    m.add_function(wrap_pyfunction!(boundaries, m)?)?;
     m.add_function(wrap_pyfunction!(discover, m)?)?;
     Ok(())
 }

@@ -189,6 +189,18 @@ def test_continuation_arguments_are_checked_by_name():
     refused(TypeError, ["continuation", "cycles"], lambda: spinx.continuation(s, k, 0, 10, 1, cycles="yes"))
 
 
+def test_boundaries_arguments_are_checked_by_name():
+    s = scenario()
+    k = "controls.aileron_with_spin"
+    refused(TypeError, ["boundaries", "along"], lambda: spinx.boundaries(s, 3, "cg.x"))
+    refused(ValueError, ["boundaries", "over"], lambda: spinx.boundaries(s, k, "cg.xx"))
+    refused(ValueError, ["boundaries", "along", "over"], lambda: spinx.boundaries(s, k, k))
+    refused(ValueError, ["boundaries", "substeps"], lambda: spinx.boundaries(s, k, "cg.x", substeps=0))
+    refused(TypeError, ["boundaries", "out"], lambda: spinx.boundaries(s, k, "cg.x", out=2.5))
+    # Not a sweep over the keys: the library's message names the flag's key.
+    refused(ValueError, ["sweep"], lambda: spinx.boundaries(s, k, "cg.x"))
+
+
 def test_discover_arguments_are_checked_by_name():
     refused(TypeError, ["discover", "run_dir"], lambda: spinx.discover(3))
     refused(TypeError, ["discover", "run_dir"], lambda: spinx.discover(None))

@@ -266,3 +266,24 @@ def test_coeffs_over_arrays_equal_the_scalar_calls():
         spinx.coeffs(np.array([10.0, 20.0, 30.0]), 0.0, np.array([100.0, 100.0, -1.0]))
     with pytest.raises(ValueError, match="finite"):
         spinx.coeffs(np.array([10.0, np.nan]), 0.0, 100.0)
+
+
+def test_boundaries_give_the_fold_and_the_torus(tmp_path):
+    # b32r2's CG map at CG 15% only, along the with-spin aileron 10-17 deg: the steep spin's
+    # fold near 12.22 deg and the period-1 orbit's torus bifurcation near 14.65 (README,
+    # Boundaries on the maps).
+    text = (SCENARIOS / "map-cg-aileron-b32r2.toml").read_text()
+    head = text[: text.index("[sweep]")]
+    small = head + (
+        "[sweep]\nsamples = 1\n[[sweep.axis]]\nkey = \"cg.x\"\nvalues = [15.0]\n"
+        "[[sweep.axis]]\nkey = \"controls.aileron_with_spin\"\nstart = 10.0\nstop = 17.0\nstep = 0.5\n"
+    )
+    path = tmp_path / "cg15.toml"
+    path.write_text(small)
+    points, stable = spinx.boundaries(path, "controls.aileron_with_spin", "cg.x", out=tmp_path / "b")
+    assert (tmp_path / "b" / "boundaries.csv").is_file()
+    steady = points[(points["object"] == "steady") & points["special"].isin(["fold", "end"])]
+    assert (abs(steady["controls.aileron_with_spin"] - 12.222) < 1e-3).any()
+    torus = points[(points["object"] == "cycle") & (points["special"] == "torus")]
+    assert (abs(torus["controls.aileron_with_spin"] - 14.652) < 0.02).any()
+    assert set(stable["object"]) == {"steady", "cycle"}

@@ -99,6 +99,10 @@ pub struct MapArgs {
     /// Mark each cell's spin direction (L, R or L/R) on a mode map.
     #[arg(long)]
     direction: bool,
+    /// Draw the predicted boundaries of `spinx boundaries --out DIR` over the map, and count
+    /// its boundary cells within one cell of them (repeatable: one along each key).
+    #[arg(long, value_name = "DIR")]
+    boundaries: Vec<PathBuf>,
     /// Output PNG (default: beside RESULTS, named after the axes).
     #[arg(long)]
     out: Option<PathBuf>,
@@ -276,6 +280,7 @@ pub fn map(a: MapArgs) -> Result<()> {
         max_levels: 64,
         title: a.title,
         direction: a.direction,
+        boundaries: a.boundaries,
     };
     let summary = spinx::plot::draw_map(&a.results, &spec, &out)?;
     println!("wrote {} ({summary})", out.display());

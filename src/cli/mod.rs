@@ -171,6 +171,12 @@ enum Command {
     /// range, means and Floquet multipliers.
     #[command(allow_negative_numbers = true)]
     Periodic(steady::PeriodicArgs),
+    /// Predict a map's mode boundaries: along one of its grid keys, at each grid value of the
+    /// other, the folds, Hopf points and bifurcations of cycles that begin or end a stable
+    /// steady spin or periodic orbit (boundaries.csv, stable.csv; draw them with
+    /// `spinx map --boundaries DIR`).
+    #[command(allow_negative_numbers = true)]
+    Boundaries(steady::BoundariesArgs),
     /// Draw a run's standard spin pictures from its time history (a `spinx run --history` CSV):
     /// NAME-time.png (alpha, beta, Omega b/2V, V, p q r) and NAME-trajectory.png (a 3-view).
     #[command(allow_negative_numbers = true)]
@@ -248,6 +254,7 @@ pub fn main() -> ExitCode {
         Command::Discover(a) => identify::discover_run(a),
         Command::Equilibria(a) => steady::run(a),
         Command::Periodic(a) => steady::periodic(a),
+        Command::Boundaries(a) => steady::boundaries(a),
         Command::Plot {
             histories,
             out,

@@ -241,3 +241,72 @@ pub fn periodic(a: PeriodicArgs) -> Result<()> {
     super::info(&format!("took {:.3} s", t0.elapsed().as_secs_f64()));
     Ok(())
 }
+
+#[derive(Args)]
+#[command(allow_negative_numbers = true)]
+pub struct BoundariesArgs {
+    /// A map's sweep scenario (TOML) with grid axes KEY and OVER.
+    scenario: PathBuf,
+    #[command(flatten)]
+    db: DbArg,
+    /// Continue along this grid axis, over its range and at its spacing (e.g.
+    /// controls.aileron_with_spin).
+    #[arg(long, value_name = "KEY")]
+    along: String,
+    /// ... at each grid value of this one (e.g. controls.rudder or cg.x).
+    #[arg(long, value_name = "KEY")]
+    over: String,
+    /// Write boundaries.csv and stable.csv here.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// RK4 steps of an orbit per step of the run (default 4).
+    #[arg(value_parser = crate::cli::count, long, value_name = "N")]
+    substeps: Option<usize>,
+}
+
+pub fn boundaries(a: BoundariesArgs) -> Result<()> {
+    use std::io::IsTerminal;
+    let progress = if crate::cli::quiet() {
+        spinx::explore::sweep::ProgressStyle::Hidden
+    } else if std::io::stderr().is_terminal() {
+        spinx::explore::sweep::ProgressStyle::Bar
+    } else {
+        spinx::explore::sweep::ProgressStyle::Lines
+    };
+    let req = spinx::explore::boundaries::BoundariesRequest {
+        scenario: a.scenario,
+        db: a.db.db,
+        along: a.along,
+        over: a.over,
+        out: a.out,
+        substeps: a.substeps,
+        progress,
+    };
+    let t0 = std::time::Instant::now();
+    let out = spinx::explore::boundaries::boundaries(&req)?;
+    for w in &out.warnings {
+        eprintln!("warning: {w}");
+    }
+    let mut kinds: std::collections::BTreeMap<String, usize> = Default::default();
+    for b in &out.boundaries {
+        *kinds
+            .entry(format!("{} {} ({})", b.object, b.special, b.mode.label()))
+            .or_default() += 1;
+    }
+    println!(
+        "{} continuations along {} over {}: {} boundary points, {} stable stretches ({:.1} s)",
+        out.continuations,
+        out.along,
+        out.over,
+        out.boundaries.len(),
+        out.stretches.len(),
+        t0.elapsed().as_secs_f64()
+    );
+    for (k, n) in kinds {
+        println!("  {k}: {n}");
+    }
+    for f in &out.files {
+        println!("wrote {}", f.display());
+    }
+    Ok(())
+}

@@ -57,6 +57,7 @@ pub const AXIS_KEYS: &[(&str, &str)] = &[
         "deg/s about the vertical, + right (launch)",
     ),
     ("initial.heading_deg", "deg"),
+    ("initial.phase", "fraction of the period"),
     (
         "effects.aileron_effectiveness",
         "factor on both ailerons' increments",
@@ -245,11 +246,36 @@ fn set(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(), Str
                         *spin_rate_deg_s = x
                     }
                 }
+                InitialCondition::Periodic(p) => {
+                    if key == "initial.beta_deg" {
+                        p.beta_deg = x
+                    } else {
+                        p.spin_rate_deg_s = x
+                    }
+                }
                 InitialCondition::Entry { .. } => {
                     return Err(format!("`{key}` applies to a launch, not an entry"));
                 }
-                InitialCondition::Equilibrium { .. } | InitialCondition::Steady { .. } => {
+                InitialCondition::Equilibrium { .. }
+                | InitialCondition::Steady { .. }
+                | InitialCondition::OnOrbit { .. } => {
                     return Err(steady_start(key));
+                }
+            }
+        }
+        "initial.phase" => {
+            let x = num(key, v)?;
+            match &mut s.initial {
+                InitialCondition::Periodic(p) if (0.0..=1.0).contains(&x) => p.phase = x,
+                InitialCondition::Periodic(_) => {
+                    return Err(format!(
+                        "`{key}` is a fraction of the period, 0 to 1, got {x}"
+                    ));
+                }
+                _ => {
+                    return Err(format!(
+                        "`{key}` applies to a periodic start ([initial] type = \"periodic\")"
+                    ));
                 }
             }
         }

@@ -222,7 +222,7 @@ pub fn plant_at(
 
 /// Continues every steady spin found at both ends of the range, each branch once: a start
 /// that lies on a branch already traced is skipped.
-fn branches(
+pub(crate) fn branches(
     db: &Database,
     spec: &RunSpec,
     c: &ContinueRequest,
@@ -273,11 +273,12 @@ fn branches(
 /// `at` inside it (the attractor's orbit, or the period-1 orbit a torus or chaos circles), each
 /// branch once: a start whose orbit a branch already passed through is skipped. From an end
 /// the branch heads for the other; from inside, one branch heads each way.
-fn cycle_branches(
+pub(crate) fn cycle_branches(
     db: &Database,
     spec: &RunSpec,
     c: &ContinueRequest,
     at: &[f64],
+    rules: &crate::steady::attractor::AttractorRules,
     warnings: &mut Vec<String>,
     style: ProgressStyle,
 ) -> Result<Vec<CycleBranch>> {
@@ -287,7 +288,6 @@ fn cycle_branches(
         plant_at(db, spec, Some(&c.key), l)
     };
     let steps = ((c.to - c.from).abs() / c.step).ceil() as usize;
-    let rules = crate::steady::attractor::AttractorRules::default();
     let (lo, hi) = (c.from.min(c.to), c.from.max(c.to));
     let mut starts: Vec<(f64, Vec<f64>)> = vec![(c.from, vec![c.to]), (c.to, vec![c.from])];
     starts.extend(at.iter().map(|&v| (v, vec![c.to, c.from])));
@@ -295,7 +295,7 @@ fn cycle_branches(
     for (from, towards) in starts {
         let mut s = spec.clone();
         apply(&mut s, &c.key, &AxisValue::Num(from)).map_err(Error::Invalid)?;
-        let a = crate::explore::periodic::analyse_run(db, &s, &rules)?;
+        let a = crate::explore::periodic::analyse_run(db, &s, rules)?;
         let Some(orbit) = a.orbit.or(a.period_1) else {
             warnings.push(format!(
                 "{}: at {} = {from} the run reaches no periodic orbit ({}): no cycle branch \
@@ -560,13 +560,7 @@ fn write_cycles_csv(path: &Path, key: &str, cases: &[CaseEquilibria]) -> Result<
     })
 }
 
-/// The colour of cycle branches (alpha's minimum and maximum over the orbit).
-/// Dark brown: apart from the branches' colours and from the oscillatory mode's orange dots.
-const CYCLE_COLOR: plotters::style::RGBColor = plotters::style::RGBColor(120, 40, 0);
-
-/// Steady-spin branches on the diagram, by kind: spins near-black, spiral dives (below the
-/// stall threshold) in the spiral dive's map colour; periodic orbits in [`CYCLE_COLOR`].
-const SPIN_COLOR: plotters::style::RGBColor = plotters::style::RGBColor(30, 30, 30);
+use crate::plot::style::{CYCLE_COLOR, SPIN_COLOR};
 
 /// Solves, continues and writes what was asked.
 pub fn equilibria(req: &EquilibriaRequest) -> Result<EquilibriaOutput> {
@@ -636,8 +630,15 @@ pub fn equilibria_in(req: &EquilibriaRequest, db: &Database) -> Result<Equilibri
             }
             branches_of = branches(db, spec, c, req.progress)?;
             if !req.no_cycles {
-                cycles_of =
-                    cycle_branches(db, spec, c, &req.cycles_at, &mut warnings, req.progress)?;
+                cycles_of = cycle_branches(
+                    db,
+                    spec,
+                    c,
+                    &req.cycles_at,
+                    &crate::steady::attractor::AttractorRules::default(),
+                    &mut warnings,
+                    req.progress,
+                )?;
             }
         }
         cases.push(CaseEquilibria {

@@ -144,6 +144,11 @@ fn cpu_only(s: &RunSpec) -> Option<&'static str> {
         crate::sim::initial::InitialCondition::Equilibrium { .. }
     ) {
         Some("[initial] type = \"equilibrium\"")
+    } else if matches!(
+        s.initial,
+        crate::sim::initial::InitialCondition::Periodic(_)
+    ) {
+        Some("[initial] type = \"periodic\"")
     } else {
         None
     }

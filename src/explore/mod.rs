@@ -13,6 +13,7 @@
 
 pub mod axes;
 pub mod bench;
+pub mod boundaries;
 pub mod equilibria;
 pub mod execution;
 pub mod periodic;

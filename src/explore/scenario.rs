@@ -112,6 +112,8 @@ partial!(
         /// equilibrium: the perturbation of alpha, deg, and of the spin rate, percent.
         d_alpha_deg: f64,
         d_spin_rate_pct: f64,
+        /// periodic: where on the orbit the run starts, a fraction of its period (default 0).
+        phase: f64,
     }
 );
 partial!(
@@ -442,7 +444,25 @@ fn resolve(
             ),
         ));
     }
+    if kind != "periodic" && ic.phase.is_some() {
+        return Err(Error::input(
+            path,
+            None,
+            Some("initial.phase"),
+            format!("phase belongs to type = \"periodic\", not \"{kind}\"{where_}"),
+        ));
+    }
     let initial = match kind.as_str() {
+        "periodic" => InitialCondition::Periodic(crate::sim::initial::PeriodicStart {
+            alpha_deg: ic.alpha_deg.ok_or_else(|| missing("initial.alpha_deg"))?,
+            beta_deg: ic.beta_deg.unwrap_or(0.0),
+            v_fps: ic.v_fps.ok_or_else(|| missing("initial.v_fps"))?,
+            spin_rate_deg_s: ic
+                .spin_rate_deg_s
+                .ok_or_else(|| missing("initial.spin_rate_deg_s"))?,
+            phase: ic.phase.unwrap_or(0.0),
+            heading_deg: ic.heading_deg.unwrap_or(0.0),
+        }),
         "launch" => InitialCondition::Launch {
             alpha_deg: ic.alpha_deg.ok_or_else(|| missing("initial.alpha_deg"))?,
             beta_deg: ic.beta_deg.unwrap_or(0.0),
@@ -508,7 +528,9 @@ fn resolve(
                 path,
                 None,
                 Some("initial.type"),
-                format!("`{other}`: expected \"launch\", \"entry\" or \"equilibrium\"{where_}"),
+                format!(
+                    "`{other}`: expected \"launch\", \"entry\", \"equilibrium\" or \"periodic\"{where_}"
+                ),
             ));
         }
     };

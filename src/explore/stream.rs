@@ -226,6 +226,8 @@ pub struct Progress {
     done: std::sync::atomic::AtomicUsize,
     start: std::time::Instant,
     last_line: std::sync::Mutex<std::time::Instant>,
+    /// What is counted ("runs").
+    unit: &'static str,
 }
 
 /// How a sweep shows its progress.
@@ -242,12 +244,17 @@ pub enum ProgressStyle {
 
 impl Progress {
     pub fn new(style: ProgressStyle, total: usize) -> Self {
+        Self::counting(style, total, "runs")
+    }
+
+    /// Progress over `total` things called `unit` (plural).
+    pub fn counting(style: ProgressStyle, total: usize, unit: &'static str) -> Self {
         let bar = (style == ProgressStyle::Bar).then(|| {
             let bar = indicatif::ProgressBar::new(total as u64);
             bar.set_style(
-                indicatif::ProgressStyle::with_template(
-                    "{bar:40} {pos}/{len} runs  {per_sec}  eta {eta}  {msg}",
-                )
+                indicatif::ProgressStyle::with_template(&format!(
+                    "{{bar:40}} {{pos}}/{{len}} {unit}  {{per_sec}}  eta {{eta}}  {{msg}}"
+                ))
                 .expect("static template"),
             );
             bar
@@ -260,6 +267,7 @@ impl Progress {
             done: Default::default(),
             start: now,
             last_line: std::sync::Mutex::new(now),
+            unit,
         }
     }
 
@@ -271,7 +279,7 @@ impl Progress {
         }
     }
 
-    fn inc(&self, n: usize) {
+    pub(crate) fn inc(&self, n: usize) {
         let done = self.done.fetch_add(n, std::sync::atomic::Ordering::Relaxed) + n;
         if let Some(b) = &self.bar {
             b.inc(n as u64);
@@ -281,10 +289,12 @@ impl Progress {
                 *last = std::time::Instant::now();
                 let s = self.start.elapsed().as_secs_f64();
                 eprintln!(
-                    "{done}/{} runs, {:.0} s, {:.1} runs/s",
+                    "{done}/{} {}, {:.0} s, {:.1} {}/s",
                     self.total,
+                    self.unit,
                     s,
-                    done as f64 / s.max(1e-9)
+                    done as f64 / s.max(1e-9),
+                    self.unit
                 );
             }
         }

@@ -27,6 +27,9 @@ pub struct MapSpec {
     /// On a mode map, mark each cell's spin direction (L, R, or L/R where its spins differ),
     /// from the `direction` column.
     pub direction: bool,
+    /// On a mode map, draw the predicted boundaries of these `spinx boundaries` outputs (one
+    /// along each key, say), and count the boundary cells within one cell of them.
+    pub boundaries: Vec<std::path::PathBuf>,
 }
 
 /// Cell boundaries for the distinct values of an axis, or equal bins.
@@ -227,11 +230,112 @@ pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
         &ys,
         [refined.contains(&spec.x), refined.contains(&spec.y)],
     );
+    if !spec.boundaries.is_empty() && spec.color != "mode" {
+        return Err(Error::Invalid(
+            "--boundaries draws over a mode map: leave out --color".into(),
+        ));
+    }
+    let predicted = spec
+        .boundaries
+        .iter()
+        .map(|dir| crate::explore::boundaries::read_for_map(dir, &spec.x, &spec.y, &spec.filters))
+        .collect::<Result<Vec<_>>>()?;
     let mut summary = String::new();
     crate::output::write_atomic_with_path(out, |tmp| {
-        render(tmp, &title, spec, (&xs, &ys), &rects, &pts, &dirs).map(|s| summary = s)
+        render(
+            tmp,
+            &title,
+            spec,
+            (&xs, &ys),
+            &rects,
+            &pts,
+            (&dirs, &predicted),
+        )
+        .map(|s| summary = s)
     })?;
+    if !predicted.is_empty() {
+        let agreement = agreement_of(&xs, &ys, &rects, &predicted);
+        for w in predicted.iter().flat_map(|b| &b.warnings) {
+            summary.push_str(&format!("; warning: {w}"));
+        }
+        summary.push_str(&format!("; {agreement}"));
+    }
     Ok(summary)
+}
+
+/// The lattice of a map's axis: its grid values (the finest grid on a refined axis), or its
+/// bins' centres.
+fn nodes(c: &Cells) -> Vec<f64> {
+    match &c.levels {
+        Some(l) => l.clone(),
+        None => c.edges.iter().map(|(a, b)| 0.5 * (a + b)).collect(),
+    }
+}
+
+/// The map's boundary cells held against the predicted boundaries: at each node of the
+/// lattice, the runs of the cell drawn there (the finest one covering it).
+fn agreement_of(
+    xs: &Cells,
+    ys: &Cells,
+    rects: &Rects,
+    b: &[crate::explore::boundaries::MapBoundaries],
+) -> crate::explore::boundaries::Agreement {
+    let (nx, ny) = (nodes(xs), nodes(ys));
+    let modes = |i: usize, j: usize| -> Option<Vec<String>> {
+        let (x, y) = (nx[i], ny[j]);
+        rects
+            .iter()
+            .rev()
+            .find(|((x0, x1, y0, y1), _)| *x0 <= x && x <= *x1 && *y0 <= y && y <= *y1)
+            .map(|(_, l)| l.iter().map(|m| m.to_string()).collect())
+    };
+    crate::explore::boundaries::agreement(&nx, &ny, &modes, b)
+}
+
+/// Draws the predicted boundaries: their curves (white under a dark line, visible on every
+/// mode's colour) and their points.
+fn draw_boundaries<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    b: &crate::explore::boundaries::MapBoundaries,
+    (xs, ys): (&Cells, &Cells),
+) -> DrawResult<()>
+where
+    DB::ErrorType: 'static,
+{
+    use crate::plot::style::{CYCLE_COLOR, SPIN_COLOR};
+    let color = |object: &str| {
+        if object == "cycle" {
+            CYCLE_COLOR
+        } else {
+            SPIN_COLOR
+        }
+    };
+    let along = if b.along_is_x { nodes(xs) } else { nodes(ys) };
+    let step = along
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .fold(f64::INFINITY, f64::min);
+    let segments = b.segments(if step.is_finite() { 3.0 * step } else { 1.0 });
+    for width in [6, 3] {
+        for (p, q, object) in &segments {
+            let c = if width == 6 { WHITE } else { color(object) };
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![*p, *q],
+                c.stroke_width(width),
+            )))?;
+        }
+    }
+    for (x, y, object, _, _) in &b.points {
+        chart.draw_series(std::iter::once(Circle::new(
+            (*x, *y),
+            3,
+            color(object).filled(),
+        )))?;
+    }
+    Ok(())
 }
 
 /// Every point of the finest grid through `values`: from the least to the greatest in steps
@@ -241,6 +345,11 @@ fn lattice(values: &[f64]) -> Vec<f64> {
     let mut u = values.to_vec();
     u.sort_by(f64::total_cmp);
     u.dedup();
+    // One value (a filter that keeps one row of a refined map): no spacing, and 0 x inf
+    // steps would be NaN.
+    if u.len() < 2 {
+        return u;
+    }
     let step = u
         .windows(2)
         .map(|w| w[1] - w[0])
@@ -430,7 +539,7 @@ fn render(
     (xs, ys): (&Cells, &Cells),
     cells: &Rects,
     pts: &[(f64, f64, String)],
-    dirs: &[String],
+    (dirs, predicted): (&[String], &[crate::explore::boundaries::MapBoundaries]),
 ) -> DrawResult<String> {
     // The legend's column is as wide as its longest line (a mode's label and count), so no
     // text runs off the canvas.
@@ -491,6 +600,9 @@ fn render(
         if !dirs.is_empty() {
             draw_directions(&mut chart, cells, pts, dirs)?;
         }
+        for b in predicted {
+            draw_boundaries(&mut chart, b, (xs, ys))?;
+        }
         // Legend: the modes present, with their counts.
         let mut yy = 80;
         legend.draw(&Text::new("mode (runs)", (10, 50), ("sans-serif", 16)))?;
@@ -520,6 +632,27 @@ fn render(
                 &legend,
                 &["strips: share of", "runs in the cell"],
                 (10, yy + 16),
+                16,
+            )?;
+            yy += 44;
+        }
+        if !predicted.is_empty() {
+            use crate::plot::style::{CYCLE_COLOR, SPIN_COLOR};
+            yy += 16;
+            legend.draw(&Text::new("predicted", (10, yy), ("sans-serif", 14)))?;
+            yy += 22;
+            for (c, what) in [(SPIN_COLOR, "steady spin"), (CYCLE_COLOR, "periodic orbit")] {
+                legend.draw(&PathElement::new(
+                    vec![(10, yy + 8), (34, yy + 8)],
+                    c.stroke_width(3),
+                ))?;
+                legend.draw(&Text::new(what, (42, yy + 1), ("sans-serif", 14)))?;
+                yy += 24;
+            }
+            note_lines(
+                &legend,
+                &["where a stable one", "begins or ends"],
+                (10, yy + 4),
                 16,
             )?;
         }

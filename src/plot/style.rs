@@ -92,6 +92,15 @@ pub fn extent(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
         })
 }
 
+/// The colour of periodic orbits (cycle branches on a bifurcation diagram, their boundaries on
+/// a map). Dark brown: apart from the branches' colours and from the oscillatory mode's
+/// orange.
+pub const CYCLE_COLOR: RGBColor = RGBColor(120, 40, 0);
+
+/// The colour of steady spins (their branches on a bifurcation diagram, their boundaries on a
+/// map); spiral dives take the spiral dive's map colour on the diagram.
+pub const SPIN_COLOR: RGBColor = RGBColor(30, 30, 30);
+
 /// The colour of each mode on a map.
 pub fn mode_color(m: Mode) -> RGBColor {
     match m {

@@ -56,6 +56,50 @@ pub enum InitialCondition {
         #[serde(default)]
         heading_deg: f64,
     },
+    /// A periodic orbit's start ([`PeriodicStart`]), solved for when the run is planned.
+    Periodic(PeriodicStart),
+    /// A point of the reduced state (a periodic orbit's, as planning solves it): the body
+    /// velocity (ft/s), the body rates (rad/s) and the earth's down axis in body axes (a unit
+    /// vector), at `heading_deg`.
+    OnOrbit {
+        vel: [f64; 3],
+        omega: [f64; 3],
+        down: [f64; 3],
+        #[serde(default)]
+        heading_deg: f64,
+    },
+}
+
+/// A start on a periodic orbit (MODEL.md section 12, `spinx periodic`): the orbit that the run
+/// from this launch reaches (or, where that is a torus or chaos, the period-1 orbit it
+/// circles), entered `phase` of a period (0 to 1) after its section crossing. Solved for when
+/// the run is planned (`steady::start`), it becomes an [`InitialCondition::OnOrbit`].
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PeriodicStart {
+    pub alpha_deg: f64,
+    #[serde(default)]
+    pub beta_deg: f64,
+    pub v_fps: f64,
+    pub spin_rate_deg_s: f64,
+    /// Fraction of the orbit's period after its upward section crossing, 0 to 1.
+    #[serde(default)]
+    pub phase: f64,
+    #[serde(default)]
+    pub heading_deg: f64,
+}
+
+impl PeriodicStart {
+    /// The launch whose attractor gives the orbit.
+    pub fn launch(&self) -> InitialCondition {
+        InitialCondition::Launch {
+            alpha_deg: self.alpha_deg,
+            beta_deg: self.beta_deg,
+            v_fps: self.v_fps,
+            spin_rate_deg_s: self.spin_rate_deg_s,
+            heading_deg: self.heading_deg,
+        }
+    }
 }
 
 /// The sense of a spin about the earth's down axis.
@@ -138,6 +182,16 @@ impl InitialCondition {
                 alpha_deg, v_fps, ..
             } => (alpha_deg, 0.0, v_fps),
             InitialCondition::Equilibrium { alpha_deg, .. } => (alpha_deg, 0.0, f64::NAN),
+            InitialCondition::Periodic(p) => (p.alpha_deg, p.beta_deg, p.v_fps),
+            InitialCondition::OnOrbit { vel, .. } => {
+                let v = (vel[0] * vel[0] + vel[1] * vel[1] + vel[2] * vel[2]).sqrt();
+                let beta = if v > 0.0 {
+                    (vel[1] / v).clamp(-1.0, 1.0).asin()
+                } else {
+                    0.0
+                };
+                (vel[2].atan2(vel[0]).to_degrees(), beta.to_degrees(), v)
+            }
         }
     }
 
@@ -148,6 +202,8 @@ impl InitialCondition {
             InitialCondition::Entry { .. } => "entry",
             InitialCondition::Equilibrium { .. } => "equilibrium",
             InitialCondition::Steady { .. } => "steady",
+            InitialCondition::Periodic(_) => "periodic",
+            InitialCondition::OnOrbit { .. } => "on_orbit",
         }
     }
 
@@ -160,6 +216,11 @@ impl InitialCondition {
             | InitialCondition::Steady {
                 spin_rate_deg_s, ..
             } => spin_rate_deg_s,
+            InitialCondition::Periodic(p) => p.spin_rate_deg_s,
+            // The rotation about the vertical: omega . k.
+            InitialCondition::OnOrbit { omega, down, .. } => {
+                (omega[0] * down[0] + omega[1] * down[1] + omega[2] * down[2]).to_degrees()
+            }
             _ => 0.0,
         }
     }
@@ -170,12 +231,14 @@ impl InitialCondition {
             InitialCondition::Launch { heading_deg, .. }
             | InitialCondition::Entry { heading_deg, .. }
             | InitialCondition::Equilibrium { heading_deg, .. }
-            | InitialCondition::Steady { heading_deg, .. } => heading_deg,
+            | InitialCondition::Steady { heading_deg, .. }
+            | InitialCondition::OnOrbit { heading_deg, .. } => heading_deg,
+            InitialCondition::Periodic(p) => p.heading_deg,
         }
     }
 
-    /// The angle of attack (deg), airspeed (ft/s) and heading (deg) of a launch or an entry;
-    /// None for a steady spin, whose airspeed the solution sets.
+    /// The angle of attack (deg), airspeed (ft/s) and heading (deg) of a launch, an entry or a
+    /// periodic start's launch; None for a steady spin, whose airspeed the solution sets.
     pub fn common_mut(&mut self) -> Option<(&mut f64, &mut f64, &mut f64)> {
         Some(match self {
             InitialCondition::Launch {
@@ -189,14 +252,33 @@ impl InitialCondition {
                 v_fps,
                 heading_deg,
             } => (alpha_deg, v_fps, heading_deg),
-            InitialCondition::Equilibrium { .. } | InitialCondition::Steady { .. } => return None,
+            // The launch that finds the orbit.
+            InitialCondition::Periodic(p) => (&mut p.alpha_deg, &mut p.v_fps, &mut p.heading_deg),
+            InitialCondition::Equilibrium { .. }
+            | InitialCondition::Steady { .. }
+            | InitialCondition::OnOrbit { .. } => return None,
         })
     }
 
-    /// The state at t = 0, at the earth origin; None for an equilibrium not yet solved for.
+    /// The state at t = 0, at the earth origin; None for an equilibrium or a periodic start
+    /// not yet solved for.
     pub fn state(&self) -> Option<State> {
         Some(match *self {
-            InitialCondition::Equilibrium { .. } => return None,
+            InitialCondition::Equilibrium { .. } | InitialCondition::Periodic(_) => return None,
+            InitialCondition::OnOrbit {
+                vel,
+                omega,
+                down,
+                heading_deg,
+            } => {
+                let n = (down[0] * down[0] + down[1] * down[1] + down[2] * down[2]).sqrt();
+                State {
+                    pos: [0.0; 3],
+                    vel,
+                    quat: attitude_of_down_axis(down.map(|x| x / n), heading_deg.to_radians()),
+                    omega,
+                }
+            }
             InitialCondition::Steady {
                 alpha_deg,
                 beta_deg,

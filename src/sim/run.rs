@@ -123,6 +123,33 @@ impl RunSpec {
         }
         let (alpha, beta, v) = self.initial.alpha_beta_v();
         let solved_later = matches!(self.initial, InitialCondition::Equilibrium { .. });
+        if let InitialCondition::Periodic(p) = self.initial
+            && !(0.0..=1.0).contains(&p.phase)
+        {
+            return Err((
+                "initial.phase",
+                format!(
+                    "{}: a fraction of the orbit's period, 0 to 1",
+                    crate::error::number(p.phase)
+                ),
+            ));
+        }
+        if let InitialCondition::OnOrbit {
+            vel, omega, down, ..
+        } = self.initial
+        {
+            let finite = vel.iter().chain(&omega).chain(&down).all(|x| x.is_finite());
+            let n = (down[0] * down[0] + down[1] * down[1] + down[2] * down[2]).sqrt();
+            let w = (omega[0] * omega[0] + omega[1] * omega[1] + omega[2] * omega[2]).sqrt();
+            if !finite || (n - 1.0).abs() > 1e-6 || w > self.thresholds.max_rate_rad_s {
+                return Err((
+                    "initial",
+                    "an on_orbit state needs finite vel and omega below the divergence rate, and \
+                     down a unit vector"
+                        .into(),
+                ));
+            }
+        }
         within(
             "initial.alpha_deg",
             alpha,
@@ -155,8 +182,10 @@ impl RunSpec {
                 heading_deg,
                 ..
             } => (spin_rate_deg_s, heading_deg),
+            InitialCondition::Periodic(p) => (p.spin_rate_deg_s, p.heading_deg),
             InitialCondition::Entry { heading_deg, .. }
-            | InitialCondition::Equilibrium { heading_deg, .. } => (0.0, heading_deg),
+            | InitialCondition::Equilibrium { heading_deg, .. }
+            | InitialCondition::OnOrbit { heading_deg, .. } => (0.0, heading_deg),
         };
         let rmax = self.thresholds.max_rate_rad_s.to_degrees();
         within(
@@ -273,7 +302,7 @@ pub struct RunResult {
 /// Integrates `spec` with the aerodynamic `model` (built for the same run:
 /// [`RunSpec::aero_model`]); the effects' tether and Ixz act here.
 /// `history_every`: record every n-th step (and the initial state); 0 records nothing.
-/// An `equilibrium` start must be solved for first (`steady::start::resolve_start`);
+/// An `equilibrium` or `periodic` start must be solved for first (`steady::start::resolve_start`);
 /// unsolved, the run does not begin: mode `no_start`, saying so.
 pub fn simulate(model: &AeroModel, spec: &RunSpec, history_every: usize) -> RunResult {
     match spec.initial.state() {
@@ -288,7 +317,9 @@ pub fn simulate(model: &AeroModel, spec: &RunSpec, history_every: usize) -> RunR
             },
             steps: 0,
             history: Vec::new(),
-            divergence: Some("the equilibrium start was not solved for before the run".into()),
+            divergence: Some(
+                "the equilibrium or periodic start was not solved for before the run".into(),
+            ),
         },
     }
 }

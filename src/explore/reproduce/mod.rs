@@ -14,6 +14,7 @@ use crate::model::database::Database;
 use crate::output::write_atomic;
 use crate::plot::{MapSpec, draw_map};
 
+mod boundaries;
 mod demos;
 mod findings;
 mod periodic;
@@ -343,6 +344,7 @@ pub fn reproduce(
                 max_levels: 64,
                 title: Some(m.title.into()),
                 direction: m.kind == PictureKind::MapWithDirection,
+                boundaries: Vec::new(),
             };
             let png = dir.join(m.file);
             let drawn = if m.kind == PictureKind::Sensitivity {

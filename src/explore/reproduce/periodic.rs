@@ -330,6 +330,9 @@ pub fn periodic_product(
             );
         }
         md.push_str(&sensitivity_attractors(sensitivity)?);
+        let (section, files) = super::boundaries::boundary_maps(scenarios, out, &dir, db, log)?;
+        md.push_str(&section);
+        written.extend(files);
         log(&format!(
             "periodic: b32r2's {} cycle branches over the with-spin aileron",
             b32.cycles.len()
