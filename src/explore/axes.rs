@@ -346,6 +346,25 @@ mod tests {
         .unwrap();
         for (key, help) in AXIS_KEYS {
             let mut s = sc.runs[0].clone();
+            // The phase applies to a periodic start: b29r11's launch made one.
+            if *key == "initial.phase"
+                && let InitialCondition::Launch {
+                    alpha_deg,
+                    beta_deg,
+                    v_fps,
+                    spin_rate_deg_s,
+                    heading_deg,
+                } = s.initial
+            {
+                s.initial = InitialCondition::Periodic(crate::sim::initial::PeriodicStart {
+                    alpha_deg,
+                    beta_deg,
+                    v_fps,
+                    spin_rate_deg_s,
+                    phase: 0.0,
+                    heading_deg,
+                });
+            }
             let v = match (*key, *help) {
                 (_, "bool") => AxisValue::Bool(true),
                 ("aero.method", _) => AxisValue::Text("dir".into()),
