@@ -103,8 +103,19 @@ impl Cells {
     }
 }
 
-/// Reads a results CSV and draws the map into `out` (PNG, written atomically).
+/// Reads a results CSV and draws the map into `out` (PNG, written atomically); returns the
+/// line that says what it drew.
 pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
+    draw_map_counted(results, spec, out).map(|(line, _)| line)
+}
+
+/// As [`draw_map`], with the map's boundary cells held against the predicted boundaries
+/// where `spec.boundaries` names some.
+pub fn draw_map_counted(
+    results: &Path,
+    spec: &MapSpec,
+    out: &Path,
+) -> Result<(String, Option<crate::plot::boundaries::Agreement>)> {
     let mut reader = csv::Reader::from_path(results)
         .map_err(|e| Error::input(results, None, None, e.to_string()))?;
     let header = reader
@@ -238,7 +249,7 @@ pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
     let predicted = spec
         .boundaries
         .iter()
-        .map(|dir| crate::explore::boundaries::read_for_map(dir, &spec.x, &spec.y, &spec.filters))
+        .map(|dir| crate::plot::boundaries::read_for_map(dir, &spec.x, &spec.y, &spec.filters))
         .collect::<Result<Vec<_>>>()?;
     let mut summary = String::new();
     crate::output::write_atomic_with_path(out, |tmp| {
@@ -253,14 +264,15 @@ pub fn draw_map(results: &Path, spec: &MapSpec, out: &Path) -> Result<String> {
         )
         .map(|s| summary = s)
     })?;
-    if !predicted.is_empty() {
-        let agreement = agreement_of(&xs, &ys, &rects, &predicted);
-        for w in predicted.iter().flat_map(|b| &b.warnings) {
-            summary.push_str(&format!("; warning: {w}"));
-        }
-        summary.push_str(&format!("; {agreement}"));
+    if predicted.is_empty() {
+        return Ok((summary, None));
     }
-    Ok(summary)
+    let agreement = agreement_of(&xs, &ys, &rects, &predicted);
+    for w in predicted.iter().flat_map(|b| &b.warnings) {
+        summary.push_str(&format!("; warning: {w}"));
+    }
+    summary.push_str(&format!("; {agreement}"));
+    Ok((summary, Some(agreement)))
 }
 
 /// The lattice of a map's axis: its grid values (the finest grid on a refined axis), or its
@@ -278,8 +290,8 @@ fn agreement_of(
     xs: &Cells,
     ys: &Cells,
     rects: &Rects,
-    b: &[crate::explore::boundaries::MapBoundaries],
-) -> crate::explore::boundaries::Agreement {
+    b: &[crate::plot::boundaries::MapBoundaries],
+) -> crate::plot::boundaries::Agreement {
     let (nx, ny) = (nodes(xs), nodes(ys));
     let modes = |i: usize, j: usize| -> Option<Vec<String>> {
         let (x, y) = (nx[i], ny[j]);
@@ -289,7 +301,7 @@ fn agreement_of(
             .find(|((x0, x1, y0, y1), _)| *x0 <= x && x <= *x1 && *y0 <= y && y <= *y1)
             .map(|(_, l)| l.iter().map(|m| m.to_string()).collect())
     };
-    crate::explore::boundaries::agreement(&nx, &ny, &modes, b)
+    crate::plot::boundaries::agreement(&nx, &ny, &modes, b)
 }
 
 /// Draws the predicted boundaries: their curves (white under a dark line, visible on every
@@ -299,7 +311,7 @@ fn draw_boundaries<DB: DrawingBackend>(
         DB,
         Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
     >,
-    b: &crate::explore::boundaries::MapBoundaries,
+    b: &crate::plot::boundaries::MapBoundaries,
     (xs, ys): (&Cells, &Cells),
 ) -> DrawResult<()>
 where
@@ -539,7 +551,7 @@ fn render(
     (xs, ys): (&Cells, &Cells),
     cells: &Rects,
     pts: &[(f64, f64, String)],
-    (dirs, predicted): (&[String], &[crate::explore::boundaries::MapBoundaries]),
+    (dirs, predicted): (&[String], &[crate::plot::boundaries::MapBoundaries]),
 ) -> DrawResult<String> {
     // The legend's column is as wide as its longest line (a mode's label and count), so no
     // text runs off the canvas.

@@ -3,6 +3,7 @@
 //! holds what they share.
 
 pub mod bifurcation;
+pub mod boundaries;
 pub mod history;
 pub mod map;
 pub mod panels;

@@ -13,7 +13,8 @@ use crate::explore::boundaries::{BoundariesRequest, boundaries_in};
 use crate::explore::periodic::analyse_run;
 use crate::explore::scenario::Scenario;
 use crate::model::database::Database;
-use crate::plot::{MapSpec, draw_map};
+use crate::plot::MapSpec;
+use crate::plot::map::draw_map_counted;
 use crate::steady::attractor::AttractorRules;
 
 const AILERON: &str = "controls.aileron_with_spin";
@@ -86,6 +87,7 @@ pub fn boundary_maps(
 ) -> Result<(String, Vec<PathBuf>)> {
     let mut md = String::new();
     let mut written = Vec::new();
+    let mut rows: Vec<Vec<String>> = Vec::new();
     let _ = writeln!(
         md,
         "\n## Boundaries over the maps\n\n\
@@ -98,7 +100,8 @@ pub fn boundary_maps(
          neighbour's) within one cell of a curve; of the rest, those where two stable \
          attractors coexist (a basin boundary: the launch decides, and no local bifurcation \
          draws it), and those past a torus bifurcation, where the oscillation goes on as a \
-         torus attractor that the continuation of periodic orbits does not follow.\n\n\
+         torus attractor that the continuation of periodic orbits does not follow \
+         (`agreement.csv`).\n\n\
          | map | continuations | boundary cells | within one cell of a curve | two attractors coexist | past a torus bifurcation | unexplained |\n\
          |---|---|---|---|---|---|---|",
         crate::explore::boundaries::BOUNDARY_SUBSTEPS
@@ -150,39 +153,57 @@ pub fn boundary_maps(
                 boundaries: dirs.clone(),
             };
             let png = dir.join(file);
-            let summary = draw_map(&out.join(m.product).join("results.csv"), &spec, &png)?;
+            let (summary, a) =
+                draw_map_counted(&out.join(m.product).join("results.csv"), &spec, &png)?;
             log(&format!("{}: {summary}", png.display()));
-            let counts = summary
-                .split("; ")
-                .find(|s| s.contains("boundary cells"))
-                .unwrap_or("")
-                .to_owned();
+            let a = a.unwrap_or_default();
+            let pct = |n: usize| {
+                format!(
+                    "{n} ({:.0}%)",
+                    100.0 * n as f64 / a.boundary_cells.max(1) as f64
+                )
+            };
             let _ = writeln!(
                 md,
-                "| [{file}]({file}) | {continuations} | {} |",
-                counts_cells(&counts)
+                "| [{file}]({file}) | {continuations} | {} | {} | {} | {} | {} |",
+                a.boundary_cells,
+                pct(a.near_curve),
+                pct(a.coexistence),
+                pct(a.beyond_torus),
+                pct(a.unexplained)
             );
+            rows.push(vec![
+                file.to_string(),
+                a.boundary_cells.to_string(),
+                a.near_curve.to_string(),
+                a.coexistence.to_string(),
+                a.beyond_torus.to_string(),
+                a.unexplained.to_string(),
+            ]);
             written.push(png);
         }
     }
+    // The counts as a table of their own (results/README's findings read it).
+    let p = dir.join("agreement.csv");
+    crate::output::write_atomic(&p, |w| {
+        let mut c = csv::Writer::from_writer(w);
+        c.write_record([
+            "map",
+            "boundary_cells",
+            "near_curve",
+            "coexistence",
+            "beyond_torus",
+            "unexplained",
+        ])?;
+        for r in &rows {
+            c.write_record(r)?;
+        }
+        c.flush()?;
+        Ok(())
+    })?;
+    written.push(p);
     md.push_str(&past_the_torus(scenarios, db)?);
     Ok((md, written))
-}
-
-/// The numbers of an agreement line as table cells: "N boundary cells: a (p%) ..., b (q%)
-/// ..." -> "N | a (p%) | b (q%) | ...".
-fn counts_cells(line: &str) -> String {
-    let Some((n, rest)) = line.split_once(" boundary cells: ") else {
-        return "- | - | - | - | -".into();
-    };
-    let parts: Vec<String> = rest
-        .split(", ")
-        .map(|p| {
-            let mut w = p.split_whitespace();
-            format!("{} {}", w.next().unwrap_or("-"), w.next().unwrap_or(""))
-        })
-        .collect();
-    format!("{n} | {}", parts.join(" | "))
 }
 
 /// What b32r2's runs settle into past the torus bifurcation of the period-1 orbit, on the CG

@@ -107,6 +107,29 @@ fn orbit(out: &Path) -> Option<String> {
     ))
 }
 
+/// How much of the refined maps' boundaries the bifurcations predict.
+fn boundaries(out: &Path) -> Option<String> {
+    let rows = table(out, "periodic/agreement.csv")?;
+    let share = |r: &BTreeMap<String, String>, c: &str| {
+        Some(100.0 * num(r, c)? / num(r, "boundary_cells")?.max(1.0))
+    };
+    let rudder = rows.iter().find(|r| cell(r, "map").ends_with("cg15.png"))?;
+    let cg = rows
+        .iter()
+        .find(|r| cell(r, "map").contains("cg-aileron"))?;
+    Some(format!(
+        "The maps' boundaries are bifurcations, or basin boundaries between coexisting spins: \
+         on the refined rudder x aileron map (CG 15%) {:.0}% of the boundary cells lie within \
+         one cell of a predicted fold, Hopf or torus curve and {:.0}% where two stable spins \
+         coexist; on the CG map {:.0}% lie past the oscillatory orbit's torus bifurcation, \
+         where the oscillation goes on as a torus, phase-locked or chaotic \
+         ([periodic](periodic/summary.md)).",
+        share(rudder, "near_curve")?,
+        share(rudder, "coexistence")?,
+        share(cg, "beyond_torus")?
+    ))
+}
+
 /// The uncertainty Monte Carlo of b32r2: how often it spins steep.
 fn uncertainty(out: &Path) -> Option<String> {
     let text = std::fs::read_to_string(out.join("mc-uncertainty-b32r2/summary.json")).ok()?;
@@ -164,10 +187,18 @@ fn discovery(out: &Path) -> Option<String> {
 
 /// Writes `out/README.md`; returns its path.
 pub fn write_readme(out: &Path) -> Result<PathBuf> {
-    let findings: Vec<String> = [thesis, fold, orbit, uncertainty, spiral, discovery]
-        .iter()
-        .filter_map(|f| f(out))
-        .collect();
+    let findings: Vec<String> = [
+        thesis,
+        fold,
+        orbit,
+        boundaries,
+        uncertainty,
+        spiral,
+        discovery,
+    ]
+    .iter()
+    .filter_map(|f| f(out))
+    .collect();
     let mut text = String::from(
         "# Results\n\n## Key findings\n\nRead by `spinx reproduce` from the studies below, as it \
          wrote them.\n\n",
