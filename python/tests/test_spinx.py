@@ -280,7 +280,9 @@ def test_boundaries_give_the_fold_and_the_torus(tmp_path):
     )
     path = tmp_path / "cg15.toml"
     path.write_text(small)
-    points, stable = spinx.boundaries(path, "controls.aileron_with_spin", "cg.x", out=tmp_path / "b")
+    # At 17 deg the run from the map's launch is a steady spin: no cycle branch starts there.
+    with pytest.warns(spinx.SpinxWarning, match="no periodic orbit"):
+        points, stable = spinx.boundaries(path, "controls.aileron_with_spin", "cg.x", out=tmp_path / "b")
     assert (tmp_path / "b" / "boundaries.csv").is_file()
     steady = points[(points["object"] == "steady") & points["special"].isin(["fold", "end"])]
     assert (abs(steady["controls.aileron_with_spin"] - 12.222) < 1e-3).any()
