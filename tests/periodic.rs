@@ -746,4 +746,20 @@ fn boundaries_locate_the_fold_and_the_torus_and_explain_the_map_row() {
     assert!(total > 0);
     assert_eq!(near + coexist + torus + unexplained, total, "{line}");
     assert_eq!(unexplained, 0, "{line}");
+    // Boundaries over other keys than the map's are refused, naming both.
+    let e = spinx::plot::draw_map(
+        Path::new("results/map-cg-aileron-b32r2/results.csv"),
+        &spinx::plot::MapSpec {
+            y: "initial.alpha_deg".into(),
+            filters: vec![],
+            ..spec
+        },
+        &png,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("along controls.aileron_with_spin over cg.x") && e.contains("initial.alpha_deg"),
+        "{e}"
+    );
 }

@@ -118,7 +118,8 @@ fn flag(key: &str, v: &AxisValue) -> std::result::Result<bool, String> {
 fn steady_start(key: &str) -> String {
     format!(
         "`{key}` sets a launch or an entry; an `equilibrium` start takes its state from the steady \
-         spin (vary its d_alpha_deg or d_spin_rate_pct in the scenario instead)"
+         spin (vary its d_alpha_deg or d_spin_rate_pct in the scenario instead), and an \
+         `on_orbit` start from its orbit (vary a periodic start's launch or phase)"
     )
 }
 
@@ -207,6 +208,8 @@ fn set(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(), Str
                 },
                 AxisValue::Text(t) if t == "launch" => match s.initial {
                     l @ InitialCondition::Launch { .. } => l,
+                    // A periodic start's launch, run from itself.
+                    InitialCondition::Periodic(p) => p.launch(),
                     _ => {
                         return Err(
                             "`initial.type = launch` needs a launch base (for its spin rate)"

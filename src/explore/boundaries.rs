@@ -76,8 +76,8 @@ pub struct Boundary {
     pub along: f64,
     /// `steady` or `cycle`.
     pub object: &'static str,
-    /// `fold`, `hopf`, `period_doubling` or `torus`; `end` where the corrector lost the branch
-    /// inside the range (a corner fold at a table breakpoint, typically).
+    /// `fold`, `hopf`, `period_doubling`, `torus` or `homoclinic`; `end` where the corrector
+    /// lost the branch inside the range (a corner fold at a table breakpoint, typically).
     pub special: &'static str,
     /// The mode of the attractor on the stable side.
     pub mode: Mode,
@@ -114,8 +114,9 @@ pub struct BoundariesOutput {
     pub files: Vec<PathBuf>,
 }
 
-/// The mode a stable steady spin at `alpha_deg` shows on a map (`SpinAccumulator::finish`'s
-/// thresholds applied to a motion with no oscillation).
+/// The mode a stable steady spin at `alpha_deg` shows on a map: `SpinAccumulator::finish`'s
+/// alpha thresholds applied to a motion with no oscillation. Its rate test (`none` below
+/// `min_spin_rate_hat`) is left out: the steady spins continued here all rotate.
 pub fn steady_mode(alpha_deg: f64, th: &ModeThresholds) -> Mode {
     if alpha_deg < th.min_alpha_deg {
         Mode::SpiralDive
@@ -209,18 +210,29 @@ fn bounds_of(track: &Track) -> (Vec<Bound>, Vec<StableStretch>) {
             bounds.push((p.0, special, track[j].2, track[j].3, p.4));
         }
     }
+    // A stretch reaches the special point that ends it (and starts at the one it follows),
+    // not only the last stable point before it.
     let mut stretches: Vec<StableStretch> = Vec::new();
     let mut open: Option<StableStretch> = None;
-    for p in track.iter().filter(|p| p.5.is_none()) {
+    let mut after_special: Option<f64> = None;
+    for p in track {
+        if p.5.is_some() {
+            if let Some(o) = &mut open {
+                o.1 = p.0;
+            }
+            after_special = Some(p.0);
+            continue;
+        }
         match &mut open {
             Some(o) if p.1 && o.2 == p.2 && o.3 == p.3 => o.1 = p.0,
             _ => {
                 stretches.extend(open.take());
                 if p.1 {
-                    open = Some((p.0, p.0, p.2, p.3));
+                    open = Some((after_special.unwrap_or(p.0), p.0, p.2, p.3));
                 }
             }
         }
+        after_special = None;
     }
     stretches.extend(open);
     (bounds, stretches)
@@ -323,9 +335,12 @@ pub fn boundaries_in(
         to: hi,
         step,
     };
+    // As `spinx equilibria --continue` checks its range: a launch key, too many points, a
+    // range outside the control tables.
+    let mut warnings = crate::explore::equilibria::check_continuation(&c, &p.cases[0], db)
+        .map_err(|e| Error::Invalid(format!("--along {}: {e}", req.along)))?;
     // The other numeric grid axes: each combination of their values is a map of its own.
     let mut others: Vec<(String, Vec<f64>)> = Vec::new();
-    let mut warnings = Vec::new();
     for a in &p.axes {
         if a.key() == req.along || a.key() == req.over {
             continue;
@@ -578,7 +593,7 @@ mod tests {
         let (b, s) = bounds_of(&t);
         assert_eq!(b.len(), 1);
         assert_eq!((b[0].0, b[0].1), (12.2, "fold"));
-        assert_eq!(s, vec![(20.0, 15.0, Mode::SteepNonoscillatory, 0)]);
+        assert_eq!(s, vec![(20.0, 12.2, Mode::SteepNonoscillatory, 0)]);
         let t = track(&[
             (0.0, true, None),
             (1.0, false, Some("hopf")),

@@ -114,7 +114,11 @@ const LAUNCH_KEYS: &str = "initial.";
 /// differ, a positive step no larger than the range, not too many points, and a range that
 /// stays in the control tables somewhere; each message names the flag. Returns the warnings
 /// (a range partly outside the tables).
-fn check_continuation(c: &ContinueRequest, base: &RunSpec, db: &Database) -> Result<Vec<String>> {
+pub(crate) fn check_continuation(
+    c: &ContinueRequest,
+    base: &RunSpec,
+    db: &Database,
+) -> Result<Vec<String>> {
     if !AXIS_KEYS.iter().any(|(k, _)| *k == c.key) {
         return Err(Error::Invalid(format!(
             "--continue: unknown key `{}` (known: {})",
@@ -295,7 +299,18 @@ pub(crate) fn cycle_branches(
     for (from, towards) in starts {
         let mut s = spec.clone();
         apply(&mut s, &c.key, &AxisValue::Num(from)).map_err(Error::Invalid)?;
-        let a = crate::explore::periodic::analyse_run(db, &s, rules)?;
+        // A start that cannot be resolved here (a periodic start whose launch settles steady)
+        // starts no branch, as a run that reaches no orbit does.
+        let a = match crate::explore::periodic::analyse_run(db, &s, rules) {
+            Ok(a) => a,
+            Err(e) => {
+                warnings.push(format!(
+                    "{}: at {} = {from}: {e}: no cycle branch starts there",
+                    s.name, c.key
+                ));
+                continue;
+            }
+        };
         let Some(orbit) = a.orbit.or(a.period_1) else {
             warnings.push(format!(
                 "{}: at {} = {from} the run reaches no periodic orbit ({}): no cycle branch \

@@ -135,7 +135,8 @@ pub fn select(choice: BackendChoice) -> Result<(Backend, String)> {
 }
 
 /// Why a run takes the CPU path only, if it does: `stop = "settled"` (the kernel integrates
-/// whole durations) or an `equilibrium` start (solved for as the CPU path starts the run).
+/// whole durations), or an `equilibrium` or `periodic` start (solved for as the CPU path
+/// starts the run).
 fn cpu_only(s: &RunSpec) -> Option<&'static str> {
     if s.stop == crate::sim::settle::Stop::Settled {
         Some("[run] stop = \"settled\"")
@@ -154,7 +155,7 @@ fn cpu_only(s: &RunSpec) -> Option<&'static str> {
     }
 }
 
-/// As [`select`], for these runs: `stop = "settled"` and `equilibrium` starts run on the CPU
+/// As [`select`], for these runs: `stop = "settled"`, `equilibrium` and `periodic` starts run on the CPU
 /// path only, so `auto` takes the CPU for them and `gpu` is refused.
 pub fn select_for(choice: BackendChoice, specs: &[RunSpec]) -> Result<(Backend, String)> {
     let Some((spec, why)) = specs.iter().find_map(|s| cpu_only(s).map(|w| (s, w))) else {

@@ -145,7 +145,8 @@ fn stream_cpu(job: &SweepJob, work: &[Work], header: &[String], progress: &Progr
         .enumerate()
         .flat_map(|(w, item)| (0..item.runs.len()).map(move |j| (w, j)))
         .collect();
-    // Why a run had no start (an equilibrium start without a steady spin), by job id.
+    // Why a run had no start (an equilibrium start without a steady spin, a periodic start
+    // without an orbit), by job id.
     let no_start: Mutex<HashMap<usize, String>> = Mutex::new(HashMap::new());
     let jobs = places.iter().enumerate().map(|(id, &(w, j))| {
         let mut run = job.plan.run(work[w].runs[j]);

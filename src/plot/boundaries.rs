@@ -121,16 +121,25 @@ pub fn read_for_map(
     let (sh, srows) = read("stable.csv")?;
     let bpath = dir.join("boundaries.csv");
     let col = |h: &[String], name: &str| h.iter().position(|c| c == name);
-    // Which of x and y is the along key: boundaries.csv has the along key after the over key.
-    let (Some(cx), Some(cy)) = (col(&bh, x), col(&bh, y)) else {
+    // The over and along keys are the two columns before `object` (the other grid axes come
+    // before them); the map's x and y must be those two, in either order.
+    let keys = col(&bh, "object")
+        .filter(|&o| o >= 3)
+        .map(|o| (bh[o - 2].clone(), bh[o - 1].clone()));
+    let matches = keys
+        .as_ref()
+        .is_some_and(|(o, a)| (o == x && a == y) || (o == y && a == x));
+    let (Some(cx), Some(cy), true) = (col(&bh, x), col(&bh, y), matches) else {
         return Err(Error::input(
             &bpath,
             Some(1),
             None,
             format!(
-                "these boundaries are not over {x} and {y} (its columns: {}): compute them \
+                "these boundaries are {} and not over the map's {x} and {y}: compute them \
                  with spinx boundaries --along and --over the map's two keys",
-                bh.join(", ")
+                keys.map_or("of no keys".to_owned(), |(o, a)| format!(
+                    "along {a} over {o}"
+                ))
             ),
         ));
     };
@@ -164,13 +173,26 @@ pub fn read_for_map(
             "missing object, special or mode columns",
         ));
     };
+    // The rows kept must be of one map: one case, one value of every other grid axis.
+    let other_cols: Vec<usize> = (0..co.saturating_sub(2)).collect();
+    let mut maps = std::collections::BTreeSet::new();
     for (i, r) in brows.iter().enumerate() {
         if !kept(&bh, r) {
             continue;
         }
+        maps.insert(other_cols.iter().map(|&c| r[c].clone()).collect::<Vec<_>>());
         let px = crate::error::finite_cell(&bpath, i + 2, x, &r[cx])?;
         let py = crate::error::finite_cell(&bpath, i + 2, y, &r[cy])?;
         keep_b.push((px, py, r[co].clone(), r[cs].clone(), r[cm].clone()));
+    }
+    if maps.len() > 1 {
+        warnings.push(format!(
+            "{}: the rows kept are of {} maps (by {}): their curves are drawn and counted \
+             together; filter by those columns (--filter COLUMN=VALUE) to keep one",
+            bpath.display(),
+            maps.len(),
+            bh[..co.saturating_sub(2)].join(", ")
+        ));
     }
     let spath = dir.join("stable.csv");
     let need = |name: &str| {

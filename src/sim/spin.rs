@@ -35,8 +35,9 @@ pub enum Mode {
     Erratic,
     /// The integration produced a non-finite value or left sane bounds.
     Divergent,
-    /// The run never began: its `equilibrium` start found no steady spin to start on (the
-    /// row's `divergence` column says why). Not a property of the airplane.
+    /// The run never began: its `equilibrium` start found no steady spin to start on, or its
+    /// `periodic` start's launch reached no orbit (the row's `divergence` column says why).
+    /// Not a property of the airplane.
     NoStart,
 }
 
