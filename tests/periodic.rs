@@ -446,6 +446,20 @@ fn cycle_flags_outside_a_continuation_are_refused() {
     }
 }
 
+/// `spinx sweep SCENARIO --out OUT --backend cpu --quiet`, which must succeed.
+fn sweep_on_the_cpu(scenario: &Path, out: &Path) {
+    let (code, _, stderr) = common::spinx(&[
+        "sweep",
+        scenario.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--backend",
+        "cpu",
+        "--quiet",
+    ]);
+    assert_eq!(code, 0, "{stderr}");
+}
+
 /// `[sweep] attractor = true` (issue 26, item 4): each spin's row says what it settles into,
 /// as `spinx periodic` says for the same run: b32r2 from the periodic scenario's launch reaches
 /// the period-1 orbit at 0 deg of with-spin aileron, the period-4 orbit of the isola at 15,
@@ -459,16 +473,7 @@ fn the_attractor_column_says_what_each_run_settles_into() {
     let scenario = dir.path().join("s.toml");
     std::fs::write(&scenario, format!("{base}{sweep}")).unwrap();
     let out = dir.path().join("out");
-    let (code, _, stderr) = common::spinx(&[
-        "sweep",
-        scenario.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--quiet",
-    ]);
-    assert_eq!(code, 0, "{stderr}");
+    sweep_on_the_cpu(&scenario, &out);
     let mut r = csv::Reader::from_path(out.join("results.csv")).unwrap();
     let h = r.headers().unwrap().clone();
     let col = |name: &str| h.iter().position(|c| c == name).unwrap();
@@ -512,16 +517,7 @@ fn the_attractor_column_says_what_each_run_settles_into() {
     )
     .unwrap();
     let out2 = dir.path().join("out2");
-    let (code, _, stderr) = common::spinx(&[
-        "sweep",
-        scenario.to_str().unwrap(),
-        "--out",
-        out2.to_str().unwrap(),
-        "--backend",
-        "cpu",
-        "--quiet",
-    ]);
-    assert_eq!(code, 0, "{stderr}");
+    sweep_on_the_cpu(&scenario, &out2);
     let text = std::fs::read_to_string(out2.join("results.csv")).unwrap();
     assert!(!text.lines().next().unwrap().contains("attractor"));
 }

@@ -322,13 +322,7 @@ pub fn boundaries_in(
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
             (a.min(x), b.max(x))
         });
-    let mut sorted = along.clone();
-    sorted.sort_by(f64::total_cmp);
-    let step = sorted
-        .windows(2)
-        .map(|w| w[1] - w[0])
-        .filter(|d| *d > 0.0)
-        .fold(f64::INFINITY, f64::min);
+    let step = crate::plot::style::min_spacing(&along);
     let c = ContinueRequest {
         key: req.along.clone(),
         from: lo,

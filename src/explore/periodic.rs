@@ -12,7 +12,7 @@ use crate::explore::runs::check_run_inputs;
 use crate::explore::scenario::Scenario;
 use crate::model::database::{self, Database};
 use crate::sim::run::RunSpec;
-use crate::steady::attractor::{Analysis, AttractorRules, analyse};
+use crate::steady::attractor::{Analysis, AttractorRules, analyse_run_from};
 use crate::steady::periodic::Orbit;
 use crate::steady::plant::Plant;
 
@@ -172,13 +172,11 @@ pub fn analyse_run(db: &Database, spec: &RunSpec, rules: &AttractorRules) -> Res
         .initial
         .state()
         .ok_or_else(|| Error::Invalid(format!("{}: the run has no initial state", spec.name)))?;
-    let plant = Plant::new(spec.aero_model(db)?, &spec);
-    Ok(analyse(
-        &plant,
+    Ok(analyse_run_from(
+        &Plant::new(spec.aero_model(db)?, &spec),
+        &spec,
         s0,
-        spec.dt_s,
         spec.duration_s,
-        spec.window_s,
         rules,
     ))
 }
@@ -203,16 +201,9 @@ pub fn attractor_cells(
     let Some(s0) = spec.initial.state().filter(|_| classified) else {
         return [String::new(), String::new()];
     };
-    let plant = Plant::new(model.clone(), spec);
     let t_end = result.steps as f64 * spec.dt_s;
-    let a = analyse(
-        &plant,
-        s0,
-        spec.dt_s,
-        t_end,
-        spec.window_s.min(t_end),
-        &AttractorRules::default(),
-    );
+    let plant = Plant::new(model.clone(), spec);
+    let a = analyse_run_from(&plant, spec, s0, t_end, &AttractorRules::default());
     let returns = match (a.attractor, &a.orbit) {
         (crate::steady::attractor::Attractor::Periodic, Some(o)) => o.returns.to_string(),
         _ => String::new(),

@@ -452,8 +452,9 @@ fn resolve(
             format!("phase belongs to type = \"periodic\", not \"{kind}\"{where_}"),
         ));
     }
-    let initial = match kind.as_str() {
-        "periodic" => InitialCondition::Periodic(crate::sim::initial::PeriodicStart {
+    // A launch's fields: a launch's, and a periodic start's (the launch that finds its orbit).
+    let launch = || -> Result<crate::sim::initial::PeriodicStart> {
+        Ok(crate::sim::initial::PeriodicStart {
             alpha_deg: ic.alpha_deg.ok_or_else(|| missing("initial.alpha_deg"))?,
             beta_deg: ic.beta_deg.unwrap_or(0.0),
             v_fps: ic.v_fps.ok_or_else(|| missing("initial.v_fps"))?,
@@ -462,16 +463,11 @@ fn resolve(
                 .ok_or_else(|| missing("initial.spin_rate_deg_s"))?,
             phase: ic.phase.unwrap_or(0.0),
             heading_deg: ic.heading_deg.unwrap_or(0.0),
-        }),
-        "launch" => InitialCondition::Launch {
-            alpha_deg: ic.alpha_deg.ok_or_else(|| missing("initial.alpha_deg"))?,
-            beta_deg: ic.beta_deg.unwrap_or(0.0),
-            v_fps: ic.v_fps.ok_or_else(|| missing("initial.v_fps"))?,
-            spin_rate_deg_s: ic
-                .spin_rate_deg_s
-                .ok_or_else(|| missing("initial.spin_rate_deg_s"))?,
-            heading_deg: ic.heading_deg.unwrap_or(0.0),
-        },
+        })
+    };
+    let initial = match kind.as_str() {
+        "periodic" => InitialCondition::Periodic(launch()?),
+        "launch" => launch()?.launch(),
         "equilibrium" => {
             if ic.v_fps.is_some() || ic.spin_rate_deg_s.is_some() || ic.beta_deg.is_some() {
                 return Err(Error::input(

@@ -5,6 +5,8 @@
 use std::collections::BTreeMap;
 use std::path::Path;
 
+use plotters::prelude::*;
+
 use crate::error::{Error, Result};
 
 /// A piece of a drawn curve: its two ends (map coordinates) and its object.
@@ -25,21 +27,23 @@ pub struct MapBoundaries {
 }
 
 impl MapBoundaries {
+    /// How far along the along key a curve's point may be joined to the next over value's:
+    /// three steps of the map's along axis (`xs` or `ys`, its lattice); infinite on an axis of
+    /// one value. The curves drawn and the curves counted take it alike.
+    pub fn reach(&self, xs: &[f64], ys: &[f64]) -> f64 {
+        3.0 * crate::plot::style::min_spacing(if self.along_is_x { xs } else { ys })
+    }
+
     /// The curves: the points of one (object, special, mode) joined across neighbouring over
     /// values (one grid step apart: the smallest spacing of the points' over values), each to
     /// the nearest point of the next value within `reach` along the along key.
     pub fn segments(&self, reach: f64) -> Vec<Segment> {
-        let mut overs: Vec<f64> = self
+        let overs: Vec<f64> = self
             .points
             .iter()
             .map(|p| if self.along_is_x { p.1 } else { p.0 })
             .collect();
-        overs.sort_by(f64::total_cmp);
-        overs.dedup();
-        let spacing = overs
-            .windows(2)
-            .map(|w| w[1] - w[0])
-            .fold(f64::INFINITY, f64::min);
+        let spacing = crate::plot::style::min_spacing(&overs);
         // (object, special, mode) -> over value (as an integer key) -> its (over, along) points.
         type ByOver = BTreeMap<i64, Vec<(f64, f64)>>;
         let mut by_kind: BTreeMap<(String, String, String), ByOver> = BTreeMap::new();
@@ -304,16 +308,8 @@ pub fn agreement(
                 .collect()
         })
         .collect();
-    let step = |v: &[f64]| {
-        v.windows(2)
-            .map(|w| w[1] - w[0])
-            .fold(f64::INFINITY, f64::min)
-    };
-    let reach_of = |b: &MapBoundaries| 3.0 * if b.along_is_x { step(xs) } else { step(ys) };
-    let segments: Vec<Vec<Segment>> = all
-        .iter()
-        .map(|b| b.segments(reach_of(b).max(0.0)))
-        .collect();
+    let reach_of = |b: &MapBoundaries| b.reach(xs, ys);
+    let segments: Vec<Vec<Segment>> = all.iter().map(|b| b.segments(b.reach(xs, ys))).collect();
     let mut a = Agreement::default();
     for i in 0..nx {
         for j in 0..ny {
@@ -411,6 +407,48 @@ fn cell_width(v: &[f64], i: usize) -> f64 {
     } else {
         0.5 * (v[i + 1] - v[i - 1])
     }
+}
+
+/// Draws the predicted boundaries on a map's chart: their curves (white under a dark line,
+/// visible on every mode's colour, joined within `reach`: [`MapBoundaries::reach`]) and their
+/// points.
+pub fn draw_boundaries<DB: DrawingBackend>(
+    chart: &mut ChartContext<
+        DB,
+        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
+    >,
+    b: &MapBoundaries,
+    reach: f64,
+) -> std::result::Result<(), Box<dyn std::error::Error>>
+where
+    DB::ErrorType: 'static,
+{
+    use crate::plot::style::{CYCLE_COLOR, SPIN_COLOR};
+    let color = |object: &str| {
+        if object == "cycle" {
+            CYCLE_COLOR
+        } else {
+            SPIN_COLOR
+        }
+    };
+    let segments = b.segments(reach);
+    for width in [6, 3] {
+        for (p, q, object) in &segments {
+            let c = if width == 6 { WHITE } else { color(object) };
+            chart.draw_series(std::iter::once(PathElement::new(
+                vec![*p, *q],
+                c.stroke_width(width),
+            )))?;
+        }
+    }
+    for (x, y, object, _, _) in &b.points {
+        chart.draw_series(std::iter::once(Circle::new(
+            (*x, *y),
+            3,
+            color(object).filled(),
+        )))?;
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -304,52 +304,6 @@ fn agreement_of(
     crate::plot::boundaries::agreement(&nx, &ny, &modes, b)
 }
 
-/// Draws the predicted boundaries: their curves (white under a dark line, visible on every
-/// mode's colour) and their points.
-fn draw_boundaries<DB: DrawingBackend>(
-    chart: &mut ChartContext<
-        DB,
-        Cartesian2d<plotters::coord::types::RangedCoordf64, plotters::coord::types::RangedCoordf64>,
-    >,
-    b: &crate::plot::boundaries::MapBoundaries,
-    (xs, ys): (&Cells, &Cells),
-) -> DrawResult<()>
-where
-    DB::ErrorType: 'static,
-{
-    use crate::plot::style::{CYCLE_COLOR, SPIN_COLOR};
-    let color = |object: &str| {
-        if object == "cycle" {
-            CYCLE_COLOR
-        } else {
-            SPIN_COLOR
-        }
-    };
-    let along = if b.along_is_x { nodes(xs) } else { nodes(ys) };
-    let step = along
-        .windows(2)
-        .map(|w| w[1] - w[0])
-        .fold(f64::INFINITY, f64::min);
-    let segments = b.segments(if step.is_finite() { 3.0 * step } else { 1.0 });
-    for width in [6, 3] {
-        for (p, q, object) in &segments {
-            let c = if width == 6 { WHITE } else { color(object) };
-            chart.draw_series(std::iter::once(PathElement::new(
-                vec![*p, *q],
-                c.stroke_width(width),
-            )))?;
-        }
-    }
-    for (x, y, object, _, _) in &b.points {
-        chart.draw_series(std::iter::once(Circle::new(
-            (*x, *y),
-            3,
-            color(object).filled(),
-        )))?;
-    }
-    Ok(())
-}
-
 /// Every point of the finest grid through `values`: from the least to the greatest in steps
 /// of the smallest spacing between them (the values themselves when that would be more than
 /// 100000 points).
@@ -362,10 +316,7 @@ fn lattice(values: &[f64]) -> Vec<f64> {
     if u.len() < 2 {
         return u;
     }
-    let step = u
-        .windows(2)
-        .map(|w| w[1] - w[0])
-        .fold(f64::INFINITY, f64::min);
+    let step = crate::plot::style::min_spacing(&u);
     let (lo, hi) = (u[0], u[u.len() - 1]);
     let n = ((hi - lo) / step).round();
     if !(n.is_finite() && n <= 100_000.0) {
@@ -409,14 +360,7 @@ fn rectangles<'a>(
     refined: [bool; 2],
 ) -> Rects<'a> {
     let finest = levels.iter().copied().max().unwrap_or(0);
-    let spacing = |vals: Vec<f64>| {
-        let mut u = vals;
-        u.sort_by(f64::total_cmp);
-        u.dedup();
-        u.windows(2)
-            .map(|w| w[1] - w[0])
-            .fold(f64::INFINITY, f64::min)
-    };
+    let spacing = |vals: Vec<f64>| crate::plot::style::min_spacing(&vals);
     let fine = [
         spacing(pts.iter().map(|p| p.0).collect()),
         spacing(pts.iter().map(|p| p.1).collect()),
@@ -612,8 +556,9 @@ fn render(
         if !dirs.is_empty() {
             draw_directions(&mut chart, cells, pts, dirs)?;
         }
+        let (nx, ny) = (nodes(xs), nodes(ys));
         for b in predicted {
-            draw_boundaries(&mut chart, b, (xs, ys))?;
+            crate::plot::boundaries::draw_boundaries(&mut chart, b, b.reach(&nx, &ny))?;
         }
         // Legend: the modes present, with their counts.
         let mut yy = 80;

@@ -92,6 +92,17 @@ pub fn extent(values: impl IntoIterator<Item = f64>) -> (f64, f64) {
         })
 }
 
+/// The smallest gap between distinct values of `v` (in any order); infinite with fewer than
+/// two distinct values. A grid's spacing, a lattice's step.
+pub fn min_spacing(v: &[f64]) -> f64 {
+    let mut u = v.to_vec();
+    u.sort_by(f64::total_cmp);
+    u.windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|d| *d > 0.0)
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// The colour of periodic orbits (cycle branches on a bifurcation diagram, their boundaries on
 /// a map). Dark brown: apart from the branches' colours and from the oscillatory mode's
 /// orange.

@@ -318,6 +318,27 @@ pub fn analyse(
     out
 }
 
+/// Classifies the attractor the run `spec` reaches from `s0` over its first `duration_s`
+/// seconds, the section returns taken over its last `window_s` of them, at the run's own step
+/// (`plant` is the run's: [`Plant::new`]). `spinx periodic`, a row's `attractor` column and a
+/// `periodic` start all analyse a run so.
+pub fn analyse_run_from(
+    plant: &Plant,
+    spec: &crate::sim::run::RunSpec,
+    s0: State,
+    duration_s: f64,
+    rules: &AttractorRules,
+) -> Analysis {
+    analyse(
+        plant,
+        s0,
+        spec.dt_s,
+        duration_s,
+        spec.window_s.min(duration_s),
+        rules,
+    )
+}
+
 /// The largest Lyapunov exponent (1/s) of the attractor through `s`, by Benettin's method: a
 /// second trajectory 1e-8 away (scaled), its separation renormalized every 0.5 s, the logs of
 /// the growth averaged over `seconds` after the first 10 s (while the separation turns toward

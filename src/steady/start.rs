@@ -83,21 +83,20 @@ fn resolve_periodic(
     spec: &mut RunSpec,
     p: &crate::sim::initial::PeriodicStart,
 ) -> Result<(), String> {
-    use crate::steady::attractor::{AttractorRules, analyse};
+    use crate::steady::attractor::{AttractorRules, analyse_run_from};
     let model = spec
         .aero_model(db)
         .map_err(|e| format!("{}: {e}", spec.name))?;
     let plant = Plant::new(model, spec);
-    let launch = p.launch();
-    let s0 = launch
+    let s0 = p
+        .launch()
         .state()
         .ok_or_else(|| format!("{}: the periodic start's launch has no state", spec.name))?;
-    let a = analyse(
+    let a = analyse_run_from(
         &plant,
+        spec,
         s0,
-        spec.dt_s,
         spec.duration_s,
-        spec.window_s,
         &AttractorRules::default(),
     );
     let orbit = a.orbit.or(a.period_1).ok_or_else(|| {
