@@ -273,6 +273,13 @@ pub fn run_json(spec: &RunSpec, r: &RunResult) -> Result<Value> {
     if let Some(why) = &r.divergence {
         obj["divergence"] = Value::String(why.clone());
     }
+    if let Some(first) = spec.schedule.entries.first() {
+        use crate::sim::recovery::RecoveryOutcome;
+        let cells = RecoveryOutcome::cells(r.recovery.as_ref(), &first.describe(), spec.scale);
+        for (name, c) in RecoveryOutcome::COLUMNS.iter().zip(cells) {
+            obj[*name] = c.json();
+        }
+    }
     Ok(obj)
 }
 

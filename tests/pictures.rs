@@ -80,6 +80,7 @@ fn helix(seconds: f64) -> spinx::plot::HistoryColumns {
         t_s: t.clone(),
         controls: Some([30.0, -20.0, 20.0, -30.0]),
         window_s: Some(seconds / 2.0),
+        ..Default::default()
     }
 }
 
@@ -91,6 +92,15 @@ fn rendered_pictures_keep_their_text_inside_the_canvas() {
     files.extend(
         spinx::plot::plot_run_span(dir.path(), "span", &helix(8.0), Some((2.0, 3.0))).unwrap(),
     );
+    // A recovery: the controls move at the input, and the input and t_r are marked.
+    let mut recovery = helix(8.0);
+    recovery.control_steps = vec![(5.0, [-45.0, 0.0, 0.0, 20.0]), (7.0, [0.0; 4])];
+    recovery.window_end_s = Some(5.0);
+    recovery.events = vec![
+        (5.0, "input: with-spin-aileron".into()),
+        (7.9, "recovered".into()),
+    ];
+    files.extend(spinx::plot::plot_run(dir.path(), "recovery", &recovery).unwrap());
     // Every mode on one map, with counts of six digits: the longest legend lines there are.
     let mut csv = String::from("x,y,mode,direction\n");
     let modes = spinx::sim::spin::Mode::ALL;

@@ -289,3 +289,26 @@ def test_boundaries_give_the_fold_and_the_torus(tmp_path):
     torus = points[(points["object"] == "cycle") & (points["special"] == "torus")]
     assert (abs(torus["controls.aileron_with_spin"] - 14.652) < 0.02).any()
     assert set(stable["object"]) == {"steady", "cycle"}
+
+
+def test_a_dict_schedule_recovers_and_the_dataframe_has_the_recovery_columns(tmp_path):
+    s = json.loads(json.dumps(SHORT))
+    s["name"] = "recover"
+    s["airframe"]["scale"] = 49.0
+    # Full rudder against the left spin at 6 s, neutral once the rotation stops.
+    s["controls"]["schedule"] = [
+        {"after_s": 6.0, "recovery": "rudder-only"},
+        {"on": "stopped", "rudder": 0.0},
+    ]
+    s["recovery"] = {"max_s": 10.0}
+    r = spinx.run(s)
+    assert r["recovery_input"] == "rudder-only" and r["recovery_rudder"] == -45.0
+    assert r["recovered"] is True and 0.0 < r["recovery_turns"] < 3.0
+    assert math.isclose(r["full_scale_recovery_s"], 7.0 * r["recovery_s"], rel_tol=1e-5)
+    s["sweep"] = {"axis": [{"key": "controls.schedule.0.recovery", "values": ["pare", "rudder-only"]}]}
+    df = spinx.sweep(s, tmp_path / "sw")
+    assert list(df["recovery_input"]) == ["pare", "rudder-only"]
+    assert df["recovered"].dtype == bool
+    assert df.loc[1, "recovery_turns"] == pytest.approx(r["recovery_turns"])
+    with pytest.raises(ValueError, match="controls.schedule.0.recovery"):
+        spinx.run({**s, "controls": {**s["controls"], "schedule": [{"after_s": 6.0, "recovery": "pray"}]}})

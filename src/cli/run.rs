@@ -110,6 +110,7 @@ pub fn run(a: RunArgs) -> Result<()> {
             .map(|(s, r)| (s.clone(), r.characteristics))
             .collect();
         print_table(&table, &observed);
+        print_recoveries(&runs);
         for (spec, r) in &runs {
             if let Some(why) = &r.divergence {
                 println!("{}: divergent: {why}", spec.name);
@@ -199,6 +200,48 @@ pub fn print_table(rows: &[(RunSpec, SpinCharacteristics)], observed: &[Option<O
             repeats.join(", ")
         );
     }
+}
+
+/// The recovery of each run with a schedule: its input, when, and what followed.
+fn print_recoveries(runs: &[(RunSpec, spinx::sim::run::RunResult)]) {
+    let rows: Vec<_> = runs
+        .iter()
+        .filter_map(|(s, r)| s.schedule.entries.first().map(|e| (s, e, r)))
+        .collect();
+    if rows.is_empty() {
+        return;
+    }
+    println!(
+        "\n{:<22} {:<18} {:>7} {:<9} {:>6} {:>7} {:>8} {:<13} {:>6}",
+        "run", "recovery input", "at s", "recovered", "turns", "s", "fall ft", "after", "extrap"
+    );
+    for (spec, e, r) in rows {
+        match &r.recovery {
+            Some(o) => println!(
+                "{:<22} {:<18} {:>7.2} {:<9} {:>6.2} {:>7} {:>8.0} {:<13} {:>5.0}%",
+                spec.name,
+                o.input,
+                o.input_s,
+                if o.recovered { "yes" } else { "no" },
+                o.turns,
+                fmt_opt(o.recovery_s, 2),
+                o.altitude_lost_ft,
+                o.after.name(),
+                100.0 * o.extrapolated_share,
+            ),
+            None => println!(
+                "{:<22} {:<18} never applied: the run diverged or never settled before it",
+                spec.name,
+                e.describe()
+            ),
+        }
+    }
+    println!(
+        "\nRecovery ([recovery]): |Omega_v| and alpha below their limits, held; turns and fall \
+         from the input to then (to max_s if not: recovered no). after: what the last seconds \
+         show. extrap: the share of steps after the input at which a lookup left its table. \
+         The model is unvalidated in the recovery phase (thesis section 5)."
+    );
 }
 
 /// `spinx plot`: each history's pictures, beside it or in `out`.

@@ -37,6 +37,35 @@ pub const AXIS_KEYS: &[(&str, &str)] = &[
         "controls.aileron_with_spin",
         "deg: both ailerons deflected with the spin the rudder commands (stick into the spin)",
     ),
+    (
+        "controls.schedule.N.after_s",
+        "s: when schedule entry N (from 0) takes effect",
+    ),
+    (
+        "controls.schedule.N.after_turns",
+        "turns since the start: when the input (entry 0) takes effect",
+    ),
+    ("controls.schedule.N.rudder", "deg, +TEL: entry N's rudder"),
+    (
+        "controls.schedule.N.aileron_left",
+        "deg, +TED: entry N's left aileron",
+    ),
+    (
+        "controls.schedule.N.aileron_right",
+        "deg, +TED: entry N's right aileron",
+    ),
+    (
+        "controls.schedule.N.elevator",
+        "deg, +TED: entry N's elevator",
+    ),
+    (
+        "controls.schedule.N.rate_deg_s",
+        "deg/s: entry N's actuator rate limit",
+    ),
+    (
+        "controls.schedule.N.recovery",
+        "pare | rudder-only | with-spin-aileron: entry N's named input",
+    ),
     ("cg.x", "percent MAC"),
     ("cg.y", "percent MAC"),
     ("cg.z", "percent MAC, down"),
@@ -100,6 +129,25 @@ pub const AXIS_KEYS: &[(&str, &str)] = &[
     ),
 ];
 
+/// Whether `key` names an input an axis may set: one of [`AXIS_KEYS`], a schedule entry's
+/// with its number in place of N (`controls.schedule.0.rudder`).
+pub fn is_axis_key(key: &str) -> bool {
+    if key.contains(".N.") {
+        // The list's placeholder, not a key: the entry's number goes there.
+        return false;
+    }
+    let generic = schedule_key(key).map(|(_, field)| format!("controls.schedule.N.{field}"));
+    let key = generic.as_deref().unwrap_or(key);
+    AXIS_KEYS.iter().any(|(k, _)| *k == key)
+}
+
+/// A schedule entry's key split into its entry number and field.
+fn schedule_key(key: &str) -> Option<(usize, &str)> {
+    let rest = key.strip_prefix("controls.schedule.")?;
+    let (n, field) = rest.split_once('.')?;
+    Some((n.parse().ok()?, field))
+}
+
 fn num(key: &str, v: &AxisValue) -> std::result::Result<f64, String> {
     match v {
         AxisValue::Num(x) if x.is_finite() => Ok(*x),
@@ -137,6 +185,58 @@ pub fn apply(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(
 }
 
 fn set(s: &mut RunSpec, key: &str, v: &AxisValue) -> std::result::Result<(), String> {
+    if let Some((i, field)) = schedule_key(key) {
+        let n = s.schedule.entries.len();
+        let e = s.schedule.entries.get_mut(i).ok_or_else(|| {
+            format!(
+                "`{key}`: the run's schedule has {n} entr{} ([[controls.schedule]], numbered from 0)",
+                if n == 1 { "y" } else { "ies" }
+            )
+        })?;
+        if field == "recovery" {
+            use crate::sim::schedule::NamedInput;
+            e.recovery = Some(
+                match v {
+                    AxisValue::Text(t) => NamedInput::parse(t),
+                    _ => None,
+                }
+                .ok_or_else(|| {
+                    format!(
+                        "`{key}` takes one of {}, got `{v}`",
+                        NamedInput::ALL.map(NamedInput::name).join(", ")
+                    )
+                })?,
+            );
+            return Ok(());
+        }
+        let x = num(key, v)?;
+        use crate::sim::schedule::Trigger;
+        match field {
+            // Either timing replaces a timed trigger; an event stays an event.
+            "after_s" | "after_turns" => match e.trigger {
+                Trigger::AfterS(_) | Trigger::AfterTurns(_) => {
+                    e.trigger = if field == "after_s" {
+                        Trigger::AfterS(x)
+                    } else {
+                        Trigger::AfterTurns(x)
+                    }
+                }
+                other => {
+                    return Err(format!(
+                        "`{key}`: entry {i} is timed by an event (on = {:?}), not after_s",
+                        format!("{other:?}").to_lowercase()
+                    ));
+                }
+            },
+            "rudder" => e.rudder = Some(x),
+            "aileron_left" => e.aileron_left = Some(x),
+            "aileron_right" => e.aileron_right = Some(x),
+            "elevator" => e.elevator = Some(x),
+            "rate_deg_s" => e.rate_deg_s = Some(x),
+            _ => return Err(format!("unknown axis `{key}`")),
+        }
+        return Ok(());
+    }
     let c = &mut s.controls;
     match key {
         "controls.rudder" => c.rudder = num(key, v)?,
@@ -349,6 +449,20 @@ mod tests {
         .unwrap();
         for (key, help) in AXIS_KEYS {
             let mut s = sc.runs[0].clone();
+            // A schedule entry's keys apply to a run with one: entry 0 at 20 s.
+            let key = &key.replace(".N.", ".0.");
+            s.schedule
+                .entries
+                .push(crate::sim::schedule::ScheduleEntry {
+                    trigger: crate::sim::schedule::Trigger::AfterS(20.0),
+                    rudder: None,
+                    aileron_left: None,
+                    aileron_right: None,
+                    elevator: None,
+                    rate_deg_s: None,
+                    recovery: Some(crate::sim::schedule::NamedInput::Pare),
+                });
+            assert!(is_axis_key(key), "{key}");
             // The phase applies to a periodic start: b29r11's launch made one.
             if *key == "initial.phase"
                 && let InitialCondition::Launch {
@@ -368,10 +482,11 @@ mod tests {
                     heading_deg,
                 });
             }
-            let v = match (*key, *help) {
+            let v = match (key.as_str(), *help) {
                 (_, "bool") => AxisValue::Bool(true),
                 ("aero.method", _) => AxisValue::Text("dir".into()),
                 ("initial.type", _) => AxisValue::Text("launch".into()),
+                ("controls.schedule.0.recovery", _) => AxisValue::Text("pare".into()),
                 _ => AxisValue::Num(0.001),
             };
             apply(&mut s, key, &v).unwrap_or_else(|e| panic!("{key}: {e}"));

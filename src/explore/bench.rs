@@ -317,7 +317,7 @@ pub fn run(db: &Database, method: Method, seconds: f64, ensemble: usize) -> Resu
                 .collect();
             let steps = std::sync::atomic::AtomicUsize::new(0);
             let t0 = Instant::now();
-            run_jobs(kernel, threads, jobs.into_iter().map(Ok), &|_, r| {
+            run_jobs(kernel, threads, db, jobs.into_iter().map(Ok), &|_, r| {
                 steps.fetch_add(r.steps, std::sync::atomic::Ordering::Relaxed);
                 Ok(())
             })?;

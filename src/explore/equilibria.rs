@@ -119,7 +119,7 @@ pub(crate) fn check_continuation(
     base: &RunSpec,
     db: &Database,
 ) -> Result<Vec<String>> {
-    if !AXIS_KEYS.iter().any(|(k, _)| *k == c.key) {
+    if !crate::explore::axes::is_axis_key(&c.key) {
         return Err(Error::Invalid(format!(
             "--continue: unknown key `{}` (known: {})",
             c.key,

@@ -135,11 +135,13 @@ pub fn select(choice: BackendChoice) -> Result<(Backend, String)> {
 }
 
 /// Why a run takes the CPU path only, if it does: `stop = "settled"` (the kernel integrates
-/// whole durations), or an `equilibrium` or `periodic` start (solved for as the CPU path
-/// starts the run).
+/// whole durations), an `equilibrium` or `periodic` start (solved for as the CPU path
+/// starts the run), or a control schedule (the kernel holds its controls).
 fn cpu_only(s: &RunSpec) -> Option<&'static str> {
     if s.stop == crate::sim::settle::Stop::Settled {
         Some("[run] stop = \"settled\"")
+    } else if !s.schedule.is_empty() {
+        Some("[[controls.schedule]]")
     } else if matches!(
         s.initial,
         crate::sim::initial::InitialCondition::Equilibrium { .. }

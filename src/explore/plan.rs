@@ -129,6 +129,9 @@ pub struct Plan {
     /// `[sweep] attractor = true`: each spin's attractor is classified from its section
     /// returns, as `spinx periodic` does, into the `attractor` and `returns` columns.
     pub attractor: bool,
+    /// Some case has a control schedule: the rows carry the recovery columns
+    /// (`sim::recovery::RecoveryOutcome::COLUMNS`).
+    pub recovery: bool,
 }
 
 /// Resolves `[sweep]`; `file` names the scenario in messages.
@@ -138,7 +141,18 @@ pub fn plan(file: &std::path::Path, spec: &SweepSpec, cases: Vec<RunSpec>) -> Re
     };
     let mut axes = Vec::new();
     for (i, a) in spec.axis.iter().enumerate() {
-        if !AXIS_KEYS.iter().any(|(k, _)| *k == a.key) {
+        if a.key.contains(".N.") {
+            return Err(bad(
+                i,
+                "key",
+                format!(
+                    "`{}`: N stands for the schedule entry's number, from 0 (`{}`)",
+                    a.key,
+                    a.key.replace(".N.", ".0.")
+                ),
+            ));
+        }
+        if !crate::explore::axes::is_axis_key(&a.key) {
             return Err(bad(
                 i,
                 "key",
@@ -329,6 +343,30 @@ pub fn plan(file: &std::path::Path, spec: &SweepSpec, cases: Vec<RunSpec>) -> Re
     if total == 0 {
         return Err(Error::input(file, None, Some("sweep"), "no runs"));
     }
+    let recovery = cases.iter().any(|c| !c.schedule.is_empty());
+    if !recovery
+        && refine
+            .as_ref()
+            .is_some_and(|r| r.on == Criterion::Recovered)
+    {
+        return Err(Error::input(
+            file,
+            None,
+            Some("sweep.refine.on"),
+            "\"recovered\" refines where runs recover and where not, and no run has a \
+             recovery input: add [[controls.schedule]]",
+        ));
+    }
+    if recovery && spec.attractor == Some(true) {
+        return Err(Error::input(
+            file,
+            None,
+            Some("sweep.attractor"),
+            "the attractor is classified with the run's controls held, and a \
+             [[controls.schedule]] changes them: classify the spin without the schedule, or \
+             remove attractor",
+        ));
+    }
     let p = Plan {
         cases,
         axes,
@@ -338,6 +376,7 @@ pub fn plan(file: &std::path::Path, spec: &SweepSpec, cases: Vec<RunSpec>) -> Re
         refine,
         max_runs,
         attractor: spec.attractor.unwrap_or(false),
+        recovery,
     };
     // Every value must apply to every case: try them all once.
     for case in &p.cases {
@@ -528,6 +567,8 @@ pub enum Criterion {
     Mode,
     /// The characteristic spans more than `tolerance`, or exists for some and not others.
     Characteristic { name: &'static str, tolerance: f64 },
+    /// Some recovered and some did not (`recovered`, a sweep with a schedule).
+    Recovered,
 }
 
 /// A resolved `[sweep.refine]`.
@@ -570,6 +611,15 @@ pub fn resolve_refinement(
             }
             Criterion::Mode
         }
+        "recovered" => {
+            if spec.tolerance.is_some() {
+                return Err(bad(
+                    "tolerance",
+                    "only with `on` a characteristic (runs recovered or not)".into(),
+                ));
+            }
+            Criterion::Recovered
+        }
         other => {
             let Some(name) = crate::sim::spin::SpinCharacteristics::NAMES
                 .iter()
@@ -578,7 +628,7 @@ pub fn resolve_refinement(
                 return Err(bad(
                     "on",
                     format!(
-                        "`{other}`: expected \"mode\" or a characteristic ({})",
+                        "`{other}`: expected \"mode\", \"recovered\" or a characteristic ({})",
                         crate::sim::spin::SpinCharacteristics::NAMES.join(", ")
                     ),
                 ));

@@ -9,7 +9,8 @@
 //! step = 1.0
 //! [sweep.refine]
 //! levels = 2                # the coarse grid is 2^2 = 4 times coarser on every refined axis
-//! on = "mode"               # or a characteristic, e.g. "mean_alpha_deg", with `tolerance`
+//! on = "mode"               # or a characteristic, e.g. "mean_alpha_deg", with `tolerance`;
+//!                           # or "recovered" (a recovery sweep: refined where it changes)
 //! axes = ["controls.rudder", "controls.aileron_with_spin"]   # default: every grid axis
 //! ```
 //!
@@ -42,6 +43,7 @@ pub fn meta(r: &Refinement, axes: &[Axis]) -> crate::explore::results::RefineMet
         on: match &r.on {
             Criterion::Mode => "mode".to_owned(),
             Criterion::Characteristic { name, tolerance } => format!("{name} within {tolerance}"),
+            Criterion::Recovered => "recovered".to_owned(),
         },
         axes: r.axes.iter().map(|&i| axes[i].key().to_owned()).collect(),
     }
@@ -183,6 +185,7 @@ struct Outcome {
 fn disagree(on: &Criterion, outcomes: &[Outcome]) -> bool {
     match on {
         Criterion::Mode => outcomes.windows(2).any(|w| w[0].mode != w[1].mode),
+        Criterion::Recovered => outcomes.windows(2).any(|w| w[0].value != w[1].value),
         Criterion::Characteristic { tolerance, .. } => {
             let vals: Vec<f64> = outcomes.iter().filter_map(|o| o.value).collect();
             if vals.len() != outcomes.len() {
@@ -217,6 +220,7 @@ pub fn run_refined(
         col("mode").expect("the header has mode"),
         match &r.on {
             Criterion::Characteristic { name, .. } => col(name),
+            Criterion::Recovered => col("recovered"),
             Criterion::Mode => None,
         },
     );
@@ -283,7 +287,12 @@ pub fn run_refined(
                 let mode = Mode::parse(&rec[mode_col]).ok_or_else(|| {
                     Error::input(&w.path, None, Some("mode"), "unknown mode".to_string())
                 })?;
-                let value = value_col.and_then(|c| rec[c].parse::<f64>().ok());
+                let value = value_col.and_then(|c| match (&r.on, &rec[c]) {
+                    // Recovered or not (or never given the input) as a number to compare.
+                    (Criterion::Recovered, "true") => Some(1.0),
+                    (Criterion::Recovered, "false") => Some(0.0),
+                    (_, cell) => cell.parse::<f64>().ok(),
+                });
                 known.insert(*i, Outcome { mode, value });
                 rows.push((*i, rec));
             }

@@ -72,6 +72,12 @@ pub fn header(plan: &Plan) -> Vec<String> {
                 .filter(|_| plan.attractor)
                 .map(|s| s.to_string()),
         )
+        .chain(
+            crate::sim::recovery::RecoveryOutcome::COLUMNS
+                .iter()
+                .filter(|_| plan.recovery)
+                .map(|s| s.to_string()),
+        )
         .collect()
 }
 

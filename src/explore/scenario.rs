@@ -72,6 +72,9 @@ partial!(
         s_ft2: f64,
         b_ft: f64,
         cbar_ft: f64,
+        /// The model's scale N (full size / model size; 49 for the free-spin model), for the
+        /// full-scale recovery figures.
+        scale: f64,
     }
 );
 partial!(
@@ -79,14 +82,112 @@ partial!(
     CgSection { x: f64, y: f64, z: f64 }
 );
 partial!(
-    /// `[controls]`: degrees.
+    /// `[controls]`: degrees, and the schedule (`[[controls.schedule]]`, `sim::schedule`).
     ControlsSection {
         rudder: f64,
         aileron_left: f64,
         aileron_right: f64,
         elevator: f64,
+        schedule: Vec<ScheduleEntryFile>,
     }
 );
+
+/// A `[[controls.schedule]]` entry as written: one of `after_s` and `on`, any controls, a rate
+/// limit, a named input (`sim::schedule::ScheduleEntry`).
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScheduleEntryFile {
+    pub after_s: Option<f64>,
+    pub after_turns: Option<f64>,
+    /// `"settled"`: once the run's mode is decided.
+    pub on: Option<String>,
+    pub rudder: Option<f64>,
+    pub aileron_left: Option<f64>,
+    pub aileron_right: Option<f64>,
+    pub elevator: Option<f64>,
+    pub rate_deg_s: Option<f64>,
+    /// `"pare"`, `"rudder-only"` or `"with-spin-aileron"`.
+    pub recovery: Option<String>,
+}
+
+impl ScheduleEntryFile {
+    /// The entry, or the field at fault (`controls.schedule.N.FIELD`) and why.
+    fn resolve(
+        &self,
+        i: usize,
+    ) -> std::result::Result<crate::sim::schedule::ScheduleEntry, (String, String)> {
+        use crate::sim::schedule::{NamedInput, ScheduleEntry, Trigger};
+        let field = |f: &str| format!("controls.schedule.{i}.{f}");
+        if self.after_turns.is_some() && (self.after_s.is_some() || self.on.is_some()) {
+            return Err((
+                field("after_turns"),
+                "give one of after_s, after_turns and on, not two".into(),
+            ));
+        }
+        let trigger = match (self.after_s, self.on.as_deref()) {
+            (None, None) if self.after_turns.is_some() => {
+                Trigger::AfterTurns(self.after_turns.unwrap_or_default())
+            }
+            (Some(t), None) => Trigger::AfterS(t),
+            (None, Some("settled")) => Trigger::Settled,
+            (None, Some("stopped")) => Trigger::Stopped,
+            (None, Some(other)) => {
+                return Err((
+                    field("on"),
+                    format!(
+                        "`{other}`: the events are \"settled\" (the mode is decided) and \
+                         \"stopped\" (the rotation has stopped); or give after_s"
+                    ),
+                ));
+            }
+            (Some(_), Some(_)) => {
+                return Err((field("on"), "give one of after_s and on, not both".into()));
+            }
+            (None, None) => {
+                return Err((
+                    field("after_s"),
+                    "missing: say when the entry takes effect, after_s = SECONDS, after_turns = N \
+                     or on = \"settled\" (the input), or on = \"stopped\" (a later entry)"
+                        .into(),
+                ));
+            }
+        };
+        let recovery = match self.recovery.as_deref() {
+            None => None,
+            Some(n) => Some(NamedInput::parse(n).ok_or_else(|| {
+                (
+                    field("recovery"),
+                    format!(
+                        "unknown input `{n}` (expected one of {})",
+                        NamedInput::ALL.map(NamedInput::name).join(", ")
+                    ),
+                )
+            })?),
+        };
+        let e = ScheduleEntry {
+            trigger,
+            rudder: self.rudder,
+            aileron_left: self.aileron_left,
+            aileron_right: self.aileron_right,
+            elevator: self.elevator,
+            rate_deg_s: self.rate_deg_s,
+            recovery,
+        };
+        if e.recovery.is_none()
+            && [e.rudder, e.aileron_left, e.aileron_right, e.elevator]
+                .iter()
+                .all(Option::is_none)
+        {
+            return Err((
+                field("rudder"),
+                "the entry changes nothing: name a control (rudder, aileron_left, aileron_right, \
+                 elevator) or a recovery input"
+                    .into(),
+            ));
+        }
+        Ok(e)
+    }
+}
 partial!(
     /// `[aero]`: blending method and options.
     AeroSection {
@@ -160,6 +261,8 @@ pub struct CaseSection {
     pub settle: Option<SettleRules>,
     /// Replaces the base's effects overlay for this case.
     pub effects: Option<crate::model::effects::Effects>,
+    /// The recovery criterion (defaults: [`RecoveryRules`](crate::sim::recovery::RecoveryRules)).
+    pub recovery: Option<crate::sim::recovery::RecoveryRules>,
 }
 
 /// The whole file: the base configuration's sections, and optional cases. The sections are
@@ -189,6 +292,8 @@ pub struct ScenarioFile {
     pub settle: Option<SettleRules>,
     /// Effects beyond the database (see `effects`).
     pub effects: Option<crate::model::effects::Effects>,
+    /// The recovery criterion of a run with a schedule (`sim::recovery`).
+    pub recovery: Option<crate::sim::recovery::RecoveryRules>,
     #[serde(default)]
     pub case: Vec<CaseSection>,
     /// Makes the file a sweep (`spinx sweep`): grids and distributions over the cases.
@@ -230,6 +335,7 @@ impl ScenarioFile {
             modes: self.modes,
             settle: self.settle,
             effects: self.effects.clone(),
+            recovery: self.recovery,
         }
     }
 }
@@ -611,6 +717,56 @@ fn resolve(
     if let Err((key, msg)) = settle.check() {
         check(key, false, &msg)?;
     }
+    let schedule = crate::sim::schedule::Schedule {
+        entries: c
+            .schedule
+            .iter()
+            .flatten()
+            .enumerate()
+            .map(|(i, e)| e.resolve(i))
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|(field, msg)| {
+                Error::input(path, None, Some(&field), format!("{msg}{where_}"))
+            })?,
+    };
+    let recovery_given = case.recovery.or(base.recovery);
+    if recovery_given.is_some() && schedule.is_empty() {
+        return Err(Error::input(
+            path,
+            None,
+            Some("recovery"),
+            format!(
+                "[recovery] measures what follows a recovery input, and the run has none: add \
+                 [[controls.schedule]], or remove [recovery]{where_}"
+            ),
+        ));
+    }
+    if !schedule.is_empty() && stop == Stop::Settled {
+        return Err(Error::input(
+            path,
+            None,
+            Some("run.stop"),
+            format!(
+                "a run with a schedule flies its spin until the input and then [recovery] max_s: \
+                 to give the input once the mode is decided, write on = \"settled\" in the \
+                 first [[controls.schedule]] entry and remove stop{where_}"
+            ),
+        ));
+    }
+    if let Some(n) = a.scale {
+        check(
+            "airframe.scale",
+            n.is_finite() && (1.0..=1000.0).contains(&n),
+            &format!(
+                "{}: the full-scale airplane is N times the model, N from 1 to 1000",
+                crate::error::number(n)
+            ),
+        )?;
+    }
+    let recovery = recovery_given.unwrap_or_default();
+    if let Err((key, msg)) = recovery.check() {
+        check(key, false, &msg)?;
+    }
     let spec = RunSpec {
         name,
         airframe,
@@ -634,8 +790,11 @@ fn resolve(
                 .map_err(|m| Error::input(path, None, Some("effects"), format!("{m}{where_}")))?;
             e
         },
+        schedule,
+        recovery,
+        scale: a.scale,
     };
     spec.check_inputs()
-        .map_err(|(field, msg)| Error::input(path, None, Some(field), format!("{msg}{where_}")))?;
+        .map_err(|(field, msg)| Error::input(path, None, Some(&field), format!("{msg}{where_}")))?;
     Ok(spec)
 }

@@ -91,7 +91,7 @@ pub fn execute(
                                 true => Some(r.spec.aero_model(job.db)?),
                                 false => None,
                             };
-                            Ok(full_row(r, x, w.level, model.as_ref()))
+                            Ok(full_row(job.plan, r, x, w.level, model.as_ref()))
                         })
                         .collect::<Result<Vec<_>>>()?;
                     write_rows(&w.path, header, &rows)?;
@@ -104,8 +104,10 @@ pub fn execute(
     }
 }
 
-/// A run's row, with its attractor cells where `model` is given (`[sweep] attractor`).
+/// A run's row, with its attractor cells where `model` is given (`[sweep] attractor`), and its
+/// recovery cells where the plan has a schedule.
 fn full_row(
+    plan: &crate::explore::plan::Plan,
     run: &crate::explore::plan::SweepRun,
     result: &crate::sim::run::RunResult,
     level: u32,
@@ -116,6 +118,16 @@ fn full_row(
         r.extend(crate::explore::periodic::attractor_cells(
             model, &run.spec, result,
         ));
+    }
+    if plan.recovery {
+        use crate::sim::recovery::{Cell, RecoveryOutcome};
+        let cells = match run.spec.schedule.entries.first() {
+            Some(e) => {
+                RecoveryOutcome::cells(result.recovery.as_ref(), &e.describe(), run.spec.scale)
+            }
+            None => std::array::from_fn(|_| Cell::Empty),
+        };
+        r.extend(cells.iter().map(Cell::text));
     }
     r
 }
@@ -184,6 +196,7 @@ fn stream_cpu(job: &SweepJob, work: &[Work], header: &[String], progress: &Progr
                 result.divergence = Some(format!("no start: {why}"));
             }
             let r = full_row(
+                job.plan,
                 &run,
                 &result,
                 item.level,
@@ -213,6 +226,7 @@ fn stream_cpu(job: &SweepJob, work: &[Work], header: &[String], progress: &Progr
     crate::sim::ensemble::run_jobs(
         crate::sim::ensemble::kernel(),
         rayon::current_num_threads(),
+        job.db,
         jobs,
         &done,
     )

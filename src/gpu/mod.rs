@@ -473,6 +473,7 @@ impl GpuContext {
                         steps: step,
                         history: Vec::new(),
                         divergence: Some(format!("{why} at t = {:.2} s", step as f64 * spec.dt_s)),
+                        recovery: None,
                     };
                 }
                 let raw = RawAccumulator {
@@ -497,6 +498,7 @@ impl GpuContext {
                     steps: spec.steps(),
                     history: Vec::new(),
                     divergence: None,
+                    recovery: None,
                 }
             })
             .collect())

@@ -343,6 +343,36 @@ impl AeroModel {
         }
     }
 
+    /// Whether any lookup of [`AeroModel::eval`] at `s` falls outside its table's axes (and so
+    /// is extrapolated, or held at the edge under `clamp`): alpha on any table, beta on the
+    /// static or rotary table, a rate on its forced-oscillation table (both rates it reads
+    /// under the new lookup), Omega b/2V on the rotary table.
+    pub fn leaves_tables(&self, s: &AeroState) -> bool {
+        let out = |x: f64, a: &Axis| x < a.min() || x > a.max();
+        let alpha = s.flow.alpha_deg;
+        let o = self.eval(s);
+        let v = s.v.max(MIN_AIRSPEED_FPS);
+        let full = [
+            s.p * self.b_ft / (2.0 * v),
+            s.q * self.cbar_ft / (2.0 * v),
+            s.r * self.b_ft / (2.0 * v),
+        ];
+        let osc = [o.p_osc_hat, o.q_osc_hat, o.r_osc_hat];
+        let tables = [&self.roll, &self.pitch, &self.yaw];
+        out(alpha, &self.static_grid[0])
+            || out(s.beta_deg, &self.static_grid[1])
+            || tables.iter().any(|t| out(alpha, &t.axes[0]))
+            || (0..3).any(|i| {
+                out(osc[i], &tables[i].axes[1])
+                    || (self.options.new_lookup
+                        && (out(full[i], &tables[i].axes[1])
+                            || out(full[i] - osc[i], &tables[i].axes[1])))
+            })
+            || out(alpha, &self.rotary.axes[0])
+            || out(o.omega_ss_hat, &self.rotary.axes[1])
+            || out(s.beta_deg, &self.rotary.axes[2])
+    }
+
     /// Evaluates the model: coefficients about the CG and the blending split.
     #[inline]
     pub fn eval(&self, s: &AeroState) -> AeroOutput {

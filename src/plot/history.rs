@@ -25,10 +25,18 @@ pub struct HistoryColumns {
     pub r_deg_s: Vec<f64>,
     pub airspeed_fps: Vec<f64>,
     pub spin_rate_hat: Vec<f64>,
-    /// Rudder (+TEL), ailerons and elevator (+TED), deg: constant over a run.
+    /// Rudder (+TEL), ailerons and elevator (+TED), deg, as the run began.
     pub controls: Option<[f64; 4]>,
-    /// The statistics window, s (the last `window_s` of the run), shaded on the pictures.
+    /// Where a schedule changed them: (time s, controls) from each step that held new ones;
+    /// empty for controls held all run.
+    pub control_steps: Vec<(f64, [f64; 4])>,
+    /// The statistics window, s (the last `window_s` of the run, or before `window_end_s`),
+    /// shaded on the pictures.
     pub window_s: Option<f64>,
+    /// Where the statistics window ends, s, if not at the run's end (a recovery run's input).
+    pub window_end_s: Option<f64>,
+    /// Events marked on the pictures: (time s, what), e.g. the recovery input and t_r.
+    pub events: Vec<(f64, String)>,
 }
 
 /// The names the columns have in a history CSV, in `HistoryColumns`' order.
@@ -63,7 +71,10 @@ impl HistoryColumns {
             airspeed_fps: col(|r| r.airspeed_fps),
             spin_rate_hat: col(|r| r.spin_rate_hat),
             controls,
+            control_steps: Vec::new(),
             window_s: None,
+            window_end_s: None,
+            events: Vec::new(),
         }
     }
 
@@ -97,14 +108,27 @@ impl HistoryColumns {
             airspeed_fps: pick(&self.airspeed_fps),
             spin_rate_hat: pick(&self.spin_rate_hat),
             controls: self.controls,
+            control_steps: self.control_steps.clone(),
             window_s: self.window_s,
+            window_end_s: self.window_end_s,
+            events: self.events.clone(),
         })
     }
 
     /// The shaded span: the last `window_s` seconds of the whole run (`end_s`, the history's
     /// last time before any `--span`).
     fn window(&self, end_s: f64) -> Option<(f64, f64)> {
+        let end_s = self.window_end_s.unwrap_or(end_s);
         self.window_s.map(|w| (end_s - w, end_s))
+    }
+
+    /// The controls held over the step that ended at `t`, s.
+    fn controls_at(&self, t: f64) -> Option<[f64; 4]> {
+        let i = self.control_steps.partition_point(|(t0, _)| *t0 < t);
+        match i {
+            0 => self.controls,
+            i => Some(self.control_steps[i - 1].1),
+        }
     }
 
     /// The columns of a run simulated with its history, with the controls it held.
@@ -118,6 +142,21 @@ impl HistoryColumns {
         // from its last blocks instead).
         if spec.stop == crate::sim::settle::Stop::Duration && result.divergence.is_none() {
             h.window_s = Some(spec.window_s);
+        }
+        if let Some(o) = &result.recovery {
+            let arr = |c: &crate::model::controls::Controls| {
+                [c.rudder, c.aileron_left, c.aileron_right, c.elevator]
+            };
+            h.control_steps = o.controls.iter().map(|(t, c)| (*t, arr(c))).collect();
+            // The spin's window is the one before the input.
+            h.window_s = (spec.schedule.entries[0].trigger
+                != crate::sim::schedule::Trigger::Settled)
+                .then_some(spec.window_s.min(o.input_s));
+            h.window_end_s = Some(o.input_s);
+            h.events.push((o.input_s, format!("input: {}", o.input)));
+            if let Some(s) = o.recovery_s {
+                h.events.push((o.input_s + s, "recovered".into()));
+            }
         }
         h
     }
@@ -182,8 +221,7 @@ impl HistoryColumns {
             r_deg_s: next(),
             airspeed_fps: next(),
             spin_rate_hat: next(),
-            controls: None,
-            window_s: None,
+            ..HistoryColumns::default()
         })
     }
 }
@@ -308,17 +346,22 @@ pub fn plot_run_span(
             ],
         },
     ];
-    if let Some(c) = h.controls {
-        let flat = |v: f64| vec![v; h.t_s.len()];
+    if h.controls.is_some() {
+        let held: Vec<[f64; 4]> = h
+            .t_s
+            .iter()
+            .map(|&t| h.controls_at(t).expect("controls known"))
+            .collect();
+        let of = |i: usize| held.iter().map(|c| c[i]).collect::<Vec<f64>>();
         panels.push(Panel {
             ylabel: "control, deg".into(),
             series: vec![
                 // Widest first: controls at one value lie on each other, and each stays
                 // visible as a band around the next.
-                line("rudder (+TEL)", BLUE, 8, &flat(c[0])),
-                line("left aileron (+TED)", ORANGE, 6, &flat(c[1])),
-                line("right aileron (+TED)", GREEN, 4, &flat(c[2])),
-                line("elevator (+TED)", RED, 2, &flat(c[3])),
+                line("rudder (+TEL)", BLUE, 8, &of(0)),
+                line("left aileron (+TED)", ORANGE, 6, &of(1)),
+                line("right aileron (+TED)", GREEN, 4, &of(2)),
+                line("elevator (+TED)", RED, 2, &of(3)),
             ],
         });
     }
@@ -330,6 +373,7 @@ pub fn plot_run_span(
         &panels,
         (1200, height),
         h.window(end_s),
+        &h.events,
     )?;
     let traj = dir.join(format!("{stem}-trajectory.png"));
     three_view(&traj, &format!("{name}: trajectory"), h)?;
@@ -469,6 +513,20 @@ fn three_view(path: &Path, title: &str, h: &HistoryColumns) -> Result<()> {
                     mx.into_iter().zip(my),
                     BLUE.stroke_width(2),
                 ))?;
+            }
+            // The events (the recovery input, t_r): a diamond where the airplane was then.
+            for (te, what) in &h.events {
+                let i = h
+                    .t_s
+                    .partition_point(|t| t < te)
+                    .min(xs.len().saturating_sub(1));
+                if let (Some(&xe), Some(&ye)) = (xs.get(i), ys.get(i)) {
+                    chart.draw_series(std::iter::once(
+                        EmptyElement::at((xe, ye))
+                            + Polygon::new(vec![(0, -7), (7, 0), (0, 7), (-7, 0)], ORANGE.filled())
+                            + Text::new(what.clone(), (9, -6), ("sans-serif", 13)),
+                    ))?;
+                }
             }
             // Where the run began (a circle) and ended (a cross).
             if let (Some(&xa), Some(&ya)) = (xs.first(), ys.first()) {

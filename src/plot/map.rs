@@ -155,6 +155,12 @@ pub fn draw_map_counted(
     } else {
         None
     };
+    // A recovery figure (turns, time, fall) of a run that did not recover counts to max_s:
+    // such runs are marked, not coloured.
+    let cunrecovered = crate::sim::recovery::RecoveryOutcome::COUNTED_TO_MAX
+        .contains(&spec.color.as_str())
+        .then(|| header.iter().position(|h| h == "recovered"))
+        .flatten();
     let mut dirs: Vec<String> = Vec::new();
     let mut pts: Vec<(f64, f64, String)> = Vec::new();
     let mut levels: Vec<u32> = Vec::new();
@@ -172,7 +178,10 @@ pub fn draw_map_counted(
         let parse = |c: usize, name: &str| -> Result<f64> {
             crate::error::finite_cell(results, i + 2, name, &rec[c])
         };
-        let color = rec[ccolor].to_owned();
+        let mut color = rec[ccolor].to_owned();
+        if cunrecovered.is_some_and(|c| &rec[c] == "false") {
+            color = NOT_RECOVERED.to_owned();
+        }
         if spec.color == "mode" && Mode::parse(&color).is_none() {
             return Err(Error::input(
                 results,
@@ -401,6 +410,9 @@ fn rectangles<'a>(
         })
         .collect()
 }
+
+/// The value a map gives a run that did not recover, in place of its recovery figure.
+const NOT_RECOVERED: &str = "not recovered";
 
 /// A colour cell's value: a finite number, or nothing (empty, NaN and infinite cells are left
 /// blank rather than given a colour).
@@ -684,6 +696,35 @@ fn render(
             (10, bottom + 34),
             ("sans-serif", 13),
         ))?;
+        // Cells whose runs did not recover (a recovery figure): grey, crossed.
+        let mut crossed = 0;
+        for ((x0, x1, y0, y1), v) in cells.iter() {
+            if !v.contains(&NOT_RECOVERED) {
+                continue;
+            }
+            crossed += 1;
+            let (x0, x1, y0, y1) = (*x0, *x1, *y0, *y1);
+            if !v.iter().any(|s| finite_value(s).is_some()) {
+                chart.draw_series(std::iter::once(Rectangle::new(
+                    [(x0, y0), (x1, y1)],
+                    RGBColor(200, 200, 200).filled(),
+                )))?;
+            }
+            for line in [[(x0, y0), (x1, y1)], [(x0, y1), (x1, y0)]] {
+                chart.draw_series(std::iter::once(PathElement::new(
+                    line.to_vec(),
+                    BLACK.stroke_width(1),
+                )))?;
+            }
+        }
+        if crossed > 0 {
+            note_lines(
+                &legend,
+                &["crossed: not recovered", "(grey: no run did)"],
+                (10, bottom + 56),
+                16,
+            )?;
+        }
         let blank = pts.iter().filter(|p| finite_value(&p.2).is_none()).count();
         summary = format!(
             "{} from {lo:.3} to {hi:.3}{}",

@@ -31,17 +31,19 @@ const LEGEND_W: u32 = 180;
 /// Stacked time-history panels sharing the time axis (PNG, written atomically); each panel's
 /// legend is drawn in a strip at its right.
 pub fn time_panels(path: &Path, title: &str, panels: &[Panel], size: (u32, u32)) -> Result<()> {
-    time_panels_shaded(path, title, panels, size, None)
+    time_panels_shaded(path, title, panels, size, None, &[])
 }
 
 /// As [`time_panels`], with the time span `shade` (s) shaded in every panel: the window the
-/// statistics are taken over, labelled in the first panel.
+/// statistics are taken over, labelled in the first panel; and each of `events` (time s,
+/// what) a dashed vertical line in every panel, labelled in the first.
 pub fn time_panels_shaded(
     path: &Path,
     title: &str,
     panels: &[Panel],
     size: (u32, u32),
     shade: Option<(f64, f64)>,
+    events: &[(f64, String)],
 ) -> Result<()> {
     ensure_font()?;
     let points = || {
@@ -111,6 +113,38 @@ pub fn time_panels_shaded(
                                 ),
                         ))?;
                     }
+                }
+            }
+            for (i, (te, what)) in events
+                .iter()
+                .filter(|(t, _)| (t0..=t1).contains(t))
+                .enumerate()
+            {
+                let grey = RGBColor(60, 60, 60);
+                chart.draw_series(DashedLineSeries::new(
+                    [(*te, lo - pad), (*te, hi + pad)],
+                    6,
+                    4,
+                    grey.stroke_width(1),
+                ))?;
+                if k == 0 {
+                    chart.draw_series(std::iter::once(
+                        EmptyElement::at((*te, hi + pad))
+                            + Text::new(
+                                what.clone(),
+                                // One line each, so close events keep their labels apart;
+                                // left of the line near the right edge.
+                                (
+                                    if *te > t0 + 0.8 * (t1 - t0) {
+                                        -4 - 7 * what.chars().count() as i32
+                                    } else {
+                                        4
+                                    },
+                                    18 + 16 * i as i32,
+                                ),
+                                ("sans-serif", 13).into_font().color(&grey),
+                            ),
+                    ))?;
                 }
             }
             for s in &panel.series {

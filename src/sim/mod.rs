@@ -4,13 +4,17 @@
 //! ```text
 //! initial (launch or entry state) -> dynamics (6-DOF derivative, RK4) -> run (one run,
 //! its window statistics and history) -> spin (mode and characteristics); settle (when a
-//! `stop = "settled"` run has decided its mode)
+//! `stop = "settled"` run has decided its mode); schedule (controls that change during a run)
+//! -> recovery (what follows the recovery input)
 //! ```
 
 pub mod dynamics;
 pub mod ensemble;
 pub mod initial;
+pub mod recovery;
 pub mod roofline;
 pub mod run;
+pub mod schedule;
+pub mod scheduled;
 pub mod settle;
 pub mod spin;

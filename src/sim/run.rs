@@ -35,6 +35,15 @@ pub struct RunSpec {
     pub settle: SettleRules,
     /// Effects beyond the database (none by default).
     pub effects: crate::model::effects::Effects,
+    /// Controls that change during the run (none by default): the first entry is the recovery
+    /// input (`sim::recovery`).
+    pub schedule: crate::sim::schedule::Schedule,
+    /// The recovery criterion, read where there is a schedule.
+    pub recovery: crate::sim::recovery::RecoveryRules,
+    /// The airframe's scale N, if given (`[airframe] scale`): a dynamically (Froude) scaled
+    /// model of an airplane N times its size, whose times are sqrt N and lengths N times the
+    /// model's. Only the full-scale recovery figures read it.
+    pub scale: Option<f64>,
 }
 
 impl RunSpec {
@@ -60,6 +69,9 @@ impl RunSpec {
             stop: Stop::Duration,
             settle: SettleRules::default(),
             effects: crate::model::effects::Effects::default(),
+            schedule: crate::sim::schedule::Schedule::default(),
+            recovery: crate::sim::recovery::RecoveryRules::default(),
+            scale: None,
         }
     }
 
@@ -90,8 +102,20 @@ impl RunSpec {
     /// Checks the inputs a scenario or a sweep axis can set: each finite and within its
     /// physical range ([`InputLimits`]); a refusal is the field (as a scenario names it) and
     /// why. The mass, geometry and durations are checked where they are read
-    /// (`explore::scenario`), the effects by `Effects::validate`.
-    pub fn check_inputs(&self) -> std::result::Result<(), (&'static str, String)> {
+    /// (`explore::scenario`), the effects by `Effects::validate`; the schedule and the
+    /// recovery criterion by their own checks.
+    pub fn check_inputs(&self) -> std::result::Result<(), (String, String)> {
+        self.check_state_inputs()
+            .map_err(|(f, m)| (f.to_owned(), m))?;
+        self.schedule.check(
+            InputLimits::default().max_control_deg,
+            self.duration_s,
+            self.recovery.max_s,
+        )?;
+        self.recovery.check().map_err(|(f, m)| (f.to_owned(), m))
+    }
+
+    fn check_state_inputs(&self) -> std::result::Result<(), (&'static str, String)> {
         let l = InputLimits::default();
         let within = |field: &'static str, v: f64, lo: f64, hi: f64, unit: &str, why: &str| {
             if v.is_finite() && (lo..=hi).contains(&v) {
@@ -297,6 +321,8 @@ pub struct RunResult {
     pub history: Vec<HistoryRow>,
     /// Why the run was stopped as divergent, with the time.
     pub divergence: Option<String>,
+    /// What followed the recovery input, for a run with a control schedule that reached it.
+    pub recovery: Option<crate::sim::recovery::RecoveryOutcome>,
 }
 
 /// Integrates `spec` with the aerodynamic `model` (built for the same run:
@@ -320,6 +346,7 @@ pub fn simulate(model: &AeroModel, spec: &RunSpec, history_every: usize) -> RunR
             divergence: Some(
                 "the equilibrium or periodic start was not solved for before the run".into(),
             ),
+            recovery: None,
         },
     }
 }
@@ -449,6 +476,7 @@ impl RunTrack {
                 steps: i,
                 history: std::mem::take(&mut self.history),
                 divergence: Some(format!("{reason} at t = {t:.2} s")),
+                recovery: None,
             });
         }
         if self.history_every > 0 && i.is_multiple_of(self.history_every) {
@@ -466,6 +494,7 @@ impl RunTrack {
                     steps: i,
                     history: std::mem::take(&mut self.history),
                     divergence: None,
+                    recovery: None,
                 });
             }
         }
@@ -484,6 +513,7 @@ impl RunTrack {
             steps: self.taken,
             history: std::mem::take(&mut self.history),
             divergence: None,
+            recovery: None,
         }
     }
 }

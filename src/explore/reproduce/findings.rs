@@ -185,6 +185,64 @@ fn discovery(out: &Path) -> Option<String> {
     ))
 }
 
+/// How the named recovery inputs compare over the thesis' spin modes.
+fn recovery(out: &Path) -> Option<String> {
+    let rows = table(out, "recovery-modes/results.csv")?;
+    let of = |input: &str| -> Vec<&BTreeMap<String, String>> {
+        rows.iter()
+            .filter(|r| cell(r, "recovery_input") == input)
+            .collect()
+    };
+    let median = |mut v: Vec<f64>| -> Option<f64> {
+        v.sort_by(f64::total_cmp);
+        (!v.is_empty()).then(|| v[v.len() / 2])
+    };
+    let rec = |g: &[&BTreeMap<String, String>]| {
+        g.iter().filter(|r| cell(r, "recovered") == "true").count()
+    };
+    let turns = |g: &[&BTreeMap<String, String>]| {
+        median(g.iter().filter_map(|r| num(r, "recovery_turns")).collect())
+    };
+    let rudder = of("rudder-only");
+    let pare = of("pare");
+    // PARE's worst case: the fewest recovered, with its share of extrapolated steps.
+    let mut cases: Vec<&str> = pare.iter().map(|r| cell(r, "case")).collect();
+    cases.dedup();
+    let worst = cases
+        .iter()
+        .map(|c| {
+            let g: Vec<_> = pare
+                .iter()
+                .copied()
+                .filter(|r| cell(r, "case") == *c)
+                .collect();
+            let ex = g
+                .iter()
+                .filter_map(|r| num(r, "extrapolated_share"))
+                .sum::<f64>()
+                / g.len().max(1) as f64;
+            (c.rsplit('/').next().unwrap_or(c), rec(&g), g.len(), ex)
+        })
+        .min_by_key(|w| w.1)?;
+    Some(format!(
+        "Held until the rotation stops, full rudder against the spin gets every spin mode of the \
+         thesis' configurations out in the model ({} of {} runs, a median of {:.2} turns); PARE \
+         recovers {} of {} (median {:.2} turns), and from {}'s spin {} of {}, where {:.0}% of its \
+         steps rest on tables extrapolated below -5 deg of alpha: the model is unvalidated in \
+         the recovery phase ([recovery-modes](recovery-modes/summary.md)).",
+        rec(&rudder),
+        rudder.len(),
+        turns(&rudder)?,
+        rec(&pare),
+        pare.len(),
+        turns(&pare)?,
+        worst.0,
+        worst.1,
+        worst.2,
+        100.0 * worst.3
+    ))
+}
+
 /// Writes `out/README.md`; returns its path.
 pub fn write_readme(out: &Path) -> Result<PathBuf> {
     let findings: Vec<String> = [
@@ -194,6 +252,7 @@ pub fn write_readme(out: &Path) -> Result<PathBuf> {
         boundaries,
         uncertainty,
         spiral,
+        recovery,
         discovery,
     ]
     .iter()

@@ -19,6 +19,7 @@ mod demos;
 mod findings;
 mod periodic;
 mod pictures;
+mod recovery;
 mod steady;
 mod summaries;
 
@@ -63,6 +64,25 @@ const fn sensitivity(
         filter,
         title,
         kind: PictureKind::Sensitivity,
+    }
+}
+
+/// A map of the turns for recovery (unrecovered cells crossed).
+const fn turns_map(
+    file: &'static str,
+    x: &'static str,
+    y: &'static str,
+    filter: Option<(&'static str, &'static str)>,
+    title: &'static str,
+) -> MapJob {
+    MapJob {
+        file,
+        x,
+        y,
+        color: "recovery_turns",
+        filter,
+        title,
+        kind: PictureKind::Map,
     }
 }
 
@@ -228,6 +248,36 @@ fn products() -> Vec<(&'static str, Vec<MapJob>)> {
                 ),
             ],
         ),
+        ("recovery-modes", vec![]),
+        (
+            "recovery-map-b32r2",
+            vec![
+                turns_map(
+                    "steep.png",
+                    "controls.schedule.0.rudder",
+                    "controls.schedule.0.elevator",
+                    Some(("case", "recovery-map-b32r2/steep")),
+                    "b32r2, steep spin: turns for recovery by recovery rudder and elevator",
+                ),
+                turns_map(
+                    "oscillatory.png",
+                    "controls.schedule.0.rudder",
+                    "controls.schedule.0.elevator",
+                    Some(("case", "recovery-map-b32r2/oscillatory")),
+                    "b32r2 at 12 deg aileron, oscillatory: turns for recovery by rudder and elevator",
+                ),
+            ],
+        ),
+        (
+            "recovery-cg",
+            vec![turns_map(
+                "turns.png",
+                "controls.aileron_with_spin",
+                "cg.x",
+                None,
+                "PARE from b32r2's spins: turns for recovery over with-spin aileron and CG",
+            )],
+        ),
         (
             "map-basin-b29r11",
             vec![MapJob {
@@ -272,8 +322,13 @@ pub fn reproduce(
         let mut plan = crate::explore::plan::plan(&path, spec, sc.runs.clone())?;
         if let Some(r) = reduced {
             for c in &mut plan.cases {
-                c.duration_s = r.duration_s;
-                c.window_s = r.duration_s / 2.0;
+                if c.schedule.is_empty() {
+                    c.duration_s = r.duration_s;
+                    c.window_s = r.duration_s / 2.0;
+                } else {
+                    // The input stays where the sweep times it; what follows is cut short.
+                    c.recovery.max_s = c.recovery.max_s.min(r.duration_s);
+                }
             }
         }
         let dir = out.join(name);
@@ -365,6 +420,9 @@ pub fn reproduce(
         let md = match name {
             "thesis-runs" => Some(thesis_summary(&results, runs.runs)?),
             "aileron-sensitivity" => Some(aileron_summary(&results)?),
+            "recovery-modes" => Some(recovery::modes_summary(&results)?),
+            "recovery-map-b32r2" => Some(recovery::map_summary(&results)?),
+            "recovery-cg" => Some(recovery::cg_summary(&results)?),
             _ if name.starts_with("mc-uncertainty-") => {
                 let factors: Vec<String> = plan
                     .axes

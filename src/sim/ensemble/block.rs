@@ -6,6 +6,7 @@ use std::collections::VecDeque;
 use crate::error::Result;
 use crate::model::aero::AeroModel;
 use crate::model::aero_lanes::{CellHints, LaneModels, lane_compatible};
+use crate::model::database::Database;
 use crate::sim::dynamics::State;
 use crate::sim::ensemble::step::{
     LaneBody, LaneState, Observed, derivative_lanes, observe, rk4_lanes,
@@ -154,10 +155,12 @@ const MAX_DEFERRED: usize = 256;
 /// `kernel` and hands each result to `done` as its run ends (in the order they end).
 pub(super) fn worker<const L: usize>(
     kernel: Kernel,
+    db: &Database,
     next: &mut dyn FnMut() -> Option<Result<Job>>,
     done: &mut dyn FnMut(&Job, RunResult) -> Result<()>,
 ) -> Result<()> {
     let mut feed = Feed {
+        db,
         next,
         deferred: VecDeque::new(),
         source_empty: false,
@@ -218,6 +221,7 @@ pub(super) fn worker<const L: usize>(
 /// A worker's supply of runs: the shared source, and the runs it took that did not fit the
 /// block in flight (other options), kept for the next block.
 struct Feed<'a> {
+    db: &'a Database,
     next: &'a mut dyn FnMut() -> Option<Result<Job>>,
     deferred: VecDeque<Job>,
     source_empty: bool,
@@ -249,14 +253,18 @@ impl Feed<'_> {
             };
             let job = job?;
             match job.spec.initial.state() {
-                Some(s0) if job.model.is_folded() && job.spec.steps() > 0 => {
+                Some(s0)
+                    if job.model.is_folded()
+                        && job.spec.steps() > 0
+                        && job.spec.schedule.is_empty() =>
+                {
                     if fits(&job) {
                         return Ok(Some((job, s0)));
                     }
                     self.deferred.push_back(job);
                 }
                 _ => {
-                    let r = scalar(&job);
+                    let r = scalar(self.db, &job)?;
                     done(&job, r)?
                 }
             }

@@ -203,19 +203,38 @@ pub struct Job {
     pub spec: RunSpec,
 }
 
-/// Runs a job that the lanes do not take on the scalar path.
-fn scalar(job: &Job) -> RunResult {
-    simulate(&job.model, &job.spec, 0)
+/// Runs a job that the lanes do not take on the scalar path: a run with a control schedule
+/// builds the models of its later controls from `db` (`sim::recovery`).
+fn scalar(db: &Database, job: &Job) -> Result<RunResult> {
+    simulate_run(db, &job.model, &job.spec, 0)
+}
+
+/// One run on the scalar path, `model` its aerodynamic model ([`RunSpec::aero_model`]): with its
+/// schedule where it has one.
+pub fn simulate_run(
+    db: &Database,
+    model: &AeroModel,
+    spec: &RunSpec,
+    history_every: usize,
+) -> Result<RunResult> {
+    if spec.schedule.is_empty() {
+        return Ok(simulate(model, spec, history_every));
+    }
+    match spec.initial.state() {
+        Some(s0) => crate::sim::scheduled::simulate_scheduled(db, spec, s0, history_every),
+        None => Ok(simulate(model, spec, history_every)),
+    }
 }
 
 /// The scalar path over the jobs, one after another.
 fn scalar_worker(
+    db: &Database,
     next: &mut dyn FnMut() -> Option<Result<Job>>,
     done: &mut dyn FnMut(&Job, RunResult) -> Result<()>,
 ) -> Result<()> {
     while let Some(job) = next() {
         let job = job?;
-        let r = scalar(&job);
+        let r = scalar(db, &job)?;
         done(&job, r)?;
     }
     Ok(())
@@ -226,6 +245,7 @@ fn scalar_worker(
 pub fn run_jobs<I>(
     kernel: Kernel,
     threads: usize,
+    db: &Database,
     jobs: I,
     done: &(dyn Fn(&Job, RunResult) -> Result<()> + Sync),
 ) -> Result<()>
@@ -243,9 +263,9 @@ where
         };
         let mut done = |j: &Job, r| done(j, r);
         let r = match kernel {
-            Kernel::Scalar => scalar_worker(&mut next, &mut done),
-            Kernel::Avx2x4 => block::worker::<4>(kernel, &mut next, &mut done),
-            Kernel::Avx512x8 => block::worker::<8>(kernel, &mut next, &mut done),
+            Kernel::Scalar => scalar_worker(db, &mut next, &mut done),
+            Kernel::Avx2x4 => block::worker::<4>(kernel, db, &mut next, &mut done),
+            Kernel::Avx512x8 => block::worker::<8>(kernel, db, &mut next, &mut done),
         };
         if r.is_err() {
             failed.store(true, std::sync::atomic::Ordering::Relaxed);
@@ -276,7 +296,7 @@ pub fn simulate_ensemble(
             .par_iter()
             .map(|s| {
                 let model = s.aero_model(db)?;
-                Ok(simulate(&model, s, history_every))
+                simulate_run(db, &model, s, history_every)
             })
             .collect();
     }
@@ -297,7 +317,7 @@ pub fn simulate_ensemble_with(
             spec: s.clone(),
         })
     });
-    run_jobs(kernel, rayon::current_num_threads(), jobs, &|job, r| {
+    run_jobs(kernel, rayon::current_num_threads(), db, jobs, &|job, r| {
         results.lock().expect("no thread panics holding it")[job.id] = Some(r);
         Ok(())
     })?;
