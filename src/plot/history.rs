@@ -521,10 +521,16 @@ fn three_view(path: &Path, title: &str, h: &HistoryColumns) -> Result<()> {
                     .partition_point(|t| t < te)
                     .min(xs.len().saturating_sub(1));
                 if let (Some(&xe), Some(&ye)) = (xs.get(i), ys.get(i)) {
+                    // The label right of the mark, or left of it near the right edge.
+                    let dx = if xe > xm + 0.15 * sx {
+                        -9 - 7 * what.chars().count() as i32
+                    } else {
+                        9
+                    };
                     chart.draw_series(std::iter::once(
                         EmptyElement::at((xe, ye))
                             + Polygon::new(vec![(0, -7), (7, 0), (0, 7), (-7, 0)], ORANGE.filled())
-                            + Text::new(what.clone(), (9, -6), ("sans-serif", 13)),
+                            + Text::new(what.clone(), (dx, -6), ("sans-serif", 13)),
                     ))?;
                 }
             }

@@ -456,6 +456,7 @@ pub fn reproduce(
         log,
     )?);
     written.extend(pictures::spin_pictures(scenarios, out, db, reduced)?);
+    written.extend(recovery::pictures(scenarios, out, db, reduced)?);
     for (name, scenario) in DISCOVERIES {
         let dir = out.join(name);
         let (line, files) = discovery_demo(

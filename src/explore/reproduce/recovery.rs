@@ -5,10 +5,13 @@
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
+use super::Reduced;
 use super::summaries::read_rows;
-use crate::error::Result;
+use crate::error::{Error, Result};
+use crate::explore::scenario::Scenario;
+use crate::model::database::Database;
 
 type Row = BTreeMap<String, String>;
 
@@ -175,6 +178,13 @@ pub fn modes_summary(results: &Path) -> Result<String> {
             g.after_text()
         );
     }
+    let _ = writeln!(
+        md,
+        "\n`{0}-time.png` and `{0}-trajectory.png` draw one of these recoveries: b29r11's \
+         oscillatory spin, PARE at 30 s, the controls neutral once the rotation stops; the \
+         input and t_r are marked.",
+        PICTURED.1
+    );
     md.push_str(
         "\nAn unrecovered run's turns are counted to 30 s after the input. `what followed`: \
          the last 5 s of the 30 flown after the input (dive: out of the spin; spiral: \
@@ -182,6 +192,48 @@ pub fn modes_summary(results: &Path) -> Result<String> {
          divergent).\n",
     );
     Ok(md)
+}
+
+/// The case of `recovery-modes.toml` drawn, and the name its pictures take.
+const PICTURED: (&str, &str) = ("recovery-modes/b29r11", "b29r11-pare");
+
+/// `results/recovery-modes/b29r11-pare-{time,trajectory}.png`: one recovery drawn, b29r11's
+/// oscillatory spin and PARE at 30 s (the scenario's own input time), from 20 s before the
+/// input to the end.
+pub fn pictures(
+    scenarios: &Path,
+    out: &Path,
+    db: &Database,
+    reduced: Option<Reduced>,
+) -> Result<Vec<PathBuf>> {
+    let path = scenarios.join("recovery-modes.toml");
+    let sc = Scenario::load(&path)?;
+    let mut spec = sc
+        .runs
+        .iter()
+        .find(|r| r.name == PICTURED.0)
+        .cloned()
+        .ok_or_else(|| Error::Invalid(format!("{}: no case {}", path.display(), PICTURED.0)))?;
+    if let Some(r) = reduced {
+        spec.recovery.max_s = spec.recovery.max_s.min(r.duration_s);
+    }
+    let s0 = spec
+        .initial
+        .state()
+        .ok_or_else(|| Error::Invalid(format!("{}: no start", PICTURED.0)))?;
+    let result = crate::sim::scheduled::simulate_scheduled(db, &spec, s0, 1)?;
+    let cols = crate::plot::HistoryColumns::of_run(&spec, &result);
+    let from = result
+        .recovery
+        .as_ref()
+        .map_or(0.0, |o| (o.input_s - 20.0).max(0.0));
+    let end = cols.t_s.last().copied().unwrap_or(0.0);
+    crate::plot::plot_run_span(
+        &out.join("recovery-modes"),
+        PICTURED.1,
+        &cols,
+        Some((from, end)),
+    )
 }
 
 /// `results/recovery-map-b32r2/summary.md`: the turns over recovery rudder and elevator, per
