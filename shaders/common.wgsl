@@ -26,12 +26,20 @@ struct Table {
     s2: u32,
 }
 
-// What one dispatch does: trajectories [0, n), steps step_begin+1 ..= step_begin+step_count.
+// What one dispatch does (`DispatchDesc` of src/gpu/pack.rs): lanes [0, lanes) each take
+// step_count RK4 steps of the runs [0, runs) they hold, taking the next run of the queue as
+// one ends.
 struct Dispatch {
-    n: u32,
-    step_begin: u32,
+    lanes: u32,
+    runs: u32,
     step_count: u32,
-    pad: u32,
+    // This dispatch's busy flag: counters[C_BUSY + slot].
+    slot: u32,
+    // Settle blocks per lane in `blocks`.
+    block_cap: u32,
+    pad0: u32,
+    pad1: u32,
+    pad2: u32,
 }
 
 // binding 0: breakpoints and table values, all tables packed (read once, never written).
@@ -40,13 +48,21 @@ struct Dispatch {
 @group(0) @binding(1) var<storage, read> guesses: array<u32>;
 // binding 2: one descriptor per table (T_* of the prelude).
 @group(0) @binding(2) var<storage, read> descs: array<Table>;
-// binding 3: per-trajectory parameters, structure of arrays: params[P_* * n + i].
+// binding 3: per-run parameters, structure of arrays: params[P_* * runs + run].
 @group(0) @binding(3) var<storage, read> params: array<f32>;
-// binding 4: per-trajectory state and statistics, structure of arrays: state[S_* * n + i]
-// (for the coefficient kernel: its inputs X_* and outputs Y_*).
+// binding 4: per-lane state and statistics, structure of arrays: state[S_* * lanes + lane]
+// (for the coefficient kernel: its inputs X_* and outputs Y_*, one lane per point).
 @group(0) @binding(4) var<storage, read_write> state: array<f32>;
 // binding 5: this dispatch's range.
 @group(0) @binding(5) var<uniform> disp: Dispatch;
+// binding 6: per-run initial states, init[k * runs + run] (k < INIT_COUNT).
+@group(0) @binding(6) var<storage, read> init: array<f32>;
+// binding 7: per-run results, results[R_* * runs + run], written once as the run ends.
+@group(0) @binding(7) var<storage, read_write> results: array<f32>;
+// binding 8: per-lane ring of finished settle blocks, blocks[(slot * B_COUNT + k) * lanes + lane].
+@group(0) @binding(8) var<storage, read_write> blocks: array<f32>;
+// binding 9: the run queue and its counters (C_NEXT, C_DONE, C_BUSY + slot).
+@group(0) @binding(9) var<storage, read_write> counters: array<atomic<u32>>;
 
 // The index constants (T_* tables, P_* parameters, F_* option bits, M_* blending methods,
 // S_* state and statistics, X_*/Y_* of the coefficient kernel) and the physical constants
@@ -56,6 +72,7 @@ struct Dispatch {
 // and rotary increments (P_K_*); static asymmetry coefficients (P_ASYM: CY, Cl, Cn, each
 // c0 c1 c2 in (alpha - 45)/30); a tether (P_TETHER: rearward lb, down lb, arm ft above the CG).
 
-fn param(k: u32, i: u32) -> f32 {
-    return params[k * disp.n + i];
+// Parameter k of run `run`.
+fn param(k: u32, run: u32) -> f32 {
+    return params[k * disp.runs + run];
 }

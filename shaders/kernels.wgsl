@@ -1,13 +1,14 @@
-// Entry points. `integrate` advances every trajectory by up to disp.step_count RK4 steps,
-// keeping state and statistics on the device between dispatches; `coefficients` evaluates
-// the model at given states (for verification against the CPU).
+// Entry points. `integrate` advances every lane by disp.step_count RK4 steps, keeping state
+// and statistics on the device between dispatches and refilling a lane from the run queue
+// as its run ends; `coefficients` evaluates the model at given states (for verification
+// against the CPU; there lanes = runs = points).
 
 fn sv(k: u32, i: u32) -> f32 {
-    return state[k * disp.n + i];
+    return state[k * disp.lanes + i];
 }
 
 fn set_sv(k: u32, i: u32, v: f32) {
-    state[k * disp.n + i] = v;
+    state[k * disp.lanes + i] = v;
 }
 
 fn load_state(i: u32) -> St {
@@ -35,46 +36,149 @@ fn store_state(i: u32, s: St) {
     set_sv(S_OMEGA + 2u, i, s.w.z);
 }
 
-fn load_acc(i: u32) -> Acc {
+// The accumulator at state base b (S_ACC, S_BLOCK or S_BELOW) of lane i.
+fn load_acc(b: u32, i: u32) -> Acc {
     return Acc(
-        sv(S_N, i),
-        vec2<f32>(sv(S_ALPHA, i), sv(S_ALPHA + 1u, i)),
-        vec2<f32>(sv(S_BETA, i), sv(S_BETA + 1u, i)),
-        vec2<f32>(sv(S_RATE, i), sv(S_RATE + 1u, i)),
-        vec2<f32>(sv(S_SPEED, i), sv(S_SPEED + 1u, i)),
-        sv(S_HEADING, i),
-        sv(S_FIRST_T, i),
-        sv(S_LAST_T, i),
-        sv(S_LAST_VRATE, i),
-        sv(S_N_POS, i),
-        sv(S_N_NEG, i),
-        sv(S_LAST_CROSSING, i),
-        sv(S_NEXT_TURN, i),
-        vec3<f32>(sv(S_TURNS, i), sv(S_TURNS + 1u, i), sv(S_TURNS + 2u, i)),
+        sv(b + A_N, i),
+        vec2<f32>(sv(b + A_ALPHA, i), sv(b + A_ALPHA + 1u, i)),
+        vec2<f32>(sv(b + A_BETA, i), sv(b + A_BETA + 1u, i)),
+        vec2<f32>(sv(b + A_RATE, i), sv(b + A_RATE + 1u, i)),
+        vec2<f32>(sv(b + A_SPEED, i), sv(b + A_SPEED + 1u, i)),
+        sv(b + A_HEADING, i),
+        sv(b + A_FIRST_T, i),
+        sv(b + A_LAST_T, i),
+        sv(b + A_LAST_VRATE, i),
+        sv(b + A_N_POS, i),
+        sv(b + A_N_NEG, i),
+        sv(b + A_LAST_CROSSING, i),
+        sv(b + A_NEXT_TURN, i),
+        vec3<f32>(sv(b + A_TURNS, i), sv(b + A_TURNS + 1u, i), sv(b + A_TURNS + 2u, i)),
     );
 }
 
-fn store_acc(i: u32, a: Acc) {
-    set_sv(S_N, i, a.n);
-    set_sv(S_ALPHA, i, a.alpha.x);
-    set_sv(S_ALPHA + 1u, i, a.alpha.y);
-    set_sv(S_BETA, i, a.beta.x);
-    set_sv(S_BETA + 1u, i, a.beta.y);
-    set_sv(S_RATE, i, a.rate.x);
-    set_sv(S_RATE + 1u, i, a.rate.y);
-    set_sv(S_SPEED, i, a.speed.x);
-    set_sv(S_SPEED + 1u, i, a.speed.y);
-    set_sv(S_HEADING, i, a.heading);
-    set_sv(S_FIRST_T, i, a.first_t);
-    set_sv(S_LAST_T, i, a.last_t);
-    set_sv(S_LAST_VRATE, i, a.last_vrate);
-    set_sv(S_N_POS, i, a.n_pos);
-    set_sv(S_N_NEG, i, a.n_neg);
-    set_sv(S_LAST_CROSSING, i, a.last_crossing);
-    set_sv(S_NEXT_TURN, i, a.next_turn);
-    set_sv(S_TURNS, i, a.turns.x);
-    set_sv(S_TURNS + 1u, i, a.turns.y);
-    set_sv(S_TURNS + 2u, i, a.turns.z);
+fn store_acc(b: u32, i: u32, a: Acc) {
+    set_sv(b + A_N, i, a.n);
+    set_sv(b + A_ALPHA, i, a.alpha.x);
+    set_sv(b + A_ALPHA + 1u, i, a.alpha.y);
+    set_sv(b + A_BETA, i, a.beta.x);
+    set_sv(b + A_BETA + 1u, i, a.beta.y);
+    set_sv(b + A_RATE, i, a.rate.x);
+    set_sv(b + A_RATE + 1u, i, a.rate.y);
+    set_sv(b + A_SPEED, i, a.speed.x);
+    set_sv(b + A_SPEED + 1u, i, a.speed.y);
+    set_sv(b + A_HEADING, i, a.heading);
+    set_sv(b + A_FIRST_T, i, a.first_t);
+    set_sv(b + A_LAST_T, i, a.last_t);
+    set_sv(b + A_LAST_VRATE, i, a.last_vrate);
+    set_sv(b + A_N_POS, i, a.n_pos);
+    set_sv(b + A_N_NEG, i, a.n_neg);
+    set_sv(b + A_LAST_CROSSING, i, a.last_crossing);
+    set_sv(b + A_NEXT_TURN, i, a.next_turn);
+    set_sv(b + A_TURNS, i, a.turns.x);
+    set_sv(b + A_TURNS + 1u, i, a.turns.y);
+    set_sv(b + A_TURNS + 2u, i, a.turns.z);
+}
+
+fn set_rv(k: u32, run: u32, v: f32) {
+    results[k * disp.runs + run] = v;
+}
+
+// A finished run's result: how it ended, its steps, its characteristics' accumulator, its
+// final state.
+fn store_result(run: u32, status: u32, steps: u32, a: Acc, s: St) {
+    set_rv(R_STATUS, run, f32(status));
+    set_rv(R_STEPS, run, f32(steps));
+    let b = R_ACC;
+    set_rv(b + A_N, run, a.n);
+    set_rv(b + A_ALPHA, run, a.alpha.x);
+    set_rv(b + A_ALPHA + 1u, run, a.alpha.y);
+    set_rv(b + A_BETA, run, a.beta.x);
+    set_rv(b + A_BETA + 1u, run, a.beta.y);
+    set_rv(b + A_RATE, run, a.rate.x);
+    set_rv(b + A_RATE + 1u, run, a.rate.y);
+    set_rv(b + A_SPEED, run, a.speed.x);
+    set_rv(b + A_SPEED + 1u, run, a.speed.y);
+    set_rv(b + A_HEADING, run, a.heading);
+    set_rv(b + A_FIRST_T, run, a.first_t);
+    set_rv(b + A_LAST_T, run, a.last_t);
+    set_rv(b + A_LAST_VRATE, run, a.last_vrate);
+    set_rv(b + A_N_POS, run, a.n_pos);
+    set_rv(b + A_N_NEG, run, a.n_neg);
+    set_rv(b + A_LAST_CROSSING, run, a.last_crossing);
+    set_rv(b + A_NEXT_TURN, run, a.next_turn);
+    set_rv(b + A_TURNS, run, a.turns.x);
+    set_rv(b + A_TURNS + 1u, run, a.turns.y);
+    set_rv(b + A_TURNS + 2u, run, a.turns.z);
+    let x = R_STATE;
+    set_rv(x, run, s.pos.x);
+    set_rv(x + 1u, run, s.pos.y);
+    set_rv(x + 2u, run, s.pos.z);
+    set_rv(x + 3u, run, s.vel.x);
+    set_rv(x + 4u, run, s.vel.y);
+    set_rv(x + 5u, run, s.vel.z);
+    set_rv(x + 6u, run, s.q.x);
+    set_rv(x + 7u, run, s.q.y);
+    set_rv(x + 8u, run, s.q.z);
+    set_rv(x + 9u, run, s.q.w);
+    set_rv(x + 10u, run, s.w.x);
+    set_rv(x + 11u, run, s.w.y);
+    set_rv(x + 12u, run, s.w.z);
+}
+
+fn iv(k: u32, run: u32) -> f32 {
+    return init[k * disp.runs + run];
+}
+
+// A run's initial state (State::to_array's order).
+fn init_state(run: u32) -> St {
+    return St(
+        vec3<f32>(iv(0u, run), iv(1u, run), iv(2u, run)),
+        vec3<f32>(iv(3u, run), iv(4u, run), iv(5u, run)),
+        vec4<f32>(iv(6u, run), iv(7u, run), iv(8u, run), iv(9u, run)),
+        vec3<f32>(iv(10u, run), iv(11u, run), iv(12u, run)),
+    );
+}
+
+// The next run of the queue, plus one; 0 when the queue is empty.
+fn take_run() -> u32 {
+    let r = atomicAdd(&counters[C_NEXT], 1u);
+    if (r >= disp.runs) {
+        return 0u;
+    }
+    return r + 1u;
+}
+
+// Everything a lane reads of its run's parameters, once per dispatch and per run taken.
+struct RunParams {
+    cfg: Config,
+    body: Body,
+    th: Thresholds,
+    rules: SettleRules,
+    settle: bool,
+    dt: f32,
+    window_start: u32,
+    total: u32,
+    max_speed: f32,
+    max_rate: f32,
+}
+
+fn load_run(run: u32) -> RunParams {
+    return RunParams(
+        load_config(run),
+        Body(
+            param(P_MASS, run), param(P_IXX, run), param(P_IYY, run), param(P_IZZ, run),
+            param(P_IXZ, run), param(P_HALF_RHO_S, run),
+            vec3<f32>(param(P_TETHER, run), param(P_TETHER + 1u, run), param(P_TETHER + 2u, run)),
+        ),
+        load_thresholds(run),
+        load_settle_rules(run),
+        param(P_SETTLE, run) != 0.0,
+        param(P_DT, run),
+        u32(param(P_WINDOW_START, run)),
+        u32(param(P_TOTAL_STEPS, run)),
+        param(P_MAX_SPEED, run),
+        param(P_MAX_RATE, run),
+    );
 }
 
 fn is_finite_f(x: f32) -> bool {
@@ -88,57 +192,102 @@ fn st_finite(s: St) -> bool {
         && is_finite_f(s.q.x) && is_finite_f(s.q.y) && is_finite_f(s.q.z) && is_finite_f(s.q.w);
 }
 
+// Each lane takes step_count RK4 steps of the run it holds. A run ends divergent, settled
+// (stop = "settled") or at its last step: its result goes to `results` and the lane takes the
+// next run of the queue at once, so no lane idles while runs wait.
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= disp.n || sv(S_STATUS, i) != 0.0) {
+    if (i >= disp.lanes) {
         return;
     }
-    let cfg = load_config(i);
-    let body = Body(
-        param(P_MASS, i), param(P_IXX, i), param(P_IYY, i), param(P_IZZ, i), param(P_IXZ, i),
-        param(P_HALF_RHO_S, i),
-        vec3<f32>(param(P_TETHER, i), param(P_TETHER + 1u, i), param(P_TETHER + 2u, i)),
-    );
-    let dt = param(P_DT, i);
-    let window_start = u32(param(P_WINDOW_START, i));
-    let total = u32(param(P_TOTAL_STEPS, i));
-    let max_speed = param(P_MAX_SPEED, i);
-    let max_rate = param(P_MAX_RATE, i);
-    var s = load_state(i);
-    var acc = load_acc(i);
-    var status = 0.0;
-    var stop_step = 0u;
-    let last = min(disp.step_begin + disp.step_count, total);
-    for (var step = disp.step_begin + 1u; step <= last; step = step + 1u) {
-        s = rk4_step(cfg, body, s, dt);
-        if (!st_finite(s)) {
-            status = 1.0;
-        } else if (length(s.vel) > max_speed) {
-            status = 2.0;
-        } else if (length(s.w) > max_rate) {
-            status = 3.0;
+    var held = u32(sv(S_RUN, i));
+    var s: St;
+    var acc = acc_new();
+    var st = settle_new();
+    var step = 0u;
+    if (held == 0u) {
+        held = take_run();
+        if (held == 0u) {
+            return;
         }
-        if (status != 0.0) {
-            stop_step = step;
-            break;
+        s = init_state(held - 1u);
+    } else {
+        s = load_state(i);
+        acc = load_acc(S_ACC, i);
+        st.block = load_acc(S_BLOCK, i);
+        st.below = load_acc(S_BELOW, i);
+        st.block_on = sv(S_BLOCK_ON, i) != 0.0;
+        st.below_on = sv(S_BELOW_ON, i) != 0.0;
+        st.done = u32(sv(S_BLOCKS_DONE, i));
+        step = u32(sv(S_STEP, i));
+    }
+    atomicStore(&counters[C_BUSY + disp.slot], 1u);
+    var run = held - 1u;
+    var p = load_run(run);
+    for (var k = 0u; k < disp.step_count; k = k + 1u) {
+        var ended = true;
+        var status = END_DURATION;
+        if (step < p.total) {
+            step = step + 1u;
+            s = rk4_step(p.cfg, p.body, s, p.dt);
+            ended = false;
+            if (!st_finite(s)) {
+                status = END_NON_FINITE;
+            } else if (length(s.vel) > p.max_speed) {
+                status = END_SPEED;
+            } else if (length(s.w) > p.max_rate) {
+                status = END_RATE;
+            }
+            if (status != END_DURATION) {
+                ended = true;
+            } else if (step >= p.window_start || p.settle) {
+                let f = flow_of(s.vel);
+                let rate = length(s.w) * p.cfg.b / (2.0 * max(f.v, MIN_AIRSPEED_FPS));
+                let t = f32(step) * p.dt;
+                let vr = vertical_rate(s);
+                if (step >= p.window_start) {
+                    acc = acc_push(acc, t, f.alpha, f.beta, rate, f.v, vr);
+                }
+                if (p.settle && settle_push(&st, i, p.rules, p.th, t, f.alpha, f.beta, rate, f.v, vr)) {
+                    status = END_SETTLED;
+                    acc = st.decided;
+                    ended = true;
+                }
+            }
+            ended = ended || step >= p.total;
         }
-        if (step >= window_start) {
-            let f = flow_of(s.vel);
-            let rate = length(s.w) * cfg.b / (2.0 * max(f.v, MIN_AIRSPEED_FPS));
-            acc = acc_push(acc, f32(step) * dt, f.alpha, f.beta, rate, f.v, vertical_rate(s));
+        if (ended) {
+            store_result(run, status, step, acc, s);
+            atomicAdd(&counters[C_DONE], 1u);
+            held = take_run();
+            if (held == 0u) {
+                set_sv(S_RUN, i, 0.0);
+                return;
+            }
+            run = held - 1u;
+            p = load_run(run);
+            s = init_state(run);
+            acc = acc_new();
+            st = settle_new();
+            step = 0u;
         }
     }
+    set_sv(S_RUN, i, f32(held));
+    set_sv(S_STEP, i, f32(step));
     store_state(i, s);
-    store_acc(i, acc);
-    set_sv(S_STATUS, i, status);
-    set_sv(S_STOP_STEP, i, f32(stop_step));
+    store_acc(S_ACC, i, acc);
+    store_acc(S_BLOCK, i, st.block);
+    store_acc(S_BELOW, i, st.below);
+    set_sv(S_BLOCK_ON, i, select(0.0, 1.0, st.block_on));
+    set_sv(S_BELOW_ON, i, select(0.0, 1.0, st.below_on));
+    set_sv(S_BLOCKS_DONE, i, f32(st.done));
 }
 
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn coefficients(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= disp.n) {
+    if (i >= disp.lanes) {
         return;
     }
     let cfg = load_config(i);

@@ -179,6 +179,7 @@ fn good_sweep() -> Option<&'static Path> {
             strict: false,
             progress: spinx::explore::sweep::ProgressStyle::Hidden,
             gpu_lanes: None,
+            gpu_stats: None,
             effects_hash: None,
             stop: None,
         };

@@ -152,6 +152,17 @@ pub struct BenchArgs {
     /// Simulated seconds per trajectory for --gpu.
     #[arg(value_parser = crate::cli::finite, long, default_value_t = 2.0)]
     gpu_seconds: f64,
+    /// Run this sweep scenario on the CPU and on the GPU (where an adapter opens) and print
+    /// steps per second, lane occupancy, dispatches and bytes per 1000 runs, and label
+    /// agreement.
+    #[arg(long, value_name = "SCENARIO")]
+    sweep: Option<std::path::PathBuf>,
+    /// With --sweep: only its first N runs.
+    #[arg(value_parser = crate::cli::count, long, value_name = "N")]
+    runs: Option<usize>,
+    /// With --sweep: runs in flight on the GPU (default 65536).
+    #[arg(value_parser = crate::cli::count, long, value_name = "N")]
+    gpu_lanes: Option<usize>,
 }
 
 #[derive(Args)]
@@ -170,11 +181,23 @@ pub struct VerifyArgs {
     /// Seed of the random states and runs.
     #[arg(long, default_value_t = VerifySize::default().seed)]
     seed: u64,
+    /// Instead: a seeded sample of --runs runs of each of these sweep scenarios on both
+    /// backends (label agreement, confusion matrix, largest differences of the means), as
+    /// a Markdown table when there are several.
+    #[arg(long, value_name = "SCENARIO", num_args = 1..)]
+    study: Vec<std::path::PathBuf>,
 }
 
 pub fn bench(a: BenchArgs) -> Result<()> {
     if !a.seconds.is_finite() || a.seconds <= 0.0 || a.ensemble == 0 {
         bail!("--seconds and --ensemble must be positive");
+    }
+    if let Some(scenario) = &a.sweep {
+        println!(
+            "{}",
+            spinx::explore::bench::sweep_table(scenario, a.runs, a.gpu_lanes)?
+        );
+        return Ok(());
     }
     let db = a.db.load(None)?;
     if a.gpu {
@@ -322,10 +345,35 @@ pub fn devices() -> Result<()> {
     // The one line `auto` gives, from the same rule.
     let (_, line) = execution::select(BackendChoice::Auto)?;
     println!("auto picks: {}", line.trim_start_matches("backend: "));
+    let hardware = spinx::gpu::context().ok().map(|c| c.adapter.is_hardware());
+    println!("where each kind of study runs (auto; --backend gpu takes any adapter):");
+    for (kind, place) in execution::where_studies_run(BackendChoice::Auto, hardware) {
+        println!("  {kind:<60} {place}");
+    }
     Ok(())
 }
 
 pub fn verify(a: VerifyArgs) -> Result<()> {
+    if !a.study.is_empty() {
+        use spinx::explore::agreement::{StudyAgreement, study_agreement};
+        let all: Vec<StudyAgreement> = a
+            .study
+            .iter()
+            .map(|s| study_agreement(s, a.runs, a.seed))
+            .collect::<spinx::error::Result<_>>()?;
+        if let [one] = &all[..] {
+            println!("{}", one.table());
+        } else {
+            println!("{}", StudyAgreement::HEADER);
+            for s in &all {
+                println!("{}", s.row());
+            }
+            for s in all.iter().filter(|s| s.cpu_only.is_none()) {
+                println!("\n```text\n{}\n```", s.table());
+            }
+        }
+        return Ok(());
+    }
     let size = VerifySize {
         points: a.points,
         runs: a.runs,

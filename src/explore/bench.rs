@@ -427,3 +427,170 @@ pub fn gpu_table(db: &Database, method: Method, seconds: f64, sizes: &[usize]) -
     }
     Ok(out.trim_end().to_owned())
 }
+
+/// One backend's figures over a sweep (`spinx bench --sweep`).
+#[derive(Debug, Clone)]
+pub struct SweepBenchLine {
+    pub backend: String,
+    pub runs: usize,
+    pub wall_s: f64,
+    /// RK4 steps the runs took (settled and divergent runs end early).
+    pub steps: u64,
+    /// Useful lane-steps over stepped lane-steps (the CPU lanes', or the GPU's over its busy
+    /// dispatches); 1 for the scalar CPU path, which has no lanes.
+    pub occupancy: f64,
+    /// GPU only: dispatches, bytes written and read back.
+    pub gpu: Option<crate::gpu::StreamStats>,
+    /// mode of each run, by index.
+    modes: std::collections::BTreeMap<String, String>,
+}
+
+/// `spinx bench --sweep SCENARIO`: the sweep (its first `runs` runs, if given) on the CPU
+/// path and, where an adapter opens, on the GPU, in the same process: steps per second, lane
+/// occupancy, dispatches and bytes per 1000 runs, and how often the two label a run alike.
+pub fn sweep_table(
+    scenario: &std::path::Path,
+    runs: Option<usize>,
+    gpu_lanes: Option<usize>,
+) -> Result<String> {
+    use crate::explore::execution::BackendChoice;
+    use std::fmt::Write as _;
+    let tmp = tempfile::tempdir().map_err(|e| crate::error::Error::io(std::env::temp_dir(), e))?;
+    let mut lines = Vec::new();
+    let mut notes = Vec::new();
+    for choice in [BackendChoice::Cpu, BackendChoice::Gpu] {
+        if choice == BackendChoice::Gpu
+            && let Err(e) = crate::gpu::context()
+        {
+            notes.push(format!("no GPU line: {e}"));
+            continue;
+        }
+        let mut req = crate::explore::sweep::SweepRequest::new(
+            crate::explore::scenario::ScenarioSource::File(scenario.to_owned()),
+        );
+        req.backend = Some(choice);
+        req.gpu_lanes = gpu_lanes;
+        req.out = Some(tmp.path().join(format!("{choice:?}")));
+        if let Some(n) = runs {
+            // The first n runs: one batch of n, its shard.
+            req.batch = Some(n.max(1));
+            let batches = crate::explore::sweep::prepare_sweep(&req)?.shards();
+            req.shard = Some(crate::explore::results::Shard {
+                k: 1,
+                n: batches.max(1),
+            });
+        }
+        let prepared = crate::explore::sweep::prepare_sweep(&req)?;
+        let stats = std::sync::Mutex::new(crate::gpu::StreamStats::default());
+        let before = crate::sim::ensemble::lane_steps();
+        let t0 = Instant::now();
+        prepared.run_counted(&mut |m| notes.push(m.to_owned()), Some(&stats))?;
+        let wall_s = t0.elapsed().as_secs_f64();
+        let after = crate::sim::ensemble::lane_steps();
+        let gpu = stats.into_inner().expect("no thread panics holding it");
+        let (modes, steps) = read_modes(&prepared.out.join("results.csv"), prepared.dt_s())?;
+        let occupancy = match choice {
+            BackendChoice::Gpu => gpu.occupancy(),
+            _ if after.0 > before.0 => (after.1 - before.1) as f64 / (after.0 - before.0) as f64,
+            _ => 1.0,
+        };
+        lines.push(SweepBenchLine {
+            backend: prepared.backend_line.clone(),
+            runs: modes.len(),
+            wall_s,
+            steps,
+            occupancy,
+            gpu: (choice == BackendChoice::Gpu).then_some(gpu),
+            modes,
+        });
+    }
+    let mut out = String::new();
+    let _ = writeln!(out, "sweep {}", scenario.display());
+    let _ = writeln!(
+        out,
+        "{:<5} {:>6} {:>9} {:>12} {:>10} {:>9} {:>14} {:>14} {:>14}",
+        "",
+        "runs",
+        "wall s",
+        "steps/s",
+        "occupancy",
+        "lanes",
+        "dispatches/1k",
+        "MB up/1k",
+        "MB down/1k"
+    );
+    for (l, name) in lines.iter().zip(["cpu", "gpu"]) {
+        let per_k = |x: f64| 1000.0 * x / l.runs.max(1) as f64;
+        let (lanes, disp, up, down) = match &l.gpu {
+            Some(g) => (
+                g.lanes.to_string(),
+                format!("{:.1}", per_k(g.dispatches as f64)),
+                format!("{:.3}", per_k(g.bytes_up as f64) / 1e6),
+                format!("{:.3}", per_k(g.bytes_down as f64) / 1e6),
+            ),
+            None => (
+                format!(
+                    "{}x{}",
+                    rayon::current_num_threads(),
+                    crate::sim::ensemble::kernel().label()
+                ),
+                "-".into(),
+                "-".into(),
+                "-".into(),
+            ),
+        };
+        let _ = writeln!(
+            out,
+            "{name:<5} {:>6} {:>9.2} {:>12.0} {:>10.3} {lanes:>9} {disp:>14} {up:>14} {down:>14}",
+            l.runs,
+            l.wall_s,
+            l.steps as f64 / l.wall_s.max(1e-9),
+            l.occupancy,
+        );
+    }
+    for l in &lines {
+        let _ = writeln!(out, "  {}", l.backend);
+    }
+    if let [cpu, gpu] = &lines[..] {
+        let same = cpu
+            .modes
+            .iter()
+            .filter(|(k, m)| gpu.modes.get(*k) == Some(*m))
+            .count();
+        let _ = writeln!(
+            out,
+            "labels alike on {same} of {} runs; GPU/CPU steps per second {:.2}",
+            cpu.runs,
+            (gpu.steps as f64 / gpu.wall_s.max(1e-9)) / (cpu.steps as f64 / cpu.wall_s.max(1e-9))
+        );
+    }
+    for n in notes {
+        let _ = writeln!(out, "note: {n}");
+    }
+    Ok(out.trim_end().to_owned())
+}
+
+/// The mode of each run of a results file, by index, and the steps the runs took (t_end_s
+/// over the sweep's step `dt_s`).
+fn read_modes(
+    p: &std::path::Path,
+    dt_s: f64,
+) -> Result<(std::collections::BTreeMap<String, String>, u64)> {
+    let err = |e: csv::Error| crate::error::Error::input(p, None, None, e.to_string());
+    let mut r = csv::Reader::from_path(p).map_err(err)?;
+    let h = r.headers().map_err(err)?.clone();
+    let col = |name: &str| {
+        h.iter()
+            .position(|c| c == name)
+            .ok_or_else(|| crate::error::Error::input(p, Some(1), Some(name), "missing column"))
+    };
+    let (ix, mode, t_end) = (col("index")?, col("mode")?, col("t_end_s")?);
+    let mut modes = std::collections::BTreeMap::new();
+    let mut steps = 0u64;
+    for rec in r.records() {
+        let rec = rec.map_err(err)?;
+        modes.insert(rec[ix].to_owned(), rec[mode].to_owned());
+        steps += (rec[t_end].parse::<f64>().unwrap_or(0.0) / dt_s).round() as u64;
+    }
+    Ok((modes, steps))
+}

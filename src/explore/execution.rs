@@ -134,31 +134,48 @@ pub fn select(choice: BackendChoice) -> Result<(Backend, String)> {
     }
 }
 
-/// Why a run takes the CPU path only, if it does: `stop = "settled"` (the kernel integrates
-/// whole durations), an `equilibrium` or `periodic` start (solved for as the CPU path
-/// starts the run), or a control schedule (the kernel holds its controls).
+/// Why a run takes the CPU path only, if it does: a control schedule (the kernel holds its
+/// controls; issue 27's GPU twin is not built). Settled runs, and `equilibrium` and `periodic`
+/// starts (solved on the CPU as the run is planned, their state uploaded), run on either.
 fn cpu_only(s: &RunSpec) -> Option<&'static str> {
-    if s.stop == crate::sim::settle::Stop::Settled {
-        Some("[run] stop = \"settled\"")
-    } else if !s.schedule.is_empty() {
-        Some("[[controls.schedule]]")
-    } else if matches!(
-        s.initial,
-        crate::sim::initial::InitialCondition::Equilibrium { .. }
-    ) {
-        Some("[initial] type = \"equilibrium\"")
-    } else if matches!(
-        s.initial,
-        crate::sim::initial::InitialCondition::Periodic(_)
-    ) {
-        Some("[initial] type = \"periodic\"")
-    } else {
-        None
-    }
+    (!s.schedule.is_empty()).then_some("[[controls.schedule]]")
 }
 
-/// As [`select`], for these runs: `stop = "settled"`, `equilibrium` and `periodic` starts run on the CPU
-/// path only, so `auto` takes the CPU for them and `gpu` is refused.
+/// Where a kind of study runs on `backend` choice `choice` with the adapter `hardware` (or no
+/// adapter): `spinx devices` prints one line per kind.
+pub fn where_studies_run(
+    choice: BackendChoice,
+    hardware: Option<bool>,
+) -> Vec<(&'static str, String)> {
+    let gpu = match (choice, hardware) {
+        (BackendChoice::Cpu, _) | (_, None) => false,
+        (BackendChoice::Gpu, Some(_)) => true,
+        (BackendChoice::Auto, Some(hw)) => hw,
+    };
+    let on = |yes: bool| if yes { "gpu (f32)" } else { "cpu (f64)" };
+    vec![
+        ("fixed-duration grids and Monte Carlo", on(gpu).to_owned()),
+        (
+            "stop = \"settled\" (the uncertainty Monte Carlo)",
+            on(gpu).to_owned(),
+        ),
+        (
+            "equilibrium and periodic starts (solved on the CPU first)",
+            on(gpu).to_owned(),
+        ),
+        (
+            "refined maps ([sweep.refine], each level a stream)",
+            on(gpu).to_owned(),
+        ),
+        (
+            "control schedules (recovery studies)",
+            "cpu (f64): the kernel holds its controls".to_owned(),
+        ),
+    ]
+}
+
+/// As [`select`], for these runs: runs with a control schedule take the CPU path only, so
+/// `auto` takes the CPU for them and `gpu` is refused.
 pub fn select_for(choice: BackendChoice, specs: &[RunSpec]) -> Result<(Backend, String)> {
     let Some((spec, why)) = specs.iter().find_map(|s| cpu_only(s).map(|w| (s, w))) else {
         return select(choice);
@@ -166,13 +183,8 @@ pub fn select_for(choice: BackendChoice, specs: &[RunSpec]) -> Result<(Backend, 
     let threads = cpu_threads();
     match choice {
         BackendChoice::Gpu => Err(Error::Invalid(format!(
-            "--backend gpu: {} has {why}, which runs on the CPU path only: use --backend cpu{}",
+            "--backend gpu: {} has {why}, which runs on the CPU path only: use --backend cpu",
             spec.name,
-            if why.contains("settled") {
-                ", or stop = \"duration\""
-            } else {
-                ""
-            }
         ))),
         _ => Ok((
             Backend::Cpu,
@@ -199,6 +211,10 @@ pub struct Simulator<'a> {
     backend: &'a Backend,
     db: &'a Database,
     tables: Option<std::result::Result<crate::gpu::GpuTables, crate::gpu::GpuError>>,
+    /// Lanes in flight on the GPU (`--gpu-lanes`).
+    lanes: usize,
+    /// What the GPU calls cost so far.
+    pub stats: crate::gpu::StreamStats,
 }
 
 impl<'a> Simulator<'a> {
@@ -207,7 +223,15 @@ impl<'a> Simulator<'a> {
             backend,
             db,
             tables: None,
+            lanes: crate::gpu::DEFAULT_LANES,
+            stats: Default::default(),
         }
+    }
+
+    /// With at most `lanes` runs in flight on the GPU.
+    pub fn with_lanes(mut self, lanes: usize) -> Self {
+        self.lanes = lanes.max(1);
+        self
     }
 
     /// As [`Simulator::simulate`], but a GPU failure is an error instead of a rerun on the
@@ -223,8 +247,26 @@ impl<'a> Simulator<'a> {
             Backend::Gpu(ctx) => {
                 let tables = self.tables.get_or_insert_with(|| ctx.upload(db));
                 let tables = tables.as_ref().map_err(|e| Error::Gpu(e.clone()))?;
-                ctx.simulate(tables, specs, steps_per_dispatch)
-                    .map_err(Error::Gpu)
+                // A run whose start was not solved for never reaches the device: it ends as
+                // the CPU path ends it (mode no_start, saying so).
+                let (started, idx): (Vec<RunSpec>, Vec<usize>) = specs
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, s)| s.initial.state().is_some())
+                    .map(|(i, s)| (s.clone(), i))
+                    .unzip();
+                let (ran, stats) = ctx
+                    .simulate_counted(tables, &started, steps_per_dispatch, self.lanes)
+                    .map_err(Error::Gpu)?;
+                self.stats.add(&stats);
+                let mut out: Vec<Option<RunResult>> = vec![None; specs.len()];
+                for (i, r) in idx.into_iter().zip(ran) {
+                    out[i] = Some(r);
+                }
+                Ok(out
+                    .into_iter()
+                    .map(|r| r.unwrap_or_else(RunResult::not_started))
+                    .collect())
             }
         }
     }

@@ -11,6 +11,7 @@
 //! `axes` lists what a sweep axis may set; `bench` measures the backends; `runs` is what
 //! `spinx run` and `spinx synth` do with scenario files.
 
+pub mod agreement;
 pub mod axes;
 pub mod bench;
 pub mod boundaries;

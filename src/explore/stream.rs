@@ -36,6 +36,8 @@ pub struct SweepJob<'a> {
     pub effects_hash: Option<String>,
     /// `--stop`, if it overrode the scenario's `[run] stop` (recorded in `sweep.json`).
     pub stop: Option<crate::sim::settle::Stop>,
+    /// Where the GPU's costs go, if someone counts them (`spinx bench --sweep`).
+    pub gpu_stats: Option<&'a std::sync::Mutex<crate::gpu::StreamStats>>,
 }
 
 /// One batch file to write: the runs (indices into the plan) it holds, in order, and the
@@ -56,21 +58,36 @@ pub fn execute(
     match job.backend {
         Backend::Cpu => stream_cpu(job, work, header, progress),
         Backend::Gpu(_) => {
-            // As many runs in flight as the lanes allow: whole batches, grouped.
-            let mut simulator = Simulator::new(job.backend, job.db);
             let lanes = job.gpu_lanes.unwrap_or(DEFAULT_GPU_LANES).max(1);
+            let mut simulator = Simulator::new(job.backend, job.db).with_lanes(lanes);
+            // Whole batches, grouped up to a few times the lanes: the device's queue refills
+            // a lane as its run ends, so a call's length is that of its longest lane, not of
+            // its slowest batch.
+            let per_call = lanes.saturating_mul(GPU_RUNS_PER_LANE);
             let mut i = 0;
             while i < work.len() {
                 let start = i;
                 let mut runs = Vec::new();
-                while i < work.len() && (i == start || runs.len() + work[i].runs.len() <= lanes) {
+                while i < work.len() && (i == start || runs.len() + work[i].runs.len() <= per_call)
+                {
                     runs.extend(work[i].runs.iter().map(|&r| job.plan.run(r)));
                     i += 1;
+                }
+                // Steady starts are solved on the CPU, each on its own thread; the device
+                // gets their states.
+                let no_start: Vec<Option<String>> = runs
+                    .par_iter_mut()
+                    .map(|r| crate::steady::start::resolve_start(job.db, &mut r.spec).err())
+                    .collect();
+                if job.strict
+                    && let Some(why) = no_start.iter().flatten().next()
+                {
+                    return Err(Error::Invalid(format!("{why} (refused under --strict)")));
                 }
                 let specs: Vec<RunSpec> = runs.iter().map(|r| r.spec.clone()).collect();
                 // No fallback to the CPU here: the rows already written are f32, and one
                 // sweep never mixes precisions.
-                let results = simulator
+                let mut results = simulator
                     .simulate_without_fallback(&specs, job.steps_per_dispatch)
                     .map_err(|e| {
                         Error::Invalid(format!(
@@ -80,6 +97,11 @@ pub fn execute(
                             work[start].path.display()
                         ))
                     })?;
+                for (r, why) in results.iter_mut().zip(&no_start) {
+                    if let Some(why) = why {
+                        r.divergence = Some(format!("no start: {why}"));
+                    }
+                }
                 let mut at = 0;
                 for w in &work[start..i] {
                     let n = w.runs.len();
@@ -99,10 +121,21 @@ pub fn execute(
                 }
                 progress.inc(runs.len());
             }
+            if let Some(stats) = job.gpu_stats {
+                stats
+                    .lock()
+                    .expect("no thread panics holding it")
+                    .add(&simulator.stats);
+            }
             Ok(())
         }
     }
 }
+
+/// Runs handed to the device per call, per lane in flight: the queue refills each lane this
+/// many times on average, so the tail (lanes idle while the last runs finish) is a small
+/// part of a call.
+pub const GPU_RUNS_PER_LANE: usize = 4;
 
 /// A run's row, with its attractor cells where `model` is given (`[sweep] attractor`), and its
 /// recovery cells where the plan has a schedule.
@@ -132,10 +165,9 @@ fn full_row(
     r
 }
 
-/// Runs in flight on the GPU unless `--gpu-lanes` says otherwise: 65,536, what a
-/// data-centre GPU needs resident to be busy (the kernel further splits a call at the
-/// adapter's buffer limits).
-pub const DEFAULT_GPU_LANES: usize = 65_536;
+/// Runs in flight on the GPU unless `--gpu-lanes` says otherwise (the kernel further splits a
+/// call at the adapter's buffer limits).
+pub const DEFAULT_GPU_LANES: usize = crate::gpu::DEFAULT_LANES;
 
 /// A batch whose runs are under way: the rows of those finished, and how many are still out.
 struct PendingBatch {

@@ -431,6 +431,34 @@ pub fn prepare_sweep(req: &SweepRequest) -> Result<PreparedSweep> {
 impl PreparedSweep {
     /// Runs it (see [`run_sweep`]); `notice` hears GPU fallbacks.
     pub fn run(&self, notice: &mut dyn FnMut(&str)) -> Result<Summary> {
+        self.run_counted(notice, None)
+    }
+
+    /// The backend this sweep runs on.
+    pub fn backend(&self) -> &Backend {
+        &self.backend
+    }
+
+    /// The step of its first case, s.
+    pub fn dt_s(&self) -> f64 {
+        self.plan.cases.first().map_or(1.0 / 150.0, |c| c.dt_s)
+    }
+
+    /// How many shards `--shard K/N` may cut it into: its batches, or for a refined sweep its
+    /// coarse cells.
+    pub fn shards(&self) -> usize {
+        match &self.plan.refine {
+            Some(r) => crate::explore::refine::coarse_cells(&self.plan, r),
+            None => self.plan.batches(),
+        }
+    }
+
+    /// As [`PreparedSweep::run`], adding what the GPU calls cost to `gpu_stats`.
+    pub fn run_counted(
+        &self,
+        notice: &mut dyn FnMut(&str),
+        gpu_stats: Option<&std::sync::Mutex<crate::gpu::StreamStats>>,
+    ) -> Result<Summary> {
         let job = SweepJob {
             plan: &self.plan,
             db: &self.db,
@@ -446,6 +474,7 @@ impl PreparedSweep {
             effects_hash: self.effects_hash.clone(),
             stop: self.req.stop,
             gpu_lanes: self.req.gpu_lanes,
+            gpu_stats,
         };
         let summary = run_sweep(&job, notice)?;
         write_results_mat(&self.out, self.req.format)?;

@@ -17,7 +17,8 @@ use wgpu::util::DeviceExt;
 
 use crate::model::database::Database;
 use crate::sim::run::{RunResult, RunSpec};
-use crate::sim::spin::{RawAccumulator, SpinAccumulator, SpinCharacteristics};
+use crate::sim::settle::Stop;
+use crate::sim::spin::{SpinAccumulator, SpinCharacteristics};
 use pack::*;
 
 /// Invocations per workgroup by default (the `WORKGROUP_SIZE` of the kernels); override with
@@ -56,6 +57,7 @@ pub fn shader_source() -> String {
         include_str!("../../shaders/aero.wgsl"),
         include_str!("../../shaders/dynamics.wgsl"),
         include_str!("../../shaders/spin.wgsl"),
+        include_str!("../../shaders/settle.wgsl"),
         include_str!("../../shaders/kernels.wgsl"),
     ]
     .join("\n")
@@ -63,6 +65,53 @@ pub fn shader_source() -> String {
 }
 
 pub use crate::error::GpuError;
+
+/// Lanes in flight at most by default: 65,536, what a data-centre GPU needs resident to be
+/// busy (`--gpu-lanes` sets another; the adapter's buffer limits may allow fewer).
+pub const DEFAULT_LANES: usize = 65_536;
+
+/// Dispatches between two looks at the run queue's counters (4 bytes per dispatch and 8 read
+/// back, one wait): 16 dispatches of 150 steps are 16 simulated seconds.
+pub const CHUNK: usize = 16;
+
+/// What a call of the integration cost: the figures `spinx bench --sweep` reports.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct StreamStats {
+    pub runs: usize,
+    /// Lanes in flight (the largest of the calls).
+    pub lanes: usize,
+    /// Dispatches submitted, and those in which some lane had a run to step.
+    pub dispatches: usize,
+    pub busy_dispatches: usize,
+    /// The runs' RK4 steps (useful lane-steps), and lanes x steps over the busy dispatches.
+    pub useful_lane_steps: u64,
+    pub dispatched_lane_steps: u64,
+    /// Bytes written to and read back from the device, tables aside (uploaded once).
+    pub bytes_up: u64,
+    pub bytes_down: u64,
+}
+
+impl StreamStats {
+    /// Useful lane-steps over dispatched lane-steps (1 where nothing was dispatched).
+    pub fn occupancy(&self) -> f64 {
+        if self.dispatched_lane_steps == 0 {
+            1.0
+        } else {
+            self.useful_lane_steps as f64 / self.dispatched_lane_steps as f64
+        }
+    }
+
+    pub fn add(&mut self, o: &StreamStats) {
+        self.runs += o.runs;
+        self.lanes = self.lanes.max(o.lanes);
+        self.dispatches += o.dispatches;
+        self.busy_dispatches += o.busy_dispatches;
+        self.useful_lane_steps += o.useful_lane_steps;
+        self.dispatched_lane_steps += o.dispatched_lane_steps;
+        self.bytes_up += o.bytes_up;
+        self.bytes_down += o.bytes_down;
+    }
+}
 
 /// A description of an adapter, for `spinx devices` and the backend line.
 #[derive(Debug, Clone)]
@@ -205,10 +254,10 @@ async fn create_context() -> Result<GpuContext, GpuError> {
             storage(0, true),  // tables: breakpoints and values
             storage(1, true),  // guesses: cell-search guesses
             storage(2, true),  // descs: table descriptors
-            storage(3, true),  // params: per-trajectory parameters (SoA)
-            storage(4, false), // state: per-trajectory state and statistics (SoA)
+            storage(3, true),  // params: per-run parameters (SoA)
+            storage(4, false), // state: per-lane state and statistics (SoA)
             wgpu::BindGroupLayoutEntry {
-                binding: 5, // disp: this dispatch's range
+                binding: 5, // disp: this dispatch's lanes, runs and steps
                 visibility: wgpu::ShaderStages::COMPUTE,
                 ty: wgpu::BindingType::Buffer {
                     ty: wgpu::BufferBindingType::Uniform,
@@ -217,6 +266,10 @@ async fn create_context() -> Result<GpuContext, GpuError> {
                 },
                 count: None,
             },
+            storage(6, true),  // init: per-run initial states (SoA)
+            storage(7, false), // results: per-run results (SoA), written as each run ends
+            storage(8, false), // blocks: per-lane ring of finished settle blocks
+            storage(9, false), // counters: the run queue, runs done, busy flags (atomic)
         ],
     });
     let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
@@ -301,83 +354,96 @@ impl GpuContext {
         }
     }
 
-    /// Most trajectories one batch may hold: every buffer within the binding limit, and the
-    /// workgroups within one dispatch dimension.
-    pub fn max_batch(&self) -> usize {
-        let binding = self
-            .limits
+    /// The largest buffer one binding may hold.
+    fn max_binding(&self) -> usize {
+        self.limits
             .max_storage_buffer_binding_size
-            .min(self.limits.max_buffer_size) as usize;
-        let per = S_COUNT.max(P_COUNT).max(XY_COUNT) * 4;
-        let by_groups =
-            self.limits.max_compute_workgroups_per_dimension as usize * workgroup_size() as usize;
-        (binding / per).min(by_groups).max(1)
+            .min(self.limits.max_buffer_size) as usize
     }
 
-    /// Runs `pipeline` over `n` items in dispatches of `step_count` steps up to `total` steps
-    /// (one dispatch for the coefficient kernel), then reads `state` back.
-    fn execute(
-        &self,
-        tables: &GpuTables,
-        pipeline: &wgpu::ComputePipeline,
-        n: usize,
-        params: &[f32],
-        state: &[f32],
-        dispatches: &[(u32, u32)],
-    ) -> Result<Vec<f32>, GpuError> {
-        let dev = &self.device;
-        let params_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("params"),
-            contents: bytemuck::cast_slice(params),
-            usage: wgpu::BufferUsages::STORAGE,
-        });
-        let state_buf = dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-            label: Some("state"),
-            contents: bytemuck::cast_slice(state),
-            usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-        });
-        // One small uniform per dispatch, so a whole run is recorded without waiting.
-        let uniforms: Vec<wgpu::Buffer> = dispatches
-            .iter()
-            .map(|&(begin, count)| {
-                let d = DispatchDesc {
-                    n: n as u32,
-                    step_begin: begin,
-                    step_count: count,
-                    pad: 0,
-                };
-                dev.create_buffer_init(&wgpu::util::BufferInitDescriptor {
-                    label: Some("dispatch"),
-                    contents: bytemuck::bytes_of(&d),
-                    usage: wgpu::BufferUsages::UNIFORM,
-                })
+    /// Most runs one call may hold (their parameters, initial states and results each within
+    /// the binding limit).
+    pub fn max_batch(&self) -> usize {
+        let per = P_COUNT.max(R_COUNT).max(INIT_COUNT).max(XY_COUNT) * 4;
+        (self.max_binding() / per).max(1)
+    }
+
+    /// Most lanes in flight for runs keeping `block_cap` settle blocks each: the lanes' state
+    /// and blocks within the binding limit, the workgroups within one dispatch dimension.
+    pub fn max_lanes(&self, block_cap: u32) -> usize {
+        let per = (S_COUNT * 4).max(block_cap as usize * B_COUNT * 4);
+        let by_groups =
+            self.limits.max_compute_workgroups_per_dimension as usize * workgroup_size() as usize;
+        (self.max_binding() / per).min(by_groups).max(1)
+    }
+
+    fn storage(&self, label: &str, contents: &[u8], extra: wgpu::BufferUsages) -> wgpu::Buffer {
+        // A binding is never empty.
+        let zero = [0u8; 16];
+        let contents = if contents.is_empty() {
+            &zero[..]
+        } else {
+            contents
+        };
+        self.device
+            .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                label: Some(label),
+                contents,
+                usage: wgpu::BufferUsages::STORAGE | extra,
             })
-            .collect();
-        let groups = (n as u32).div_ceil(workgroup_size());
-        for u in &uniforms {
-            let bind = dev.create_bind_group(&wgpu::BindGroupDescriptor {
-                label: Some("spinx"),
-                layout: &self.layout,
-                entries: &[
-                    entry(0, &tables.values),
-                    entry(1, &tables.guesses),
-                    entry(2, &tables.descs),
-                    entry(3, &params_buf),
-                    entry(4, &state_buf),
-                    entry(5, u),
-                ],
-            });
-            let mut enc = dev.create_command_encoder(&Default::default());
-            {
-                let mut pass = enc.begin_compute_pass(&Default::default());
-                pass.set_pipeline(pipeline);
-                pass.set_bind_group(0, &bind, &[]);
-                pass.dispatch_workgroups(groups, 1, 1);
-            }
-            // Each dispatch is its own submission: no single submission runs long.
-            self.queue.submit([enc.finish()]);
+    }
+
+    /// A zeroed storage buffer of `bytes` (at least 16).
+    fn zeroed(&self, label: &str, bytes: usize, extra: wgpu::BufferUsages) -> wgpu::Buffer {
+        self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some(label),
+            size: bytes.max(16) as u64,
+            usage: wgpu::BufferUsages::STORAGE | extra,
+            mapped_at_creation: false,
+        })
+    }
+
+    fn bind_group(&self, tables: &GpuTables, b: &[&wgpu::Buffer; 7]) -> wgpu::BindGroup {
+        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("spinx"),
+            layout: &self.layout,
+            entries: &[
+                entry(0, &tables.values),
+                entry(1, &tables.guesses),
+                entry(2, &tables.descs),
+                entry(3, b[0]),
+                entry(4, b[1]),
+                entry(5, b[2]),
+                entry(6, b[3]),
+                entry(7, b[4]),
+                entry(8, b[5]),
+                entry(9, b[6]),
+            ],
+        })
+    }
+
+    /// One dispatch of `pipeline` over `invocations`, as its own submission (no single
+    /// submission runs long).
+    fn dispatch(
+        &self,
+        pipeline: &wgpu::ComputePipeline,
+        bind: &wgpu::BindGroup,
+        invocations: usize,
+    ) {
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            pass.set_pipeline(pipeline);
+            pass.set_bind_group(0, bind, &[]);
+            pass.dispatch_workgroups((invocations as u32).div_ceil(workgroup_size()), 1, 1);
         }
-        let size = (state.len() * 4) as u64;
+        self.queue.submit([enc.finish()]);
+    }
+
+    /// Copies the first `bytes` of `buf` back to the host, once the work before it is done.
+    fn read_back(&self, buf: &wgpu::Buffer, bytes: usize) -> Result<Vec<u8>, GpuError> {
+        let dev = &self.device;
+        let size = bytes as u64;
         let staging = dev.create_buffer(&wgpu::BufferDescriptor {
             label: Some("readback"),
             size,
@@ -385,7 +451,7 @@ impl GpuContext {
             mapped_at_creation: false,
         });
         let mut enc = dev.create_command_encoder(&Default::default());
-        enc.copy_buffer_to_buffer(&state_buf, 0, &staging, 0, size);
+        enc.copy_buffer_to_buffer(buf, 0, &staging, 0, size);
         self.queue.submit([enc.finish()]);
         let (tx, rx) = std::sync::mpsc::channel();
         staging.map_async(wgpu::MapMode::Read, .., move |r| {
@@ -401,67 +467,169 @@ impl GpuContext {
             let view = staging
                 .get_mapped_range(..)
                 .map_err(|e| GpuError(format!("readback failed: {e}")))?;
-            bytemuck::cast_slice::<u8, f32>(&view).to_vec()
+            view.to_vec()
         };
         staging.unmap();
         Ok(out)
     }
 
     /// Simulates `specs` (all on the database of `tables`) and returns their results, in
-    /// order. Large ensembles are split into batches within the buffer limits.
+    /// order, with as many lanes in flight as the device holds (at most [`DEFAULT_LANES`]).
     pub fn simulate(
         &self,
         tables: &GpuTables,
         specs: &[RunSpec],
         steps_per_dispatch: u32,
     ) -> Result<Vec<RunResult>, GpuError> {
-        if let Some(s) = specs
-            .iter()
-            .find(|s| s.stop == crate::sim::settle::Stop::Settled)
-        {
-            return Err(GpuError(format!(
-                "{}: [run] stop = \"settled\" runs on the CPU path only (the kernel integrates \
-                 whole durations): use --backend cpu, or stop = \"duration\"",
-                s.name
-            )));
-        }
-        let mut out = Vec::with_capacity(specs.len());
-        for batch in specs.chunks(self.max_batch()) {
-            let spd = steps_per_dispatch.clamp(1, MAX_STEPS_PER_DISPATCH);
-            out.extend(self.simulate_batch(tables, batch, spd)?);
-        }
-        Ok(out)
+        self.simulate_counted(tables, specs, steps_per_dispatch, DEFAULT_LANES)
+            .map(|(r, _)| r)
     }
 
-    fn simulate_batch(
+    /// As [`GpuContext::simulate`], with at most `lanes` runs in flight, and what it cost.
+    /// Large ensembles are split into calls within the buffer limits.
+    pub fn simulate_counted(
         &self,
         tables: &GpuTables,
         specs: &[RunSpec],
         steps_per_dispatch: u32,
-    ) -> Result<Vec<RunResult>, GpuError> {
+        lanes: usize,
+    ) -> Result<(Vec<RunResult>, StreamStats), GpuError> {
+        let mut out = Vec::with_capacity(specs.len());
+        let mut stats = StreamStats::default();
+        let spd = steps_per_dispatch.clamp(1, MAX_STEPS_PER_DISPATCH);
+        for call in specs.chunks(self.max_batch()) {
+            let (r, s) = self.simulate_call(tables, call, spd, lanes)?;
+            out.extend(r);
+            stats.add(&s);
+        }
+        Ok((out, stats))
+    }
+
+    /// One call: every run of `specs` queued on the device, `lanes` of them in flight, each
+    /// lane taking the next as its run ends; dispatches in chunks until every run is done.
+    fn simulate_call(
+        &self,
+        tables: &GpuTables,
+        specs: &[RunSpec],
+        spd: u32,
+        lanes: usize,
+    ) -> Result<(Vec<RunResult>, StreamStats), GpuError> {
         let n = specs.len();
         if n == 0 {
-            return Ok(Vec::new());
+            return Ok((Vec::new(), StreamStats::default()));
         }
+        let settled = specs.iter().any(|s| s.stop == Stop::Settled);
+        let block_cap = block_capacity(specs);
+        let lanes = lanes.clamp(1, self.max_lanes(block_cap)).min(n);
         let params = pack_params(specs, tables.moment_ref_pct);
-        let state = pack_initial_state(specs);
-        let total = specs.iter().map(RunSpec::steps).max().unwrap_or(0) as u32;
-        let dispatches: Vec<(u32, u32)> = (0..total)
-            .step_by(steps_per_dispatch as usize)
-            .map(|b| (b, steps_per_dispatch.min(total - b)))
+        let init = pack_initial_states(specs);
+        let usage = wgpu::BufferUsages::empty();
+        let params_buf = self.storage("params", bytemuck::cast_slice(&params), usage);
+        let init_buf = self.storage("init", bytemuck::cast_slice(&init), usage);
+        let results_bytes = R_COUNT * n * 4;
+        let results_buf = self.zeroed("results", results_bytes, wgpu::BufferUsages::COPY_SRC);
+        // Zeroed lanes hold no run (S_RUN = 0): each takes its first from the queue.
+        let state_buf = self.zeroed("state", S_COUNT * lanes * 4, usage);
+        let blocks_bytes = if settled {
+            block_cap as usize * B_COUNT * lanes * 4
+        } else {
+            0
+        };
+        let blocks_buf = self.zeroed("blocks", blocks_bytes, usage);
+        // Dispatches between two looks at the counters: at most CHUNK, and no more than the
+        // longest run needs.
+        let longest = specs.iter().map(RunSpec::steps).max().unwrap_or(0);
+        let chunk = longest.div_ceil(spd as usize).clamp(1, CHUNK);
+        let counters_bytes = (C_BUSY + chunk) * 4;
+        let counters_buf = self.zeroed(
+            "counters",
+            counters_bytes,
+            wgpu::BufferUsages::COPY_SRC | wgpu::BufferUsages::COPY_DST,
+        );
+        let binds: Vec<wgpu::BindGroup> = (0..chunk)
+            .map(|slot| {
+                let d = DispatchDesc {
+                    lanes: lanes as u32,
+                    runs: n as u32,
+                    step_count: spd,
+                    slot: slot as u32,
+                    block_cap,
+                    pad: [0; 3],
+                };
+                let uniform = self
+                    .device
+                    .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                        label: Some("dispatch"),
+                        contents: bytemuck::bytes_of(&d),
+                        usage: wgpu::BufferUsages::UNIFORM,
+                    });
+                self.bind_group(
+                    tables,
+                    &[
+                        &params_buf,
+                        &state_buf,
+                        &uniform,
+                        &init_buf,
+                        &results_buf,
+                        &blocks_buf,
+                        &counters_buf,
+                    ],
+                )
+            })
             .collect();
-        let buf = self.execute(tables, &self.integrate, n, &params, &state, &dispatches)?;
-        Ok((0..n)
+        let mut stats = StreamStats {
+            runs: n,
+            lanes,
+            bytes_up: (params.len() + init.len()) as u64 * 4,
+            ..Default::default()
+        };
+        // No run takes more dispatches than its steps (and one to begin) over the steps per
+        // dispatch, even alone on one lane: past that the device has stopped making progress.
+        let bound = specs.iter().map(|s| s.steps() + 1).sum::<usize>() / spd as usize + chunk + 1;
+        loop {
+            for bind in &binds {
+                self.dispatch(&self.integrate, bind, lanes);
+            }
+            stats.dispatches += chunk;
+            let c: Vec<u32> =
+                bytemuck::pod_collect_to_vec(&self.read_back(&counters_buf, counters_bytes)?);
+            stats.bytes_down += counters_bytes as u64;
+            stats.busy_dispatches += c[C_BUSY..].iter().filter(|&&b| b != 0).count();
+            if c[C_DONE] as usize >= n {
+                break;
+            }
+            if stats.dispatches > bound {
+                return Err(GpuError(format!(
+                    "{}: {} of {n} runs done after {} dispatches: the kernel stopped making \
+                     progress",
+                    self.adapter.name, c[C_DONE], stats.dispatches
+                )));
+            }
+            let clear = vec![0u32; chunk];
+            self.queue.write_buffer(
+                &counters_buf,
+                (C_BUSY * 4) as u64,
+                bytemuck::cast_slice(&clear),
+            );
+            stats.bytes_up += (chunk * 4) as u64;
+        }
+        let buf: Vec<f32> =
+            bytemuck::pod_collect_to_vec(&self.read_back(&results_buf, results_bytes)?);
+        stats.bytes_down += results_bytes as u64;
+        stats.dispatched_lane_steps = (stats.busy_dispatches * lanes) as u64 * u64::from(spd);
+        let results: Vec<RunResult> = (0..n)
             .map(|i| {
                 let spec = &specs[i];
                 let g = |k: usize| column(&buf, n, i, k);
-                let status = g(S_STATUS) as u32;
-                let final_state = state_of(&buf, n, i);
-                if status != 0 {
-                    let step = g(S_STOP_STEP) as usize;
+                let steps = g(R_STEPS) as usize;
+                let final_state = state_of(&buf, n, i, R_STATE);
+                let status = g(R_STATUS) as u32;
+                if matches!(status, END_NON_FINITE | END_SPEED | END_RATE) {
                     let why = match status {
-                        1 => "a state became non-finite".to_owned(),
-                        2 => format!("airspeed exceeds {} ft/s", spec.thresholds.max_speed_fps),
+                        END_NON_FINITE => "a state became non-finite".to_owned(),
+                        END_SPEED => {
+                            format!("airspeed exceeds {} ft/s", spec.thresholds.max_speed_fps)
+                        }
                         _ => format!(
                             "angular rate exceeds {} rad/s",
                             spec.thresholds.max_rate_rad_s
@@ -470,38 +638,26 @@ impl GpuContext {
                     return RunResult {
                         characteristics: SpinCharacteristics::divergent(),
                         final_state,
-                        steps: step,
+                        steps,
                         history: Vec::new(),
-                        divergence: Some(format!("{why} at t = {:.2} s", step as f64 * spec.dt_s)),
+                        divergence: Some(format!("{why} at t = {:.2} s", steps as f64 * spec.dt_s)),
                         recovery: None,
                     };
                 }
-                let raw = RawAccumulator {
-                    n: g(S_N),
-                    alpha: (g(S_ALPHA), g(S_ALPHA + 1)),
-                    beta: (g(S_BETA), g(S_BETA + 1)),
-                    rate: (g(S_RATE), g(S_RATE + 1)),
-                    speed: (g(S_SPEED), g(S_SPEED + 1)),
-                    heading: g(S_HEADING),
-                    first_t: g(S_FIRST_T),
-                    last_t: g(S_LAST_T),
-                    last_vertical_rate: g(S_LAST_VRATE),
-                    n_pos: g(S_N_POS),
-                    n_neg: g(S_N_NEG),
-                    last_crossing: g(S_LAST_CROSSING),
-                    next_turn: g(S_NEXT_TURN),
-                    turns: (g(S_TURNS), g(S_TURNS + 1), g(S_TURNS + 2)),
-                };
+                // END_DURATION: the window's accumulator; END_SETTLED: the decided stretch's.
+                let raw = raw_accumulator(&buf, n, i, R_ACC);
                 RunResult {
                     characteristics: SpinAccumulator::from_raw(&raw).finish(&spec.thresholds),
                     final_state,
-                    steps: spec.steps(),
+                    steps,
                     history: Vec::new(),
                     divergence: None,
                     recovery: None,
                 }
             })
-            .collect())
+            .collect();
+        stats.useful_lane_steps = results.iter().map(|r| r.steps as u64).sum();
+        Ok((results, stats))
     }
 
     /// The model at given states on the GPU: for each (run, alpha deg, beta deg, p, q, r rad/s,
@@ -539,7 +695,47 @@ impl GpuContext {
                     xy[k * n + i] = *v as f32;
                 }
             }
-            let buf = self.execute(tables, &self.coefficients, n, &params, &xy, &[(0, 0)])?;
+            let d = DispatchDesc {
+                lanes: n as u32,
+                runs: n as u32,
+                step_count: 0,
+                slot: 0,
+                block_cap: 1,
+                pad: [0; 3],
+            };
+            let uniform = self
+                .device
+                .create_buffer_init(&wgpu::util::BufferInitDescriptor {
+                    label: Some("dispatch"),
+                    contents: bytemuck::bytes_of(&d),
+                    usage: wgpu::BufferUsages::UNIFORM,
+                });
+            let none = wgpu::BufferUsages::empty();
+            let params_buf = self.storage("params", bytemuck::cast_slice(&params), none);
+            let xy_buf = self.storage(
+                "points",
+                bytemuck::cast_slice(&xy),
+                wgpu::BufferUsages::COPY_SRC,
+            );
+            // The integration's buffers, unused here (one each: a buffer bound read-write
+            // may not be bound twice in a dispatch).
+            let unused: Vec<wgpu::Buffer> =
+                (0..4).map(|_| self.zeroed("unused", 16, none)).collect();
+            let bind = self.bind_group(
+                tables,
+                &[
+                    &params_buf,
+                    &xy_buf,
+                    &uniform,
+                    &unused[0],
+                    &unused[1],
+                    &unused[2],
+                    &unused[3],
+                ],
+            );
+            self.dispatch(&self.coefficients, &bind, n);
+            let buf: Vec<f32> =
+                bytemuck::pod_collect_to_vec(&self.read_back(&xy_buf, xy.len() * 4)?);
             for i in 0..n {
                 out.push(OUTPUTS.map(|k| column(&buf, n, i, k)));
             }

@@ -10,6 +10,8 @@ use crate::model::database::{Database, TermTable};
 use crate::model::table::GridTable;
 use crate::sim::dynamics::State;
 use crate::sim::run::RunSpec;
+use crate::sim::settle::Stop;
+use crate::sim::spin::RawAccumulator;
 
 /// `Axis` of common.wgsl.
 #[repr(C)]
@@ -34,14 +36,22 @@ pub struct TableDesc {
     pub strides: [u32; 3],
 }
 
-/// `Dispatch` of common.wgsl.
+/// `Dispatch` of common.wgsl: what one dispatch of the integration kernel does.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable)]
 pub struct DispatchDesc {
-    pub n: u32,
-    pub step_begin: u32,
+    /// Invocations that hold a lane: [0, lanes).
+    pub lanes: u32,
+    /// Runs of this call: `params`, `init` and `results` hold [0, runs).
+    pub runs: u32,
+    /// RK4 steps each lane takes in this dispatch (over as many runs as it finishes).
     pub step_count: u32,
-    pub pad: u32,
+    /// This dispatch's busy flag: `counters[C_BUSY + slot]`.
+    pub slot: u32,
+    /// Settle blocks kept per lane in `blocks` (the largest `max_blocks` of the call's
+    /// settled runs; 1 when none is settled).
+    pub block_cap: u32,
+    pub pad: [u32; 3],
 }
 
 /// The tables' descriptors in the order `PackedTables::new` packs them: the kernel's `T_*`
@@ -97,35 +107,107 @@ pub const P_K_ROTARY: usize = 26;
 pub const P_ASYM: usize = 27;
 /// Three: rearward lb, down lb, arm ft.
 pub const P_TETHER: usize = 36;
-pub const P_COUNT: usize = 39;
+/// `stop = "settled"`: 1, else 0; then the run's `[settle]` rules (`SettleRules`).
+pub const P_SETTLE: usize = 39;
+pub const P_SETTLE_START_S: usize = 40;
+pub const P_BLOCK_TURNS: usize = 41;
+pub const P_BLOCK_S: usize = 42;
+pub const P_MIN_BLOCKS: usize = 43;
+pub const P_MAX_BLOCKS: usize = 44;
+pub const P_SE_MEAN_ALPHA: usize = 45;
+pub const P_SE_MEAN_RATE: usize = 46;
+pub const P_RECOVERED_S: usize = 47;
+/// The mode thresholds the settle rule labels its blocks by (`ModeThresholds`).
+pub const P_MIN_TURNS: usize = 48;
+pub const P_MIN_SPIN_RATE: usize = 49;
+pub const P_MIN_ALPHA: usize = 50;
+pub const P_FLAT_ALPHA: usize = 51;
+pub const P_MAX_REVERSED: usize = 52;
+pub const P_ERRATIC_RMS_ALPHA: usize = 53;
+pub const P_STEADY_RMS_ALPHA: usize = 54;
+pub const P_STEADY_RMS_BETA: usize = 55;
+pub const P_STEADY_RMS_RATE_RATIO: usize = 56;
+pub const P_COUNT: usize = 57;
 
 pub const F_NEW_LOOKUP: u32 = 1;
 pub const F_CLAMP: u32 = 2;
 pub const F_OSC_THROUGH_ZERO: u32 = 4;
 pub const F_SYMMETRIC_ROTARY: u32 = 8;
 
-// State and statistics (`state[S_* * n + i]` in the shaders).
+// One window accumulator (`Acc` of spin.wgsl, `RawAccumulator` here): its components from
+// the accumulator's base index.
+pub const A_N: usize = 0;
+pub const A_ALPHA: usize = 1;
+pub const A_BETA: usize = 3;
+pub const A_RATE: usize = 5;
+pub const A_SPEED: usize = 7;
+pub const A_HEADING: usize = 9;
+pub const A_FIRST_T: usize = 10;
+/// Negative while the accumulator has no sample (nor one it continues from).
+pub const A_LAST_T: usize = 11;
+pub const A_LAST_VRATE: usize = 12;
+pub const A_N_POS: usize = 13;
+pub const A_N_NEG: usize = 14;
+pub const A_LAST_CROSSING: usize = 15;
+pub const A_NEXT_TURN: usize = 16;
+pub const A_TURNS: usize = 17;
+pub const A_COUNT: usize = 20;
+
+// A lane's state (`state[S_* * lanes + lane]` in the shaders): the run it holds, its 13-state
+// vector, its window and the settle rule's accumulators.
 pub const S_POS: usize = 0;
 pub const S_VEL: usize = 3;
 pub const S_QUAT: usize = 6;
 pub const S_OMEGA: usize = 10;
-pub const S_N: usize = 13;
-pub const S_ALPHA: usize = 14;
-pub const S_BETA: usize = 16;
-pub const S_RATE: usize = 18;
-pub const S_SPEED: usize = 20;
-pub const S_HEADING: usize = 22;
-pub const S_FIRST_T: usize = 23;
-pub const S_LAST_T: usize = 24;
-pub const S_LAST_VRATE: usize = 25;
-pub const S_N_POS: usize = 26;
-pub const S_N_NEG: usize = 27;
-pub const S_LAST_CROSSING: usize = 28;
-pub const S_NEXT_TURN: usize = 29;
-pub const S_TURNS: usize = 30;
-pub const S_STATUS: usize = 33;
-pub const S_STOP_STEP: usize = 34;
-pub const S_COUNT: usize = 35;
+/// The window's accumulator (A_COUNT components).
+pub const S_ACC: usize = 13;
+/// The settle rule's block being filled (A_COUNT components).
+pub const S_BLOCK: usize = S_ACC + A_COUNT;
+/// The settle rule's stretch below the stall threshold (A_COUNT components).
+pub const S_BELOW: usize = S_BLOCK + A_COUNT;
+/// The run the lane holds, plus one (0: none; a zeroed buffer is a set of empty lanes).
+pub const S_RUN: usize = S_BELOW + A_COUNT;
+/// Steps the lane's run has taken.
+pub const S_STEP: usize = S_RUN + 1;
+/// Whether the block and the stretch below the stall threshold have begun (1 or 0).
+pub const S_BLOCK_ON: usize = S_RUN + 2;
+pub const S_BELOW_ON: usize = S_RUN + 3;
+/// Blocks the run has finished (the ring `blocks` holds the latest `max_blocks`).
+pub const S_BLOCKS_DONE: usize = S_RUN + 4;
+pub const S_COUNT: usize = S_RUN + 5;
+
+// A run's initial state (`init[k * runs + run]`, k < INIT_COUNT): `State::to_array`.
+pub const INIT_COUNT: usize = 13;
+
+// A run's result (`results[R_* * runs + run]`): how it ended, its steps, the accumulator its
+// characteristics come from (the window's, or the settled stretch's) and its final state.
+pub const R_STATUS: usize = 0;
+pub const R_STEPS: usize = 1;
+pub const R_ACC: usize = 2;
+pub const R_STATE: usize = R_ACC + A_COUNT;
+pub const R_COUNT: usize = R_STATE + INIT_COUNT;
+
+// How a run ended (R_STATUS).
+pub const END_DURATION: u32 = 0;
+pub const END_NON_FINITE: u32 = 1;
+pub const END_SPEED: u32 = 2;
+pub const END_RATE: u32 = 3;
+pub const END_SETTLED: u32 = 4;
+
+// One finished settle block (`blocks[(slot * B_COUNT + k) * lanes + lane]`): its mean alpha
+// and mean Omega b/2V, its label (mode * 3 + direction, where direction is 0 none, 1 left,
+// 2 right; -1 where it is no spin), and its accumulator (A_COUNT components).
+pub const B_MEAN_ALPHA: usize = 0;
+pub const B_MEAN_RATE: usize = 1;
+pub const B_LABEL: usize = 2;
+pub const B_ACC: usize = 3;
+pub const B_COUNT: usize = B_ACC + A_COUNT;
+
+// The counters (`counters[C_*]`, atomic u32): the next run a lane takes, runs finished, and
+// one busy flag per dispatch of a chunk (set by any lane that stepped a run in it).
+pub const C_NEXT: usize = 0;
+pub const C_DONE: usize = 1;
+pub const C_BUSY: usize = 2;
 
 // Coefficient kernel (its inputs X_* and outputs Y_* in `state`).
 pub const X_ALPHA: usize = 0;
@@ -171,32 +253,76 @@ pub const INDEX_CONSTANTS: &[(&str, usize)] = &[
     ("P_K_ROTARY", P_K_ROTARY),
     ("P_ASYM", P_ASYM),
     ("P_TETHER", P_TETHER),
+    ("P_SETTLE", P_SETTLE),
+    ("P_SETTLE_START_S", P_SETTLE_START_S),
+    ("P_BLOCK_TURNS", P_BLOCK_TURNS),
+    ("P_BLOCK_S", P_BLOCK_S),
+    ("P_MIN_BLOCKS", P_MIN_BLOCKS),
+    ("P_MAX_BLOCKS", P_MAX_BLOCKS),
+    ("P_SE_MEAN_ALPHA", P_SE_MEAN_ALPHA),
+    ("P_SE_MEAN_RATE", P_SE_MEAN_RATE),
+    ("P_RECOVERED_S", P_RECOVERED_S),
+    ("P_MIN_TURNS", P_MIN_TURNS),
+    ("P_MIN_SPIN_RATE", P_MIN_SPIN_RATE),
+    ("P_MIN_ALPHA", P_MIN_ALPHA),
+    ("P_FLAT_ALPHA", P_FLAT_ALPHA),
+    ("P_MAX_REVERSED", P_MAX_REVERSED),
+    ("P_ERRATIC_RMS_ALPHA", P_ERRATIC_RMS_ALPHA),
+    ("P_STEADY_RMS_ALPHA", P_STEADY_RMS_ALPHA),
+    ("P_STEADY_RMS_BETA", P_STEADY_RMS_BETA),
+    ("P_STEADY_RMS_RATE_RATIO", P_STEADY_RMS_RATE_RATIO),
     ("P_COUNT", P_COUNT),
     ("F_NEW_LOOKUP", F_NEW_LOOKUP as usize),
     ("F_CLAMP", F_CLAMP as usize),
     ("F_OSC_THROUGH_ZERO", F_OSC_THROUGH_ZERO as usize),
     ("F_SYMMETRIC_ROTARY", F_SYMMETRIC_ROTARY as usize),
+    ("A_N", A_N),
+    ("A_ALPHA", A_ALPHA),
+    ("A_BETA", A_BETA),
+    ("A_RATE", A_RATE),
+    ("A_SPEED", A_SPEED),
+    ("A_HEADING", A_HEADING),
+    ("A_FIRST_T", A_FIRST_T),
+    ("A_LAST_T", A_LAST_T),
+    ("A_LAST_VRATE", A_LAST_VRATE),
+    ("A_N_POS", A_N_POS),
+    ("A_N_NEG", A_N_NEG),
+    ("A_LAST_CROSSING", A_LAST_CROSSING),
+    ("A_NEXT_TURN", A_NEXT_TURN),
+    ("A_TURNS", A_TURNS),
+    ("A_COUNT", A_COUNT),
     ("S_POS", S_POS),
     ("S_VEL", S_VEL),
     ("S_QUAT", S_QUAT),
     ("S_OMEGA", S_OMEGA),
-    ("S_N", S_N),
-    ("S_ALPHA", S_ALPHA),
-    ("S_BETA", S_BETA),
-    ("S_RATE", S_RATE),
-    ("S_SPEED", S_SPEED),
-    ("S_HEADING", S_HEADING),
-    ("S_FIRST_T", S_FIRST_T),
-    ("S_LAST_T", S_LAST_T),
-    ("S_LAST_VRATE", S_LAST_VRATE),
-    ("S_N_POS", S_N_POS),
-    ("S_N_NEG", S_N_NEG),
-    ("S_LAST_CROSSING", S_LAST_CROSSING),
-    ("S_NEXT_TURN", S_NEXT_TURN),
-    ("S_TURNS", S_TURNS),
-    ("S_STATUS", S_STATUS),
-    ("S_STOP_STEP", S_STOP_STEP),
+    ("S_ACC", S_ACC),
+    ("S_BLOCK", S_BLOCK),
+    ("S_BELOW", S_BELOW),
+    ("S_RUN", S_RUN),
+    ("S_STEP", S_STEP),
+    ("S_BLOCK_ON", S_BLOCK_ON),
+    ("S_BELOW_ON", S_BELOW_ON),
+    ("S_BLOCKS_DONE", S_BLOCKS_DONE),
     ("S_COUNT", S_COUNT),
+    ("INIT_COUNT", INIT_COUNT),
+    ("R_STATUS", R_STATUS),
+    ("R_STEPS", R_STEPS),
+    ("R_ACC", R_ACC),
+    ("R_STATE", R_STATE),
+    ("R_COUNT", R_COUNT),
+    ("B_MEAN_ALPHA", B_MEAN_ALPHA),
+    ("B_MEAN_RATE", B_MEAN_RATE),
+    ("B_LABEL", B_LABEL),
+    ("B_ACC", B_ACC),
+    ("B_COUNT", B_COUNT),
+    ("C_NEXT", C_NEXT),
+    ("C_DONE", C_DONE),
+    ("C_BUSY", C_BUSY),
+    ("END_DURATION", END_DURATION as usize),
+    ("END_NON_FINITE", END_NON_FINITE as usize),
+    ("END_SPEED", END_SPEED as usize),
+    ("END_RATE", END_RATE as usize),
+    ("END_SETTLED", END_SETTLED as usize),
     ("X_ALPHA", X_ALPHA),
     ("X_BETA", X_BETA),
     ("X_P", X_P),
@@ -382,8 +508,40 @@ pub fn pack_params(specs: &[RunSpec], moment_ref_pct: f64) -> Vec<f32> {
             set(P_TETHER + 1, t.down_lb);
             set(P_TETHER + 2, t.arm_ft);
         }
+        let r = &s.settle;
+        set(P_SETTLE, f64::from(u8::from(s.stop == Stop::Settled)));
+        set(P_SETTLE_START_S, r.start_s);
+        set(P_BLOCK_TURNS, r.block_turns.into());
+        set(P_BLOCK_S, r.block_s);
+        set(P_MIN_BLOCKS, r.min_blocks.into());
+        set(P_MAX_BLOCKS, r.max_blocks.into());
+        set(P_SE_MEAN_ALPHA, r.se_mean_alpha_deg);
+        set(P_SE_MEAN_RATE, r.se_mean_spin_rate_hat);
+        set(P_RECOVERED_S, r.recovered_s);
+        let th = &s.thresholds;
+        set(P_MIN_TURNS, th.min_turns);
+        set(P_MIN_SPIN_RATE, th.min_spin_rate_hat);
+        set(P_MIN_ALPHA, th.min_alpha_deg);
+        set(P_FLAT_ALPHA, th.flat_alpha_deg);
+        set(P_MAX_REVERSED, th.max_reversed_fraction);
+        set(P_ERRATIC_RMS_ALPHA, th.erratic_rms_alpha_deg);
+        set(P_STEADY_RMS_ALPHA, th.steady_rms_alpha_deg);
+        set(P_STEADY_RMS_BETA, th.steady_rms_beta_deg);
+        set(P_STEADY_RMS_RATE_RATIO, th.steady_rms_spin_rate_ratio);
     }
     out
+}
+
+/// The settle blocks each lane keeps for these runs: the largest `max_blocks` of the settled
+/// ones (1 where none is settled, so that the buffer is never empty).
+pub fn block_capacity(specs: &[RunSpec]) -> u32 {
+    specs
+        .iter()
+        .filter(|s| s.stop == Stop::Settled)
+        .map(|s| s.settle.max_blocks)
+        .max()
+        .unwrap_or(1)
+        .max(1)
 }
 
 /// First step whose sample enters the statistics (as in `sim::simulate`).
@@ -391,20 +549,41 @@ pub fn window_start_step(s: &RunSpec) -> usize {
     ((s.duration_s - s.window_s).max(0.0) / s.dt_s).round() as usize
 }
 
-/// Structure-of-arrays initial state and empty statistics.
-pub fn pack_initial_state(specs: &[RunSpec]) -> Vec<f32> {
+/// Structure-of-arrays initial states, `out[k * n + i]` (k < INIT_COUNT); the kernel begins
+/// each run's statistics itself when a lane takes it.
+pub fn pack_initial_states(specs: &[RunSpec]) -> Vec<f32> {
     let n = specs.len();
-    let mut out = vec![0.0f32; S_COUNT * n];
+    let mut out = vec![0.0f32; INIT_COUNT * n];
     for (i, s) in specs.iter().enumerate() {
-        // An equilibrium start not solved for is NaN: the run ends at once as divergent
-        // (planning solves them, or keeps them on the CPU path).
+        // A start not solved for is NaN: the run ends at once as non-finite (the backend
+        // keeps such runs off the device, `execution::Simulator`).
         let st = s.initial.state().map_or([f64::NAN; 13], |s| s.to_array());
         for (k, v) in st.iter().enumerate() {
             out[k * n + i] = *v as f32;
         }
-        out[S_NEXT_TURN * n + i] = 1.0;
     }
     out
+}
+
+/// The accumulator at `base` of run i in a structure-of-arrays buffer of n runs.
+pub fn raw_accumulator(buf: &[f32], n: usize, i: usize, base: usize) -> RawAccumulator {
+    let g = |k: usize| column(buf, n, i, base + k);
+    RawAccumulator {
+        n: g(A_N),
+        alpha: (g(A_ALPHA), g(A_ALPHA + 1)),
+        beta: (g(A_BETA), g(A_BETA + 1)),
+        rate: (g(A_RATE), g(A_RATE + 1)),
+        speed: (g(A_SPEED), g(A_SPEED + 1)),
+        heading: g(A_HEADING),
+        first_t: g(A_FIRST_T),
+        last_t: g(A_LAST_T),
+        last_vertical_rate: g(A_LAST_VRATE),
+        n_pos: g(A_N_POS),
+        n_neg: g(A_N_NEG),
+        last_crossing: g(A_LAST_CROSSING),
+        next_turn: g(A_NEXT_TURN),
+        turns: (g(A_TURNS), g(A_TURNS + 1), g(A_TURNS + 2)),
+    }
 }
 
 /// Run i's values out of a structure-of-arrays buffer of `count` components.
@@ -412,13 +591,13 @@ pub fn column(buf: &[f32], n: usize, i: usize, k: usize) -> f64 {
     buf[k * n + i] as f64
 }
 
-/// The 13-state vector of run i.
-pub fn state_of(buf: &[f32], n: usize, i: usize) -> State {
-    let g = |k: usize| column(buf, n, i, k);
+/// The 13-state vector at `base` of run i in a structure-of-arrays buffer of n runs.
+pub fn state_of(buf: &[f32], n: usize, i: usize, base: usize) -> State {
+    let g = |k: usize| column(buf, n, i, base + k);
     State {
-        pos: [g(S_POS), g(S_POS + 1), g(S_POS + 2)],
-        vel: [g(S_VEL), g(S_VEL + 1), g(S_VEL + 2)],
-        quat: [g(S_QUAT), g(S_QUAT + 1), g(S_QUAT + 2), g(S_QUAT + 3)],
-        omega: [g(S_OMEGA), g(S_OMEGA + 1), g(S_OMEGA + 2)],
+        pos: [g(0), g(1), g(2)],
+        vel: [g(3), g(4), g(5)],
+        quat: [g(6), g(7), g(8), g(9)],
+        omega: [g(10), g(11), g(12)],
     }
 }

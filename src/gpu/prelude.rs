@@ -8,6 +8,7 @@ use super::pack::{INDEX_CONSTANTS, TABLES, method_index};
 use crate::model::aero::MIN_AIRSPEED_FPS;
 use crate::model::airframe::G_FTPS2;
 use crate::model::blending::{DIVISION_GUARD, EXRR_MIN_ALPHA_DEG, Method};
+use crate::sim::spin::Mode;
 
 /// A prelude constant's value.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -21,7 +22,7 @@ pub enum Value {
 /// Every shared constant as (WGSL name, value), in the order the prelude declares them:
 /// buffer indices (`P_*` parameters, `F_*` option bits, `S_*` state, `X_*`/`Y_*` of the
 /// coefficient kernel), table descriptors (`T_*`), blending methods (`M_*`, from
-/// `Method::ALL`), then the physical constants.
+/// `Method::ALL`), mode labels (`MODE_*`, from `Mode::ALL`), then the physical constants.
 pub fn constants() -> Vec<(String, Value)> {
     let index = |v: usize| Value::Index(u32::try_from(v).expect("an index fits in u32"));
     let mut out: Vec<(String, Value)> = INDEX_CONSTANTS
@@ -40,6 +41,15 @@ pub fn constants() -> Vec<(String, Value)> {
             Value::Index(method_index(*m)),
         )
     }));
+    // The labels the kernel's settle rule gives (spin.wgsl, `acc_mode`): each mode's place in
+    // `Mode::ALL`. A run without a start never reaches the device.
+    out.extend(
+        Mode::ALL
+            .iter()
+            .enumerate()
+            .filter(|(_, m)| **m != Mode::NoStart)
+            .map(|(i, m)| (format!("MODE_{}", m.name().to_ascii_uppercase()), index(i))),
+    );
     for (name, v) in [
         ("TAU", std::f64::consts::TAU),
         ("DEG", 180.0 / std::f64::consts::PI),

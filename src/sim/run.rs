@@ -333,7 +333,15 @@ pub struct RunResult {
 pub fn simulate(model: &AeroModel, spec: &RunSpec, history_every: usize) -> RunResult {
     match spec.initial.state() {
         Some(s0) => simulate_from(model, spec, s0, history_every),
-        None => RunResult {
+        None => RunResult::not_started(),
+    }
+}
+
+impl RunResult {
+    /// The result of a run whose `equilibrium` or `periodic` start was not solved for: it
+    /// does not begin (mode `no_start`, saying so), on either backend.
+    pub fn not_started() -> RunResult {
+        RunResult {
             characteristics: SpinCharacteristics::no_start(),
             final_state: State {
                 pos: [f64::NAN; 3],
@@ -347,7 +355,7 @@ pub fn simulate(model: &AeroModel, spec: &RunSpec, history_every: usize) -> RunR
                 "the equilibrium or periodic start was not solved for before the run".into(),
             ),
             recovery: None,
-        },
+        }
     }
 }
 

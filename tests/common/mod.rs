@@ -108,6 +108,7 @@ pub fn cpu_job<'a>(
         strict: false,
         progress: spinx::explore::sweep::ProgressStyle::Hidden,
         gpu_lanes: None,
+        gpu_stats: None,
         effects_hash: None,
         stop: None,
     }

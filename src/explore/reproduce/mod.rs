@@ -356,6 +356,7 @@ pub fn reproduce(
             progress: crate::explore::sweep::ProgressStyle::Hidden,
             gpu_lanes: None,
             stop: None,
+            gpu_stats: None,
         };
         let runs = if let Some(r) = reduced {
             // The first batches only, as a shard of the sweep would.

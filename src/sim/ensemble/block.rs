@@ -2,9 +2,11 @@
 //! that refills a lane as its run ends.
 
 use std::collections::VecDeque;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use crate::error::Result;
 use crate::model::aero::AeroModel;
+
 use crate::model::aero_lanes::{CellHints, LaneModels, lane_compatible};
 use crate::model::database::Database;
 use crate::sim::dynamics::State;
@@ -165,6 +167,32 @@ pub(super) fn worker<const L: usize>(
         deferred: VecDeque::new(),
         source_empty: false,
     };
+    // (lane-steps stepped, lane-steps of a run), added to the process's count at the end.
+    let mut occupancy = (0u64, 0u64);
+    let r = worker_loop::<L>(kernel, &mut feed, done, &mut occupancy);
+    LANE_STEPS.0.fetch_add(occupancy.0, Ordering::Relaxed);
+    LANE_STEPS.1.fetch_add(occupancy.1, Ordering::Relaxed);
+    r
+}
+
+/// Lane-steps the SIMD blocks of this process have stepped, and those that advanced a run
+/// (the rest stepped an idle lane): their ratio is the CPU lanes' occupancy.
+static LANE_STEPS: (AtomicU64, AtomicU64) = (AtomicU64::new(0), AtomicU64::new(0));
+
+/// (lane-steps stepped, lane-steps that advanced a run) by the SIMD blocks so far.
+pub fn lane_steps() -> (u64, u64) {
+    (
+        LANE_STEPS.0.load(Ordering::Relaxed),
+        LANE_STEPS.1.load(Ordering::Relaxed),
+    )
+}
+
+fn worker_loop<const L: usize>(
+    kernel: Kernel,
+    feed: &mut Feed<'_>,
+    done: &mut dyn FnMut(&Job, RunResult) -> Result<()>,
+    occupancy: &mut (u64, u64),
+) -> Result<()> {
     while let Some((first, s0)) = feed.take(None, done)? {
         let mut block = Block::<L>::new(&first, &s0);
         block.load(0, first, &s0);
@@ -180,6 +208,8 @@ pub(super) fn worker<const L: usize>(
         }
         // Step until every lane's run has ended; a lane whose run ends takes the next one.
         while block.lanes.iter().any(|lane| lane.track.is_some()) {
+            occupancy.0 += L as u64;
+            occupancy.1 += block.lanes.iter().filter(|x| x.track.is_some()).count() as u64;
             block.sampling = block
                 .lanes
                 .iter()

@@ -37,7 +37,7 @@ use crate::model::aero::AeroModel;
 use crate::model::database::Database;
 use crate::sim::run::{RunResult, RunSpec, simulate};
 
-pub use block::Block;
+pub use block::{Block, lane_steps};
 pub use profile::{StageTimes, profile};
 pub use step::{LaneBody, LaneState, Observed, derivative_lanes, rk4_lanes};
 
