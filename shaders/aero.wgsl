@@ -22,6 +22,13 @@ struct Config {
     asym_cy: vec3<f32>,
     asym_cl: vec3<f32>,
     asym_cn: vec3<f32>,
+    // The control tables' deflection cells: the controls are fixed for a run, so they are
+    // located once when the run is loaded, not in every evaluation (the CPU folds them).
+    elevator_cell: Cell,
+    aileron_right_cell: Cell,
+    aileron_left_cell: Cell,
+    // At -|rudder|: positive rudder reads the table mirrored.
+    rudder_cell: Cell,
 }
 
 struct AeroOut {
@@ -32,13 +39,20 @@ struct AeroOut {
 }
 
 fn load_config(i: u32) -> Config {
+    let flags = u32(param(P_FLAGS, i));
+    let clamp_on = (flags & F_CLAMP) != 0u;
+    let rudder = param(P_RUDDER, i);
+    let aileron_left = param(P_AILERON_LEFT, i);
+    let aileron_right = param(P_AILERON_RIGHT, i);
+    let elevator = param(P_ELEVATOR, i);
+    let deflection = descs[T_AILERON].a2;
     return Config(
-        param(P_RUDDER, i),
-        param(P_AILERON_LEFT, i),
-        param(P_AILERON_RIGHT, i),
-        param(P_ELEVATOR, i),
+        rudder,
+        aileron_left,
+        aileron_right,
+        elevator,
         u32(param(P_METHOD, i)),
-        u32(param(P_FLAGS, i)),
+        flags,
         param(P_B, i),
         param(P_CBAR, i),
         vec3<f32>(param(P_CG_X, i), param(P_CG_Y, i), param(P_CG_Z, i)),
@@ -50,24 +64,28 @@ fn load_config(i: u32) -> Config {
         vec3<f32>(param(P_ASYM, i), param(P_ASYM + 1u, i), param(P_ASYM + 2u, i)),
         vec3<f32>(param(P_ASYM + 3u, i), param(P_ASYM + 4u, i), param(P_ASYM + 5u, i)),
         vec3<f32>(param(P_ASYM + 6u, i), param(P_ASYM + 7u, i), param(P_ASYM + 8u, i)),
+        locate(descs[T_ELEVATOR].a2, elevator, clamp_on),
+        locate(deflection, aileron_right, clamp_on),
+        locate(deflection, aileron_left, clamp_on),
+        locate(descs[T_RUDDER].a2, -abs(rudder), clamp_on),
     );
 }
 
 // C_static + dC_de + dC_aR + S dC_aR(-beta) + dC_dr (mirrored for positive rudder). The
 // control tables share the static table's alpha/beta grid (checked when packing).
-fn static_and_controls(cfg: Config, ca: Cell, cb: Cell, cnb: Cell, clamp_on: bool) -> C6 {
+fn static_and_controls(cfg: Config, ca: Cell, cb: Cell, cnb: Cell) -> C6 {
     let ts = descs[T_STATIC];
     let te = descs[T_ELEVATOR];
     let tai = descs[T_AILERON];
     let tr = descs[T_RUDDER];
     var acc = lookup2(ts, ca, cb);
-    acc = c6_axpy(acc, cfg.k_elevator, lookup3(te, ca, cb, locate(te.a2, cfg.elevator, clamp_on)));
-    acc = c6_axpy(acc, cfg.k_aileron, lookup3(tai, ca, cb, locate(tai.a2, cfg.aileron_right, clamp_on)));
-    acc = c6_axpy(acc, cfg.k_aileron, c6_mirror(lookup3(tai, ca, cnb, locate(tai.a2, cfg.aileron_left, clamp_on))));
+    acc = c6_axpy(acc, cfg.k_elevator, lookup3(te, ca, cb, cfg.elevator_cell));
+    acc = c6_axpy(acc, cfg.k_aileron, lookup3(tai, ca, cb, cfg.aileron_right_cell));
+    acc = c6_axpy(acc, cfg.k_aileron, c6_mirror(lookup3(tai, ca, cnb, cfg.aileron_left_cell)));
     if (cfg.rudder <= 0.0) {
-        acc = c6_axpy(acc, cfg.k_rudder, lookup3(tr, ca, cb, locate(tr.a2, cfg.rudder, clamp_on)));
+        acc = c6_axpy(acc, cfg.k_rudder, lookup3(tr, ca, cb, cfg.rudder_cell));
     } else {
-        acc = c6_axpy(acc, cfg.k_rudder, c6_mirror(lookup3(tr, ca, cnb, locate(tr.a2, -cfg.rudder, clamp_on))));
+        acc = c6_axpy(acc, cfg.k_rudder, c6_mirror(lookup3(tr, ca, cnb, cfg.rudder_cell)));
     }
     return acc;
 }
@@ -93,7 +111,7 @@ fn aero_eval(cfg: Config, alpha: f32, beta: f32, ca_: f32, sa_: f32, cb_: f32, s
     let cell_a = locate(ts.a0, alpha, clamp_on);
     let cell_b = locate(ts.a1, beta, clamp_on);
     let cell_nb = locate(ts.a1, -beta, clamp_on);
-    var c = static_and_controls(cfg, cell_a, cell_b, cell_nb, clamp_on);
+    var c = static_and_controls(cfg, cell_a, cell_b, cell_nb);
 
     let s = split_rates(cfg.method, w, alpha, ca_, sa_, cb_, sb_);
     let vv = max(v, MIN_AIRSPEED_FPS);

@@ -33,13 +33,13 @@ struct Dispatch {
     lanes: u32,
     runs: u32,
     step_count: u32,
-    // This dispatch's busy flag: counters[C_BUSY + slot].
+    // This dispatch's busy bits: counters[C_BUSY + slot * busy_words ..], one per workgroup.
     slot: u32,
     // Settle blocks per lane in `blocks`.
     block_cap: u32,
+    busy_words: u32,
     pad0: u32,
     pad1: u32,
-    pad2: u32,
 }
 
 // binding 0: breakpoints and table values, all tables packed (read once, never written).
@@ -61,7 +61,7 @@ struct Dispatch {
 @group(0) @binding(7) var<storage, read_write> results: array<f32>;
 // binding 8: per-lane ring of finished settle blocks, blocks[(slot * B_COUNT + k) * lanes + lane].
 @group(0) @binding(8) var<storage, read_write> blocks: array<f32>;
-// binding 9: the run queue and its counters (C_NEXT, C_DONE, C_BUSY + slot).
+// binding 9: the run queue and its counters (C_NEXT, C_DONE, busy bits from C_BUSY).
 @group(0) @binding(9) var<storage, read_write> counters: array<atomic<u32>>;
 
 // The index constants (T_* tables, P_* parameters, F_* option bits, M_* blending methods,

@@ -196,7 +196,8 @@ fn st_finite(s: St) -> bool {
 // (stop = "settled") or at its last step: its result goes to `results` and the lane takes the
 // next run of the queue at once, so no lane idles while runs wait.
 @compute @workgroup_size(WORKGROUP_SIZE)
-fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
+fn integrate(@builtin(global_invocation_id) gid: vec3<u32>,
+             @builtin(workgroup_id) wid: vec3<u32>) {
     let i = gid.x;
     if (i >= disp.lanes) {
         return;
@@ -222,7 +223,9 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>) {
         st.done = u32(sv(S_BLOCKS_DONE, i));
         step = u32(sv(S_STEP, i));
     }
-    atomicStore(&counters[C_BUSY + disp.slot], 1u);
+    // This lane's workgroup had work in this dispatch.
+    let group = wid.x;
+    atomicOr(&counters[C_BUSY + disp.slot * disp.busy_words + group / 32u], 1u << (group % 32u));
     var run = held - 1u;
     var p = load_run(run);
     for (var k = 0u; k < disp.step_count; k = k + 1u) {

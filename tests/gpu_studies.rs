@@ -172,7 +172,9 @@ fn lanes_that_refill_from_the_queue_change_no_run() {
         stats.useful_lane_steps,
         three.iter().map(|r| r.steps as u64).sum::<u64>()
     );
-    assert!(stats.useful_lane_steps <= stats.dispatched_lane_steps);
+    assert!(stats.useful_lane_steps <= stats.busy_group_lane_steps);
+    // Three lanes are one workgroup: every lane of it counts.
+    assert_eq!(stats.busy_group_lane_steps, stats.dispatched_lane_steps);
     // Three lanes stay busy but for the tail: the steps over the busy dispatches' lane-steps.
     eprintln!(
         "3 lanes: occupancy {:.3}, {} dispatches ({} busy), {} B up, {} B down",

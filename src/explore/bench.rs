@@ -506,14 +506,16 @@ pub fn sweep_table(
     }
     let mut out = String::new();
     let _ = writeln!(out, "sweep {}", scenario.display());
+    // Lanes in flight: the GPU's, or the CPU's threads x lanes per thread.
     let _ = writeln!(
         out,
-        "{:<5} {:>6} {:>9} {:>12} {:>10} {:>9} {:>14} {:>14} {:>14}",
+        "{:<5} {:>6} {:>8} {:>11} {:>9} {:>10} {:>7} {:>13} {:>8} {:>10}",
         "",
         "runs",
         "wall s",
         "steps/s",
         "occupancy",
+        "groups occ",
         "lanes",
         "dispatches/1k",
         "MB up/1k",
@@ -521,27 +523,27 @@ pub fn sweep_table(
     );
     for (l, name) in lines.iter().zip(["cpu", "gpu"]) {
         let per_k = |x: f64| 1000.0 * x / l.runs.max(1) as f64;
-        let (lanes, disp, up, down) = match &l.gpu {
+        let dash = || "-".to_owned();
+        let (groups, lanes, disp, up, down) = match &l.gpu {
             Some(g) => (
+                format!("{:.3}", g.group_occupancy()),
                 g.lanes.to_string(),
                 format!("{:.1}", per_k(g.dispatches as f64)),
                 format!("{:.3}", per_k(g.bytes_up as f64) / 1e6),
                 format!("{:.3}", per_k(g.bytes_down as f64) / 1e6),
             ),
             None => (
-                format!(
-                    "{}x{}",
-                    rayon::current_num_threads(),
-                    crate::sim::ensemble::kernel().label()
-                ),
-                "-".into(),
-                "-".into(),
-                "-".into(),
+                dash(),
+                (rayon::current_num_threads() * crate::sim::ensemble::kernel().lanes()).to_string(),
+                dash(),
+                dash(),
+                dash(),
             ),
         };
         let _ = writeln!(
             out,
-            "{name:<5} {:>6} {:>9.2} {:>12.0} {:>10.3} {lanes:>9} {disp:>14} {up:>14} {down:>14}",
+            "{name:<5} {:>6} {:>8.2} {:>11.0} {:>9.3} {groups:>10} {lanes:>7} {disp:>13} {up:>8} \
+             {down:>10}",
             l.runs,
             l.wall_s,
             l.steps as f64 / l.wall_s.max(1e-9),

@@ -134,8 +134,9 @@ pub fn execute(
 
 /// Runs handed to the device per call, per lane in flight: the queue refills each lane this
 /// many times on average, so the tail (lanes idle while the last runs finish) is a small
-/// part of a call.
-pub const GPU_RUNS_PER_LANE: usize = 4;
+/// part of a call. Measured on the settled uncertainty Monte Carlo (settled runs end between
+/// 10 and 60 s): lane occupancy 0.95 at 16 runs per lane, 0.85 at 8, 0.72 at 4, 0.39 at 1.
+pub const GPU_RUNS_PER_LANE: usize = 16;
 
 /// A run's row, with its attractor cells where `model` is given (`[sweep] attractor`), and its
 /// recovery cells where the plan has a schedule.

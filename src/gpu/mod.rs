@@ -70,8 +70,8 @@ pub use crate::error::GpuError;
 /// busy (`--gpu-lanes` sets another; the adapter's buffer limits may allow fewer).
 pub const DEFAULT_LANES: usize = 65_536;
 
-/// Dispatches between two looks at the run queue's counters (4 bytes per dispatch and 8 read
-/// back, one wait): 16 dispatches of 150 steps are 16 simulated seconds.
+/// Dispatches between two looks at the run queue's counters (8 bytes and a bit per workgroup
+/// and dispatch read back, one wait): 16 dispatches of 150 steps are 16 simulated seconds.
 pub const CHUNK: usize = 16;
 
 /// What a call of the integration cost: the figures `spinx bench --sweep` reports.
@@ -86,6 +86,9 @@ pub struct StreamStats {
     /// The runs' RK4 steps (useful lane-steps), and lanes x steps over the busy dispatches.
     pub useful_lane_steps: u64,
     pub dispatched_lane_steps: u64,
+    /// Lanes x steps over the workgroups that had work, dispatch by dispatch: what a GPU
+    /// whose every slot is taken spends (a workgroup with no run returns at once).
+    pub busy_group_lane_steps: u64,
     /// Bytes written to and read back from the device, tables aside (uploaded once).
     pub bytes_up: u64,
     pub bytes_down: u64,
@@ -101,6 +104,16 @@ impl StreamStats {
         }
     }
 
+    /// Useful lane-steps over the lane-steps of the workgroups that had work (1 where nothing
+    /// was dispatched).
+    pub fn group_occupancy(&self) -> f64 {
+        if self.busy_group_lane_steps == 0 {
+            1.0
+        } else {
+            self.useful_lane_steps as f64 / self.busy_group_lane_steps as f64
+        }
+    }
+
     pub fn add(&mut self, o: &StreamStats) {
         self.runs += o.runs;
         self.lanes = self.lanes.max(o.lanes);
@@ -108,6 +121,7 @@ impl StreamStats {
         self.busy_dispatches += o.busy_dispatches;
         self.useful_lane_steps += o.useful_lane_steps;
         self.dispatched_lane_steps += o.dispatched_lane_steps;
+        self.busy_group_lane_steps += o.busy_group_lane_steps;
         self.bytes_up += o.bytes_up;
         self.bytes_down += o.bytes_down;
     }
@@ -540,7 +554,10 @@ impl GpuContext {
         // longest run needs.
         let longest = specs.iter().map(RunSpec::steps).max().unwrap_or(0);
         let chunk = longest.div_ceil(spd as usize).clamp(1, CHUNK);
-        let counters_bytes = (C_BUSY + chunk) * 4;
+        let wg = workgroup_size() as usize;
+        let groups = lanes.div_ceil(wg);
+        let busy_words = groups.div_ceil(32);
+        let counters_bytes = (C_BUSY + chunk * busy_words) * 4;
         let counters_buf = self.zeroed(
             "counters",
             counters_bytes,
@@ -554,7 +571,8 @@ impl GpuContext {
                     step_count: spd,
                     slot: slot as u32,
                     block_cap,
-                    pad: [0; 3],
+                    busy_words: busy_words as u32,
+                    pad: [0; 2],
                 };
                 let uniform = self
                     .device
@@ -594,7 +612,15 @@ impl GpuContext {
             let c: Vec<u32> =
                 bytemuck::pod_collect_to_vec(&self.read_back(&counters_buf, counters_bytes)?);
             stats.bytes_down += counters_bytes as u64;
-            stats.busy_dispatches += c[C_BUSY..].iter().filter(|&&b| b != 0).count();
+            for bits in c[C_BUSY..].chunks(busy_words) {
+                if bits.iter().any(|&b| b != 0) {
+                    stats.busy_dispatches += 1;
+                }
+                // The lanes of each workgroup that had work (the last may be short).
+                for g in (0..groups).filter(|g| bits[g / 32] >> (g % 32) & 1 != 0) {
+                    stats.busy_group_lane_steps += (wg.min(lanes - g * wg) as u64) * u64::from(spd);
+                }
+            }
             if c[C_DONE] as usize >= n {
                 break;
             }
@@ -605,13 +631,13 @@ impl GpuContext {
                     self.adapter.name, c[C_DONE], stats.dispatches
                 )));
             }
-            let clear = vec![0u32; chunk];
+            let clear = vec![0u32; chunk * busy_words];
             self.queue.write_buffer(
                 &counters_buf,
                 (C_BUSY * 4) as u64,
                 bytemuck::cast_slice(&clear),
             );
-            stats.bytes_up += (chunk * 4) as u64;
+            stats.bytes_up += (clear.len() * 4) as u64;
         }
         let buf: Vec<f32> =
             bytemuck::pod_collect_to_vec(&self.read_back(&results_buf, results_bytes)?);
@@ -701,7 +727,8 @@ impl GpuContext {
                 step_count: 0,
                 slot: 0,
                 block_cap: 1,
-                pad: [0; 3],
+                busy_words: 0,
+                pad: [0; 2],
             };
             let uniform = self
                 .device

@@ -46,12 +46,14 @@ pub struct DispatchDesc {
     pub runs: u32,
     /// RK4 steps each lane takes in this dispatch (over as many runs as it finishes).
     pub step_count: u32,
-    /// This dispatch's busy flag: `counters[C_BUSY + slot]`.
+    /// This dispatch's busy workgroups: bits of `counters[C_BUSY + slot * busy_words ..]`.
     pub slot: u32,
     /// Settle blocks kept per lane in `blocks` (the largest `max_blocks` of the call's
     /// settled runs; 1 when none is settled).
     pub block_cap: u32,
-    pub pad: [u32; 3],
+    /// Words of busy bits per dispatch: one bit per workgroup.
+    pub busy_words: u32,
+    pub pad: [u32; 2],
 }
 
 /// The tables' descriptors in the order `PackedTables::new` packs them: the kernel's `T_*`
@@ -204,7 +206,7 @@ pub const B_ACC: usize = 3;
 pub const B_COUNT: usize = B_ACC + A_COUNT;
 
 // The counters (`counters[C_*]`, atomic u32): the next run a lane takes, runs finished, and
-// one busy flag per dispatch of a chunk (set by any lane that stepped a run in it).
+// per dispatch of a chunk one bit per workgroup, set by any of its lanes that had a run.
 pub const C_NEXT: usize = 0;
 pub const C_DONE: usize = 1;
 pub const C_BUSY: usize = 2;
