@@ -448,3 +448,37 @@ fn an_initial_angle_beyond_the_tables_warns_and_strict_refuses() {
     assert_eq!(code, 1);
     assert_names(&err, &["initial alpha = 95 deg", "--strict"]);
 }
+
+/// A sweep whose with-spin aileron axis meets a zero rudder from an earlier axis (or whose
+/// launch-only axis meets an entry start) is refused when planned, naming both axes, instead
+/// of panicking when the run is expanded.
+#[test]
+fn axes_that_contradict_each_other_are_refused_when_planned() {
+    let plan_err = |axes: &str| {
+        let text = format!("{SCENARIO}[sweep]\n{axes}");
+        let path = Path::new("sc/t.toml");
+        let sc = Scenario::parse(path, &text).unwrap();
+        spinx::explore::plan::plan(path, sc.sweep.as_ref().unwrap(), sc.runs)
+            .expect_err("contradicting axes must be refused")
+            .to_string()
+    };
+    let m = plan_err(
+        "[[sweep.axis]]\nkey = \"controls.rudder\"\nvalues = [-10.0, 0.0, 10.0]\n\
+         [[sweep.axis]]\nkey = \"controls.aileron_with_spin\"\nvalues = [0.0, 10.0]\n",
+    );
+    assert_names(
+        &m,
+        &[
+            "sc/t.toml",
+            "sweep.axis[1].key",
+            "non-zero rudder",
+            "sweep.axis[0]",
+            "is 0",
+        ],
+    );
+    let m = plan_err(
+        "[[sweep.axis]]\nkey = \"initial.type\"\nvalues = [\"launch\", \"entry\"]\n\
+         [[sweep.axis]]\nkey = \"initial.beta_deg\"\nvalues = [0.0, 5.0]\n",
+    );
+    assert_names(&m, &["sweep.axis[1].key", "not an entry", "entry"]);
+}

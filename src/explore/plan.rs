@@ -378,19 +378,42 @@ pub fn plan(file: &std::path::Path, spec: &SweepSpec, cases: Vec<RunSpec>) -> Re
         attractor: spec.attractor.unwrap_or(false),
         recovery,
     };
-    // Every value must apply to every case: try them all once.
+    // Every value must apply to every case: try them all once, each alone and after each
+    // value of every earlier axis (a run applies its axes in order, and some values depend
+    // on an earlier one: a with-spin aileron on the rudder, a launch's beta on the start's
+    // type), so that `Plan::run` never meets a value it cannot apply.
+    let probes: Vec<Vec<AxisValue>> = p
+        .axes
+        .iter()
+        .map(|a| match a {
+            Axis::Grid { values, .. } => values.clone(),
+            // Every constraint on an input is monotonic, so the bounds cover the range.
+            Axis::Uniform { min, max, .. } | Axis::Normal { min, max, .. } => {
+                vec![AxisValue::Num(*min), AxisValue::Num(*max)]
+            }
+        })
+        .collect();
     for case in &p.cases {
         for (i, a) in p.axes.iter().enumerate() {
-            let probes = match a {
-                Axis::Grid { values, .. } => values.clone(),
-                // Every constraint on an input is monotonic, so the bounds cover the range.
-                Axis::Uniform { min, max, .. } | Axis::Normal { min, max, .. } => {
-                    vec![AxisValue::Num(*min), AxisValue::Num(*max)]
-                }
-            };
-            for v in probes {
+            for v in &probes[i] {
                 let mut s = case.clone();
-                apply(&mut s, a.key(), &v).map_err(|m| bad(i, "key", m))?;
+                apply(&mut s, a.key(), v).map_err(|m| bad(i, "key", m))?;
+            }
+            for (j, earlier) in p.axes[..i].iter().enumerate() {
+                for w in &probes[j] {
+                    let mut first = case.clone();
+                    apply(&mut first, earlier.key(), w).map_err(|m| bad(j, "key", m))?;
+                    for v in &probes[i] {
+                        let mut s = first.clone();
+                        apply(&mut s, a.key(), v).map_err(|m| {
+                            bad(
+                                i,
+                                "key",
+                                format!("{m}, where sweep.axis[{j}] (`{}`) is {w}", earlier.key()),
+                            )
+                        })?;
+                    }
+                }
             }
         }
     }
