@@ -212,57 +212,77 @@ fn stream_cpu(job: &SweepJob, work: &[Work], header: &[String], progress: &Progr
         })
     });
     // Each run goes to a free lane (the SIMD kernel) or thread (scalar) as it comes.
-    let done =
-        |ran: &crate::sim::ensemble::Job, result: crate::sim::run::RunResult| -> Result<()> {
-            let (w, j) = places[ran.id];
-            let item = &work[w];
-            let n = item.runs.len();
-            let mut run = job.plan.run(item.runs[j]);
-            // The row shows the start as the run used it (an equilibrium start solved).
-            run.spec = ran.spec.clone();
-            let mut result = result;
-            if let Some(why) = no_start
-                .lock()
-                .expect("no thread panics holding it")
-                .remove(&ran.id)
-            {
-                result.divergence = Some(format!("no start: {why}"));
+    let done_with = |ran: &crate::sim::ensemble::Job,
+                     result: crate::sim::run::RunResult,
+                     files: &std::sync::mpsc::Sender<(usize, Vec<Vec<String>>)>|
+     -> Result<()> {
+        let (w, j) = places[ran.id];
+        let item = &work[w];
+        let n = item.runs.len();
+        let mut run = job.plan.run(item.runs[j]);
+        // The row shows the start as the run used it (an equilibrium start solved).
+        run.spec = ran.spec.clone();
+        let mut result = result;
+        if let Some(why) = no_start
+            .lock()
+            .expect("no thread panics holding it")
+            .remove(&ran.id)
+        {
+            result.divergence = Some(format!("no start: {why}"));
+        }
+        let r = full_row(
+            job.plan,
+            &run,
+            &result,
+            item.level,
+            job.plan.attractor.then_some(&ran.model),
+        );
+        let complete = {
+            let mut p = pending.lock().expect("no thread panics holding it");
+            let batch = p.entry(w).or_insert_with(|| PendingBatch {
+                rows: vec![None; n],
+                left: n,
+            });
+            batch.rows[j] = Some(r);
+            batch.left -= 1;
+            if batch.left == 0 {
+                p.remove(&w).map(|batch| batch.rows)
+            } else {
+                None
             }
-            let r = full_row(
-                job.plan,
-                &run,
-                &result,
-                item.level,
-                job.plan.attractor.then_some(&ran.model),
-            );
-            let complete = {
-                let mut p = pending.lock().expect("no thread panics holding it");
-                let batch = p.entry(w).or_insert_with(|| PendingBatch {
-                    rows: vec![None; n],
-                    left: n,
-                });
-                batch.rows[j] = Some(r);
-                batch.left -= 1;
-                if batch.left == 0 {
-                    p.remove(&w).map(|batch| batch.rows)
-                } else {
-                    None
-                }
-            };
-            if let Some(rows) = complete {
-                let rows: Vec<Vec<String>> = rows.into_iter().flatten().collect();
-                write_rows(&item.path, header, &rows)?;
-            }
-            progress.inc(1);
-            Ok(())
         };
-    crate::sim::ensemble::run_jobs(
-        crate::sim::ensemble::kernel(),
-        rayon::current_num_threads(),
-        job.db,
-        jobs,
-        &done,
-    )
+        if let Some(rows) = complete {
+            let rows: Vec<Vec<String>> = rows.into_iter().flatten().collect();
+            // The writer may have stopped on an error: that error is the sweep's.
+            let _ = files.send((w, rows));
+        }
+        progress.inc(1);
+        Ok(())
+    };
+    // Batch files are written (and synced) by a thread of their own, so a lane's worker never
+    // waits on the disk: at batch 32, 128 files for 4096 runs.
+    let (files, written) = std::sync::mpsc::channel::<(usize, Vec<Vec<String>>)>();
+    std::thread::scope(|scope| {
+        // On an error the receiver is dropped, so the next send fails and the workers stop.
+        let writer = scope.spawn(move || -> Result<()> {
+            for (w, rows) in written {
+                write_rows(&work[w].path, header, &rows)?;
+            }
+            Ok(())
+        });
+        let done = |ran: &crate::sim::ensemble::Job, result| done_with(ran, result, &files);
+        let ran = crate::sim::ensemble::run_jobs(
+            crate::sim::ensemble::kernel(),
+            rayon::current_num_threads(),
+            job.db,
+            jobs,
+            &done,
+        );
+        // The writer ends once every sender is gone.
+        drop(files);
+        let wrote = writer.join().expect("the batch writer does not panic");
+        wrote.and(ran)
+    })
 }
 
 /// Progress of a sweep: a bar on a terminal, else a plain line every 10 s (and none at all
