@@ -286,3 +286,14 @@ fn equilibrium_starts_and_refined_maps_run_on_the_device() {
         }
     }
 }
+
+/// A run longer than the kernel's f32 step count holds exactly is refused, saying what to do,
+/// before anything is dispatched.
+#[test]
+fn a_run_of_more_steps_than_the_kernel_counts_is_refused() {
+    let Some((ctx, tables)) = gpu() else { return };
+    let mut s = common::b29r11(1.0);
+    s.duration_s = (gpu::MAX_GPU_STEPS as f64 + 10.0) * s.dt_s;
+    let e = ctx.simulate(tables, &[s], 150).unwrap_err().to_string();
+    assert!(e.contains("--backend cpu"), "{e}");
+}

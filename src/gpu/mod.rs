@@ -70,6 +70,10 @@ pub use crate::error::GpuError;
 /// busy (`--gpu-lanes` sets another; the adapter's buffer limits may allow fewer).
 pub const DEFAULT_LANES: usize = 65_536;
 
+/// The kernel keeps a run's step count and each lane's run index in f32 state columns, exact
+/// to 2^24: a run of more steps (31 hours at 150 Hz), or a call of more runs, is refused.
+pub const MAX_GPU_STEPS: usize = 1 << 24;
+
 /// Dispatches between two looks at the run queue's counters (8 bytes and a bit per workgroup
 /// and dispatch read back, one wait): 16 dispatches of 150 steps are 16 simulated seconds.
 pub const CHUNK: usize = 16;
@@ -379,7 +383,7 @@ impl GpuContext {
     /// the binding limit).
     pub fn max_batch(&self) -> usize {
         let per = P_COUNT.max(R_COUNT).max(INIT_COUNT).max(XY_COUNT) * 4;
-        (self.max_binding() / per).max(1)
+        (self.max_binding() / per).clamp(1, MAX_GPU_STEPS - 1)
     }
 
     /// Most lanes in flight for runs keeping `block_cap` settle blocks each: the lanes' state
@@ -531,6 +535,15 @@ impl GpuContext {
         let n = specs.len();
         if n == 0 {
             return Ok((Vec::new(), StreamStats::default()));
+        }
+        // The kernel counts steps and runs in f32 columns, exact below 2^24.
+        if let Some(s) = specs.iter().find(|s| s.steps() >= MAX_GPU_STEPS) {
+            return Err(GpuError(format!(
+                "{}: {} steps, more than the GPU kernel counts ({MAX_GPU_STEPS}): use \
+                 --backend cpu",
+                s.name,
+                s.steps()
+            )));
         }
         let settled = specs.iter().any(|s| s.stop == Stop::Settled);
         let block_cap = block_capacity(specs);
