@@ -241,9 +241,24 @@ impl<'a> Simulator<'a> {
         specs: &[RunSpec],
         steps_per_dispatch: u32,
     ) -> Result<Vec<RunResult>> {
+        self.simulate_watched(specs, steps_per_dispatch, &mut |_| {})
+    }
+
+    /// As [`Simulator::simulate_without_fallback`], telling `finished` how many more runs have
+    /// ended as they end (on the GPU, every few dispatches; on the CPU, once at the end).
+    pub fn simulate_watched(
+        &mut self,
+        specs: &[RunSpec],
+        steps_per_dispatch: u32,
+        finished: &mut dyn FnMut(usize),
+    ) -> Result<Vec<RunResult>> {
         let db = self.db;
         match self.backend {
-            Backend::Cpu => simulate_ensemble(db, specs, 0),
+            Backend::Cpu => {
+                let r = simulate_ensemble(db, specs, 0)?;
+                finished(specs.len());
+                Ok(r)
+            }
             Backend::Gpu(ctx) => {
                 let tables = self.tables.get_or_insert_with(|| ctx.upload(db));
                 let tables = tables.as_ref().map_err(|e| Error::Gpu(e.clone()))?;
@@ -255,8 +270,9 @@ impl<'a> Simulator<'a> {
                     .filter(|(_, s)| s.initial.state().is_some())
                     .map(|(i, s)| (s.clone(), i))
                     .unzip();
+                finished(specs.len() - started.len());
                 let (ran, stats) = ctx
-                    .simulate_counted(tables, &started, steps_per_dispatch, self.lanes)
+                    .simulate_watched(tables, &started, steps_per_dispatch, self.lanes, finished)
                     .map_err(Error::Gpu)?;
                 self.stats.add(&stats);
                 let mut out: Vec<Option<RunResult>> = vec![None; specs.len()];

@@ -88,7 +88,7 @@ pub fn execute(
                 // No fallback to the CPU here: the rows already written are f32, and one
                 // sweep never mixes precisions.
                 let mut results = simulator
-                    .simulate_without_fallback(&specs, job.steps_per_dispatch)
+                    .simulate_watched(&specs, job.steps_per_dispatch, &mut |k| progress.inc(k))
                     .map_err(|e| {
                         Error::Invalid(format!(
                             "{}: {e}; the finished batches are kept: go on with --resume once \
@@ -119,7 +119,6 @@ pub fn execute(
                     write_rows(&w.path, header, &rows)?;
                     at += n;
                 }
-                progress.inc(runs.len());
             }
             if let Some(stats) = job.gpu_stats {
                 stats

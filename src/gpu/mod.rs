@@ -512,11 +512,24 @@ impl GpuContext {
         steps_per_dispatch: u32,
         lanes: usize,
     ) -> Result<(Vec<RunResult>, StreamStats), GpuError> {
+        self.simulate_watched(tables, specs, steps_per_dispatch, lanes, &mut |_| {})
+    }
+
+    /// As [`GpuContext::simulate_counted`], telling `finished` how many more runs have ended
+    /// each time the host looks at the queue (every [`CHUNK`] dispatches): a sweep's progress.
+    pub fn simulate_watched(
+        &self,
+        tables: &GpuTables,
+        specs: &[RunSpec],
+        steps_per_dispatch: u32,
+        lanes: usize,
+        finished: &mut dyn FnMut(usize),
+    ) -> Result<(Vec<RunResult>, StreamStats), GpuError> {
         let mut out = Vec::with_capacity(specs.len());
         let mut stats = StreamStats::default();
         let spd = steps_per_dispatch.clamp(1, MAX_STEPS_PER_DISPATCH);
         for call in specs.chunks(self.max_batch()) {
-            let (r, s) = self.simulate_call(tables, call, spd, lanes)?;
+            let (r, s) = self.simulate_call(tables, call, spd, lanes, finished)?;
             out.extend(r);
             stats.add(&s);
         }
@@ -531,6 +544,7 @@ impl GpuContext {
         specs: &[RunSpec],
         spd: u32,
         lanes: usize,
+        finished: &mut dyn FnMut(usize),
     ) -> Result<(Vec<RunResult>, StreamStats), GpuError> {
         let n = specs.len();
         if n == 0 {
@@ -617,6 +631,7 @@ impl GpuContext {
         // No run takes more dispatches than its steps (and one to begin) over the steps per
         // dispatch, even alone on one lane: past that the device has stopped making progress.
         let bound = specs.iter().map(|s| s.steps() + 1).sum::<usize>() / spd as usize + chunk + 1;
+        let mut reported = 0;
         loop {
             for bind in &binds {
                 self.dispatch(&self.integrate, bind, lanes);
@@ -634,7 +649,10 @@ impl GpuContext {
                     stats.busy_group_lane_steps += (wg.min(lanes - g * wg) as u64) * u64::from(spd);
                 }
             }
-            if c[C_DONE] as usize >= n {
+            let now = (c[C_DONE] as usize).min(n);
+            finished(now - reported);
+            reported = now;
+            if now >= n {
                 break;
             }
             if stats.dispatches > bound {
