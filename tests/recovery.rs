@@ -198,6 +198,29 @@ fn the_lanes_give_scheduled_runs_the_scalar_paths_result() {
         s.name = format!("pare-{i}");
         specs.push(s);
     }
+    // An input once the mode is decided (the lanes fly the settled spin phase), and one after
+    // a number of turns (a first pass on the scalar path).
+    let mut settled = scheduled(
+        ScheduleEntry {
+            trigger: Trigger::Settled,
+            recovery: Some(NamedInput::RudderOnly),
+            ..entry(0.0)
+        },
+        10.0,
+    );
+    settled.settle.start_s = 4.0;
+    settled.name = "settled".into();
+    specs.push(settled);
+    let mut turns = scheduled(
+        ScheduleEntry {
+            trigger: Trigger::AfterTurns(3.0),
+            recovery: Some(NamedInput::Pare),
+            ..entry(0.0)
+        },
+        10.0,
+    );
+    turns.name = "turns".into();
+    specs.push(turns);
     let lanes = spinx::sim::ensemble::simulate_ensemble_with(
         spinx::sim::ensemble::Kernel::Avx2x4,
         db,
@@ -207,8 +230,11 @@ fn the_lanes_give_scheduled_runs_the_scalar_paths_result() {
     for (s, l) in specs.iter().zip(&lanes) {
         let one = simulate_run(db, &s.aero_model(db).unwrap(), s, 0).unwrap();
         assert_eq!(one.recovery, l.recovery, "{}", s.name);
+        assert_eq!(one.characteristics, l.characteristics, "{}", s.name);
+        assert_eq!(one.steps, l.steps, "{}", s.name);
         if !s.schedule.is_empty() {
             assert_eq!(one.final_state, l.final_state, "{}", s.name);
+            assert!(one.recovery.is_some(), "{}: no input came", s.name);
         }
     }
 }

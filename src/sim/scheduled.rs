@@ -23,47 +23,88 @@ pub fn simulate_scheduled(
     let Some(first) = spec.schedule.entries.first() else {
         return Ok(simulate_from(&model, spec, s0, history_every));
     };
-    let dt = spec.dt_s;
     // A spec built in code, not read from a scenario, is checked here.
-    spec.check_inputs()
-        .map_err(|(f, m)| crate::error::Error::Invalid(format!("{}: {f}: {m}", spec.name)))?;
-    // The spin, up to the input.
-    let mut spin = spec.clone();
-    let at_step = |k: usize, spin: &mut RunSpec| {
-        spin.duration_s = k as f64 * dt;
-        spin.window_s = spin.window_s.min(spin.duration_s);
-        spin.stop = Stop::Duration;
-        Some(k)
-    };
-    let k_in = match first.trigger {
+    check(spec)?;
+    let (spin, k_in) = match first.trigger {
         Trigger::AfterTurns(n) => {
             // The step at which the turns come up, found by a first pass; the run is then
             // flown as one timed at that step (the same steps: the same states).
             match step_of_turns(&model, spec, s0, n) {
-                Some(k) => at_step(k, &mut spin),
+                Some(k) => (clipped(spec, k), Some(k)),
                 None => {
                     // Never that many turns within the duration: no input.
+                    let mut spin = spec.clone();
                     spin.stop = Stop::Duration;
                     return Ok(simulate_from(&model, &spin, s0, history_every));
                 }
             }
         }
-        Trigger::AfterS(t) => at_step(first_step_at(t, dt), &mut spin),
-        Trigger::Settled => {
-            spin.stop = Stop::Settled;
-            None
-        }
-        Trigger::Stopped => unreachable!("checked above: the first entry is timed or settled"),
+        _ => spin_phase(spec).expect("a timed or settled first entry has a spin phase"),
     };
     // (An input at t = 0 leaves no steps before it: the spin has no window, mode `none`.)
-    let mut result = simulate_from(&model, &spin, s0, history_every);
+    let result = simulate_from(&model, &spin, s0, history_every);
+    after_spin(db, spec, model, result, k_in, history_every)
+}
+
+fn check(spec: &RunSpec) -> Result<()> {
+    spec.check_inputs()
+        .map_err(|(f, m)| crate::error::Error::Invalid(format!("{}: {f}: {m}", spec.name)))
+}
+
+/// `spec` flown to step k only (its window clipped to what there is), to its full length.
+fn clipped(spec: &RunSpec, k: usize) -> RunSpec {
+    let mut spin = spec.clone();
+    spin.duration_s = k as f64 * spec.dt_s;
+    spin.window_s = spin.window_s.min(spin.duration_s);
+    spin.stop = Stop::Duration;
+    spin
+}
+
+/// The spin before a scheduled run's first input, as a plain run any kernel can fly (the SIMD
+/// lanes do), and the input's step where it is known before the run: `after_s` clips the run
+/// at its step, `on = "settled"` flies it settled (the input comes where it settles). `None`
+/// for a run without a schedule, and for `after_turns`, whose step a first pass finds.
+pub fn spin_phase(spec: &RunSpec) -> Option<(RunSpec, Option<usize>)> {
+    let first = spec.schedule.entries.first()?;
+    match first.trigger {
+        Trigger::AfterS(t) => {
+            let k = first_step_at(t, spec.dt_s);
+            Some((clipped(spec, k), Some(k)))
+        }
+        Trigger::Settled => {
+            let mut spin = spec.clone();
+            spin.stop = Stop::Settled;
+            Some((spin, None))
+        }
+        Trigger::AfterTurns(_) | Trigger::Stopped => None,
+    }
+}
+
+/// The rest of a scheduled run after its spin phase: `result` is the phase's (from
+/// [`spin_phase`], on any kernel, or the first pass of `after_turns`), `model` the spin's
+/// controls', `k_in` the input's step where it was known before the phase. The schedule's
+/// inputs are applied from there, `[recovery] max_s` more steps on the scalar path, measured by
+/// [`RecoveryTrack`].
+pub fn after_spin(
+    db: &Database,
+    spec: &RunSpec,
+    model: crate::model::aero::AeroModel,
+    mut result: RunResult,
+    k_in: Option<usize>,
+    history_every: usize,
+) -> Result<RunResult> {
+    let Some(first) = spec.schedule.entries.first() else {
+        return Ok(result);
+    };
+    check(spec)?;
+    let dt = spec.dt_s;
     if result.divergence.is_some() {
         return Ok(result);
     }
     let k_in = match k_in {
         Some(k) => k,
         // Settled before its duration ran out; else the input never came.
-        None if result.steps < spin.steps() => result.steps,
+        None if result.steps < spec.steps() => result.steps,
         None => return Ok(result),
     };
     let t_in = k_in as f64 * dt;

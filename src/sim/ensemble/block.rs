@@ -14,13 +14,30 @@ use crate::sim::ensemble::step::{
     LaneBody, LaneState, Observed, derivative_lanes, observe, rk4_lanes,
 };
 use crate::sim::ensemble::{Job, Kernel, cpu_features, scalar};
-use crate::sim::run::{RunResult, RunTrack};
+use crate::sim::run::{RunResult, RunSpec, RunTrack};
 use crate::sim::spin::Sample;
 
 /// A lane's run: its job and its bookkeeping (None once it ended).
 struct Lane {
     job: Job,
     track: Option<RunTrack>,
+    /// A run with a control schedule flies its spin phase in the lane
+    /// (`scheduled::spin_phase`), and this holds its input's step if known: the rest follows
+    /// on the scalar path once the lane's run ends (`scheduled::after_spin`).
+    scheduled: Option<Option<usize>>,
+}
+
+/// What a lane flies of `spec`: the spec itself, or a scheduled run's spin phase (and its
+/// input's step); `None` where the lanes cannot take it (an `after_turns` input needs a first
+/// pass, and a run of no steps has nothing to fly).
+fn lane_run(spec: &RunSpec) -> Option<(std::borrow::Cow<'_, RunSpec>, Option<Option<usize>>)> {
+    let (run, scheduled) = if spec.schedule.is_empty() {
+        (std::borrow::Cow::Borrowed(spec), None)
+    } else {
+        let (spin, k_in) = crate::sim::scheduled::spin_phase(spec)?;
+        (std::borrow::Cow::Owned(spin), Some(k_in))
+    };
+    (run.steps() > 0).then_some((run, scheduled))
 }
 
 /// L lanes in flight.
@@ -47,6 +64,7 @@ impl<const L: usize> Block<L> {
                     spec: template.spec.clone(),
                 },
                 track: None,
+                scheduled: None,
             })
             .collect();
         Block {
@@ -59,14 +77,19 @@ impl<const L: usize> Block<L> {
         }
     }
 
-    /// Puts `job` (started at `s0`) into lane `l`.
+    /// Puts `job` (started at `s0`) into lane `l`: the run, or its spin phase (the feed gives
+    /// the lanes only runs [`lane_run`] takes).
     fn load(&mut self, l: usize, job: Job, s0: &State) {
         self.body.set(l, &job.spec);
         self.state.set(l, s0);
-        let track = RunTrack::new(&job.spec, s0, 0);
+        let (track, scheduled) = match lane_run(&job.spec) {
+            Some((run, scheduled)) => (RunTrack::new(&run, s0, 0), scheduled),
+            None => (RunTrack::new(&job.spec, s0, 0), None),
+        };
         self.lanes[l] = Lane {
             job,
             track: Some(track),
+            scheduled,
         };
     }
 
@@ -233,7 +256,20 @@ fn worker_loop<const L: usize>(
                     continue;
                 };
                 block.lanes[l].track = None;
-                done(&block.lanes[l].job, result)?;
+                let job = &block.lanes[l].job;
+                // A scheduled run's spin phase has ended: its input and recovery follow.
+                let result = match block.lanes[l].scheduled {
+                    Some(k_in) => crate::sim::scheduled::after_spin(
+                        feed.db,
+                        &job.spec,
+                        job.model.clone(),
+                        result,
+                        k_in,
+                        0,
+                    )?,
+                    None => result,
+                };
+                done(job, result)?;
                 if filling {
                     // Every lane's model fits the first one's, so lane l's still stands for
                     // the block.
@@ -283,11 +319,7 @@ impl Feed<'_> {
             };
             let job = job?;
             match job.spec.initial.state() {
-                Some(s0)
-                    if job.model.is_folded()
-                        && job.spec.steps() > 0
-                        && job.spec.schedule.is_empty() =>
-                {
+                Some(s0) if job.model.is_folded() && lane_run(&job.spec).is_some() => {
                     if fits(&job) {
                         return Ok(Some((job, s0)));
                     }

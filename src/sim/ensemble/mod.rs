@@ -10,7 +10,9 @@
 //!   loop uses (divergence, window statistics, the settling rule). A lane whose run ends
 //!   takes the next run at once; the other lanes go on.
 //! - Runs the lanes cannot take (an unfolded model, a time history asked for, no steps, an
-//!   unsolved start) run on the scalar path in the same worker.
+//!   unsolved start, an `after_turns` input) run on the scalar path in the same worker. A run
+//!   with another schedule flies its spin up to the input in a lane; its recovery follows on
+//!   the scalar path as the lane's run ends (`sim::scheduled`).
 //!
 //! Agreement with the scalar path: every formula is written in the scalar code's order, Rust
 //! never fuses a multiply and an add, and the transcendental functions are libm's, lane by
