@@ -139,8 +139,12 @@ fn init_state(run: u32) -> St {
     );
 }
 
-// The next run of the queue, plus one; 0 when the queue is empty.
+// The next run of the queue, plus one; 0 when the queue is empty. The load first keeps the
+// counter from growing once the queue is empty (at most lanes past it, never wrapping).
 fn take_run() -> u32 {
+    if (atomicLoad(&counters[C_NEXT]) >= disp.runs) {
+        return 0u;
+    }
     let r = atomicAdd(&counters[C_NEXT], 1u);
     if (r >= disp.runs) {
         return 0u;
@@ -202,7 +206,12 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>,
     if (i >= disp.lanes) {
         return;
     }
-    var held = u32(sv(S_RUN, i));
+    // A lane retired (the queue was empty when its run ended) stays so.
+    let slot_run = sv(S_RUN, i);
+    if (slot_run < 0.0) {
+        return;
+    }
+    var held = u32(slot_run);
     var s: St;
     var acc = acc_new();
     var st = settle_new();
@@ -210,6 +219,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>,
     if (held == 0u) {
         held = take_run();
         if (held == 0u) {
+            set_sv(S_RUN, i, -1.0);
             return;
         }
         s = init_state(held - 1u);
@@ -265,7 +275,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>,
             atomicAdd(&counters[C_DONE], 1u);
             held = take_run();
             if (held == 0u) {
-                set_sv(S_RUN, i, 0.0);
+                set_sv(S_RUN, i, -1.0);
                 return;
             }
             run = held - 1u;

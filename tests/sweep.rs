@@ -585,3 +585,25 @@ fn gpu_lanes_of_zero_are_refused_naming_the_flag() {
         "{err}"
     );
 }
+
+/// A batch file that cannot be written (here a directory stands at its path) stops the sweep
+/// with an error naming it: the batch files are written by a thread of their own, and its
+/// failure must reach the caller, not be dropped while the workers go on.
+#[test]
+fn a_batch_file_that_cannot_be_written_stops_the_sweep_naming_it() {
+    let Some(db) = common::gtm() else { return };
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path().join("s");
+    let text = format!("{BASE}{SWEEP}");
+    let p = plan_of(&text).unwrap();
+    let blocked = d.join("batches/b000001.csv");
+    std::fs::create_dir_all(blocked.join("in-the-way")).unwrap();
+    let e = sweep::run_sweep(
+        &common::cpu_job(&p, db, &d, None, false, &text),
+        &mut |_| {},
+    )
+    .expect_err("the batch cannot be written")
+    .to_string();
+    assert!(e.contains("b000001"), "{e}");
+    assert!(!d.join("results.csv").exists());
+}

@@ -252,8 +252,10 @@ fn stream_cpu(job: &SweepJob, work: &[Work], header: &[String], progress: &Progr
         };
         if let Some(rows) = complete {
             let rows: Vec<Vec<String>> = rows.into_iter().flatten().collect();
-            // The writer may have stopped on an error: that error is the sweep's.
-            let _ = files.send((w, rows));
+            // A writer stopped on an error stops the workers; its error is the one reported.
+            if files.send((w, rows)).is_err() {
+                return Err(Error::Invalid("the batch writer stopped".into()));
+            }
         }
         progress.inc(1);
         Ok(())

@@ -383,16 +383,24 @@ impl GpuContext {
     /// the binding limit).
     pub fn max_batch(&self) -> usize {
         let per = P_COUNT.max(R_COUNT).max(INIT_COUNT).max(XY_COUNT) * 4;
-        (self.max_binding() / per).clamp(1, MAX_GPU_STEPS - 1)
+        // The coefficient kernel takes one invocation per point: within one dispatch's groups.
+        (self.max_binding() / per)
+            .min(self.max_groups_lanes())
+            .clamp(1, MAX_GPU_STEPS - 1)
+    }
+
+    /// Invocations one dispatch can hold (its workgroups within one dimension).
+    fn max_groups_lanes(&self) -> usize {
+        self.limits.max_compute_workgroups_per_dimension as usize * workgroup_size() as usize
     }
 
     /// Most lanes in flight for runs keeping `block_cap` settle blocks each: the lanes' state
     /// and blocks within the binding limit, the workgroups within one dispatch dimension.
     pub fn max_lanes(&self, block_cap: u32) -> usize {
         let per = (S_COUNT * 4).max(block_cap as usize * B_COUNT * 4);
-        let by_groups =
-            self.limits.max_compute_workgroups_per_dimension as usize * workgroup_size() as usize;
-        (self.max_binding() / per).min(by_groups).max(1)
+        (self.max_binding() / per)
+            .min(self.max_groups_lanes())
+            .max(1)
     }
 
     fn storage(&self, label: &str, contents: &[u8], extra: wgpu::BufferUsages) -> wgpu::Buffer {
@@ -561,6 +569,15 @@ impl GpuContext {
         }
         let settled = specs.iter().any(|s| s.stop == Stop::Settled);
         let block_cap = block_capacity(specs);
+        // One lane's ring of settle blocks must fit a binding.
+        if settled && block_cap as usize * B_COUNT * 4 > self.max_binding() {
+            return Err(GpuError(format!(
+                "settle.max_blocks = {block_cap} keeps more blocks per run than {} holds for \
+                 one lane ({} bytes): use a smaller settle.max_blocks, or --backend cpu",
+                self.adapter.name,
+                self.max_binding()
+            )));
+        }
         let lanes = lanes.clamp(1, self.max_lanes(block_cap)).min(n);
         let params = pack_params(specs, tables.moment_ref_pct);
         let init = pack_initial_states(specs);

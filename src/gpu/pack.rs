@@ -167,7 +167,8 @@ pub const S_ACC: usize = 13;
 pub const S_BLOCK: usize = S_ACC + A_COUNT;
 /// The settle rule's stretch below the stall threshold (A_COUNT components).
 pub const S_BELOW: usize = S_BLOCK + A_COUNT;
-/// The run the lane holds, plus one (0: none; a zeroed buffer is a set of empty lanes).
+/// The run the lane holds, plus one (0: none yet, so a zeroed buffer is a set of empty lanes
+/// that take their first runs; -1: retired, the queue was empty).
 pub const S_RUN: usize = S_BELOW + A_COUNT;
 /// Steps the lane's run has taken.
 pub const S_STEP: usize = S_RUN + 1;

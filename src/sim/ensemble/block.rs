@@ -33,6 +33,9 @@ struct Lane {
 fn lane_run(spec: &RunSpec) -> Option<(std::borrow::Cow<'_, RunSpec>, Option<Option<usize>>)> {
     let (run, scheduled) = if spec.schedule.is_empty() {
         (std::borrow::Cow::Borrowed(spec), None)
+    } else if spec.check_inputs().is_err() {
+        // A bad schedule (a spec built in code) is refused by the scalar path, naming its field.
+        return None;
     } else {
         let (spin, k_in) = crate::sim::scheduled::spin_phase(spec)?;
         (std::borrow::Cow::Owned(spin), Some(k_in))
