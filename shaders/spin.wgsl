@@ -125,9 +125,15 @@ fn acc_mode(a: Acc, th: Thresholds) -> u32 {
     let rms_alpha = rms_of(a.alpha, a.n);
     let rms_beta = rms_of(a.beta, a.n);
     let rms_rate = rms_of(a.rate, a.n);
-    let m = max(max(abs(a.alpha.x), abs(a.beta.x)), max(abs(a.rate.x), abs(a.speed.x)));
-    let r = max(max(rms_alpha, rms_beta), max(rms_rate, abs(a.heading)));
-    if (!(abs(m) <= 3.4028235e38) || !(r <= 3.4028235e38)) {
+    // Every value finish() reports must be finite (SpinCharacteristics::all_finite), each
+    // tested on its own: max() may drop a NaN.
+    let finite = is_finite_f(a.alpha.x) && is_finite_f(rms_alpha)
+        && is_finite_f(a.beta.x) && is_finite_f(rms_beta)
+        && is_finite_f(a.rate.x) && is_finite_f(rms_rate)
+        && is_finite_f(a.speed.x) && is_finite_f(rms_of(a.speed, a.n))
+        && is_finite_f(a.heading) && is_finite_f(acc_span(a))
+        && is_finite_f(rms_of(a.turns.yz, a.turns.x));
+    if (!finite) {
         return MODE_DIVERGENT;
     }
     let turns = abs(a.heading) / TAU;
