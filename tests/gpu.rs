@@ -4,32 +4,12 @@
 
 mod common;
 
-use spinx::gpu::{self, GpuContext, GpuTables};
+use common::gpu;
+use spinx::gpu;
 use spinx::model::aero::{AeroModel, Controls};
 use spinx::model::blending::Method;
 use spinx::sim::initial::InitialCondition;
 use spinx::sim::run::{RunSpec, simulate};
-use std::sync::OnceLock;
-
-fn gpu() -> Option<(&'static GpuContext, &'static GpuTables)> {
-    static T: OnceLock<Option<GpuTables>> = OnceLock::new();
-    let db = common::gtm()?;
-    let ctx = match gpu::context() {
-        Ok(c) => c,
-        Err(e) => {
-            if std::env::var("CI").as_deref() == Ok("true") {
-                panic!("no GPU adapter under CI=true: {e}");
-            }
-            eprintln!("SKIPPED: no GPU adapter: {e}");
-            return None;
-        }
-    };
-    let tables = T
-        .get_or_init(|| Some(ctx.upload(db).expect("tables upload")))
-        .as_ref()?;
-    eprintln!("GPU tests on {}", ctx.adapter.describe());
-    Some((ctx, tables))
-}
 
 /// The shader files, as they are on disk.
 fn shader_files() -> Vec<(String, String)> {

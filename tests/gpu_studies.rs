@@ -6,32 +6,13 @@
 
 mod common;
 
+use common::gpu;
 use spinx::explore::plan::plan;
 use spinx::explore::scenario::Scenario;
-use spinx::gpu::{self, GpuContext, GpuTables};
+use spinx::gpu;
 use spinx::sim::ensemble::simulate_ensemble;
 use spinx::sim::run::{RunResult, RunSpec};
 use spinx::sim::settle::Stop;
-use std::sync::OnceLock;
-
-fn gpu() -> Option<(&'static GpuContext, &'static GpuTables)> {
-    static T: OnceLock<Option<GpuTables>> = OnceLock::new();
-    let db = common::gtm()?;
-    let ctx = match gpu::context() {
-        Ok(c) => c,
-        Err(e) => {
-            if std::env::var("CI").as_deref() == Ok("true") {
-                panic!("no GPU adapter under CI=true: {e}");
-            }
-            eprintln!("SKIPPED: no GPU adapter: {e}");
-            return None;
-        }
-    };
-    let tables = T
-        .get_or_init(|| Some(ctx.upload(db).expect("tables upload")))
-        .as_ref()?;
-    Some((ctx, tables))
-}
 
 /// The runs of a shipped sweep scenario, every k-th of its first `first`.
 fn runs_of(scenario: &str, first: usize, k: usize) -> Vec<RunSpec> {

@@ -113,3 +113,28 @@ pub fn cpu_job<'a>(
         stop: None,
     }
 }
+
+/// The GPU context and the GTM tables on it, once per test binary. `None` (saying SKIPPED)
+/// where there is no adapter; under `CI=true` a missing adapter fails the test.
+pub fn gpu() -> Option<(
+    &'static spinx::gpu::GpuContext,
+    &'static spinx::gpu::GpuTables,
+)> {
+    static T: OnceLock<Option<spinx::gpu::GpuTables>> = OnceLock::new();
+    let db = gtm()?;
+    let ctx = match spinx::gpu::context() {
+        Ok(c) => c,
+        Err(e) => {
+            if std::env::var("CI").as_deref() == Ok("true") {
+                panic!("no GPU adapter under CI=true: {e}");
+            }
+            eprintln!("SKIPPED: no GPU adapter: {e}");
+            return None;
+        }
+    };
+    let tables = T
+        .get_or_init(|| Some(ctx.upload(db).expect("tables upload")))
+        .as_ref()?;
+    eprintln!("GPU tests on {}", ctx.adapter.describe());
+    Some((ctx, tables))
+}
