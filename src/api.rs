@@ -297,6 +297,7 @@ pub fn run(sources: Vec<ScenarioSource>, opts: &RunOptions) -> Result<RunOutcome
         scenarios: sources,
         db: opts.db.clone(),
         effects_file: opts.effects.clone(),
+        effects_record: None,
         strict: opts.strict,
         history_every: opts.history_every,
         backend: backend(&opts.backend)?,
@@ -574,14 +575,27 @@ pub fn discover(
         .as_deref()
         .map(|m| m.parse::<Method>().map_err(Error::Invalid))
         .transpose()?;
-    let found = discover_dirs(&DiscoverRequest {
+    let req = DiscoverRequest {
         run_dirs,
         reduce: crate::identify::measure::ReduceOptions::default(),
         db: opts.db.clone(),
         method,
         out: opts.out.clone(),
         criterion: Criterion::default(),
-    })?;
+    };
+    if req.run_dirs.len() > 1 {
+        // A campaign: one report for all the records.
+        let found = crate::identify::discover::discover_campaign_dirs(
+            &req,
+            &crate::identify::discover::CampaignOptions::default(),
+        )?;
+        let p = found.out.join("report.json");
+        let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;
+        let report = serde_json::from_str(&text)
+            .map_err(|e| Error::Invalid(format!("{}: {e}", p.display())))?;
+        return Ok((vec![report], found.notes));
+    }
+    let found = discover_dirs(&req)?;
     let mut reports = Vec::new();
     let mut notes = Vec::new();
     for r in &found.runs {

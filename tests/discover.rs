@@ -144,11 +144,11 @@ fn the_discover_command_writes_the_report_and_an_overlay_run_accepts() {
         both.to_str().unwrap(),
     ]);
     assert_eq!(code, 0, "{err}");
-    assert!(
-        out.contains("2 runs, fitted together") && out.contains("missing effect: rate_damping"),
-        "{out}"
-    );
-    assert!(both.join("run/report.json").is_file() && both.join("twin/report.json").is_file());
+    // Several runs are a campaign: one fit, one report for all.
+    assert!(out.contains("2 records, one fit: rate_damping"), "{out}");
+    for f in ["campaign.md", "report.json", "effects.toml"] {
+        assert!(both.join(f).is_file(), "{f}");
+    }
     // `match` with the overlay: the mean RMS falls.
     let overlay = run.join("discover/effects.toml");
     let mean = |extra: &[&str]| -> f64 {

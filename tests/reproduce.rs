@@ -91,6 +91,18 @@ fn the_shipped_sweeps_run_on_a_reduced_size() {
             assert!(out.path().join(demo).join(f).is_file(), "{demo}/{f}");
         }
     }
+    // The campaign demo writes one report for its five records.
+    for f in [
+        "campaign.md",
+        "report.json",
+        "effects.toml",
+        "records/launch-1/run.toml",
+    ] {
+        assert!(
+            out.path().join("discover-campaign-demo").join(f).is_file(),
+            "discover-campaign-demo/{f}"
+        );
+    }
     // results/README.md: the key findings, read from the studies just written, then the
     // studies; every link names a directory reproduce wrote.
     let readme = std::fs::read_to_string(out.path().join("README.md")).unwrap();

@@ -584,12 +584,16 @@ def discover(
 ):
     """The effect the model misses in a measured free-spin run, as ``spinx discover``.
 
-    ``run_dir`` is a run directory (``run.toml`` and ``measured.csv``), or a list of them
-    fitted together (one effect, one set of parameters). Reports go to ``out`` (default
-    ``RUN_DIR/discover``). Returns the run's ``report.json`` as a dict (a list of them for
-    several runs): ``effect``, ``parameters`` with ``parameters_se`` and
-    ``parameters_ci95``, ``verdict`` (``named``, ``ambiguous``, ``none`` or
-    ``unexplained``), ``runner_up``, and the RMS gaps before and after.
+    ``run_dir`` is a run directory (``run.toml`` and ``measured.csv``), or a list of them:
+    a campaign, fitted in one regression (each effect shared by every record or, like the
+    tether, with its own value on each; up to four effects). Reports go to ``out`` (default
+    ``RUN_DIR/discover``; for a campaign, ``campaign`` beside the first record). For one run,
+    returns its ``report.json`` as a dict: ``effect``, ``parameters`` with ``parameters_se``
+    and ``parameters_ci95``, ``verdict`` (``named``, ``ambiguous``, ``none`` or
+    ``unexplained``), ``runner_up``, and the RMS gaps before and after. For a campaign, its
+    ``report.json`` (``effects``, ``estimates``, ``records`` with the RMS gaps, ``verdict``,
+    ``ambiguous``) with ``values``: the estimates as a ``pandas.DataFrame``, one row per
+    parameter and record (``record`` None for a shared effect).
     """
     fn = "discover"
     several = isinstance(run_dir, (list, tuple))
@@ -606,4 +610,15 @@ def discover(
     reports, notes = _native.discover(dirs, json.dumps(options))
     _warn(notes)
     out_list = json.loads(reports)
-    return out_list if several else out_list[0]
+    if len(dirs) == 1:
+        return out_list if several else out_list[0]
+    # A campaign: every named effect's parameters, shared ones once and per-record ones for
+    # each record, one row each.
+    import pandas
+
+    report = out_list[0]
+    report["values"] = pandas.DataFrame(
+        report["estimates"],
+        columns=["effect", "record", "parameter", "value", "se", "ci95"],
+    )
+    return report

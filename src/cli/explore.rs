@@ -53,6 +53,11 @@ pub struct SweepArgs {
     /// An effects overlay (e.g. the effects.toml of `spinx discover`) for every run.
     #[arg(long, value_name = "FILE")]
     effects: Option<PathBuf>,
+    /// With --effects: the record of a campaign's overlay (`[records.NAME]` of the
+    /// effects.toml `discover` writes on several records) whose own values join the shared
+    /// ones (default: the shared ones alone).
+    #[arg(long, value_name = "NAME", requires = "effects")]
+    record: Option<String>,
     /// The most runs the sweep may have (default: the scenario's [sweep] max_runs, else
     /// 100000000).
     #[arg(value_parser = crate::cli::count_u64, long, value_name = "N")]
@@ -236,6 +241,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         }
         None => None,
     };
+    super::note_records(a.effects.as_deref(), a.record.as_deref());
     let sweep = spinx::explore::sweep::prepare_sweep(&SweepRequest {
         scenario: a.scenario.clone().into(),
         db: a.db.db.clone(),
@@ -244,6 +250,7 @@ pub fn sweep(a: SweepArgs) -> Result<()> {
         resume: a.resume,
         strict: a.strict,
         effects_file: a.effects.clone(),
+        effects_record: a.record.clone(),
         backend: a.backend.backend,
         steps_per_dispatch: a.backend.steps_per_dispatch,
         progress,

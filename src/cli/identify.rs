@@ -130,10 +130,21 @@ pub struct DiscoverArgs {
     /// Baseline blending method (default: the one `match` ranks best, over all the runs).
     #[arg(long, value_parser = super::MethodParser)]
     method: Option<Method>,
-    /// Output directory (default RUN_DIR/discover; with several runs, one subdirectory per run,
-    /// named as its run directory).
+    /// Output directory (default RUN_DIR/discover; with several runs, a campaign:
+    /// `campaign` beside the first run directory).
     #[arg(long)]
     out: Option<PathBuf>,
+    /// With several runs: fit EFFECT with its own value on each record (default: only the
+    /// tether, attached anew on each launch). Repeatable.
+    #[arg(long, value_name = "EFFECT")]
+    per_record: Vec<spinx::identify::discover::Effect>,
+    /// With several runs: fit EFFECT with one value for every record (default: every effect
+    /// but the tether). Repeatable.
+    #[arg(long, value_name = "EFFECT")]
+    shared: Vec<spinx::identify::discover::Effect>,
+    /// With several runs: the most effects named together.
+    #[arg(long, value_name = "N", default_value_t = 4, value_parser = clap::value_parser!(u16).range(1..=8))]
+    max_effects: u16,
 }
 
 pub fn synth(a: SynthArgs) -> Result<()> {
@@ -225,6 +236,15 @@ pub fn discover_run(a: DiscoverArgs) -> Result<()> {
     use spinx::identify::discover::{DiscoverRequest, Found, discover_dirs, format_parameters};
     let mut run_dirs = vec![a.measured.run_dir.clone()];
     run_dirs.extend(a.more.iter().cloned());
+    if run_dirs.len() > 1 {
+        return discover_campaign(a, run_dirs);
+    }
+    if !a.per_record.is_empty() || !a.shared.is_empty() {
+        anyhow::bail!(
+            "--per-record and --shared set an effect's scope over a campaign: give two or more \
+             run directories"
+        );
+    }
     let found = discover_dirs(&DiscoverRequest {
         run_dirs,
         reduce: a.measured.options(),
@@ -310,5 +330,86 @@ pub fn discover_run(a: DiscoverArgs) -> Result<()> {
         }
         println!("wrote {}", r.out.display());
     }
+    Ok(())
+}
+
+/// `spinx discover` on several records: the campaign.
+fn discover_campaign(a: DiscoverArgs, run_dirs: Vec<PathBuf>) -> Result<()> {
+    use spinx::identify::discover::{CampaignOptions, Criterion, DiscoverRequest, Scope};
+    let mut scopes = Vec::new();
+    for e in &a.per_record {
+        if a.shared.contains(e) {
+            anyhow::bail!("--per-record {e} and --shared {e}: give each effect one scope");
+        }
+        scopes.push((*e, Scope::PerRecord));
+    }
+    scopes.extend(a.shared.iter().map(|e| (*e, Scope::Shared)));
+    let opts = CampaignOptions {
+        max_effects: a.max_effects as usize,
+        scopes,
+        ..CampaignOptions::default()
+    };
+    let found = spinx::identify::discover::discover_campaign_dirs(
+        &DiscoverRequest {
+            run_dirs,
+            reduce: a.measured.options(),
+            db: a.db.db.clone(),
+            method: a.method,
+            out: a.out.clone(),
+            criterion: Criterion::default(),
+        },
+        &opts,
+    )?;
+    for n in &found.notes {
+        super::info(&format!("note: {n}"));
+    }
+    let c = &found.campaign;
+    if let Some((best, mean_rms)) = found.baseline {
+        println!(
+            "baseline: {} (of the {} methods coefficient matching ranks first, the one that \
+             matches best with the effects it finds: mean RMS {mean_rms:.4} with its overlays)",
+            best.label(),
+            spinx::identify::discover::BASELINES_TRIED,
+        );
+    }
+    println!(
+        "{} records, one fit: {} ({})",
+        c.records.len(),
+        if c.effects.is_empty() {
+            "no effect".to_owned()
+        } else {
+            c.effect_names().join(" + ")
+        },
+        c.verdict.name()
+    );
+    for e in &c.effects {
+        println!(
+            "  {:<24} {:<10} F {:>9.1} (critical {:>5.1}) beside the others, {:>5.1}% of the residual",
+            e.effect,
+            e.scope.name(),
+            e.f,
+            e.threshold,
+            100.0 * e.share
+        );
+        for x in c.estimates.iter().filter(|x| x.effect == e.effect) {
+            println!(
+                "    {:<14} {:<14} {:>10.4} +/- {:.4}",
+                x.record.as_deref().unwrap_or("(shared)"),
+                x.parameter,
+                x.value,
+                x.se
+            );
+        }
+    }
+    for amb in &c.ambiguous {
+        println!(
+            "  {} or {}: not told apart; a record that would: {}",
+            amb.named, amb.with, amb.separating_run
+        );
+    }
+    println!(
+        "wrote {} (campaign.md, report.json, effects.toml)",
+        found.out.display()
+    );
     Ok(())
 }

@@ -74,6 +74,22 @@ pub fn info(line: &str) {
     }
 }
 
+/// A note when `--effects FILE` holds a campaign's per-record values and `--record` names
+/// none of them: only the shared effects apply.
+pub fn note_records(effects: Option<&std::path::Path>, record: Option<&str>) {
+    let Some(path) = effects else { return };
+    let held = spinx::model::effects::Effects::records_in(path);
+    if record.is_none() && !held.is_empty() {
+        info(&format!(
+            "note: {} holds per-record values for {} records ({}); without --record NAME \
+             only its shared effects apply",
+            path.display(),
+            held.len(),
+            held.join(", ")
+        ));
+    }
+}
+
 /// Mesa's Vulkan drivers print "XDG_RUNTIME_DIR is invalid or not set" on every GPU probe
 /// when the variable names no private directory of ours (batch jobs, containers). Such a
 /// process gets one under the temporary directory. Called first in `main`, before any thread

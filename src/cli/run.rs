@@ -44,6 +44,11 @@ pub struct RunArgs {
     /// An effects overlay (e.g. the effects.toml of `spinx discover`) for every run.
     #[arg(long, value_name = "FILE")]
     effects: Option<PathBuf>,
+    /// With --effects: the record of a campaign's overlay (`[records.NAME]` of the
+    /// effects.toml `discover` writes on several records) whose own values join the shared
+    /// ones (default: the shared ones alone).
+    #[arg(long, value_name = "NAME", requires = "effects")]
+    record: Option<String>,
     #[command(flatten)]
     backend: BackendArg,
 }
@@ -66,10 +71,12 @@ pub fn run(a: RunArgs) -> Result<()> {
             );
         }
     }
+    super::note_records(a.effects.as_deref(), a.record.as_deref());
     let req = RunRequest {
         scenarios: a.scenarios.iter().cloned().map(Into::into).collect(),
         db: a.db.db.clone(),
         effects_file: a.effects.clone(),
+        effects_record: a.record.clone(),
         strict: a.strict,
         // The pictures are drawn from the time history: recorded when either is asked for.
         history_every: if a.history.is_some() || a.plot.is_some() {

@@ -22,6 +22,9 @@ pub struct RunRequest {
     pub db: Option<PathBuf>,
     /// An effects overlay file for every run (it replaces the scenarios' own effects).
     pub effects_file: Option<PathBuf>,
+    /// With `effects_file`: the record of a campaign's overlay whose own values (`[records.NAME]`)
+    /// join the shared ones (None: the shared ones alone).
+    pub effects_record: Option<String>,
     /// Refuse controls outside the tables instead of warning.
     pub strict: bool,
     /// Record every N-th step in the time history; 0: no history.
@@ -75,7 +78,11 @@ fn load_scenarios(sources: &[ScenarioSource]) -> Result<Vec<Scenario>> {
 /// attaches the overlay, checks the controls and chooses the backend.
 pub fn plan_runs(req: &RunRequest) -> Result<RunPlan> {
     let scenarios = load_scenarios(&req.scenarios)?;
-    let effects = req.effects_file.as_deref().map(Effects::load).transpose()?;
+    let effects = req
+        .effects_file
+        .as_deref()
+        .map(|p| Effects::load_record(p, req.effects_record.as_deref()))
+        .transpose()?;
     let mut dirs: Vec<PathBuf> = Vec::new();
     let mut dbs: Vec<Database> = Vec::new();
     let mut jobs: Vec<(usize, RunSpec)> = Vec::new();

@@ -287,6 +287,9 @@ pub struct SweepRequest {
     pub strict: bool,
     /// An effects overlay file for every run (it replaces the scenario's own effects).
     pub effects_file: Option<PathBuf>,
+    /// With `effects_file`: the record of a campaign's overlay whose own values (`[records.NAME]`)
+    /// join the shared ones (None: the shared ones alone).
+    pub effects_record: Option<String>,
     /// The backend asked for (None: `$SPINX_BACKEND`, else auto).
     pub backend: Option<crate::explore::execution::BackendChoice>,
     /// RK4 steps per GPU dispatch.
@@ -319,6 +322,7 @@ impl SweepRequest {
             resume: false,
             strict: false,
             effects_file: None,
+            effects_record: None,
             backend: None,
             steps_per_dispatch: crate::gpu::DEFAULT_STEPS_PER_DISPATCH,
             progress: ProgressStyle::Hidden,
@@ -364,7 +368,7 @@ pub fn prepare_sweep(req: &SweepRequest) -> Result<PreparedSweep> {
     let effects = req
         .effects_file
         .as_deref()
-        .map(crate::model::effects::Effects::load)
+        .map(|p| crate::model::effects::Effects::load_record(p, req.effects_record.as_deref()))
         .transpose()?;
     if let Some(e) = &effects {
         for c in &mut cases {

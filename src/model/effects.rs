@@ -166,14 +166,85 @@ impl Default for ControlScales {
 }
 
 impl Effects {
-    /// Reads an overlay file (the `effects.toml` that `spinx discover` writes).
+    /// Reads an overlay file (the `effects.toml` that `spinx discover` writes): its shared
+    /// effects, without any record's own values.
     pub fn load(path: &std::path::Path) -> crate::error::Result<Effects> {
-        let text = std::fs::read_to_string(path).map_err(|e| crate::error::Error::io(path, e))?;
-        let e: Effects =
-            toml::from_str(&text).map_err(|err| crate::error::toml_error(path, &text, &err))?;
-        e.validate()
-            .map_err(|m| crate::error::Error::input(path, None, None, m))?;
-        Ok(e)
+        Effects::load_record(path, None)
+    }
+
+    /// Reads an overlay file for `record`: the shared effects with what the file's
+    /// `[records.RECORD]` table adds (a campaign's per-record values, a tether's pull on that
+    /// launch), or the shared effects alone for None. A record the file does not hold is an
+    /// error that lists those it does.
+    pub fn load_record(
+        path: &std::path::Path,
+        record: Option<&str>,
+    ) -> crate::error::Result<Effects> {
+        use crate::error::{Error, toml_error};
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let mut table: toml::Table =
+            toml::from_str(&text).map_err(|err| toml_error(path, &text, &err))?;
+        let records = table.remove("records");
+        let checked = |e: Effects, field: Option<String>| -> crate::error::Result<Effects> {
+            e.validate()
+                .map_err(|m| Error::input(path, None, field.as_deref(), m))?;
+            Ok(e)
+        };
+        let shared = if records.is_none() {
+            // Parsed from the text, so an error names its line.
+            toml::from_str::<Effects>(&text).map_err(|err| toml_error(path, &text, &err))?
+        } else {
+            toml::Value::Table(table)
+                .try_into::<Effects>()
+                .map_err(|err| Error::input(path, None, None, err.message().to_owned()))?
+        };
+        let shared = checked(shared, None)?;
+        let Some(name) = record else {
+            return Ok(shared);
+        };
+        let held: Vec<String> = match &records {
+            Some(toml::Value::Table(t)) => t.keys().cloned().collect(),
+            Some(_) => {
+                return Err(Error::input(
+                    path,
+                    None,
+                    Some("records"),
+                    "must be a table of records, [records.NAME]",
+                ));
+            }
+            None => Vec::new(),
+        };
+        let Some(own) = records.as_ref().and_then(|r| r.get(name)) else {
+            return Err(Error::input(
+                path,
+                None,
+                Some("records"),
+                if held.is_empty() {
+                    format!("no record `{name}`: the file holds no per-record values")
+                } else {
+                    format!("no record `{name}` (it holds {})", held.join(", "))
+                },
+            ));
+        };
+        let field = format!("records.{name}");
+        let own = own
+            .clone()
+            .try_into::<Effects>()
+            .map_err(|err| Error::input(path, None, Some(&field), err.message().to_owned()))?;
+        checked(own.merged(&shared), Some(field))
+    }
+
+    /// The names of the records an overlay file holds values for (`[records.NAME]`), in
+    /// order; empty for a plain overlay or a file that cannot be read.
+    pub fn records_in(path: &std::path::Path) -> Vec<String> {
+        std::fs::read_to_string(path)
+            .ok()
+            .and_then(|t| toml::from_str::<toml::Table>(&t).ok())
+            .and_then(|t| match t.get("records") {
+                Some(toml::Value::Table(r)) => Some(r.keys().cloned().collect()),
+                _ => None,
+            })
+            .unwrap_or_default()
     }
 }
 

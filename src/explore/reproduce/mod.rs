@@ -23,7 +23,7 @@ mod recovery;
 mod steady;
 mod summaries;
 
-use demos::{DISCOVERIES, discovery_demo};
+use demos::{CAMPAIGN_DEMO, DISCOVERIES, campaign_demo, discovery_demo};
 use summaries::{aileron_summary, thesis_summary, uncertainty_summary};
 
 /// A map to draw from a product's results.
@@ -469,6 +469,9 @@ pub fn reproduce(
         log(&format!("{name}: {line}"));
         written.extend(files);
     }
+    let (line, files) = campaign_demo(scenarios, &out.join(CAMPAIGN_DEMO), db, reduced)?;
+    log(&format!("{CAMPAIGN_DEMO}: {line}"));
+    written.extend(files);
     // Last: the findings are read from what the studies above wrote.
     written.push(findings::write_readme(out)?);
     Ok(written)

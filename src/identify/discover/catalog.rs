@@ -48,7 +48,37 @@ pub enum Effect {
     RotaryScale,
 }
 
+/// Whether an effect has one value for every record of a campaign or one per record.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Scope {
+    /// A property of the model or the airframe: the same on every launch.
+    Shared,
+    /// A property of the launch: each record its own value (a tether pulls differently on
+    /// each).
+    PerRecord,
+}
+
+impl Scope {
+    pub fn name(self) -> &'static str {
+        match self {
+            Scope::Shared => "shared",
+            Scope::PerRecord => "per_record",
+        }
+    }
+}
+
 impl Effect {
+    /// Its scope over a campaign unless `--shared` or `--per-record` says otherwise: a
+    /// tether is attached anew on every launch (thesis 3.5.1), so it is per record; every
+    /// other effect of the catalog belongs to the model or the airframe, so it is shared.
+    pub fn default_scope(self) -> Scope {
+        match self {
+            Effect::Tether => Scope::PerRecord,
+            _ => Scope::Shared,
+        }
+    }
+
     /// The catalog, in the order reports list it.
     pub const ALL: [Effect; 8] = [
         Effect::Tether,

@@ -28,7 +28,13 @@
 //!   verdict (how sure: named, ambiguous, none, unexplained; the runner-up)
 //!   -> report (report.json, report.md, effects.toml, plots)
 //! ```
+//!
+//! Several records at once are a campaign (`campaign`): the same parts stacked, each effect
+//! shared or per record, forward selection of up to four with a backward check, Newey-West
+//! errors, and one `campaign.md`, `report.json` and `effects.toml` for all (`campaign_report`).
 
+pub mod campaign;
+mod campaign_report;
 pub mod catalog;
 mod criterion;
 pub mod regress;
@@ -39,12 +45,15 @@ mod stack;
 pub mod verdict;
 pub mod workflow;
 
-pub use catalog::{Effect, Found};
+pub use campaign::{Campaign, CampaignOptions};
+pub use campaign_report::write_campaign;
+pub use catalog::{Effect, Found, Scope};
 pub use regress::effective_count;
 pub use report::{Report, format_parameters, measured_spin, resimulate, write_report};
 pub use select::{Candidate, Criterion, Discovery, discover, discover_runs};
 pub use verdict::{RunnerUp, SecondEffect, Verdict};
 pub use workflow::{
-    BASELINES_TRIED, DiscoverOutcome, DiscoverRequest, RunReport, discover_dirs,
-    discover_with_baseline, report_dirs,
+    BASELINES_TRIED, CampaignOutcome, DiscoverOutcome, DiscoverRequest, RunReport,
+    campaign_with_baseline, discover_campaign_dirs, discover_dirs, discover_with_baseline,
+    record_names, report_dirs,
 };

@@ -426,3 +426,171 @@ pub fn residual_over_noise(e: &[[f64; 6]], offsets: &[usize], l: usize) -> f64 {
     }
     (slow / n as f64) / ((fast / n as f64) / l as f64).max(1e-300)
 }
+
+/// Heteroscedasticity- and autocorrelation-consistent (Newey-West) standard errors of a
+/// weighted fit of the stacked records' residuals on `cols`, from the residuals `e` it leaves
+/// (unweighted; `offsets`: where each record starts, and the end). Each parameter's error
+/// follows its own regressor's score series, g_t = sum_k w_k x_t,k e_t,k, so a parameter whose
+/// regressor varies slowly against a slow residual gets the wide interval it needs and one
+/// that averages over fast noise keeps its narrow one; one n / n_eff factor for all cannot do
+/// both. The sandwich (X'WX)^-1 S (X'WX)^-1 with S the Bartlett-weighted sum of the scores'
+/// autocovariances up to each record's lag L, never across two records. L is Andrews' (1991)
+/// plug-in for the Bartlett kernel under an AR(1) of each score series,
+/// 1.1447 (alpha n)^(1/3), at most half the record. Returns the standard errors and the
+/// largest lag used.
+pub fn hac_standard_errors(
+    cols: &[Vec<[f64; 6]>],
+    e: &[[f64; 6]],
+    w: &[f64; 6],
+    offsets: &[usize],
+) -> (Vec<f64>, usize) {
+    use nalgebra::DMatrix;
+    let p = cols.len();
+    let n = e.len();
+    let mut a = DMatrix::<f64>::zeros(p, p);
+    let mut g = vec![vec![0.0; p]; n];
+    for i in 0..n {
+        for k in 0..6 {
+            for j in 0..p {
+                g[i][j] += w[k] * cols[j][i][k] * e[i][k];
+                for l in 0..p {
+                    a[(j, l)] += w[k] * cols[j][i][k] * cols[l][i][k];
+                }
+            }
+        }
+    }
+    let mut s = DMatrix::<f64>::zeros(p, p);
+    let mut lag_max = 0;
+    for seg in offsets.windows(2) {
+        let g = &g[seg[0]..seg[1]];
+        let m = g.len();
+        if m < 2 {
+            continue;
+        }
+        let lag = andrews_bartlett_lag(g).min(m / 2);
+        lag_max = lag_max.max(lag);
+        for l in 0..=lag {
+            let weight = if l == 0 {
+                1.0
+            } else {
+                1.0 - l as f64 / (lag + 1) as f64
+            };
+            for t in l..m {
+                for j in 0..p {
+                    for q in 0..p {
+                        let v = g[t][j] * g[t - l][q];
+                        s[(j, q)] += weight * v;
+                        if l > 0 {
+                            s[(q, j)] += weight * v;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    // A column that does not act here (all zero) has no error to give; pseudo-inverse keeps
+    // it from spoiling the others.
+    let inv = a
+        .clone()
+        .try_inverse()
+        .unwrap_or_else(|| a.pseudo_inverse(1e-12).unwrap_or(DMatrix::zeros(p, p)));
+    let cov = &inv * s * &inv;
+    // Degrees of freedom as in the small-sample form of the estimator: n / (n - p).
+    let nobs = (6 * n) as f64;
+    let scale = nobs / (nobs - p as f64).max(1.0);
+    (
+        (0..p)
+            .map(|j| (scale * cov[(j, j)].max(0.0)).sqrt())
+            .collect(),
+        lag_max,
+    )
+}
+
+/// Andrews' (1991) automatic lag for the Bartlett kernel, from AR(1) fits of each score
+/// series `g[t][j]`: 1.1447 (alpha n)^(1/3) with
+/// alpha = sum_j 4 rho_j^2 s_j^4 / ((1 - rho_j)^6 (1 + rho_j)^2) / sum_j s_j^4 / (1 - rho_j)^4,
+/// rho_j kept below 0.97 (a score that barely changes over the record has no bandwidth of its
+/// own to offer).
+fn andrews_bartlett_lag(g: &[Vec<f64>]) -> usize {
+    let m = g.len();
+    let p = g.first().map_or(0, Vec::len);
+    let (mut num, mut den) = (0.0, 0.0);
+    for j in 0..p {
+        let (mut xy, mut xx) = (0.0, 0.0);
+        for t in 1..m {
+            xy += g[t][j] * g[t - 1][j];
+            xx += g[t - 1][j] * g[t - 1][j];
+        }
+        if xx <= 0.0 {
+            continue;
+        }
+        let rho = (xy / xx).clamp(-0.97, 0.97);
+        let s2 = (1..m)
+            .map(|t| (g[t][j] - rho * g[t - 1][j]).powi(2))
+            .sum::<f64>()
+            / (m - 1) as f64;
+        let s4 = s2 * s2;
+        num += 4.0 * rho * rho * s4 / ((1.0 - rho).powi(6) * (1.0 + rho).powi(2));
+        den += s4 / (1.0 - rho).powi(4);
+    }
+    if den <= 0.0 {
+        return 0;
+    }
+    (1.1447 * (num / den * m as f64).cbrt()).ceil() as usize
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn newey_west_errors_follow_the_long_run_variance_of_an_ar1_residual() {
+        // The mean of an AR(1) series (rho 0.8, unit innovations) fitted as a constant: its
+        // true standard error is that of the long-run variance, sigma^2 / (1 - rho)^2 with
+        // sigma^2 the innovations' variance, over n; the iid formula is sqrt((1 + rho) /
+        // (1 - rho)) = 3 times too small. The HAC errors must match the spread of the fitted
+        // means over seeded draws.
+        let (n, rho, draws) = (2000, 0.8, 200);
+        let mut state: u64 = 7;
+        let mut gauss = move || {
+            // Sum of 12 uniforms less 6: unit variance.
+            (0..12)
+                .map(|_| {
+                    state ^= state << 13;
+                    state ^= state >> 7;
+                    state ^= state << 17;
+                    (state >> 11) as f64 / (1u64 << 53) as f64
+                })
+                .sum::<f64>()
+                - 6.0
+        };
+        let col = vec![vec![[1.0, 0.0, 0.0, 0.0, 0.0, 0.0]; n]];
+        let w = [1.0; 6];
+        let (mut thetas, mut hac) = (Vec::new(), 0.0);
+        for _ in 0..draws {
+            let mut x = 0.0;
+            let y: Vec<[f64; 6]> = (0..n)
+                .map(|_| {
+                    x = rho * x + gauss();
+                    [x, 0.0, 0.0, 0.0, 0.0, 0.0]
+                })
+                .collect();
+            let (theta, _) = fit(&col, &y, &w, &[0]);
+            let e = residual_after(&y, &col, &theta);
+            hac += hac_standard_errors(&col, &e, &w, &[0, n]).0[0] / draws as f64;
+            thetas.push(theta[0]);
+        }
+        let mean = thetas.iter().sum::<f64>() / draws as f64;
+        let spread =
+            (thetas.iter().map(|t| (t - mean).powi(2)).sum::<f64>() / (draws - 1) as f64).sqrt();
+        let long_run = 1.0 / (1.0 - rho) / (n as f64).sqrt();
+        assert!(
+            (spread / long_run - 1.0).abs() < 0.15,
+            "spread {spread}, long-run {long_run}"
+        );
+        assert!(
+            (hac / long_run - 1.0).abs() < 0.15,
+            "HAC {hac}, long-run {long_run}"
+        );
+    }
+}

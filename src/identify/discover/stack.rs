@@ -217,6 +217,23 @@ impl Fitting {
         }
     }
 
+    /// The residuals stacked, each run's nuisance projected off under `w`, and each run's
+    /// nuisance coefficients (its pitot errors before any effect is fitted).
+    pub fn residuals(&self, w: &[f64; 6]) -> (Vec<[f64; 6]>, Vec<Vec<f64>>) {
+        project_stacked(&self.parts, w, &|p: &Part| &p.raw)
+    }
+
+    /// Candidate `ci`'s regressor column `j` stacked over the runs, each run's nuisance
+    /// projected off under the axis weights `w`, with each run's nuisance coefficients of it.
+    pub fn column_with_coefs(
+        &self,
+        w: &[f64; 6],
+        ci: usize,
+        j: usize,
+    ) -> (Vec<[f64; 6]>, Vec<Vec<f64>>) {
+        project_stacked(&self.parts, w, &|p: &Part| &p.candidates[ci].1[j])
+    }
+
     /// Samples over all runs.
     pub fn n(&self) -> usize {
         *self.offsets.last().unwrap()
@@ -448,7 +465,7 @@ fn project_stacked(
 }
 
 /// Axis weights that make each axis of `r` count alike: one over its mean square.
-fn axis_weights(r: &[[f64; 6]]) -> [f64; 6] {
+pub(super) fn axis_weights(r: &[[f64; 6]]) -> [f64; 6] {
     rms_per_axis(r).map(|x| 1.0 / x.max(1e-9).powi(2))
 }
 

@@ -187,3 +187,141 @@ pub fn discover_dirs(req: &DiscoverRequest) -> Result<DiscoverOutcome> {
         runs: out,
     })
 }
+
+/// Each record's name in a campaign: its run directory's name, with its position in front
+/// where two share one (the per-record tables of `effects.toml` are keyed by it).
+pub fn record_names(dirs: &[std::path::PathBuf]) -> Vec<String> {
+    let base: Vec<String> = dirs
+        .iter()
+        .map(|d| {
+            let c = d.canonicalize().unwrap_or_else(|_| d.clone());
+            c.file_name()
+                .map_or("run".into(), |n| n.to_string_lossy().into_owned())
+        })
+        .collect();
+    base.iter()
+        .enumerate()
+        .map(|(i, n)| {
+            if base.iter().filter(|x| *x == n).count() > 1 {
+                format!("{}-{n}", i + 1)
+            } else {
+                n.clone()
+            }
+        })
+        .collect()
+}
+
+/// A campaign's baseline chosen with its discovery, as [`discover_with_baseline`] does for
+/// single runs: of the methods `match` ranks first, the one whose mean `match` RMS with each
+/// record's overlay is lowest. Returns the method, that RMS and the campaign.
+pub fn campaign_with_baseline(
+    db: &Database,
+    runs: &[(&Run, &[Reduced])],
+    names: &[String],
+    reduce: &ReduceOptions,
+    crit: &Criterion,
+    opts: &super::campaign::CampaignOptions,
+) -> Result<(Method, f64, super::campaign::Campaign)> {
+    let ranked = crate::identify::matching::rank_methods(db, runs, &Method::THESIS)?;
+    let mut best: Option<(Method, f64, super::campaign::Campaign)> = None;
+    let mut first_error = None;
+    for &(method, _) in ranked.iter().take(BASELINES_TRIED) {
+        let c =
+            match super::campaign::discover_campaign(db, runs, names, method, reduce, crit, opts) {
+                Ok(c) => c,
+                Err(e) => {
+                    first_error.get_or_insert(e);
+                    continue;
+                }
+            };
+        let options = AeroOptions {
+            method,
+            ..AeroOptions::default()
+        };
+        let mut score = 0.0;
+        for ((run, rows), overlay) in runs.iter().zip(&c.overlays) {
+            let rms = crate::identify::matching::rms_with_effects(
+                db,
+                run,
+                rows,
+                options,
+                overlay,
+                reduce,
+                crit.skip_s,
+            )?;
+            score += rms.iter().sum::<f64>() / 6.0 / runs.len() as f64;
+        }
+        if best.as_ref().is_none_or(|b| score < b.1) {
+            best = Some((method, score, c));
+        }
+    }
+    match (best, first_error) {
+        (Some(b), _) => Ok(b),
+        (None, Some(e)) => Err(e),
+        (None, None) => Err(Error::Invalid("no methods to choose from".into())),
+    }
+}
+
+/// What `spinx discover` found on a campaign and where it wrote it.
+#[derive(Debug, Clone)]
+pub struct CampaignOutcome {
+    /// The baseline chosen with the discovery and its mean `match` RMS with the overlays
+    /// (None when the request named the method).
+    pub baseline: Option<(Method, f64)>,
+    pub campaign: super::campaign::Campaign,
+    pub out: std::path::PathBuf,
+    /// How the records were read.
+    pub notes: Vec<String>,
+}
+
+/// `spinx discover` on several records: loads and reduces them, chooses the baseline,
+/// discovers the campaign's effects and writes `campaign.md`, `report.json` and
+/// `effects.toml` into `out` (default: `campaign` beside the first record).
+pub fn discover_campaign_dirs(
+    req: &DiscoverRequest,
+    opts: &super::campaign::CampaignOptions,
+) -> Result<CampaignOutcome> {
+    // Refuses a record given twice.
+    report_dirs(&req.run_dirs, None)?;
+    let names = record_names(&req.run_dirs);
+    let out = req.out.clone().unwrap_or_else(|| {
+        let first = req.run_dirs[0]
+            .canonicalize()
+            .unwrap_or(req.run_dirs[0].clone());
+        first.parent().map_or_else(
+            || std::path::PathBuf::from("campaign"),
+            |p| p.join("campaign"),
+        )
+    });
+    let runs = req
+        .run_dirs
+        .iter()
+        .map(|d| crate::identify::measure::load_reduced(d, &req.reduce))
+        .collect::<Result<Vec<_>>>()?;
+    let db = crate::model::database::load(req.db.as_deref())?;
+    let pairs: Vec<(&Run, &[Reduced])> = runs.iter().map(|(r, rows)| (r, &rows[..])).collect();
+    let crit = &req.criterion;
+    let (baseline, campaign) = match req.method {
+        Some(m) => (
+            None,
+            super::campaign::discover_campaign(&db, &pairs, &names, m, &req.reduce, crit, opts)?,
+        ),
+        None => {
+            let (m, score, c) =
+                campaign_with_baseline(&db, &pairs, &names, &req.reduce, crit, opts)?;
+            (Some((m, score)), c)
+        }
+    };
+    let notes = runs
+        .iter()
+        .zip(&names)
+        .flat_map(|((r, _), n)| r.notes.iter().map(move |x| format!("{n}: {x}")))
+        .collect();
+    super::campaign_report::write_campaign(&out, &campaign, baseline, &req.run_dirs)?;
+    Ok(CampaignOutcome {
+        baseline,
+        campaign,
+        out,
+        notes,
+    })
+}

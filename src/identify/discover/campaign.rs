@@ -1,0 +1,870 @@
+//! Discovery over a campaign: several records fitted in one regression, several effects at
+//! once, each effect either shared by every record (a property of the model or the airframe:
+//! Ixz, a control's power, rate damping, an asymmetry) or with its own value on each record (a
+//! property of the launch: the tether's pull). A per-record effect gets one column block per
+//! record, zero on the other records' samples; a shared one, one block over all.
+//!
+//! Effects are chosen by forward selection with a backward check: at each step the effect
+//! whose columns, added to those already named, pass the partial F test, remove the stated
+//! share of the baseline's residual, and are clean (a tether's CX and Cm agree on what the
+//! others leave), with the lowest predicted squared error, is added; then every named effect
+//! must still pass its own F test beside the others, and one that no longer does is dropped
+//! for good. The selection stops when nothing passes or at `max_effects`. The named effects are
+//! then fitted again under noise weights, and their standard errors are Newey-West (HAC) over
+//! the stacked records, each regressor's from its own score series
+//! (`regress::hac_standard_errors`).
+
+// Index loops over the six axes of parallel arrays read clearest as they are.
+#![allow(clippy::needless_range_loop)]
+
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+use crate::identify::matching::rms_per_axis;
+use crate::identify::measure::{ReduceOptions, Reduced, Run};
+use crate::model::aero::AeroOptions;
+use crate::model::blending::Method;
+use crate::model::database::Database;
+use crate::model::effects::Effects;
+
+use super::catalog::{Effect, Scope};
+use super::criterion::Criterion;
+use super::regress::{
+    Columns, correction, effective_count_runs, fit, hac_standard_errors, partial_f, residual_after,
+    residual_over_noise, weighted_after,
+};
+use super::stack::{Fitting, Part, axis_weights, prepare};
+use super::verdict::{Verdict, separating_run};
+
+const ALL_AXES: [usize; 6] = [0, 1, 2, 3, 4, 5];
+
+/// A step of the forward selection: the effects it adds (one, or two at once), each with its
+/// [partial F, critical F, share of the baseline's residual].
+type Move = Vec<(Effect, [f64; 3])>;
+
+/// The campaign's tunables beside the [`Criterion`].
+#[derive(Debug, Clone)]
+pub struct CampaignOptions {
+    /// Most effects named together. 4.
+    pub max_effects: usize,
+    /// Scopes that replace an effect's default ([`Effect::default_scope`]): `--shared EFFECT`,
+    /// `--per-record EFFECT`.
+    pub scopes: Vec<(Effect, Scope)>,
+    /// Smallest share of the baseline's weighted residual an effect added beside others must
+    /// remove (the first must remove `Criterion::min_reduction`). 0.01: on the seeded
+    /// single-record campaign no effect exceeds 1% on records without one, and a third
+    /// effect of a campaign is often small beside the first two (an unmeasured Ixz of 0.002
+    /// slug ft^2 removes 1.4% beside a tether and a rudder loss, at F 115 against a critical
+    /// 10.8).
+    pub min_reduction_beside: f64,
+}
+
+impl Default for CampaignOptions {
+    fn default() -> Self {
+        CampaignOptions {
+            max_effects: 4,
+            scopes: Vec::new(),
+            min_reduction_beside: 0.01,
+        }
+    }
+}
+
+impl CampaignOptions {
+    /// Effect `e`'s scope in this campaign: an override, else its default.
+    pub fn scope(&self, e: Effect) -> Scope {
+        self.scopes
+            .iter()
+            .rev()
+            .find(|(x, _)| *x == e)
+            .map_or(e.default_scope(), |x| x.1)
+    }
+}
+
+/// One fitted parameter.
+#[derive(Debug, Clone, Serialize)]
+pub struct Estimate {
+    pub effect: Effect,
+    /// The record it belongs to; None for a shared effect.
+    pub record: Option<String>,
+    pub parameter: String,
+    /// As reported: a factor as 1 + its fitted departure.
+    pub value: f64,
+    /// Newey-West standard error over the stacked records.
+    pub se: f64,
+    /// value -/+ Student's t (the effective degrees of freedom) times `se`.
+    pub ci95: [f64; 2],
+}
+
+/// A named effect and how it stands beside the others.
+#[derive(Debug, Clone, Serialize)]
+pub struct NamedEffect {
+    pub effect: Effect,
+    pub scope: Scope,
+    /// Partial F of its columns added to all the other named effects (the backward check's),
+    /// and its critical value.
+    #[serde(rename = "F")]
+    pub f: f64,
+    pub threshold: f64,
+    /// Share of the baseline's weighted residual it removes beside the others.
+    pub share: f64,
+}
+
+/// One step of the selection.
+#[derive(Debug, Clone, Serialize)]
+pub struct Step {
+    /// `add` or `drop`.
+    pub action: &'static str,
+    pub effect: Effect,
+    /// Partial F (added: against the effects named before it; dropped: beside the others).
+    #[serde(rename = "F")]
+    pub f: f64,
+    pub threshold: f64,
+    /// Share of the baseline's weighted residual it removed (added) or removes (dropped).
+    pub share: f64,
+}
+
+/// A named effect the records cannot tell from another.
+#[derive(Debug, Clone, Serialize)]
+pub struct Ambiguity {
+    pub named: Effect,
+    pub with: Effect,
+    /// Partial F of the named effect's columns added to the others and the alternative, and
+    /// its critical value at `Criterion::ambiguity_significance` (not significant: the
+    /// alternative does as well).
+    pub encompassing_f: [f64; 2],
+    /// Correlation of the two corrections over the campaign.
+    pub correlation: f64,
+    /// The kind of record that would tell them apart.
+    pub separating_run: String,
+}
+
+/// One record's fit.
+#[derive(Debug, Clone, Serialize)]
+pub struct RecordFit {
+    pub name: String,
+    /// Samples used (decimated, after the transient).
+    pub samples: usize,
+    /// Per body axis RMS of measured minus model before and after the named effects (each
+    /// record's pitot errors projected off).
+    pub rms_before: [f64; 6],
+    pub rms_after: [f64; 6],
+}
+
+/// What a campaign's discovery found.
+#[derive(Debug, Clone, Serialize)]
+pub struct Campaign {
+    pub method: Method,
+    pub verdict: Verdict,
+    /// The named effects, in the order they were added.
+    pub effects: Vec<NamedEffect>,
+    /// Every named effect's parameters: shared ones once, per-record ones for each record.
+    pub estimates: Vec<Estimate>,
+    pub ambiguous: Vec<Ambiguity>,
+    /// The selection as it went.
+    pub steps: Vec<Step>,
+    pub records: Vec<RecordFit>,
+    /// The slow part of the residual left over what the noise leaves
+    /// (`regress::residual_over_noise`); above `Criterion::unexplained_ratio`: unexplained.
+    pub residual_over_noise: f64,
+    /// The largest Newey-West lag used, in samples at `Criterion::sample_hz`.
+    pub hac_max_lag: usize,
+    pub max_effects: usize,
+    /// Each record's overlay: the shared effects and its own values.
+    #[serde(skip)]
+    pub overlays: Vec<Effects>,
+    /// The shared effects alone (for a run that is none of the records).
+    #[serde(skip)]
+    pub shared_overlay: Effects,
+}
+
+impl Campaign {
+    /// The named effects' names, in the order they were added.
+    pub fn effect_names(&self) -> Vec<&'static str> {
+        self.effects.iter().map(|e| e.effect.name()).collect()
+    }
+
+    /// Effect `e`'s estimates of `parameter` (one, or one per record).
+    pub fn values(&self, e: Effect, parameter: &str) -> Vec<&Estimate> {
+        self.estimates
+            .iter()
+            .filter(|x| x.effect == e && x.parameter == parameter)
+            .collect()
+    }
+}
+
+/// An effect's columns over the stacked records under given axis weights, with the record
+/// and name of each column's parameter.
+struct Block {
+    effect: Effect,
+    scope: Scope,
+    cols: Columns,
+    names: Vec<(Option<usize>, String)>,
+    /// `dcoef[j][run]`: column j's nuisance coefficients in each run (for the pitot errors
+    /// fitted with the effects).
+    dcoef: Vec<Vec<Vec<f64>>>,
+}
+
+fn block(fitting: &Fitting, w: &[f64; 6], effect: Effect, scope: Scope) -> Block {
+    let ci = Effect::ALL
+        .iter()
+        .position(|x| *x == effect)
+        .expect("a catalog effect");
+    let names = &fitting.parts[0].candidates[ci].0;
+    let (over_all, coefs): (Columns, Vec<Vec<Vec<f64>>>) = (0..names.len())
+        .map(|j| fitting.column_with_coefs(w, ci, j))
+        .unzip();
+    match scope {
+        Scope::Shared => Block {
+            effect,
+            scope,
+            cols: over_all,
+            names: names.iter().map(|n| (None, n.clone())).collect(),
+            dcoef: coefs,
+        },
+        Scope::PerRecord => {
+            // Each record's own copy of the columns, zero on the other records' samples (the
+            // nuisance is projected off per record, so this is the record's column projected).
+            let off = &fitting.offsets;
+            let runs = fitting.parts.len();
+            let (mut cols, mut out, mut dcoef) = (Vec::new(), Vec::new(), Vec::new());
+            for r in 0..runs {
+                for (j, n) in names.iter().enumerate() {
+                    let mut c = vec![[0.0; 6]; over_all[j].len()];
+                    c[off[r]..off[r + 1]].copy_from_slice(&over_all[j][off[r]..off[r + 1]]);
+                    cols.push(c);
+                    out.push((Some(r), n.clone()));
+                    dcoef.push(
+                        (0..runs)
+                            .map(|q| {
+                                if q == r {
+                                    coefs[j][q].clone()
+                                } else {
+                                    vec![0.0; coefs[j][q].len()]
+                                }
+                            })
+                            .collect(),
+                    );
+                }
+            }
+            Block {
+                effect,
+                scope,
+                cols,
+                names: out,
+                dcoef,
+            }
+        }
+    }
+}
+
+/// A joint fit of some blocks.
+struct Joint {
+    cols: Columns,
+    theta: Vec<f64>,
+    rss: f64,
+}
+
+fn joint(res: &[[f64; 6]], w: &[f64; 6], blocks: &[&Block]) -> Joint {
+    let cols: Columns = blocks.iter().flat_map(|b| b.cols.iter().cloned()).collect();
+    if cols.is_empty() {
+        let rss = weighted_after(res, &[], &[], w)
+            .iter()
+            .map(|x| x.iter().map(|v| v * v).sum::<f64>())
+            .sum();
+        return Joint {
+            cols,
+            theta: Vec::new(),
+            rss,
+        };
+    }
+    let (theta, rss) = fit(&cols, res, w, &ALL_AXES);
+    Joint { cols, theta, rss }
+}
+
+/// Is block `b` clean on `left` (the residual the other named effects leave)? A tether must
+/// explain CX and Cm with one force per record: the rearward forces fitted to CX alone and to
+/// Cm alone must agree within `consistency` of their mean (as vectors over the records).
+fn clean(b: &Block, left: &[[f64; 6]], w: &[f64; 6], consistency: f64) -> bool {
+    if b.effect != Effect::Tether {
+        return true;
+    }
+    let cols: Columns = b
+        .names
+        .iter()
+        .zip(&b.cols)
+        .filter(|((_, n), _)| n == "rearward_lb")
+        .map(|(_, c)| c.clone())
+        .collect();
+    let (fx, _) = fit(&cols, left, w, &[0]);
+    let (fm, _) = fit(&cols, left, w, &[4]);
+    let gap = fx
+        .iter()
+        .zip(&fm)
+        .map(|(a, b)| (a - b).powi(2))
+        .sum::<f64>();
+    let mean = fx
+        .iter()
+        .zip(&fm)
+        .map(|(a, b)| (0.5 * (a + b)).powi(2))
+        .sum::<f64>();
+    gap.sqrt() <= consistency * mean.sqrt().max(1e-9)
+}
+
+/// The residual once the blocks other than `skip` in `blocks` (fitted jointly as `j`) are
+/// taken off.
+fn left_by_others(res: &[[f64; 6]], blocks: &[&Block], j: &Joint, skip: usize) -> Vec<[f64; 6]> {
+    let (mut cols, mut theta) = (Vec::new(), Vec::new());
+    let mut at = 0;
+    for (i, b) in blocks.iter().enumerate() {
+        let p = b.cols.len();
+        if i != skip {
+            cols.extend(b.cols.iter().cloned());
+            theta.extend_from_slice(&j.theta[at..at + p]);
+        }
+        at += p;
+    }
+    residual_after(res, &cols, &theta)
+}
+
+/// Block `i` of `blocks` tested beside the others: (F, critical F, share of `rss0`).
+fn beside(
+    fitting: &Fitting,
+    blocks: &[&Block],
+    all: &Joint,
+    i: usize,
+    significance: f64,
+) -> (f64, f64, f64) {
+    let others: Vec<&Block> = (0..blocks.len())
+        .filter(|&k| k != i)
+        .map(|k| blocks[k])
+        .collect();
+    let o = joint(&fitting.res, &fitting.w, &others);
+    let e = weighted_after(&fitting.res, &all.cols, &all.theta, &fitting.w);
+    let (f, fc, _) = partial_f(
+        o.rss,
+        all.rss,
+        blocks[i].cols.len(),
+        fitting.kn + o.cols.len(),
+        &e,
+        &fitting.offsets,
+        significance,
+    );
+    (f, fc, (o.rss - all.rss) / fitting.rss0.max(1e-300))
+}
+
+/// The campaign's discovery with `method` as the baseline: `runs` with their names
+/// (`names`, unique: the per-record tables are keyed by them).
+pub fn discover_campaign(
+    db: &Database,
+    runs: &[(&Run, &[Reduced])],
+    names: &[String],
+    method: Method,
+    reduce: &ReduceOptions,
+    crit: &Criterion,
+    opts: &CampaignOptions,
+) -> Result<Campaign> {
+    if runs.is_empty() {
+        return Err(Error::Invalid("no records to discover from".into()));
+    }
+    let options = AeroOptions {
+        method,
+        ..AeroOptions::default()
+    };
+    let parts: Vec<Part> = runs
+        .iter()
+        .enumerate()
+        .map(|(i, (run, rows))| prepare(i, db, run, rows, options, reduce, crit))
+        .collect::<Result<_>>()?;
+    let fitting = Fitting::new(parts);
+    let (rss0, nobs) = (fitting.rss0, fitting.nobs());
+    let sigma2 = rss0 / nobs;
+    let w = fitting.w;
+    let blocks: Vec<Block> = Effect::ALL
+        .iter()
+        .map(|&e| block(&fitting, &w, e, opts.scope(e)))
+        .collect();
+    let of = |e: Effect| &blocks[Effect::ALL.iter().position(|x| *x == e).unwrap()];
+
+    // Forward selection with a backward check.
+    let mut chosen: Vec<Effect> = Vec::new();
+    let mut dropped: Vec<Effect> = Vec::new();
+    let mut steps = Vec::new();
+    let mut rss_cur = rss0;
+    while chosen.len() < opts.max_effects {
+        let base: Vec<&Block> = chosen.iter().map(|&e| of(e)).collect();
+        let p_base: usize = base.iter().map(|b| b.cols.len()).sum();
+        let floor = if chosen.is_empty() {
+            crit.min_reduction
+        } else {
+            opts.min_reduction_beside
+        };
+        let open: Vec<Effect> = Effect::ALL
+            .into_iter()
+            .filter(|e| !chosen.contains(e) && !dropped.contains(e))
+            .collect();
+        // The move with the lowest predicted squared error: one effect, or two at once.
+        let mut pick: Option<(f64, Move)> = None;
+        let mut rejected_alone = Vec::new();
+        for &e in &open {
+            let mut with: Vec<&Block> = base.clone();
+            with.push(of(e));
+            let j = joint(&fitting.res, &w, &with);
+            let ew = weighted_after(&fitting.res, &j.cols, &j.theta, &w);
+            let (f, fc, neff) = partial_f(
+                rss_cur,
+                j.rss,
+                of(e).cols.len(),
+                fitting.kn + p_base,
+                &ew,
+                &fitting.offsets,
+                crit.significance,
+            );
+            let share = (rss_cur - j.rss) / rss0.max(1e-300);
+            if !(f > fc && share > floor) {
+                continue;
+            }
+            let left = left_by_others(&fitting.res, &with, &j, with.len() - 1);
+            if !clean(of(e), &left, &w, crit.tether_consistency) {
+                rejected_alone.push(e);
+                continue;
+            }
+            let pse = j.rss / nobs + 2.0 * sigma2 * j.cols.len() as f64 / neff;
+            if pick.as_ref().is_none_or(|p| pse < p.0) {
+                pick = Some((pse, vec![(e, [f, fc, share])]));
+            }
+        }
+        // An effect rejected alone (a tether whose CX and Cm disagree because an Ixz's
+        // pitching moment is in its Cm) may be clean beside another that enters with it: the
+        // pair enters when each member passes its test beside the other and is clean on what
+        // the rest leaves.
+        if chosen.len() + 2 <= opts.max_effects {
+            for &r in &rejected_alone {
+                for &c in open.iter().filter(|&&c| c != r) {
+                    let mut with: Vec<&Block> = base.clone();
+                    with.push(of(r));
+                    with.push(of(c));
+                    let j = joint(&fitting.res, &w, &with);
+                    let ew = weighted_after(&fitting.res, &j.cols, &j.theta, &w);
+                    let p_pair = of(r).cols.len() + of(c).cols.len();
+                    let (f, fc, neff) = partial_f(
+                        rss_cur,
+                        j.rss,
+                        p_pair,
+                        fitting.kn + p_base,
+                        &ew,
+                        &fitting.offsets,
+                        crit.significance,
+                    );
+                    let share = (rss_cur - j.rss) / rss0.max(1e-300);
+                    if !(f > fc && share > floor) {
+                        continue;
+                    }
+                    let n = with.len();
+                    let members = [(n - 2, r), (n - 1, c)].map(|(i, e)| {
+                        let (f, fc, share) = beside(&fitting, &with, &j, i, crit.significance);
+                        let left = left_by_others(&fitting.res, &with, &j, i);
+                        let ok = f > fc
+                            && share > opts.min_reduction_beside
+                            && clean(of(e), &left, &w, crit.tether_consistency);
+                        (ok, (e, [f, fc, share]))
+                    });
+                    if !members.iter().all(|m| m.0) {
+                        continue;
+                    }
+                    let pse = j.rss / nobs + 2.0 * sigma2 * j.cols.len() as f64 / neff;
+                    if pick.as_ref().is_none_or(|p| pse < p.0) {
+                        pick = Some((pse, members.iter().map(|m| m.1).collect()));
+                    }
+                }
+            }
+        }
+        let Some((_, moves)) = pick else {
+            break;
+        };
+        for (e, [f, fc, share]) in moves {
+            chosen.push(e);
+            steps.push(Step {
+                action: "add",
+                effect: e,
+                f,
+                threshold: fc,
+                share,
+            });
+        }
+        // Backward: each named effect must still pass beside the others; the weakest that does
+        // not is dropped, and the check repeats.
+        loop {
+            let now: Vec<&Block> = chosen.iter().map(|&e| of(e)).collect();
+            let all = joint(&fitting.res, &w, &now);
+            rss_cur = all.rss;
+            if now.len() < 2 {
+                break;
+            }
+            let worst = (0..now.len())
+                .map(|i| (i, beside(&fitting, &now, &all, i, crit.significance)))
+                .min_by(|a, b| (a.1.0 / a.1.1).total_cmp(&(b.1.0 / b.1.1)))
+                .expect("two or more named");
+            let (i, (f, fc, share)) = worst;
+            if f > fc {
+                break;
+            }
+            let gone = chosen.remove(i);
+            dropped.push(gone);
+            steps.push(Step {
+                action: "drop",
+                effect: gone,
+                f,
+                threshold: fc,
+                share,
+            });
+        }
+    }
+
+    // How each named effect stands beside the others, and whether another would do as well.
+    let named_blocks: Vec<&Block> = chosen.iter().map(|&e| of(e)).collect();
+    let all = joint(&fitting.res, &w, &named_blocks);
+    let mut effects = Vec::new();
+    let mut ambiguous = Vec::new();
+    for (i, &e) in chosen.iter().enumerate() {
+        let (f, fc, share) = if chosen.len() == 1 {
+            let ew = weighted_after(&fitting.res, &all.cols, &all.theta, &w);
+            let (f, fc, _) = partial_f(
+                rss0,
+                all.rss,
+                all.cols.len(),
+                fitting.kn,
+                &ew,
+                &fitting.offsets,
+                crit.significance,
+            );
+            (f, fc, (rss0 - all.rss) / rss0.max(1e-300))
+        } else {
+            beside(&fitting, &named_blocks, &all, i, crit.significance)
+        };
+        effects.push(NamedEffect {
+            effect: e,
+            scope: of(e).scope,
+            f,
+            threshold: fc,
+            share,
+        });
+        if let Some(a) = alternative(
+            &fitting,
+            crit,
+            &named_blocks,
+            &all,
+            i,
+            &blocks,
+            opts.min_reduction_beside,
+        ) {
+            ambiguous.push(a);
+        }
+    }
+
+    // The slow residual left, under the selection's weights (the threshold was set with them).
+    let slow_samples = crit.sample_hz.round().max(2.0) as usize;
+    let residual_over_noise = residual_over_noise(
+        &weighted_after(&fitting.res, &all.cols, &all.theta, &w),
+        &fitting.offsets,
+        slow_samples,
+    );
+    let verdict = if !ambiguous.is_empty() {
+        Verdict::Ambiguous
+    } else if residual_over_noise > crit.unexplained_ratio {
+        Verdict::Unexplained
+    } else if chosen.is_empty() {
+        Verdict::None
+    } else {
+        Verdict::Named
+    };
+
+    // The named effects fitted again with each axis weighted by the noise it carries
+    // (`Fitting::refit_noise_weighted` for the scoped blocks), then their HAC errors.
+    let mut wn = axis_weights(&residual_after(&fitting.res, &all.cols, &all.theta));
+    let mut fin = None;
+    for _ in 0..crit.noise_weight_refits.max(1) {
+        let (res, delta) = fitting.residuals(&wn);
+        let bl: Vec<Block> = chosen
+            .iter()
+            .map(|&e| block(&fitting, &wn, e, opts.scope(e)))
+            .collect();
+        let refs: Vec<&Block> = bl.iter().collect();
+        let j = joint(&res, &wn, &refs);
+        let next = axis_weights(&residual_after(&res, &j.cols, &j.theta));
+        fin = Some((wn, res, delta, bl, j));
+        wn = next;
+    }
+    let (wf, res, delta, bl, j) = fin.expect("at least one refit");
+    let left = residual_after(&res, &j.cols, &j.theta);
+    let (se, hac_max_lag) = if j.cols.is_empty() {
+        (Vec::new(), 0)
+    } else {
+        hac_standard_errors(&j.cols, &left, &wf, &fitting.offsets)
+    };
+    let se = with_steady_tunnel_error(&fitting, &wf, &delta, &bl, &j, se);
+    let neff = effective_count_runs(
+        &weighted_after(&res, &j.cols, &j.theta, &wf),
+        &fitting.offsets,
+    );
+    let df = (neff - (j.cols.len() + fitting.kn) as f64).max(1.0);
+    let t975 = {
+        use statrs::distribution::{ContinuousCDF, StudentsT};
+        StudentsT::new(0.0, 1.0, df).map_or(1.96, |d| d.inverse_cdf(0.975))
+    };
+    let mut estimates = Vec::new();
+    let mut at = 0;
+    for b in &bl {
+        for (rec, name) in &b.names {
+            let value = b.effect.reported(j.theta[at]);
+            estimates.push(Estimate {
+                effect: b.effect,
+                record: rec.map(|r| names[r].clone()),
+                parameter: name.clone(),
+                value,
+                se: se[at],
+                ci95: [value - t975 * se[at], value + t975 * se[at]],
+            });
+            at += 1;
+        }
+    }
+
+    // Each record's gap before and after, and its overlay.
+    let corr = correction(&j.cols, &j.theta, res.len());
+    let mut records = Vec::new();
+    let mut overlays = Vec::new();
+    for (r, (run, _)) in runs.iter().enumerate() {
+        let span = fitting.offsets[r]..fitting.offsets[r + 1];
+        let before = res[span.clone()].to_vec();
+        let after: Vec<[f64; 6]> = before
+            .iter()
+            .zip(&corr[span])
+            .map(|(x, c)| [0, 1, 2, 3, 4, 5].map(|k| x[k] - c[k]))
+            .collect();
+        records.push(RecordFit {
+            name: names[r].clone(),
+            samples: before.len(),
+            rms_before: rms_per_axis(&before),
+            rms_after: rms_per_axis(&after),
+        });
+        let overlay = overlay_of(&estimates, &bl, Some(&names[r]), run.info.mass.ixz, crit);
+        overlay.check_ixz(&run.info.mass).map_err(|m| {
+            Error::Invalid(format!(
+                "record {} ({}): the fitted Ixz breaks its inertia tensor: {m}",
+                r + 1,
+                names[r]
+            ))
+        })?;
+        overlays.push(overlay);
+    }
+    let shared_overlay = overlay_of(&estimates, &bl, None, runs[0].0.info.mass.ixz, crit);
+    Ok(Campaign {
+        method,
+        verdict,
+        effects,
+        estimates,
+        ambiguous,
+        steps,
+        records,
+        residual_over_noise,
+        hac_max_lag,
+        max_effects: opts.max_effects,
+        overlays,
+        shared_overlay,
+    })
+}
+
+/// The standard errors `se` with each record's steady tunnel-speed error added in quadrature,
+/// as the single-run discovery does (`select::NamedErrors`): the pitot errors are estimated
+/// about their mean, so a steady error stays in the residual where an effect that shifts CZ
+/// and Cm takes it up, and no residual shows it. Its shift of the parameters per ft/s
+/// (`stack::steady_tunnel_shift`) times the standard deviation of the mean of the record's
+/// estimated errors (fitted with the named effects), taken as independent.
+fn with_steady_tunnel_error(
+    fitting: &Fitting,
+    w: &[f64; 6],
+    delta: &[Vec<f64>],
+    blocks: &[Block],
+    j: &Joint,
+    se: Vec<f64>,
+) -> Vec<f64> {
+    if j.cols.is_empty() {
+        return se;
+    }
+    let dcoef: Vec<Vec<Vec<f64>>> = blocks
+        .iter()
+        .flat_map(|b| b.dcoef.iter().cloned())
+        .collect();
+    let fit = super::stack::Fit {
+        effect: blocks[0].effect,
+        cols: j.cols.clone(),
+        theta: j.theta.clone(),
+        dcoef: dcoef.clone(),
+    };
+    let shift = super::stack::steady_tunnel_shift(&fitting.parts, &fitting.offsets, w, &fit);
+    let sd: Vec<f64> = fitting
+        .parts
+        .iter()
+        .enumerate()
+        .map(|(r, part)| {
+            if part.knot_times.is_empty() {
+                return 0.0;
+            }
+            // The record's pitot errors with the effects: the nuisance-only estimate less the
+            // columns' nuisance coefficients times their parameters; the last is minus the sum.
+            let mut d = delta[r].clone();
+            for (t, dj) in j.theta.iter().zip(&dcoef) {
+                for (x, c) in d.iter_mut().zip(&dj[r]) {
+                    *x -= t * c;
+                }
+            }
+            let last = -d.iter().sum::<f64>();
+            d.push(last);
+            let k = d.len() as f64;
+            if d.len() < 2 {
+                return 0.0;
+            }
+            let ss: f64 = d.iter().map(|x| x * x).sum();
+            (ss / (k - 1.0) / k).sqrt()
+        })
+        .collect();
+    se.iter()
+        .enumerate()
+        .map(|(p, s)| {
+            let tunnel: f64 = shift
+                .iter()
+                .zip(&sd)
+                .map(|(d, sd)| (d[p] * sd).powi(2))
+                .sum();
+            (s * s + tunnel).sqrt()
+        })
+        .collect()
+}
+
+/// The overlay of the named effects for `record` (None: the shared effects only), an Ixz on
+/// top of the record's own `run_ixz`.
+fn overlay_of(
+    estimates: &[Estimate],
+    blocks: &[Block],
+    record: Option<&String>,
+    run_ixz: f64,
+    crit: &Criterion,
+) -> Effects {
+    let mut out = Effects::default();
+    for b in blocks {
+        if b.scope == Scope::PerRecord && record.is_none() {
+            continue;
+        }
+        let params: Vec<(String, f64)> = estimates
+            .iter()
+            .filter(|x| x.effect == b.effect && (x.record.is_none() || x.record.as_ref() == record))
+            .map(|x| (x.parameter.clone(), x.value))
+            .collect();
+        out = out.merged(&b.effect.overlay(&params, run_ixz, crit.tether_arm_ft));
+    }
+    out
+}
+
+/// Another effect that does as well as named effect `i`: significant in its place beside the
+/// others, and either the named effect adds nothing significant to it (the encompassing test)
+/// or their corrections correlate at `Criterion::ambiguity_correlation` or more. The most
+/// significant such alternative.
+fn alternative(
+    fitting: &Fitting,
+    crit: &Criterion,
+    named: &[&Block],
+    all: &Joint,
+    i: usize,
+    blocks: &[Block],
+    floor_beside: f64,
+) -> Option<Ambiguity> {
+    let (res, w) = (&fitting.res, &fitting.w);
+    let floor = if named.len() > 1 {
+        floor_beside
+    } else {
+        crit.min_reduction
+    };
+    let others: Vec<&Block> = (0..named.len())
+        .filter(|&k| k != i)
+        .map(|k| named[k])
+        .collect();
+    let o = joint(res, w, &others);
+    // The named effect's own correction in the joint fit.
+    let at: usize = named[..i].iter().map(|b| b.cols.len()).sum();
+    let p_i = named[i].cols.len();
+    let own = correction(&named[i].cols, &all.theta[at..at + p_i], res.len());
+    let mut best: Option<(f64, Ambiguity)> = None;
+    for c in blocks
+        .iter()
+        .filter(|c| named.iter().all(|b| b.effect != c.effect))
+    {
+        let mut with = others.clone();
+        with.push(c);
+        let jc = joint(res, w, &with);
+        let ew = weighted_after(res, &jc.cols, &jc.theta, w);
+        let (f, fc, _) = partial_f(
+            o.rss,
+            jc.rss,
+            c.cols.len(),
+            fitting.kn + o.cols.len(),
+            &ew,
+            &fitting.offsets,
+            crit.significance,
+        );
+        let share = (o.rss - jc.rss) / fitting.rss0.max(1e-300);
+        if !(f > fc && share > floor) {
+            continue;
+        }
+        if !clean(
+            c,
+            &left_by_others(res, &with, &jc, with.len() - 1),
+            w,
+            crit.tether_consistency,
+        ) {
+            continue;
+        }
+        let mut enc_blocks = with.clone();
+        enc_blocks.push(named[i]);
+        let je = joint(res, w, &enc_blocks);
+        let ee = weighted_after(res, &je.cols, &je.theta, w);
+        let (fe, fce, _) = partial_f(
+            jc.rss,
+            je.rss,
+            p_i,
+            fitting.kn + jc.cols.len(),
+            &ee,
+            &fitting.offsets,
+            crit.ambiguity_significance,
+        );
+        let pc = c.cols.len();
+        let theirs = correction(&c.cols, &jc.theta[jc.theta.len() - pc..], res.len());
+        let r = correlation(&own, &theirs);
+        if (fe <= fce || r.abs() >= crit.ambiguity_correlation)
+            && best.as_ref().is_none_or(|b| f / fc > b.0)
+        {
+            best = Some((
+                f / fc,
+                Ambiguity {
+                    named: named[i].effect,
+                    with: c.effect,
+                    encompassing_f: [fe, fce],
+                    correlation: r,
+                    separating_run: separating_run(named[i].effect, c.effect, r),
+                },
+            ));
+        }
+    }
+    best.map(|b| b.1)
+}
+
+/// The correlation of two corrections over all samples and axes (unweighted).
+fn correlation(a: &[[f64; 6]], b: &[[f64; 6]]) -> f64 {
+    let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        for k in 0..6 {
+            ab += x[k] * y[k];
+            aa += x[k] * x[k];
+            bb += y[k] * y[k];
+        }
+    }
+    ab / (aa * bb).sqrt().max(1e-300)
+}

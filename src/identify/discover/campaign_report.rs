@@ -1,0 +1,261 @@
+//! What a campaign's discovery writes: `report.json`, `campaign.md` (readable on its own) and
+//! `effects.toml` (the shared effects at the top, each record's own values in
+//! `[records.NAME]`).
+
+use crate::error::{Error, Result};
+use crate::model::blending::Method;
+use crate::model::coeffs::BODY;
+use crate::output::write_atomic;
+
+use super::campaign::Campaign;
+use super::catalog::Scope;
+
+/// Writes the campaign's `report.json`, `campaign.md` and `effects.toml` into `dir`.
+pub fn write_campaign(
+    dir: &std::path::Path,
+    c: &Campaign,
+    baseline: Option<(Method, f64)>,
+    record_dirs: &[std::path::PathBuf],
+) -> Result<()> {
+    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    let mut report = serde_json::to_value(c).map_err(|e| Error::Invalid(e.to_string()))?;
+    report["baseline_match_rms"] = baseline.map_or(serde_json::Value::Null, |b| b.1.into());
+    report["record_dirs"] = record_dirs
+        .iter()
+        .map(|d| d.display().to_string())
+        .collect::<Vec<_>>()
+        .into();
+    let text = serde_json::to_string_pretty(&report).expect("plain data");
+    write_atomic(&dir.join("report.json"), |w| w.write_all(text.as_bytes()))?;
+    let toml_text = effects_toml(c)?;
+    write_atomic(&dir.join("effects.toml"), |w| {
+        w.write_all(toml_text.as_bytes())
+    })?;
+    let md = markdown(c, baseline, &toml_text);
+    write_atomic(&dir.join("campaign.md"), |w| w.write_all(md.as_bytes()))?;
+    Ok(())
+}
+
+/// The corrected model as one overlay file: the shared effects, then per record what its own
+/// overlay sets beyond them (its per-record effects; an Ixz where its own Ixz differs from
+/// the first record's).
+fn effects_toml(c: &Campaign) -> Result<String> {
+    let err = |e: toml::ser::Error| Error::Invalid(e.to_string());
+    let shared = toml::Table::try_from(&c.shared_overlay).map_err(err)?;
+    let mut records = toml::Table::new();
+    for (r, o) in c.records.iter().zip(&c.overlays) {
+        let own = toml::Table::try_from(o).map_err(err)?;
+        let extra: toml::Table = own
+            .into_iter()
+            .filter(|(k, v)| shared.get(k) != Some(v))
+            .collect();
+        if !extra.is_empty() {
+            records.insert(r.name.clone(), toml::Value::Table(extra));
+        }
+    }
+    let mut all = shared;
+    if !records.is_empty() {
+        all.insert("records".into(), toml::Value::Table(records));
+    }
+    Ok(format!(
+        "# The campaign's corrected model, found by `spinx discover` on {} records ({}).\n\
+         # The shared effects apply to every run; [records.NAME] holds what record NAME adds.\n\
+         # `spinx run|sweep --effects effects.toml --record NAME` takes NAME's values with the\n\
+         # shared ones; without --record, the shared ones alone.\n{}",
+        c.records.len(),
+        c.method.label(),
+        toml::to_string(&all).map_err(err)?
+    ))
+}
+
+fn markdown(c: &Campaign, baseline: Option<(Method, f64)>, toml_text: &str) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let names = c.effect_names();
+    let _ = writeln!(
+        s,
+        "# Discovery over a campaign of {} records\n",
+        c.records.len()
+    );
+    let _ = writeln!(
+        s,
+        "**Verdict: {}.** {}\n",
+        c.verdict.name(),
+        if names.is_empty() {
+            "No effect of the catalog passes its test on the records together.".to_owned()
+        } else {
+            format!(
+                "The model misses {} ({} named of at most {}).",
+                names.join(", "),
+                names.len(),
+                c.max_effects
+            )
+        }
+    );
+    let _ = writeln!(
+        s,
+        "Baseline: {}{}. Records: {}.\n",
+        c.method.label(),
+        baseline.map_or(" (as requested)".to_owned(), |b| format!(
+            " (of the methods coefficient matching ranks first, the one that matches best with \
+             the effects it finds: mean RMS {:.4})",
+            b.1
+        )),
+        c.records
+            .iter()
+            .map(|r| format!("`{}`", r.name))
+            .collect::<Vec<_>>()
+            .join(", ")
+    );
+    if !c.effects.is_empty() {
+        let _ = writeln!(s, "## Effects found\n");
+        let _ = writeln!(
+            s,
+            "Each effect's partial F is that of its columns added to all the others named (the \
+             backward check), against its critical value at the stated significance; the share \
+             is the part of the baseline's weighted residual it removes beside them.\n"
+        );
+        let _ = writeln!(s, "| effect | scope | F | critical F | share |");
+        let _ = writeln!(s, "|---|---|---:|---:|---:|");
+        for e in &c.effects {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {:.1} | {:.1} | {:.1}% |",
+                e.effect,
+                e.scope.name(),
+                e.f,
+                e.threshold,
+                100.0 * e.share
+            );
+        }
+        let _ = writeln!(s);
+        let shared: Vec<_> = c.estimates.iter().filter(|x| x.record.is_none()).collect();
+        if !shared.is_empty() {
+            let _ = writeln!(s, "### Shared by every record\n");
+            let _ = writeln!(
+                s,
+                "| effect | parameter | value | std. error | 95% interval |"
+            );
+            let _ = writeln!(s, "|---|---|---:|---:|---|");
+            for x in shared {
+                let _ = writeln!(
+                    s,
+                    "| {} | {} | {:.5} | {:.5} | [{:.5}, {:.5}] |",
+                    x.effect, x.parameter, x.value, x.se, x.ci95[0], x.ci95[1]
+                );
+            }
+            let _ = writeln!(s);
+        }
+        let per: Vec<_> = c
+            .effects
+            .iter()
+            .filter(|e| e.scope == Scope::PerRecord)
+            .collect();
+        if !per.is_empty() {
+            let _ = writeln!(s, "### Each record its own\n");
+            let _ = writeln!(
+                s,
+                "| record | effect | parameter | value | std. error | 95% interval |"
+            );
+            let _ = writeln!(s, "|---|---|---|---:|---:|---|");
+            for r in &c.records {
+                for x in c
+                    .estimates
+                    .iter()
+                    .filter(|x| x.record.as_deref() == Some(&r.name))
+                {
+                    let _ = writeln!(
+                        s,
+                        "| {} | {} | {} | {:.4} | {:.4} | [{:.4}, {:.4}] |",
+                        r.name, x.effect, x.parameter, x.value, x.se, x.ci95[0], x.ci95[1]
+                    );
+                }
+            }
+            let _ = writeln!(s);
+        }
+        let _ = writeln!(
+            s,
+            "Standard errors are Newey-West (HAC) over the stacked records, each parameter's \
+             from its own regressor's score series (Bartlett lags by Andrews' plug-in, at most \
+             {} samples at 10 Hz here, never across two records), from the refit under noise \
+             weights, with each record's steady tunnel-speed error (which no residual shows) \
+             added in quadrature.\n",
+            c.hac_max_lag
+        );
+    }
+    if !c.ambiguous.is_empty() {
+        let _ = writeln!(s, "## What the records cannot tell apart\n");
+        for a in &c.ambiguous {
+            let _ = writeln!(
+                s,
+                "- **{}** or **{}**: {} adds F {:.1} (critical {:.1}) to {}. A record that \
+                 would separate them: {}.",
+                a.named,
+                a.with,
+                a.named,
+                a.encompassing_f[0],
+                a.encompassing_f[1],
+                a.with,
+                a.separating_run
+            );
+        }
+        let _ = writeln!(s);
+    }
+    let _ = writeln!(s, "## The gap per record and axis\n");
+    let _ = writeln!(
+        s,
+        "RMS of measured minus model coefficients (body axes, after the transient, each \
+         record's pitot errors projected off), before and after the effects found.\n"
+    );
+    let _ = writeln!(
+        s,
+        "| record | {} |",
+        BODY.map(|k| format!("{k} before / after")).join(" | ")
+    );
+    let _ = writeln!(s, "|---|{}", "---:|".repeat(6));
+    for r in &c.records {
+        let _ = writeln!(
+            s,
+            "| {} | {} |",
+            r.name,
+            (0..6)
+                .map(|k| format!("{:.4} / {:.4}", r.rms_before[k], r.rms_after[k]))
+                .collect::<Vec<_>>()
+                .join(" | ")
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nThe slow part of the residual left stands at {:.2} of what the noise leaves (above \
+         0.6: unexplained).\n",
+        c.residual_over_noise
+    );
+    let _ = writeln!(s, "## How the selection went\n");
+    if c.steps.is_empty() {
+        let _ = writeln!(s, "No effect passed its test against the baseline.\n");
+    }
+    for (i, st) in c.steps.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "{}. {} {}: F {:.1} (critical {:.1}), {:.1}% of the baseline's residual",
+            i + 1,
+            st.action,
+            st.effect,
+            st.f,
+            st.threshold,
+            100.0 * st.share
+        );
+    }
+    let _ = writeln!(
+        s,
+        "\nForward selection: at each step the effect that passes its partial F test beside \
+         those named, removes enough of the baseline's residual (the first 5%, each later one 1%) \
+         and is clean (a tether's \
+         CX and Cm agree) with the lowest predicted squared error is added; then each named \
+         effect must still pass its own test beside the others, and one that does not is \
+         dropped for good.\n"
+    );
+    let _ = writeln!(s, "## The corrected model (`effects.toml`)\n");
+    let _ = writeln!(s, "```toml\n{}```", toml_text);
+    s
+}
