@@ -502,3 +502,55 @@ fn the_discover_command_on_a_campaign_writes_per_record_values_that_run_takes() 
     assert_eq!(code, 0, "{err}");
     assert!(err.contains("without --record NAME"), "{err}");
 }
+
+#[test]
+fn two_spins_the_same_way_cannot_tell_a_rudder_loss_from_a_yaw_asymmetry_and_the_suggested_record_spins_the_other_way()
+ {
+    // Both launches spin left: a loss of rudder power and a yaw asymmetry shift Cn alike. The
+    // campaign says so, and the best next record spins right, where the rudder's correction
+    // reverses and the asymmetry's does not.
+    let Some(db) = common::gtm() else { return };
+    let effects = Effects {
+        rudder_effectiveness: Some(0.6),
+        ..Default::default()
+    };
+    let made: Vec<_> = [(30.0, 50.0, 60.0), (26.0, 46.0, 56.0)]
+        .iter()
+        .enumerate()
+        .map(|(i, &(rudder, alpha, v))| {
+            record(
+                &launch(rudder, alpha, v, 20.0, effects.clone()),
+                &noise(40 + i as u64),
+            )
+            .unwrap()
+        })
+        .collect();
+    let c = run_campaign(&made, Method::Hykal);
+    print(&c);
+    assert_eq!(c.verdict.name(), "ambiguous");
+    let a = &c.ambiguous[0];
+    let pair = [a.named.name(), a.with.name()];
+    assert!(
+        pair.contains(&"rudder_effectiveness") && pair.contains(&"static_asymmetry"),
+        "{pair:?}"
+    );
+    let pairs: Vec<(&Run, &[Reduced])> = made.iter().map(|(r, rows, _)| (r, &rows[..])).collect();
+    let next =
+        spinx::identify::discover::suggest::suggest(db, &c, &pairs, &Criterion::default(), 3)
+            .unwrap();
+    for x in &next {
+        eprintln!(
+            "  {} rudder {:.0} ailerons {:.0}/{:.0} elevator {:.0}: {:.2} (now {:.2})",
+            x.direction,
+            x.controls.rudder,
+            x.controls.aileron_left,
+            x.controls.aileron_right,
+            x.controls.elevator,
+            x.separation,
+            x.separation_now
+        );
+    }
+    assert_eq!(next.len(), 3);
+    assert_eq!(next[0].direction, "right");
+    assert!(next[0].separation > 2.0 * next[0].separation_now);
+}

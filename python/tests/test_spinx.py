@@ -250,6 +250,22 @@ def test_discover_names_the_hidden_aileron_effect(tmp_path):
         spinx.discover(tmp_path / "no-such-run")
 
 
+@pytest.mark.skipif(BIN is None, reason="SPINX_BIN not set")
+def test_discover_on_a_campaign_returns_the_values_per_record(tmp_path):
+    # The measured b29r11 with its tether, twice (two launches as alike as can be): the
+    # campaign names a tether on each record, and `values` has a row per record.
+    first, second = tmp_path / "first", tmp_path / "second"
+    cli("synth", str(SCENARIOS / "measured-b29r11-tether.toml"), str(first))
+    cli("synth", str(SCENARIOS / "measured-b29r11-tether.toml"), str(second), "--seed", "2")
+    report = spinx.discover([first, second], out=tmp_path / "campaign", method="hykal")
+    assert [e["effect"] for e in report["effects"]][0] == "tether"
+    values = report["values"]
+    pulls = values[(values["effect"] == "tether") & (values["parameter"] == "rearward_lb")]
+    assert sorted(pulls["record"]) == ["first", "second"]
+    assert ((pulls["value"] - 0.23).abs() < 0.2 * 0.23).all()
+    assert (tmp_path / "campaign" / "campaign.md").is_file()
+
+
 def test_coeffs_over_arrays_equal_the_scalar_calls():
     alpha = np.linspace(0.0, 80.0, 7)
     beta = np.array([[0.0], [5.0]])  # broadcasts to (2, 7)

@@ -145,6 +145,10 @@ pub struct DiscoverArgs {
     /// With several runs: the most effects named together.
     #[arg(long, value_name = "N", default_value_t = 4, value_parser = clap::value_parser!(u16).range(1..=8))]
     max_effects: u16,
+    /// With several runs: rank candidate next records (direction, rudder, ailerons, elevator)
+    /// by how well they would tell apart what the campaign cannot, and list the best N.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    suggest: usize,
 }
 
 pub fn synth(a: SynthArgs) -> Result<()> {
@@ -239,10 +243,10 @@ pub fn discover_run(a: DiscoverArgs) -> Result<()> {
     if run_dirs.len() > 1 {
         return discover_campaign(a, run_dirs);
     }
-    if !a.per_record.is_empty() || !a.shared.is_empty() {
+    if !a.per_record.is_empty() || !a.shared.is_empty() || a.suggest > 0 {
         anyhow::bail!(
-            "--per-record and --shared set an effect's scope over a campaign: give two or more \
-             run directories"
+            "--per-record, --shared and --suggest work on a campaign: give two or more run \
+             directories"
         );
     }
     let found = discover_dirs(&DiscoverRequest {
@@ -347,6 +351,7 @@ fn discover_campaign(a: DiscoverArgs, run_dirs: Vec<PathBuf>) -> Result<()> {
     let opts = CampaignOptions {
         max_effects: a.max_effects as usize,
         scopes,
+        suggest: a.suggest,
         ..CampaignOptions::default()
     };
     let found = spinx::identify::discover::discover_campaign_dirs(
@@ -406,6 +411,24 @@ fn discover_campaign(a: DiscoverArgs, run_dirs: Vec<PathBuf>) -> Result<()> {
             "  {} or {}: not told apart; a record that would: {}",
             amb.named, amb.with, amb.separating_run
         );
+    }
+    for x in &found.suggestions {
+        println!(
+            "  next record to tell {} from {}: a {} spin, rudder {:.0}, ailerons {:.0}/{:.0}, \
+             elevator {:.0}: separation {:.2} (the records so far: {:.2})",
+            x.named,
+            x.with,
+            x.direction,
+            x.controls.rudder,
+            x.controls.aileron_left,
+            x.controls.aileron_right,
+            x.controls.elevator,
+            x.separation,
+            x.separation_now
+        );
+    }
+    if a.suggest > 0 && c.ambiguous.is_empty() {
+        println!("  no next record suggested: the records tell every named effect apart");
     }
     println!(
         "wrote {} (campaign.md, report.json, effects.toml)",

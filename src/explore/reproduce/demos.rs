@@ -169,7 +169,13 @@ pub(super) fn campaign_demo(
             .iter()
             .map(|n| PathBuf::from("records").join(n))
             .collect();
-        crate::identify::discover::write_campaign(dir, &c, Some((method, score)), &record_dirs)?;
+        crate::identify::discover::write_campaign(
+            dir,
+            &c,
+            Some((method, score)),
+            &record_dirs,
+            &[],
+        )?;
         let mut written: Vec<PathBuf> = ["campaign.md", "report.json", "effects.toml"]
             .iter()
             .map(|f| dir.join(f))

@@ -57,6 +57,8 @@ pub struct CampaignOptions {
     /// slug ft^2 removes 1.4% beside a tether and a rudder loss, at F 115 against a critical
     /// 10.8).
     pub min_reduction_beside: f64,
+    /// Candidate next records ranked per ambiguity (`--suggest N`; `suggest::suggest`). 0.
+    pub suggest: usize,
 }
 
 impl Default for CampaignOptions {
@@ -65,6 +67,7 @@ impl Default for CampaignOptions {
             max_effects: 4,
             scopes: Vec::new(),
             min_reduction_beside: 0.01,
+            suggest: 0,
         }
     }
 }
@@ -136,6 +139,10 @@ pub struct Ambiguity {
     pub correlation: f64,
     /// The kind of record that would tell them apart.
     pub separating_run: String,
+    /// The alternative's parameters fitted in the named effect's place (as reported; a
+    /// per-record effect's, the mean over the records).
+    #[serde(serialize_with = "super::verdict::named_as_map")]
+    pub with_parameters: Vec<(String, f64)>,
 }
 
 /// One record's fit.
@@ -375,7 +382,7 @@ pub fn discover_campaign(
         .enumerate()
         .map(|(i, (run, rows))| prepare(i, db, run, rows, options, reduce, crit))
         .collect::<Result<_>>()?;
-    let fitting = Fitting::new(parts);
+    let mut fitting = Fitting::new(parts);
     let (rss0, nobs) = (fitting.rss0, fitting.nobs());
     let sigma2 = rss0 / nobs;
     let w = fitting.w;
@@ -520,6 +527,40 @@ pub fn discover_campaign(
         }
     }
 
+    // Ixz's columns made again about the model with the effects found (its own fitted value
+    // included), twice: about the baseline alone, they carry the accelerations of a model
+    // that lacks the other defects.
+    let blocks = if chosen.contains(&Effect::Ixz) {
+        let mut blocks = blocks;
+        for _ in 0..2 {
+            let named: Vec<&Block> = chosen
+                .iter()
+                .map(|&e| &blocks[Effect::ALL.iter().position(|x| *x == e).unwrap()])
+                .collect();
+            let j = joint(&fitting.res, &w, &named);
+            let se = vec![0.0; j.theta.len()];
+            let est = estimates_of(&named, &j.theta, &se, 0.0, names);
+            let abouts: Vec<Effects> = runs
+                .iter()
+                .enumerate()
+                .map(|(r, (run, _))| {
+                    overlay_of_named(&est, &named, Some(&names[r]), run.info.mass.ixz, crit)
+                })
+                .collect();
+            for (r, (run, _)) in runs.iter().enumerate() {
+                fitting.parts[r].relinearize(Effect::Ixz, db, run, options, crit, &abouts[r])?;
+            }
+            blocks = Effect::ALL
+                .iter()
+                .map(|&e| block(&fitting, &w, e, opts.scope(e)))
+                .collect();
+        }
+        blocks
+    } else {
+        blocks
+    };
+    let of = |e: Effect| &blocks[Effect::ALL.iter().position(|x| *x == e).unwrap()];
+
     // How each named effect stands beside the others, and whether another would do as well.
     let named_blocks: Vec<&Block> = chosen.iter().map(|&e| of(e)).collect();
     let all = joint(&fitting.res, &w, &named_blocks);
@@ -611,22 +652,8 @@ pub fn discover_campaign(
         use statrs::distribution::{ContinuousCDF, StudentsT};
         StudentsT::new(0.0, 1.0, df).map_or(1.96, |d| d.inverse_cdf(0.975))
     };
-    let mut estimates = Vec::new();
-    let mut at = 0;
-    for b in &bl {
-        for (rec, name) in &b.names {
-            let value = b.effect.reported(j.theta[at]);
-            estimates.push(Estimate {
-                effect: b.effect,
-                record: rec.map(|r| names[r].clone()),
-                parameter: name.clone(),
-                value,
-                se: se[at],
-                ci95: [value - t975 * se[at], value + t975 * se[at]],
-            });
-            at += 1;
-        }
-    }
+    let bl_refs: Vec<&Block> = bl.iter().collect();
+    let estimates = estimates_of(&bl_refs, &j.theta, &se, t975, names);
 
     // Each record's gap before and after, and its overlay.
     let corr = correction(&j.cols, &j.theta, res.len());
@@ -646,7 +673,13 @@ pub fn discover_campaign(
             rms_before: rms_per_axis(&before),
             rms_after: rms_per_axis(&after),
         });
-        let overlay = overlay_of(&estimates, &bl, Some(&names[r]), run.info.mass.ixz, crit);
+        let overlay = overlay_of_named(
+            &estimates,
+            &bl_refs,
+            Some(&names[r]),
+            run.info.mass.ixz,
+            crit,
+        );
         overlay.check_ixz(&run.info.mass).map_err(|m| {
             Error::Invalid(format!(
                 "record {} ({}): the fitted Ixz breaks its inertia tensor: {m}",
@@ -656,7 +689,8 @@ pub fn discover_campaign(
         })?;
         overlays.push(overlay);
     }
-    let shared_overlay = overlay_of(&estimates, &bl, None, runs[0].0.info.mass.ixz, crit);
+    let shared_overlay =
+        overlay_of_named(&estimates, &bl_refs, None, runs[0].0.info.mass.ixz, crit);
     Ok(Campaign {
         method,
         verdict,
@@ -740,11 +774,39 @@ fn with_steady_tunnel_error(
         .collect()
 }
 
+/// The blocks' parameters fitted as `theta` (standard errors `se`), as reported, with
+/// intervals of `t975` standard errors.
+fn estimates_of(
+    blocks: &[&Block],
+    theta: &[f64],
+    se: &[f64],
+    t975: f64,
+    names: &[String],
+) -> Vec<Estimate> {
+    let mut out = Vec::new();
+    let mut at = 0;
+    for b in blocks {
+        for (rec, name) in &b.names {
+            let value = b.effect.reported(theta[at]);
+            out.push(Estimate {
+                effect: b.effect,
+                record: rec.map(|r| names[r].clone()),
+                parameter: name.clone(),
+                value,
+                se: se[at],
+                ci95: [value - t975 * se[at], value + t975 * se[at]],
+            });
+            at += 1;
+        }
+    }
+    out
+}
+
 /// The overlay of the named effects for `record` (None: the shared effects only), an Ixz on
 /// top of the record's own `run_ixz`.
-fn overlay_of(
+fn overlay_of_named(
     estimates: &[Estimate],
-    blocks: &[Block],
+    blocks: &[&Block],
     record: Option<&String>,
     run_ixz: f64,
     crit: &Criterion,
@@ -838,6 +900,23 @@ fn alternative(
         let pc = c.cols.len();
         let theirs = correction(&c.cols, &jc.theta[jc.theta.len() - pc..], res.len());
         let r = correlation(&own, &theirs);
+        let theta_c = &jc.theta[jc.theta.len() - pc..];
+        let with_parameters: Vec<(String, f64)> = c
+            .effect
+            .parameters()
+            .into_iter()
+            .map(|name| {
+                let v: Vec<f64> = c
+                    .names
+                    .iter()
+                    .zip(theta_c)
+                    .filter(|((_, n), _)| *n == name)
+                    .map(|(_, t)| *t)
+                    .collect();
+                let mean = v.iter().sum::<f64>() / v.len().max(1) as f64;
+                (name, c.effect.reported(mean))
+            })
+            .collect();
         if (fe <= fce || r.abs() >= crit.ambiguity_correlation)
             && best.as_ref().is_none_or(|b| f / fc > b.0)
         {
@@ -849,6 +928,7 @@ fn alternative(
                     encompassing_f: [fe, fce],
                     correlation: r,
                     separating_run: separating_run(named[i].effect, c.effect, r),
+                    with_parameters,
                 },
             ));
         }

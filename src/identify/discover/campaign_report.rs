@@ -16,6 +16,7 @@ pub fn write_campaign(
     c: &Campaign,
     baseline: Option<(Method, f64)>,
     record_dirs: &[std::path::PathBuf],
+    suggestions: &[super::suggest::Suggestion],
 ) -> Result<()> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let mut report = serde_json::to_value(c).map_err(|e| Error::Invalid(e.to_string()))?;
@@ -25,13 +26,15 @@ pub fn write_campaign(
         .map(|d| d.display().to_string())
         .collect::<Vec<_>>()
         .into();
+    report["suggestions"] =
+        serde_json::to_value(suggestions).map_err(|e| Error::Invalid(e.to_string()))?;
     let text = serde_json::to_string_pretty(&report).expect("plain data");
     write_atomic(&dir.join("report.json"), |w| w.write_all(text.as_bytes()))?;
     let toml_text = effects_toml(c)?;
     write_atomic(&dir.join("effects.toml"), |w| {
         w.write_all(toml_text.as_bytes())
     })?;
-    let md = markdown(c, baseline, &toml_text);
+    let md = markdown(c, baseline, &toml_text, suggestions);
     write_atomic(&dir.join("campaign.md"), |w| w.write_all(md.as_bytes()))?;
     Ok(())
 }
@@ -68,7 +71,12 @@ fn effects_toml(c: &Campaign) -> Result<String> {
     ))
 }
 
-fn markdown(c: &Campaign, baseline: Option<(Method, f64)>, toml_text: &str) -> String {
+fn markdown(
+    c: &Campaign,
+    baseline: Option<(Method, f64)>,
+    toml_text: &str,
+    suggestions: &[super::suggest::Suggestion],
+) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
     let names = c.effect_names();
@@ -197,6 +205,38 @@ fn markdown(c: &Campaign, baseline: Option<(Method, f64)>, toml_text: &str) -> S
                 a.encompassing_f[1],
                 a.with,
                 a.separating_run
+            );
+        }
+        let _ = writeln!(s);
+    }
+    if !suggestions.is_empty() {
+        let _ = writeln!(s, "## Suggested next records\n");
+        let _ = writeln!(
+            s,
+            "Each candidate launch simulated with the campaign's model ({} s), ranked by how \
+             far the two explanations' coefficients part along it: the RMS over its samples of \
+             their gap, each axis over the noise the campaign's records carry on it. The \
+             campaign's own records part them by the figure in the last column.\n",
+            super::suggest::SUGGEST_SECONDS
+        );
+        let _ = writeln!(
+            s,
+            "| tells apart | direction | rudder | aileron L/R | elevator | separation | now |"
+        );
+        let _ = writeln!(s, "|---|---|---:|---|---:|---:|---:|");
+        for x in suggestions {
+            let _ = writeln!(
+                s,
+                "| {} / {} | {} | {:.0} | {:.0}/{:.0} | {:.0} | {:.2} | {:.2} |",
+                x.named,
+                x.with,
+                x.direction,
+                x.controls.rudder,
+                x.controls.aileron_left,
+                x.controls.aileron_right,
+                x.controls.elevator,
+                x.separation,
+                x.separation_now
             );
         }
         let _ = writeln!(s);

@@ -144,6 +144,15 @@ impl Effect {
         if self.is_factor() { 1.0 + theta } else { theta }
     }
 
+    /// The fitted coefficient of a reported parameter: [`Effect::reported`] undone.
+    pub fn fitted(self, reported: f64) -> f64 {
+        if self.is_factor() {
+            reported - 1.0
+        } else {
+            reported
+        }
+    }
+
     /// Regressor columns at every sample: `cols[j][i][k]` is d(coefficient k at sample i) /
     /// d(parameter j), with the run's baseline model `options` and a tether at `arm_ft`.
     pub fn regressors(
@@ -153,6 +162,24 @@ impl Effect {
         options: AeroOptions,
         samples: &[Sample],
         arm_ft: f64,
+    ) -> Result<Columns> {
+        self.regressors_about(db, run, options, samples, arm_ft, &Effects::default())
+    }
+
+    /// [`Effect::regressors`] linearized about the model with the overlay `about` (the other
+    /// effects found so far). Only Ixz's columns depend on it: they are made of the angular
+    /// accelerations the true moments give, and a model that lacks a rudder loss predicts a
+    /// yaw acceleration the airplane does not have (on a seeded campaign, about the baseline
+    /// alone, Ixz came out 7-14% low). The other effects' columns are increments of the
+    /// tables or loads of their own, the same about any model.
+    pub fn regressors_about(
+        self,
+        db: &Database,
+        run: &Run,
+        options: AeroOptions,
+        samples: &[Sample],
+        arm_ft: f64,
+        about: &Effects,
     ) -> Result<Columns> {
         let info = &run.info;
         let (b, c) = (info.geometry.b_ft, info.geometry.cbar_ft);
@@ -199,7 +226,22 @@ impl Effect {
                 // ones: the noise of the measured pdot and rdot (both from the same
                 // Euler-angle noise) is correlated with the noise of the reduced Cl and Cn,
                 // and would bias the estimate; the model's depend on the states only.
-                let mp = &info.mass;
+                let about_model = if *about == Effects::default() {
+                    None
+                } else {
+                    Some(AeroModel::with_effects(
+                        db,
+                        options,
+                        info.controls,
+                        &info.airframe(),
+                        about,
+                    )?)
+                };
+                let base = about_model.as_ref().unwrap_or(&base);
+                let mut mp = info.mass;
+                if let Some(ixz) = about.ixz {
+                    mp.ixz = ixz;
+                }
                 vec![
                     samples
                         .iter()
@@ -209,7 +251,7 @@ impl Effect {
                                 s.r.q_deg_s.to_radians(),
                                 s.r.r_deg_s.to_radians(),
                             );
-                            let m = model_coeffs(&base, &s.r);
+                            let m = model_coeffs(base, &s.r);
                             let (l, n) = (m[3] * s.qs * b, m[5] * s.qs * b);
                             // I domega/dt = M - omega x I omega with the run's inertia.
                             let h = [mp.ixx * p - mp.ixz * r, mp.iyy * q, mp.izz * r - mp.ixz * p];

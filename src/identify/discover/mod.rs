@@ -42,6 +42,7 @@ pub mod report;
 mod second;
 pub mod select;
 mod stack;
+pub mod suggest;
 pub mod verdict;
 pub mod workflow;
 

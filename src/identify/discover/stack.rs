@@ -34,6 +34,41 @@ pub(super) struct Part {
     /// errors are not estimated).
     pub steady_tunnel: Vec<[f64; 6]>,
     pub candidates: Vec<(Vec<String>, Columns)>,
+    /// Every sample of the record (for the filter) and which of them are used, so that a
+    /// candidate's columns can be made again about another model (`relinearize`).
+    all: Vec<Sample>,
+    keep: Vec<usize>,
+    rate_hz: f64,
+    cutoff_hz: f64,
+}
+
+impl Part {
+    /// Effect `effect`'s columns made again about the model with the overlay `about`
+    /// (`Effect::regressors_about`), filtered and decimated as `prepare` makes them.
+    pub fn relinearize(
+        &mut self,
+        effect: Effect,
+        db: &Database,
+        run: &Run,
+        options: AeroOptions,
+        crit: &Criterion,
+        about: &crate::model::effects::Effects,
+    ) -> Result<()> {
+        let ci = Effect::ALL
+            .iter()
+            .position(|x| *x == effect)
+            .expect("a catalog effect");
+        let cols =
+            effect.regressors_about(db, run, options, &self.all, crit.tether_arm_ft, about)?;
+        self.candidates[ci].1 = cols
+            .iter()
+            .map(|c| {
+                let f = lowpass6(c, self.rate_hz, self.cutoff_hz);
+                self.keep.iter().map(|&i| f[i]).collect()
+            })
+            .collect();
+        Ok(())
+    }
 }
 
 /// Run `index`'s part: its samples after the transient (decimated), their residuals against
@@ -120,6 +155,10 @@ pub(super) fn prepare(
         nuisance,
         steady_tunnel,
         candidates,
+        all,
+        keep,
+        rate_hz: rate,
+        cutoff_hz,
     })
 }
 

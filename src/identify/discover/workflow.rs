@@ -269,6 +269,8 @@ pub struct CampaignOutcome {
     /// (None when the request named the method).
     pub baseline: Option<(Method, f64)>,
     pub campaign: super::campaign::Campaign,
+    /// The next records that would best tell apart what the campaign cannot (`--suggest`).
+    pub suggestions: Vec<super::suggest::Suggestion>,
     pub out: std::path::PathBuf,
     /// How the records were read.
     pub notes: Vec<String>,
@@ -317,10 +319,16 @@ pub fn discover_campaign_dirs(
         .zip(&names)
         .flat_map(|((r, _), n)| r.notes.iter().map(move |x| format!("{n}: {x}")))
         .collect();
-    super::campaign_report::write_campaign(&out, &campaign, baseline, &req.run_dirs)?;
+    let suggestions = if opts.suggest > 0 {
+        super::suggest::suggest(&db, &campaign, &pairs, crit, opts.suggest)?
+    } else {
+        Vec::new()
+    };
+    super::campaign_report::write_campaign(&out, &campaign, baseline, &req.run_dirs, &suggestions)?;
     Ok(CampaignOutcome {
         baseline,
         campaign,
+        suggestions,
         out,
         notes,
     })
