@@ -554,3 +554,66 @@ fn two_spins_the_same_way_cannot_tell_a_rudder_loss_from_a_yaw_asymmetry_and_the
     assert_eq!(next[0].direction, "right");
     assert!(next[0].separation > 2.0 * next[0].separation_now);
 }
+
+#[test]
+fn bad_campaign_input_is_refused_with_what_to_do() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    std::fs::create_dir_all(&a).unwrap();
+    std::fs::create_dir_all(&b).unwrap();
+    let (a, b) = (a.to_str().unwrap(), b.to_str().unwrap());
+    let fails = |args: &[&str], parts: &[&str]| {
+        let (code, _, err) = common::spinx(args);
+        assert_ne!(code, 0, "{args:?}");
+        assert!(!err.contains("panicked"), "{err}");
+        for p in parts {
+            assert!(err.contains(p), "{args:?}: {err}");
+        }
+    };
+    fails(
+        &["discover", a, "--per-record", "tether"],
+        &["two or more run directories"],
+    );
+    fails(
+        &["discover", a, "--suggest", "2"],
+        &["two or more run directories"],
+    );
+    fails(
+        &["discover", a, b, "--per-record", "ixz", "--shared", "ixz"],
+        &["--per-record ixz and --shared ixz"],
+    );
+    fails(
+        &["discover", a, b, "--shared", "tethr"],
+        &["unknown effect `tethr`", "tether"],
+    );
+    fails(&["discover", a, a], &["same run"]);
+    fails(
+        &["discover", a, b, "--max-effects", "0"],
+        &["--max-effects"],
+    );
+    fails(
+        &["run", "scenarios/b29r11.toml", "--record", "x"],
+        &["--effects"],
+    );
+    // An overlay's per-record tables: a table of tables, each field known.
+    let f = dir.path().join("effects.toml");
+    let load = |text: &str, record: Option<&str>| {
+        std::fs::write(&f, text).unwrap();
+        spinx::model::effects::Effects::load_record(&f, record)
+            .unwrap_err()
+            .to_string()
+    };
+    let e = load("ixz = 0.001\nrecords = 3\n", Some("a"));
+    assert!(e.contains("effects.toml") && e.contains("records"), "{e}");
+    let e = load("[records.a]\ntethr = 1.0\n", Some("a"));
+    assert!(e.contains("records.a") && e.contains("tethr"), "{e}");
+    let e = load("[records.a]\nixz = 0.001\n", Some("b"));
+    assert!(
+        e.contains("no record `b`") && e.contains("(it holds a)"),
+        "{e}"
+    );
+    let e = load("ixz = 0.001\n", Some("a"));
+    assert!(e.contains("holds no per-record values"), "{e}");
+    let e = load("ixz = nan\n[records.a]\nixz = 0.001\n", None);
+    assert!(e.contains("effects.toml"), "{e}");
+}
