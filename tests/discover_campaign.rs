@@ -24,7 +24,15 @@ fn record(spec: &RunSpec, noise: &SynthOptions) -> Option<(Run, Vec<Reduced>, te
     Some((run, rows, dir))
 }
 
+/// Typical measurement noise, seeded; none at all under `SPINX_NOISE_FREE` (to tell a bias
+/// of the method from one the noise makes).
 fn noise(seed: u64) -> SynthOptions {
+    if std::env::var("SPINX_NOISE_FREE").is_ok() {
+        return SynthOptions {
+            seed,
+            ..SynthOptions::default()
+        };
+    }
     SynthOptions {
         position_noise_ft: 0.005,
         angle_noise_deg: 0.3,

@@ -56,6 +56,13 @@ pub struct Criterion {
     /// third moves them by less than 0.1% of their standard errors on 20 drawn runs of five
     /// effects). 0 counts as 1: the named parameters are always refitted.
     pub noise_weight_refits: usize,
+    /// Ixz's columns are made of the measured state (products of the body rates, and the
+    /// model's moments at alpha, beta, V) through a low-pass at this cutoff, Hz. 2. The
+    /// measured coefficients carry the same rate noise (the reduction's q r, p r terms): a
+    /// regressor with that noise in it is correlated with the residual's, and the fit is
+    /// biased (on the seeded campaign Ixz came out 4-18% low with noise and within 1%
+    /// without); the spin's own oscillation lies well below 2 Hz.
+    pub ixz_state_cutoff_hz: f64,
 }
 
 impl Default for Criterion {
@@ -74,6 +81,7 @@ impl Default for Criterion {
             unexplained_ratio: 0.6,
             bootstrap_draws: 200,
             noise_weight_refits: 2,
+            ixz_state_cutoff_hz: 2.0,
         }
     }
 }

@@ -58,8 +58,14 @@ impl Part {
             .iter()
             .position(|x| *x == effect)
             .expect("a catalog effect");
-        let cols =
-            effect.regressors_about(db, run, options, &self.all, crit.tether_arm_ft, about)?;
+        let smooth;
+        let at = if effect == Effect::Ixz {
+            smooth = smoothed_states(&self.all, self.rate_hz, crit.ixz_state_cutoff_hz);
+            &smooth
+        } else {
+            &self.all
+        };
+        let cols = effect.regressors_about(db, run, options, at, crit.tether_arm_ft, about)?;
         self.candidates[ci].1 = cols
             .iter()
             .map(|c| {
@@ -136,9 +142,11 @@ pub(super) fn prepare(
         (Vec::new(), Vec::new(), Vec::new())
     };
     let mut candidates = Vec::new();
+    let smooth = smoothed_states(&all, rate, crit.ixz_state_cutoff_hz);
     for effect in Effect::ALL {
         let names = effect.parameters();
-        let cols = effect.regressors(db, run, options, &all, crit.tether_arm_ft)?;
+        let at = if effect == Effect::Ixz { &smooth } else { &all };
+        let cols = effect.regressors(db, run, options, at, crit.tether_arm_ft)?;
         let cols = cols
             .iter()
             .map(|c| {
@@ -524,4 +532,43 @@ pub(super) fn correlation(n: usize, a: &Fit, b: &Fit) -> f64 {
         }
     }
     ab / (aa * bb).sqrt().max(1e-300)
+}
+
+/// `samples` with their state (alpha, beta, V and the body rates) through a low-pass at
+/// `cutoff_hz` (`Criterion::ixz_state_cutoff_hz`), qbar S made again from the speed.
+fn smoothed_states(samples: &[Sample], rate_hz: f64, cutoff_hz: f64) -> Vec<Sample> {
+    let states: Vec<[f64; 6]> = samples
+        .iter()
+        .map(|s| {
+            [
+                s.r.alpha_deg,
+                s.r.beta_deg,
+                s.r.v_fps,
+                s.r.p_deg_s,
+                s.r.q_deg_s,
+                s.r.r_deg_s,
+            ]
+        })
+        .collect();
+    let f = lowpass6(&states, rate_hz, cutoff_hz);
+    samples
+        .iter()
+        .zip(f)
+        .map(|(s, x)| {
+            let mut r = s.r;
+            (
+                r.alpha_deg,
+                r.beta_deg,
+                r.v_fps,
+                r.p_deg_s,
+                r.q_deg_s,
+                r.r_deg_s,
+            ) = (x[0], x[1], x[2], x[3], x[4], x[5]);
+            Sample {
+                res: s.res,
+                qs: s.qs * (x[2] / s.r.v_fps).powi(2),
+                r,
+            }
+        })
+        .collect()
 }
