@@ -561,6 +561,16 @@ pub struct DiscoverOptions {
     /// Where the reports go (default `RUN_DIR/discover`).
     #[serde(default)]
     pub out: Option<PathBuf>,
+    /// A campaign's scope overrides and limits: `--per-record`, `--shared`, `--max-effects`,
+    /// `--suggest`.
+    #[serde(default)]
+    pub per_record: Vec<String>,
+    #[serde(default)]
+    pub shared: Vec<String>,
+    #[serde(default)]
+    pub max_effects: Option<usize>,
+    #[serde(default)]
+    pub suggest: usize,
 }
 
 /// `spinx discover` on measured run directories: each run's `report.json`, as written, and
@@ -583,11 +593,51 @@ pub fn discover(
         out: opts.out.clone(),
         criterion: Criterion::default(),
     };
+    let campaign_only = !opts.per_record.is_empty()
+        || !opts.shared.is_empty()
+        || opts.max_effects.is_some()
+        || opts.suggest > 0;
+    if req.run_dirs.len() == 1 && campaign_only {
+        return Err(Error::Invalid(
+            "per_record, shared, max_effects and suggest work on a campaign: give two or more \
+             run directories"
+                .into(),
+        ));
+    }
     if req.run_dirs.len() > 1 {
+        use crate::identify::discover::{CampaignOptions, Effect, Scope};
+        let mut scopes = Vec::new();
+        for (list, scope) in [
+            (&opts.per_record, Scope::PerRecord),
+            (&opts.shared, Scope::Shared),
+        ] {
+            for name in list {
+                let e: Effect = name.parse().map_err(Error::Invalid)?;
+                if scopes.iter().any(|(x, s)| *x == e && *s != scope) {
+                    return Err(Error::Invalid(format!(
+                        "{e} is in both per_record and shared: give each effect one scope"
+                    )));
+                }
+                scopes.push((e, scope));
+            }
+        }
+        let max_effects = opts
+            .max_effects
+            .unwrap_or(CampaignOptions::default().max_effects);
+        if !(1..=8).contains(&max_effects) {
+            return Err(Error::Invalid(format!(
+                "max_effects = {max_effects}: must be 1 to 8 (the catalog's size)"
+            )));
+        }
         // A campaign: one report for all the records.
         let found = crate::identify::discover::discover_campaign_dirs(
             &req,
-            &crate::identify::discover::CampaignOptions::default(),
+            &CampaignOptions {
+                max_effects,
+                scopes,
+                suggest: opts.suggest,
+                ..CampaignOptions::default()
+            },
         )?;
         let p = found.out.join("report.json");
         let text = std::fs::read_to_string(&p).map_err(|e| Error::io(&p, e))?;

@@ -581,6 +581,10 @@ def discover(
     *,
     method: Optional[str] = None,
     db: Optional[Union[str, "os.PathLike[str]"]] = None,
+    per_record: Sequence[str] = (),
+    shared: Sequence[str] = (),
+    max_effects: Optional[int] = None,
+    suggest: int = 0,
 ):
     """The effect the model misses in a measured free-spin run, as ``spinx discover``.
 
@@ -593,7 +597,10 @@ def discover(
     ``unexplained``), ``runner_up``, and the RMS gaps before and after. For a campaign, its
     ``report.json`` (``effects``, ``estimates``, ``records`` with the RMS gaps, ``verdict``,
     ``ambiguous``) with ``values``: the estimates as a ``pandas.DataFrame``, one row per
-    parameter and record (``record`` None for a shared effect).
+    parameter and record (``record`` None for a shared effect). A campaign also takes
+    ``per_record`` and ``shared`` (effect names whose scope to change), ``max_effects`` (1-8,
+    default 4) and ``suggest`` (rank that many candidate next records per ambiguity, under
+    ``suggestions``).
     """
     fn = "discover"
     several = isinstance(run_dir, (list, tuple))
@@ -606,7 +613,19 @@ def discover(
     method = None if method is None else _check.method(fn, "method", method)
     out = _check.optional_path(fn, "out", out)
     db = _check.optional_path(fn, "db", db)
-    options = {"db": db, "method": method, "out": out}
+    effects = list(_native.EFFECTS)
+
+    def names(arg: str, x: Any) -> list:
+        if isinstance(x, str) or not isinstance(x, (list, tuple)):
+            raise TypeError(f"{fn}: {arg} must be a list of effect names, not {_check._kind(x)} ({x!r})")
+        return [_check.text(fn, f"{arg}[{i}]", e, effects) for i, e in enumerate(x)]
+
+    per_record = names("per_record", per_record)
+    shared = names("shared", shared)
+    max_effects = _check.optional_integer(fn, "max_effects", max_effects, lo=1, hi=len(effects))
+    suggest = _check.integer(fn, "suggest", suggest, lo=0)
+    options = {"db": db, "method": method, "out": out, "per_record": per_record,
+               "shared": shared, "max_effects": max_effects, "suggest": suggest}
     reports, notes = _native.discover(dirs, json.dumps(options))
     _warn(notes)
     out_list = json.loads(reports)

@@ -239,6 +239,11 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
         .map(|p| p.name())
         .collect();
     m.add("PRESETS", presets)?;
+    let effects: Vec<&str> = spinx::identify::discover::Effect::ALL
+        .iter()
+        .map(|e| e.name())
+        .collect();
+    m.add("EFFECTS", effects)?;
     m.add_function(wrap_pyfunction!(method_name, m)?)?;
     m.add_function(wrap_pyfunction!(coeffs, m)?)?;
     m.add_function(wrap_pyfunction!(coeffs_many, m)?)?;

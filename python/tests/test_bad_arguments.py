@@ -208,6 +208,10 @@ def test_discover_arguments_are_checked_by_name():
     refused(TypeError, ["discover", "run_dir[1]"], lambda: spinx.discover(["a", 2]))
     refused(ValueError, ["discover", "method"], lambda: spinx.discover("a", method="zz"))
     refused(TypeError, ["discover", "out"], lambda: spinx.discover("a", out=7))
+    refused(TypeError, ["discover", "per_record"], lambda: spinx.discover(["a", "b"], per_record="tether"))
+    refused(ValueError, ["discover", "shared[0]", "tether"], lambda: spinx.discover(["a", "b"], shared=["tethr"]))
+    refused(ValueError, ["discover", "max_effects"], lambda: spinx.discover(["a", "b"], max_effects=0))
+    refused(ValueError, ["discover", "suggest"], lambda: spinx.discover(["a", "b"], suggest=-1))
 
 
 def test_a_method_is_read_as_the_cli_reads_it():
