@@ -603,6 +603,19 @@ fn bad_campaign_input_is_refused_with_what_to_do() {
         &["run", "scenarios/b29r11.toml", "--record", "x"],
         &["--effects"],
     );
+    fails(
+        &["discover", a, b, "--out", b],
+        &["would be written into the record"],
+    );
+    // Records' names are distinct however their directories are named.
+    let names = spinx::identify::discover::record_names(&[
+        "x/launch".into(),
+        "y/launch".into(),
+        "z/1-launch".into(),
+    ]);
+    assert_eq!(names, ["1-launch", "2-launch", "3-1-launch"]);
+    let names = spinx::identify::discover::record_names(&["x/launch".into(), "y/launch".into()]);
+    assert_eq!(names, ["1-launch", "2-launch"]);
     // An overlay's per-record tables: a table of tables, each field known.
     let f = dir.path().join("effects.toml");
     let load = |text: &str, record: Option<&str>| {

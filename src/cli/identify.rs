@@ -142,9 +142,9 @@ pub struct DiscoverArgs {
     /// but the tether). Repeatable.
     #[arg(long, value_name = "EFFECT")]
     shared: Vec<spinx::identify::discover::Effect>,
-    /// With several runs: the most effects named together.
-    #[arg(long, value_name = "N", default_value_t = 4, value_parser = clap::value_parser!(u16).range(1..=8))]
-    max_effects: u16,
+    /// With several runs: the most effects named together (default 4).
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..=8))]
+    max_effects: Option<u16>,
     /// With several runs: rank candidate next records (direction, rudder, ailerons, elevator)
     /// by how well they would tell apart what the campaign cannot, and list the best N.
     #[arg(long, value_name = "N", default_value_t = 0)]
@@ -243,10 +243,11 @@ pub fn discover_run(a: DiscoverArgs) -> Result<()> {
     if run_dirs.len() > 1 {
         return discover_campaign(a, run_dirs);
     }
-    if !a.per_record.is_empty() || !a.shared.is_empty() || a.suggest > 0 {
+    if !a.per_record.is_empty() || !a.shared.is_empty() || a.suggest > 0 || a.max_effects.is_some()
+    {
         anyhow::bail!(
-            "--per-record, --shared and --suggest work on a campaign: give two or more run \
-             directories"
+            "--per-record, --shared, --max-effects and --suggest work on a campaign: give two or \
+             more run directories"
         );
     }
     let found = discover_dirs(&DiscoverRequest {
@@ -349,7 +350,9 @@ fn discover_campaign(a: DiscoverArgs, run_dirs: Vec<PathBuf>) -> Result<()> {
     }
     scopes.extend(a.shared.iter().map(|e| (*e, Scope::Shared)));
     let opts = CampaignOptions {
-        max_effects: a.max_effects as usize,
+        max_effects: a
+            .max_effects
+            .map_or(CampaignOptions::default().max_effects, usize::from),
         scopes,
         suggest: a.suggest,
         ..CampaignOptions::default()

@@ -1,7 +1,8 @@
 //! Pictures (PNG, each written atomically): maps of sweep results, stacked time histories, a
-//! run's standard spin pictures (`history`), and bifurcation diagrams of steady spins. `style`
-//! holds what they share.
+//! run's standard spin pictures (`history`), bifurcation diagrams of steady spins, and grouped
+//! bars (`bars`: a campaign's gap per record). `style` holds what they share.
 
+pub mod bars;
 pub mod bifurcation;
 pub mod boundaries;
 pub mod history;

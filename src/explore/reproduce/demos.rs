@@ -176,10 +176,11 @@ pub(super) fn campaign_demo(
             &record_dirs,
             &[],
         )?;
-        let mut written: Vec<PathBuf> = ["campaign.md", "report.json", "effects.toml"]
-            .iter()
-            .map(|f| dir.join(f))
-            .collect();
+        let mut written: Vec<PathBuf> =
+            ["campaign.md", "report.json", "effects.toml", "campaign.png"]
+                .iter()
+                .map(|f| dir.join(f))
+                .collect();
         for n in &names {
             let to = dir.join("records").join(n);
             std::fs::create_dir_all(&to).map_err(|e| Error::io(&to, e))?;

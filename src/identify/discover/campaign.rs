@@ -118,7 +118,8 @@ pub struct Step {
     /// `add` or `drop`.
     pub action: &'static str,
     pub effect: Effect,
-    /// Partial F (added: against the effects named before it; dropped: beside the others).
+    /// Partial F (added alone: against the effects named before it; added as one of a pair:
+    /// beside the other and those before; dropped: beside the others).
     #[serde(rename = "F")]
     pub f: f64,
     pub threshold: f64,
@@ -164,7 +165,9 @@ pub struct Campaign {
     pub verdict: Verdict,
     /// The named effects, in the order they were added.
     pub effects: Vec<NamedEffect>,
-    /// Every named effect's parameters: shared ones once, per-record ones for each record.
+    /// Every named effect's parameters: shared ones once, per-record ones for each record
+    /// (none where its column is zero throughout: a per-record effect that does not act on a
+    /// record).
     pub estimates: Vec<Estimate>,
     pub ambiguous: Vec<Ambiguity>,
     /// The selection as it went.
@@ -373,6 +376,24 @@ pub fn discover_campaign(
     if runs.is_empty() {
         return Err(Error::Invalid("no records to discover from".into()));
     }
+    if names.len() != runs.len() {
+        return Err(Error::Invalid(format!(
+            "{} records and {} names: one name per record",
+            runs.len(),
+            names.len()
+        )));
+    }
+    if let Some((i, n)) = names
+        .iter()
+        .enumerate()
+        .find(|(i, n)| names[..*i].contains(n))
+    {
+        return Err(Error::Invalid(format!(
+            "records {} and {} are both named `{n}`: the per-record tables need one name each",
+            names.iter().position(|x| x == n).unwrap() + 1,
+            i + 1
+        )));
+    }
     let options = AeroOptions {
         method,
         ..AeroOptions::default()
@@ -511,9 +532,22 @@ pub fn discover_campaign(
                 .map(|i| (i, beside(&fitting, &now, &all, i, crit.significance)))
                 .min_by(|a, b| (a.1.0 / a.1.1).total_cmp(&(b.1.0 / b.1.1)))
                 .expect("two or more named");
-            let (i, (f, fc, share)) = worst;
+            let (mut i, (mut f, mut fc, mut share)) = worst;
             if f > fc {
-                break;
+                // Each survivor must also stay clean on what the others leave (a tether that
+                // entered beside an Ixz that was dropped since).
+                let Some(u) = (0..now.len()).find(|&k| {
+                    !clean(
+                        now[k],
+                        &left_by_others(&fitting.res, &now, &all, k),
+                        &w,
+                        crit.tether_consistency,
+                    )
+                }) else {
+                    break;
+                };
+                i = u;
+                (f, fc, share) = beside(&fitting, &now, &all, u, crit.significance);
             }
             let gone = chosen.remove(i);
             dropped.push(gone);
@@ -640,7 +674,7 @@ pub fn discover_campaign(
     let (se, hac_max_lag) = if j.cols.is_empty() {
         (Vec::new(), 0)
     } else {
-        hac_standard_errors(&j.cols, &left, &wf, &fitting.offsets)
+        hac_standard_errors(&j.cols, &left, &wf, &fitting.offsets, fitting.kn)
     };
     let se = with_steady_tunnel_error(&fitting, &wf, &delta, &bl, &j, se);
     let neff = effective_count_runs(
@@ -775,7 +809,7 @@ fn with_steady_tunnel_error(
 }
 
 /// The blocks' parameters fitted as `theta` (standard errors `se`), as reported, with
-/// intervals of `t975` standard errors.
+/// intervals of `t975` standard errors; those whose column is zero throughout left out.
 fn estimates_of(
     blocks: &[&Block],
     theta: &[f64],
@@ -786,7 +820,14 @@ fn estimates_of(
     let mut out = Vec::new();
     let mut at = 0;
     for b in blocks {
-        for (rec, name) in &b.names {
+        for ((rec, name), col) in b.names.iter().zip(&b.cols) {
+            // A column that is zero throughout (a per-record aileron factor on a record with
+            // the ailerons neutral) is not identified: no estimate, rather than a value
+            // with a zero error.
+            if col.iter().all(|v| v.iter().all(|x| *x == 0.0)) {
+                at += 1;
+                continue;
+            }
             let value = b.effect.reported(theta[at]);
             out.push(Estimate {
                 effect: b.effect,
@@ -821,6 +862,11 @@ fn overlay_of_named(
             .filter(|x| x.effect == b.effect && (x.record.is_none() || x.record.as_ref() == record))
             .map(|x| (x.parameter.clone(), x.value))
             .collect();
+        // Not identified on this record: the effect is left out of its overlay (a factor of
+        // 0, a missing parameter's default, would remove the controls' power).
+        if params.is_empty() {
+            continue;
+        }
         out = out.merged(&b.effect.overlay(&params, run_ixz, crit.tether_arm_ft));
     }
     out

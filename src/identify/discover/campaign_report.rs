@@ -10,7 +10,8 @@ use crate::output::write_atomic;
 use super::campaign::Campaign;
 use super::catalog::Scope;
 
-/// Writes the campaign's `report.json`, `campaign.md` and `effects.toml` into `dir`.
+/// Writes the campaign's `report.json`, `campaign.md`, `effects.toml` and `campaign.png` (the
+/// gap per record and axis, before and after) into `dir`.
 pub fn write_campaign(
     dir: &std::path::Path,
     c: &Campaign,
@@ -34,6 +35,7 @@ pub fn write_campaign(
     write_atomic(&dir.join("effects.toml"), |w| {
         w.write_all(toml_text.as_bytes())
     })?;
+    gap_picture(&dir.join("campaign.png"), c)?;
     let md = markdown(c, baseline, &toml_text, suggestions);
     write_atomic(&dir.join("campaign.md"), |w| w.write_all(md.as_bytes()))?;
     Ok(())
@@ -52,14 +54,12 @@ fn effects_toml(c: &Campaign) -> Result<String> {
             .into_iter()
             .filter(|(k, v)| shared.get(k) != Some(v))
             .collect();
-        if !extra.is_empty() {
-            records.insert(r.name.clone(), toml::Value::Table(extra));
-        }
+        // Every record gets its table, empty where it adds nothing, so that `--record NAME`
+        // takes any of them.
+        records.insert(r.name.clone(), toml::Value::Table(extra));
     }
     let mut all = shared;
-    if !records.is_empty() {
-        all.insert("records".into(), toml::Value::Table(records));
-    }
+    all.insert("records".into(), toml::Value::Table(records));
     Ok(format!(
         "# The campaign's corrected model, found by `spinx discover` on {} records ({}).\n\
          # The shared effects apply to every run; [records.NAME] holds what record NAME adds.\n\
@@ -242,6 +242,7 @@ fn markdown(
         let _ = writeln!(s);
     }
     let _ = writeln!(s, "## The gap per record and axis\n");
+    let _ = writeln!(s, "![The gap per record and axis](campaign.png)\n");
     let _ = writeln!(
         s,
         "RMS of measured minus model coefficients (body axes, after the transient, each \
@@ -298,4 +299,42 @@ fn markdown(
     let _ = writeln!(s, "## The corrected model (`effects.toml`)\n");
     let _ = writeln!(s, "```toml\n{}```", toml_text);
     s
+}
+
+/// `campaign.png`: per body axis, each record's RMS gap before and after the effects found.
+fn gap_picture(path: &std::path::Path, c: &Campaign) -> Result<()> {
+    use plotters::style::RGBColor;
+    let groups: Vec<String> = c.records.iter().map(|r| r.name.clone()).collect();
+    let panels: Vec<crate::plot::bars::BarPanel> = (0..6)
+        .map(|k| crate::plot::bars::BarPanel {
+            title: format!("{} RMS, measured - model", BODY[k]),
+            values: vec![
+                c.records.iter().map(|r| r.rms_before[k]).collect(),
+                c.records.iter().map(|r| r.rms_after[k]).collect(),
+            ],
+        })
+        .collect();
+    let names = c.effect_names();
+    let title = if names.is_empty() {
+        format!("{} records: no effect found", c.records.len())
+    } else {
+        format!(
+            "{} records: the gap before and after {} ({})",
+            c.records.len(),
+            names.join(" + "),
+            c.method.label()
+        )
+    };
+    crate::plot::bars::grouped_bars(
+        path,
+        &title,
+        &groups,
+        &[
+            ("baseline", RGBColor(170, 170, 170)),
+            ("with the effects", RGBColor(31, 119, 180)),
+        ],
+        &panels,
+        3,
+        (1200, 700),
+    )
 }

@@ -436,13 +436,15 @@ pub fn residual_over_noise(e: &[[f64; 6]], offsets: &[usize], l: usize) -> f64 {
 /// both. The sandwich (X'WX)^-1 S (X'WX)^-1 with S the Bartlett-weighted sum of the scores'
 /// autocovariances up to each record's lag L, never across two records. L is Andrews' (1991)
 /// plug-in for the Bartlett kernel under an AR(1) of each score series,
-/// 1.1447 (alpha n)^(1/3), at most half the record. Returns the standard errors and the
+/// 1.1447 (alpha n)^(1/3), at most half the record. `others`: nuisance parameters projected
+/// off before the fit, counted in the small-sample factor. Returns the standard errors and the
 /// largest lag used.
 pub fn hac_standard_errors(
     cols: &[Vec<[f64; 6]>],
     e: &[[f64; 6]],
     w: &[f64; 6],
     offsets: &[usize],
+    others: usize,
 ) -> (Vec<f64>, usize) {
     use nalgebra::DMatrix;
     let p = cols.len();
@@ -495,9 +497,10 @@ pub fn hac_standard_errors(
         .try_inverse()
         .unwrap_or_else(|| a.pseudo_inverse(1e-12).unwrap_or(DMatrix::zeros(p, p)));
     let cov = &inv * s * &inv;
-    // Degrees of freedom as in the small-sample form of the estimator: n / (n - p).
+    // Degrees of freedom as in the small-sample form of the estimator: n / (n - p - others),
+    // `others` the nuisance parameters (the pitot errors) projected off before the fit.
     let nobs = (6 * n) as f64;
-    let scale = nobs / (nobs - p as f64).max(1.0);
+    let scale = nobs / (nobs - (p + others) as f64).max(1.0);
     (
         (0..p)
             .map(|j| (scale * cov[(j, j)].max(0.0)).sqrt())
@@ -577,7 +580,7 @@ mod tests {
                 .collect();
             let (theta, _) = fit(&col, &y, &w, &[0]);
             let e = residual_after(&y, &col, &theta);
-            hac += hac_standard_errors(&col, &e, &w, &[0, n]).0[0] / draws as f64;
+            hac += hac_standard_errors(&col, &e, &w, &[0, n], 0).0[0] / draws as f64;
             thetas.push(theta[0]);
         }
         let mean = thetas.iter().sum::<f64>() / draws as f64;

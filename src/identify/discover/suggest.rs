@@ -5,9 +5,11 @@
 //! campaign's records carry on each axis.
 //!
 //! The signature of an effect with parameters theta at a state is its regressor columns times
-//! theta (`Effect::regressors`, the same columns the fit uses: exact for the factors, the
+//! theta (`Effect::regressors` about the baseline, unfiltered: exact for the factors, the
 //! tether and the asymmetry, linearized for Ixz), so the gap is
-//! X_named theta_named - X_alternative theta_alternative, sample by sample.
+//! X_named theta_named - X_alternative theta_alternative, sample by sample. A per-record
+//! effect takes each record's own values on the campaign's records, their mean on a new
+//! launch.
 
 use serde::Serialize;
 
@@ -76,9 +78,11 @@ pub fn suggest(
     });
     let launch = rows.iter().find(|r| r.t_s >= 0.0).copied();
     for a in &c.ambiguous {
-        let theta_named = shared_values(c, a.named);
         let theta_with = &a.with_parameters;
-        let gap = |run: &Run, samples: &[Reduced]| -> Result<f64> {
+        // `record`: the campaign's record the samples are (its own per-record values), or
+        // None for a new launch.
+        let gap = |run: &Run, samples: &[Reduced], record: Option<&str>| -> Result<f64> {
+            let theta_named = values_of(c, a.named, record);
             let s: Vec<Sample> = samples
                 .iter()
                 .filter(|r| r.t_s >= crit.skip_s)
@@ -105,8 +109,8 @@ pub fn suggest(
             Ok((total / s.len().max(1) as f64).sqrt())
         };
         let mut now = 0.0;
-        for (run, rows) in runs {
-            now += gap(run, rows)? / runs.len() as f64;
+        for ((run, rows), r) in runs.iter().zip(&c.records) {
+            now += gap(run, rows, Some(&r.name))? / runs.len() as f64;
         }
         let base = first.info.controls;
         let (alpha0, v0) =
@@ -170,7 +174,7 @@ pub fn suggest(
                             notes: Vec::new(),
                         };
                         let samples: Vec<Reduced> = result.history.iter().map(reduced_of).collect();
-                        let sep = gap(&run, &samples)?;
+                        let sep = gap(&run, &samples, None)?;
                         ranked.push(Suggestion {
                             named: a.named,
                             with: a.with,
@@ -192,16 +196,21 @@ pub fn suggest(
     Ok(out)
 }
 
-/// The campaign's shared values of effect `e`'s parameters, in its columns' order (zero for
-/// a per-record effect's: a new launch has its own).
-fn shared_values(c: &Campaign, e: Effect) -> Vec<f64> {
+/// The fitted coefficients of effect `e`'s parameters, in its columns' order: the shared
+/// values, or for a per-record effect the record's own (`record`), else the mean over the
+/// records (a new launch has its own, unknown).
+fn values_of(c: &Campaign, e: Effect, record: Option<&str>) -> Vec<f64> {
     e.parameters()
         .iter()
         .map(|p| {
-            c.estimates
+            let all: Vec<f64> = c
+                .estimates
                 .iter()
-                .find(|x| x.effect == e && x.parameter == *p && x.record.is_none())
-                .map_or(0.0, |x| e.fitted(x.value))
+                .filter(|x| x.effect == e && x.parameter == *p)
+                .filter(|x| x.record.is_none() || record.is_none() || x.record.as_deref() == record)
+                .map(|x| e.fitted(x.value))
+                .collect();
+            all.iter().sum::<f64>() / all.len().max(1) as f64
         })
         .collect()
 }

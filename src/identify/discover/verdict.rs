@@ -105,5 +105,5 @@ pub fn separating_run(a: Effect, b: Effect, r: f64) -> String {
                 .to_owned(),
         },
     };
-    format!("{why} (their corrections correlate at r = {r:.2} over this run)")
+    format!("{why} (their corrections correlate at r = {r:.2} over the data fitted)")
 }

@@ -188,8 +188,9 @@ pub fn discover_dirs(req: &DiscoverRequest) -> Result<DiscoverOutcome> {
     })
 }
 
-/// Each record's name in a campaign: its run directory's name, with its position in front
-/// where two share one (the per-record tables of `effects.toml` are keyed by it).
+/// Each record's name in a campaign: its run directory's name; where two share one, every
+/// record's position in front (the per-record tables of `effects.toml` are keyed by it, so
+/// the names are distinct).
 pub fn record_names(dirs: &[std::path::PathBuf]) -> Vec<String> {
     let base: Vec<String> = dirs
         .iter()
@@ -199,15 +200,15 @@ pub fn record_names(dirs: &[std::path::PathBuf]) -> Vec<String> {
                 .map_or("run".into(), |n| n.to_string_lossy().into_owned())
         })
         .collect();
+    let distinct = |v: &[String]| v.iter().enumerate().all(|(i, n)| !v[..i].contains(n));
+    if distinct(&base) {
+        return base;
+    }
+    // Two share a name: every record gets its position in front (`2-launch`). These are
+    // distinct: the text before the first `-` is the position, and positions differ.
     base.iter()
         .enumerate()
-        .map(|(i, n)| {
-            if base.iter().filter(|x| *x == n).count() > 1 {
-                format!("{}-{n}", i + 1)
-            } else {
-                n.clone()
-            }
-        })
+        .map(|(i, n)| format!("{}-{n}", i + 1))
         .collect()
 }
 
@@ -295,6 +296,20 @@ pub fn discover_campaign_dirs(
             |p| p.join("campaign"),
         )
     });
+    // The report must not land in a record (a record named `campaign`, or `--out` one of them).
+    if let Ok(o) = out.canonicalize()
+        && let Some(d) = req
+            .run_dirs
+            .iter()
+            .find(|d| d.canonicalize().is_ok_and(|c| c == o))
+    {
+        return Err(Error::Invalid(format!(
+            "{}: the campaign's report would be written into the record {}: give --out another \
+             directory",
+            out.display(),
+            d.display()
+        )));
+    }
     let runs = req
         .run_dirs
         .iter()
