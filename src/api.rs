@@ -247,6 +247,10 @@ pub struct RunOptions {
     pub db: Option<PathBuf>,
     #[serde(default)]
     pub effects: Option<PathBuf>,
+    /// With `effects`: the record of a campaign's overlay whose own values join the shared
+    /// ones (`--record`).
+    #[serde(default)]
+    pub record: Option<String>,
     #[serde(default)]
     pub strict: bool,
     /// Record every N-th step of a time history; 0: none.
@@ -297,7 +301,7 @@ pub fn run(sources: Vec<ScenarioSource>, opts: &RunOptions) -> Result<RunOutcome
         scenarios: sources,
         db: opts.db.clone(),
         effects_file: opts.effects.clone(),
-        effects_record: None,
+        effects_record: opts.record.clone(),
         strict: opts.strict,
         history_every: opts.history_every,
         backend: backend(&opts.backend)?,
@@ -340,6 +344,10 @@ pub struct SweepOptions {
     pub strict: bool,
     #[serde(default)]
     pub effects: Option<PathBuf>,
+    /// With `effects`: the record of a campaign's overlay whose own values join the shared
+    /// ones (`--record`).
+    #[serde(default)]
+    pub record: Option<String>,
     #[serde(default)]
     pub backend: Option<String>,
     #[serde(default)]
@@ -374,6 +382,7 @@ pub fn sweep(source: ScenarioSource, opts: &SweepOptions) -> Result<SweepOutcome
     req.resume = opts.resume;
     req.strict = opts.strict;
     req.effects_file = opts.effects.clone();
+    req.effects_record = opts.record.clone();
     req.backend = backend(&opts.backend)?;
     req.max_runs = opts.max_runs;
     req.batch = opts.batch;

@@ -243,6 +243,7 @@ def runs(
     effects: Optional[Union[str, "os.PathLike[str]"]] = None,
     strict: bool = False,
     backend: Optional[str] = None,
+    record: Optional[str] = None,
 ) -> list:
     """Every run of one scenario (or of a list of them), as ``spinx run --json``.
 
@@ -258,6 +259,8 @@ def runs(
     history_every : keep every N-th RK4 step (1 = 150 Hz).
     db : the database directory (overrides the scenario's ``db``).
     effects : an effects overlay file (such as the effects.toml of ``spinx discover``).
+    record : with ``effects``: the record of a campaign's overlay whose own values
+        (``[records.NAME]``) join the shared ones.
     strict : raise ``ValueError`` for controls outside the tables instead of warning.
     backend : ``auto``, ``gpu`` or ``cpu`` (default ``$SPINX_BACKEND``, else auto; a history
         is recorded on the CPU).
@@ -277,11 +280,15 @@ def runs(
     _check.flag(fn, "strict", strict)
     db = _check.optional_path(fn, "db", db)
     effects = _check.optional_path(fn, "effects", effects)
+    record = _check.optional_text(fn, "record", record)
+    if record is not None and effects is None:
+        raise ValueError(f"{fn}: record = {record!r} chooses a record of an effects file: give effects")
     backend = _check.optional_text(fn, "backend", backend, _BACKENDS)
     sources = [_source(s) for s in items]
     options = {
         "db": db,
         "effects": effects,
+        "record": record,
         "strict": strict,
         "history_every": history_every if history else 0,
         "backend": backend,
@@ -319,6 +326,7 @@ def sweep(
     effects: Optional[Union[str, "os.PathLike[str]"]] = None,
     backend: Optional[str] = None,
     max_runs: Optional[int] = None,
+    record: Optional[str] = None,
     stop: Optional[str] = None,
     batch: Optional[int] = None,
     format: str = "csv",
@@ -333,8 +341,8 @@ def sweep(
         once the table is read.
     shard : ``"K/N"`` or ``"auto"`` (the Slurm or Kubernetes array task's slice).
     resume : continue an interrupted sweep in ``out``.
-    max_runs, stop (``duration``/``settled``), batch, backend, db, effects, strict : as the
-        CLI flags of the same names.
+    max_runs, stop (``duration``/``settled``), batch, backend, db, effects, record, strict : as
+        the CLI flags of the same names.
 
     Returns
     -------
@@ -353,6 +361,9 @@ def sweep(
     _check.flag(fn, "resume", resume)
     _check.flag(fn, "strict", strict)
     effects = _check.optional_path(fn, "effects", effects)
+    record = _check.optional_text(fn, "record", record)
+    if record is not None and effects is None:
+        raise ValueError(f"{fn}: record = {record!r} chooses a record of an effects file: give effects")
     backend = _check.optional_text(fn, "backend", backend, _BACKENDS)
     max_runs = _check.optional_integer(fn, "max_runs", max_runs, lo=1)
     stop = _check.optional_text(fn, "stop", stop, ("duration", "settled"))
@@ -365,6 +376,7 @@ def sweep(
         "resume": resume,
         "strict": strict,
         "effects": effects,
+        "record": record,
         "backend": backend,
         "max_runs": max_runs,
         "stop": stop,

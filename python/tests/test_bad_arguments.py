@@ -119,6 +119,7 @@ def test_run_options_are_checked_by_name():
     refused(TypeError, ["runs", "strict"], lambda: spinx.run(s, strict=1))
     refused(TypeError, ["runs", "db"], lambda: spinx.run(s, db=3))
     refused(TypeError, ["runs", "effects"], lambda: spinx.run(s, effects=[1]))
+    refused(ValueError, ["runs", "record", "effects"], lambda: spinx.run(s, record="x"))
 
 
 @pytest.mark.parametrize(
@@ -153,6 +154,7 @@ def test_sweep_options_are_checked_by_name():
     refused(TypeError, ["sweep", "max_runs"], lambda: spinx.sweep(s, max_runs="10"))
     refused(TypeError, ["sweep", "batch"], lambda: spinx.sweep(s, batch="3"))
     refused(ValueError, ["sweep", "batch"], lambda: spinx.sweep(s, batch=0))
+    refused(TypeError, ["sweep", "record"], lambda: spinx.sweep(s, effects="e.toml", record=3))
     refused(TypeError, ["sweep", "batch"], lambda: spinx.sweep(s, batch=2.0))
     refused(ValueError, ["sweep", "shard"], lambda: spinx.sweep(s, shard="3/2"))
     refused(ValueError, ["sweep", "shard"], lambda: spinx.sweep(s, shard="half"))

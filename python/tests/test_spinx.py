@@ -264,6 +264,17 @@ def test_discover_on_a_campaign_returns_the_values_per_record(tmp_path):
     assert sorted(pulls["record"]) == ["first", "second"]
     assert ((pulls["value"] - 0.23).abs() < 0.2 * 0.23).all()
     assert (tmp_path / "campaign" / "campaign.md").is_file()
+    # A record's own tether, with run(record=); a record the file lacks is refused by name.
+    effects = tmp_path / "campaign" / "effects.toml"
+    short = {"name": "s", "airframe": {"preset": "m2s2"}, "aero": {"method": "hykal"},
+             "controls": {"rudder": 30.0, "aileron_left": 0.0, "aileron_right": 0.0,
+                          "elevator": 0.0},
+             "run": {"duration_s": 2.0, "window_s": 1.0},
+             "initial": {"type": "launch", "alpha_deg": 50.0, "v_fps": 60.0,
+                         "spin_rate_deg_s": -250.0}}
+    assert spinx.run(short, effects=effects, record="second", backend="cpu")["mode"]
+    with pytest.raises(ValueError, match="no record `third`"):
+        spinx.run(short, effects=effects, record="third", backend="cpu")
 
 
 def test_coeffs_over_arrays_equal_the_scalar_calls():
