@@ -34,6 +34,7 @@
 //! errors, and one `campaign.md`, `report.json` and `effects.toml` for all (`campaign_report`).
 
 pub mod campaign;
+mod campaign_fit;
 mod campaign_report;
 pub mod catalog;
 mod criterion;

@@ -427,6 +427,20 @@ pub fn residual_over_noise(e: &[[f64; 6]], offsets: &[usize], l: usize) -> f64 {
     (slow / n as f64) / ((fast / n as f64) / l as f64).max(1e-300)
 }
 
+/// The correlation of two corrections over all samples and the six axes (unweighted): near
+/// 1, the data cannot tell the two effects apart.
+pub fn correlation6(a: &[[f64; 6]], b: &[[f64; 6]]) -> f64 {
+    let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
+    for (x, y) in a.iter().zip(b) {
+        for k in 0..6 {
+            ab += x[k] * y[k];
+            aa += x[k] * x[k];
+            bb += y[k] * y[k];
+        }
+    }
+    ab / (aa * bb).sqrt().max(1e-300)
+}
+
 /// Heteroscedasticity- and autocorrelation-consistent (Newey-West) standard errors of a
 /// weighted fit of the stacked records' residuals on `cols`, from the residuals `e` it leaves
 /// (unweighted; `offsets`: where each record starts, and the end). Each parameter's error

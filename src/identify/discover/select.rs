@@ -22,7 +22,9 @@ use super::regress::{
     weighted_after,
 };
 use super::second::two_effects;
-use super::stack::{Fit, Fitting, Part, correlation, prepare, steady_tunnel_shift};
+use super::stack::{
+    Fit, Fitting, Part, correlation, pitot_errors, prepare, steady_sd, steady_tunnel_shift,
+};
 use super::verdict::{RunnerUp, SecondEffect, Verdict, named_as_map, separating_run};
 
 impl Discovery {
@@ -302,16 +304,7 @@ pub fn discover_runs(
             let steady: Vec<(Vec<f64>, f64)> = steady_tunnel_shift(&parts, &offsets, &w, j)
                 .into_iter()
                 .zip(&pitot)
-                .map(|(shift, e)| {
-                    let k = e.len() as f64;
-                    let ss: f64 = e.iter().map(|x| x.1 * x.1).sum();
-                    let sd = if e.len() > 1 {
-                        (ss / (k - 1.0) / k).sqrt()
-                    } else {
-                        0.0
-                    };
-                    (shift, sd)
-                })
+                .map(|(shift, e)| (shift, steady_sd(e)))
                 .collect();
             let e = NamedErrors::of(j, &res, &w, &offsets, kn, c, crit, &steady);
             let p1 = c.parameters.len();
@@ -474,28 +467,4 @@ impl NamedErrors {
             bootstrap,
         }
     }
-}
-
-/// Run `r`'s pitot-record errors at its updates, fitted jointly with the named effects
-/// (Frisch-Waugh-Lovell: the nuisance-only estimate `delta` minus the effects' columns'
-/// nuisance coefficients times their parameters); the last update's error is minus the sum of
-/// the others. Empty when they were not estimated.
-fn pitot_errors(part: &Part, delta: &[f64], fitted: Option<&Fit>, r: usize) -> Vec<(f64, f64)> {
-    if part.knot_times.is_empty() {
-        return Vec::new();
-    }
-    let mut d = delta.to_vec();
-    if let Some(j) = fitted {
-        for (t, dj) in j.theta.iter().zip(&j.dcoef) {
-            for (x, c) in d.iter_mut().zip(&dj[r]) {
-                *x -= t * c;
-            }
-        }
-    }
-    let last = -d.iter().sum::<f64>();
-    part.knot_times
-        .iter()
-        .zip(d.iter().copied().chain([last]))
-        .map(|(t, e)| (*t, e))
-        .collect()
 }

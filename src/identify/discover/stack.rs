@@ -516,22 +516,54 @@ pub(super) fn axis_weights(r: &[[f64; 6]]) -> [f64; 6] {
     rms_per_axis(r).map(|x| 1.0 / x.max(1e-9).powi(2))
 }
 
-/// The correlation, over the fit's `n` samples, of the corrections two fits make (six axes,
-/// weighted): near 1, this run cannot tell them apart.
+/// The correlation, over the fit's `n` samples, of the corrections two fits make (six axes):
+/// near 1, this run cannot tell them apart.
 pub(super) fn correlation(n: usize, a: &Fit, b: &Fit) -> f64 {
-    let (x, y) = (
-        correction(&a.cols, &a.theta, n),
-        correction(&b.cols, &b.theta, n),
-    );
-    let (mut ab, mut aa, mut bb) = (0.0, 0.0, 0.0);
-    for (x, y) in x.iter().zip(&y) {
-        for k in 0..6 {
-            ab += x[k] * y[k];
-            aa += x[k] * x[k];
-            bb += y[k] * y[k];
+    super::regress::correlation6(
+        &correction(&a.cols, &a.theta, n),
+        &correction(&b.cols, &b.theta, n),
+    )
+}
+
+/// Run `r`'s pitot-record errors at its updates, fitted jointly with the named effects
+/// (Frisch-Waugh-Lovell: the nuisance-only estimate `delta` minus the effects' columns'
+/// nuisance coefficients times their parameters); the last update's error is minus the sum of
+/// the others. Empty when they were not estimated.
+pub(super) fn pitot_errors(
+    part: &Part,
+    delta: &[f64],
+    fitted: Option<&Fit>,
+    r: usize,
+) -> Vec<(f64, f64)> {
+    if part.knot_times.is_empty() {
+        return Vec::new();
+    }
+    let mut d = delta.to_vec();
+    if let Some(j) = fitted {
+        for (t, dj) in j.theta.iter().zip(&j.dcoef) {
+            for (x, c) in d.iter_mut().zip(&dj[r]) {
+                *x -= t * c;
+            }
         }
     }
-    ab / (aa * bb).sqrt().max(1e-300)
+    let last = -d.iter().sum::<f64>();
+    part.knot_times
+        .iter()
+        .zip(d.iter().copied().chain([last]))
+        .map(|(t, e)| (*t, e))
+        .collect()
+}
+
+/// The standard deviation of the mean of a run's estimated pitot errors (`pitot_errors`, about
+/// their mean), taken as independent: their scatter, sd sqrt((K - 1) / K) each, over sqrt(K);
+/// 0 with fewer than two.
+pub(super) fn steady_sd(errors: &[(f64, f64)]) -> f64 {
+    if errors.len() < 2 {
+        return 0.0;
+    }
+    let k = errors.len() as f64;
+    let ss: f64 = errors.iter().map(|x| x.1 * x.1).sum();
+    (ss / (k - 1.0) / k).sqrt()
 }
 
 /// `samples` with their state (alpha, beta, V and the body rates) through a low-pass at
