@@ -128,24 +128,7 @@ pub struct Step {
     pub share: f64,
 }
 
-/// A named effect the records cannot tell from another.
-#[derive(Debug, Clone, Serialize)]
-pub struct Ambiguity {
-    pub named: Effect,
-    pub with: Effect,
-    /// Partial F of the named effect's columns added to the others and the alternative, and
-    /// its critical value at `Criterion::ambiguity_significance` (not significant: the
-    /// alternative does as well).
-    pub encompassing_f: [f64; 2],
-    /// Correlation of the two corrections over the campaign.
-    pub correlation: f64,
-    /// The kind of record that would tell them apart.
-    pub separating_run: String,
-    /// The alternative's parameters fitted in the named effect's place (as reported; a
-    /// per-record effect's, the mean over the records).
-    #[serde(serialize_with = "super::verdict::named_as_map")]
-    pub with_parameters: Vec<(String, f64)>,
-}
+pub use super::campaign_fit::Ambiguity;
 
 /// One record's fit.
 #[derive(Debug, Clone, Serialize)]

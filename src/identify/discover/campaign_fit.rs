@@ -6,7 +6,8 @@
 // Index loops over the six axes of parallel arrays read clearest as they are.
 #![allow(clippy::needless_range_loop)]
 
-use super::campaign::Ambiguity;
+use serde::Serialize;
+
 use super::catalog::{Effect, Scope};
 use super::criterion::Criterion;
 use super::regress::{
@@ -16,6 +17,25 @@ use super::stack::{Fitting, pitot_errors, steady_sd};
 use super::verdict::separating_run;
 
 const ALL_AXES: [usize; 6] = [0, 1, 2, 3, 4, 5];
+
+/// A named effect the records cannot tell from another.
+#[derive(Debug, Clone, Serialize)]
+pub struct Ambiguity {
+    pub named: Effect,
+    pub with: Effect,
+    /// Partial F of the named effect's columns added to the others and the alternative, and
+    /// its critical value at `Criterion::ambiguity_significance` (not significant: the
+    /// alternative does as well).
+    pub encompassing_f: [f64; 2],
+    /// Correlation of the two corrections over the campaign.
+    pub correlation: f64,
+    /// The kind of record that would tell them apart.
+    pub separating_run: String,
+    /// The alternative's parameters fitted in the named effect's place (as reported; a
+    /// per-record effect's, the mean over the records).
+    #[serde(serialize_with = "super::verdict::named_as_map")]
+    pub with_parameters: Vec<(String, f64)>,
+}
 
 /// An effect's columns over the stacked records under given axis weights, with the record
 /// and name of each column's parameter.
