@@ -39,20 +39,14 @@ struct AeroOut {
 }
 
 fn load_config(i: u32) -> Config {
-    let flags = u32(param(P_FLAGS, i));
-    let clamp_on = (flags & F_CLAMP) != 0u;
-    let rudder = param(P_RUDDER, i);
-    let aileron_left = param(P_AILERON_LEFT, i);
-    let aileron_right = param(P_AILERON_RIGHT, i);
-    let elevator = param(P_ELEVATOR, i);
-    let deflection = descs[T_AILERON].a2;
-    return Config(
-        rudder,
-        aileron_left,
-        aileron_right,
-        elevator,
+    let none = Cell(0u, 0.0);
+    let cfg = Config(
+        0.0,
+        0.0,
+        0.0,
+        0.0,
         u32(param(P_METHOD, i)),
-        flags,
+        u32(param(P_FLAGS, i)),
         param(P_B, i),
         param(P_CBAR, i),
         vec3<f32>(param(P_CG_X, i), param(P_CG_Y, i), param(P_CG_Z, i)),
@@ -64,11 +58,31 @@ fn load_config(i: u32) -> Config {
         vec3<f32>(param(P_ASYM, i), param(P_ASYM + 1u, i), param(P_ASYM + 2u, i)),
         vec3<f32>(param(P_ASYM + 3u, i), param(P_ASYM + 4u, i), param(P_ASYM + 5u, i)),
         vec3<f32>(param(P_ASYM + 6u, i), param(P_ASYM + 7u, i), param(P_ASYM + 8u, i)),
-        locate(descs[T_ELEVATOR].a2, elevator, clamp_on),
-        locate(deflection, aileron_right, clamp_on),
-        locate(deflection, aileron_left, clamp_on),
-        locate(descs[T_RUDDER].a2, -abs(rudder), clamp_on),
+        none,
+        none,
+        none,
+        none,
     );
+    let c = vec4<f32>(param(P_RUDDER, i), param(P_AILERON_LEFT, i), param(P_AILERON_RIGHT, i),
+        param(P_ELEVATOR, i));
+    return with_controls(cfg, c);
+}
+
+// `cfg` with the controls c (rudder, left and right aileron, elevator; deg), their tables'
+// deflection cells located: once per run, and once per step while a schedule moves them.
+fn with_controls(cfg_in: Config, c: vec4<f32>) -> Config {
+    var cfg = cfg_in;
+    let clamp_on = (cfg.flags & F_CLAMP) != 0u;
+    cfg.rudder = c.x;
+    cfg.aileron_left = c.y;
+    cfg.aileron_right = c.z;
+    cfg.elevator = c.w;
+    let deflection = descs[T_AILERON].a2;
+    cfg.elevator_cell = locate(descs[T_ELEVATOR].a2, c.w, clamp_on);
+    cfg.aileron_right_cell = locate(deflection, c.z, clamp_on);
+    cfg.aileron_left_cell = locate(deflection, c.y, clamp_on);
+    cfg.rudder_cell = locate(descs[T_RUDDER].a2, -abs(c.x), clamp_on);
+    return cfg;
 }
 
 // C_static + dC_de + dC_aR + S dC_aR(-beta) + dC_dr (mirrored for positive rudder). The

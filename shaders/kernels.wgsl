@@ -125,6 +125,29 @@ fn store_result(run: u32, status: u32, steps: u32, a: Acc, s: St) {
     set_rv(x + 12u, run, s.w.z);
 }
 
+// A scheduled run's bookkeeping in lane i's state, and at its end in its result.
+fn load_rec(i: u32) -> Rec {
+    var a: array<f32, REC_COUNT>;
+    for (var x = 0u; x < REC_COUNT; x = x + 1u) {
+        a[x] = sv(S_REC + x, i);
+    }
+    return rec_from_array(a);
+}
+
+fn store_rec(i: u32, r: Rec) {
+    let a = rec_to_array(r);
+    for (var x = 0u; x < REC_COUNT; x = x + 1u) {
+        set_sv(S_REC + x, i, a[x]);
+    }
+}
+
+fn store_rec_result(run: u32, r: Rec) {
+    let a = rec_to_array(r);
+    for (var x = 0u; x < REC_COUNT; x = x + 1u) {
+        set_rv(R_REC + x, run, a[x]);
+    }
+}
+
 fn iv(k: u32, run: u32) -> f32 {
     return init[k * disp.runs + run];
 }
@@ -164,9 +187,21 @@ struct RunParams {
     total: u32,
     max_speed: f32,
     max_rate: f32,
+    // A control schedule (F_SCHEDULED): its input's trigger, and the rest of it with the
+    // recovery criterion.
+    scheduled: bool,
+    input_trigger: u32,
+    rec: RecRules,
+    // The first pass of an after_turns run: its turns (-1 for any other run).
+    stop_turns: f32,
 }
 
 fn load_run(run: u32) -> RunParams {
+    let scheduled = (u32(param(P_FLAGS, run)) & F_SCHEDULED) != 0u;
+    var input_trigger = TRIGGER_AFTER_S;
+    if (scheduled) {
+        input_trigger = u32(entry_param(run, 0u, E_TRIGGER));
+    }
     return RunParams(
         load_config(run),
         Body(
@@ -182,7 +217,24 @@ fn load_run(run: u32) -> RunParams {
         u32(param(P_TOTAL_STEPS, run)),
         param(P_MAX_SPEED, run),
         param(P_MAX_RATE, run),
+        scheduled,
+        input_trigger,
+        load_rec_rules(run, scheduled),
+        param(P_STOP_TURNS, run),
     );
+}
+
+// How state s ends its run, if it does: non-finite, too fast, or spinning too fast
+// (`sim::run::divergence`); END_DURATION where it goes on.
+fn divergence_of(s: St, p: RunParams) -> u32 {
+    if (!st_finite(s)) {
+        return END_NON_FINITE;
+    } else if (length(s.vel) > p.max_speed) {
+        return END_SPEED;
+    } else if (length(s.w) > p.max_rate) {
+        return END_RATE;
+    }
+    return END_DURATION;
 }
 
 fn is_finite_f(x: f32) -> bool {
@@ -198,7 +250,9 @@ fn st_finite(s: St) -> bool {
 
 // Each lane takes step_count RK4 steps of the run it holds. A run ends divergent, settled
 // (stop = "settled") or at its last step: its result goes to `results` and the lane takes the
-// next run of the queue at once, so no lane idles while runs wait.
+// next run of the queue at once, so no lane idles while runs wait. A run with a control
+// schedule flies its spin up to its input (its `after_s` step, or where it settles), then
+// `[recovery] max_s` more with the schedule's controls (`Rec`, recovery.wgsl).
 @compute @workgroup_size(WORKGROUP_SIZE)
 fn integrate(@builtin(global_invocation_id) gid: vec3<u32>,
              @builtin(workgroup_id) wid: vec3<u32>) {
@@ -215,6 +269,9 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>,
     var s: St;
     var acc = acc_new();
     var st = settle_new();
+    var rc = rec_new();
+    var turn_int = 0.0;
+    var turn_last = 0.0;
     var step = 0u;
     if (held == 0u) {
         held = take_run();
@@ -223,6 +280,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>,
             return;
         }
         s = init_state(held - 1u);
+        turn_last = vertical_rate(s);
     } else {
         s = load_state(i);
         acc = load_acc(S_ACC, i);
@@ -232,25 +290,53 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>,
         st.below_on = sv(S_BELOW_ON, i) != 0.0;
         st.done = u32(sv(S_BLOCKS_DONE, i));
         step = u32(sv(S_STEP, i));
+        turn_int = sv(S_TURN_INT, i);
+        turn_last = sv(S_TURN_LAST, i);
     }
     // This lane's workgroup had work in this dispatch.
     let group = wid.x;
     atomicOr(&counters[C_BUSY + disp.slot * disp.busy_words + group / 32u], 1u << (group % 32u));
     var run = held - 1u;
     var p = load_run(run);
+    if (p.scheduled && slot_run != 0.0) {
+        rc = load_rec(i);
+    }
     for (var k = 0u; k < disp.step_count; k = k + 1u) {
         var ended = true;
         var status = END_DURATION;
-        if (step < p.total) {
+        if (rc.k_in >= 0.0) {
+            // After the input (`scheduled::after_spin`): the entries due, the controls of the
+            // step, the step, its sample.
+            let end = u32(rc.k_in) + p.rec.steps;
+            if (step < end) {
+                rec_due(&rc, run, p.rec, step, p.dt);
+                p.cfg = with_controls(p.cfg, act_at(rc, f32(step) + 0.5, p.dt));
+                step = step + 1u;
+                s = rk4_step(p.cfg, p.body, s, p.dt);
+                status = divergence_of(s, p);
+                ended = status != END_DURATION;
+                if (!ended) {
+                    rec_sample(&rc, p.rec, p.cfg, s, p.dt);
+                    if (!rec_stopped(rc, p.rec)) {
+                        rc.rotated = 1.0;
+                    }
+                }
+                ended = ended || step >= end;
+            }
+        } else if (step < p.total && p.stop_turns >= 0.0
+            && abs(turn_int) * DEG / 360.0 >= p.stop_turns) {
+            // The first pass of an after_turns run: its turns have come up before this step.
+            status = END_TURNS;
+        } else if (step < p.total) {
             step = step + 1u;
             s = rk4_step(p.cfg, p.body, s, p.dt);
             ended = false;
-            if (!st_finite(s)) {
-                status = END_NON_FINITE;
-            } else if (length(s.vel) > p.max_speed) {
-                status = END_SPEED;
-            } else if (length(s.w) > p.max_rate) {
-                status = END_RATE;
+            status = divergence_of(s, p);
+            if (p.stop_turns >= 0.0) {
+                // The trapezoid rule over the steps, as `scheduled::step_of_turns` counts.
+                let vr = vertical_rate(s);
+                turn_int = turn_int + 0.5 * (turn_last + vr) * p.dt;
+                turn_last = vr;
             }
             if (status != END_DURATION) {
                 ended = true;
@@ -270,8 +356,19 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>,
             }
             ended = ended || step >= p.total;
         }
+        // A scheduled run's input: at its step (the spin flown to it), or where it settles.
+        // A spin that diverges, or never settles under on = "settled", has none.
+        if (ended && p.scheduled && rc.k_in < 0.0
+            && ((status == END_SETTLED && p.input_trigger == TRIGGER_SETTLED)
+                || (status == END_DURATION && p.input_trigger == TRIGGER_AFTER_S))) {
+            rec_begin(&rc, run, p.rec, p.cfg, step, s, acc, p.dt);
+            ended = false;
+        }
         if (ended) {
             store_result(run, status, step, acc, s);
+            if (p.scheduled) {
+                store_rec_result(run, rc);
+            }
             atomicAdd(&counters[C_DONE], 1u);
             held = take_run();
             if (held == 0u) {
@@ -283,9 +380,17 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>,
             s = init_state(run);
             acc = acc_new();
             st = settle_new();
+            rc = rec_new();
+            turn_int = 0.0;
+            turn_last = vertical_rate(s);
             step = 0u;
         }
     }
+    if (p.scheduled) {
+        store_rec(i, rc);
+    }
+    set_sv(S_TURN_INT, i, turn_int);
+    set_sv(S_TURN_LAST, i, turn_last);
     set_sv(S_RUN, i, f32(held));
     set_sv(S_STEP, i, f32(step));
     store_state(i, s);

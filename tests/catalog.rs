@@ -8,7 +8,6 @@ mod common;
 use std::collections::BTreeSet;
 
 use spinx::explore::axes::{AXIS_KEYS, AxisValue, apply};
-use spinx::gpu::pack::pack_params;
 use spinx::identify::discover::Effect;
 use spinx::identify::discover::regress::Sample;
 use spinx::identify::measure::{self, ReduceOptions, Run, SynthOptions};
@@ -17,6 +16,16 @@ use spinx::model::effects::Effects;
 use spinx::sim::run::{RunSpec, simulate};
 
 /// b29r11 with every control deflected, so that each control's factor acts.
+/// The GPU parameters of unscheduled runs (what "full" is in a named input does not enter).
+fn pack(specs: &[RunSpec], moment_ref_pct: f64) -> Vec<f32> {
+    let full = spinx::sim::schedule::FullDeflections {
+        rudder: 45.0,
+        aileron: 30.0,
+        elevator_down: 20.0,
+    };
+    spinx::gpu::pack::pack_params(specs, moment_ref_pct, &full)
+}
+
 fn spec() -> RunSpec {
     let mut s = common::b29r11(3.0);
     s.controls = Controls {
@@ -155,12 +164,12 @@ fn each_effect_has_one_nonzero_regressor_per_parameter() {
 #[test]
 fn each_overlay_fills_its_gpu_parameters_and_no_others() {
     let s = spec();
-    let base = pack_params(std::slice::from_ref(&s), 25.0);
+    let base = pack(std::slice::from_ref(&s), 25.0);
     let mut claimed = BTreeSet::new();
     for e in Effect::ALL {
         let mut with = s.clone();
         with.set_effects(&overlay(e, &s)).unwrap();
-        let got = changed(&base, &pack_params(&[with], 25.0));
+        let got = changed(&base, &pack(&[with], 25.0));
         let slots: BTreeSet<usize> = e.gpu_params().collect();
         assert!(!got.is_empty(), "{e}: the GPU does not see it");
         assert!(
@@ -176,7 +185,7 @@ fn each_overlay_fills_its_gpu_parameters_and_no_others() {
 #[test]
 fn each_effect_has_a_sweep_axis() {
     let s = spec();
-    let base = pack_params(std::slice::from_ref(&s), 25.0);
+    let base = pack(std::slice::from_ref(&s), 25.0);
     for e in Effect::ALL {
         let slots: BTreeSet<usize> = e.gpu_params().collect();
         let reached = AXIS_KEYS
@@ -185,7 +194,7 @@ fn each_effect_has_a_sweep_axis() {
             .any(|(k, _)| {
                 let mut t = s.clone();
                 apply(&mut t, k, &AxisValue::Num(value(e, "x").min(0.002))).is_ok()
-                    && !changed(&base, &pack_params(&[t], 25.0)).is_disjoint(&slots)
+                    && !changed(&base, &pack(&[t], 25.0)).is_disjoint(&slots)
             });
         assert!(reached, "{e}: no `effects.*` sweep axis sets it");
     }

@@ -85,10 +85,34 @@ fn the_shared_constants_come_only_from_the_rust_prelude() {
         let name = format!("M_{}", m.name().to_ascii_uppercase());
         assert!(shared.iter().any(|(n, _)| *n == name), "no {name}");
     }
+    // A call of unscheduled runs packs the parameters before P_SCHEDULE; one with a
+    // scheduled run, all of them.
     let s = spec(Method::Hykal, 30.0, 0.0, 1.0);
+    let full = spinx::sim::schedule::FullDeflections {
+        rudder: 45.0,
+        aileron: 30.0,
+        elevator_down: 20.0,
+    };
+    let mut scheduled = s.clone();
+    scheduled
+        .schedule
+        .entries
+        .push(spinx::sim::schedule::ScheduleEntry {
+            trigger: spinx::sim::schedule::Trigger::AfterS(0.5),
+            rudder: Some(0.0),
+            aileron_left: None,
+            aileron_right: None,
+            elevator: None,
+            rate_deg_s: None,
+            recovery: None,
+        });
     let p_count = shared.iter().find(|(n, _)| n == "P_COUNT").unwrap().1;
     assert_eq!(
-        Value::Index(gpu::pack::pack_params(&[s], 25.0).len() as u32),
+        gpu::pack::pack_params(std::slice::from_ref(&s), 25.0, &full).len(),
+        gpu::pack::P_SCHEDULE
+    );
+    assert_eq!(
+        Value::Index(gpu::pack::pack_params(&[s, scheduled], 25.0, &full).len() as u32 / 2),
         p_count
     );
     let layout = std::mem::size_of::<gpu::pack::TableDesc>();

@@ -11,6 +11,7 @@ use spinx::explore::plan::plan;
 use spinx::explore::scenario::Scenario;
 use spinx::gpu;
 use spinx::sim::ensemble::simulate_ensemble;
+use spinx::sim::recovery::RecoveryOutcome;
 use spinx::sim::run::{RunResult, RunSpec};
 use spinx::sim::settle::Stop;
 
@@ -277,4 +278,163 @@ fn a_run_of_more_steps_than_the_kernel_counts_is_refused() {
     s.duration_s = (gpu::MAX_GPU_STEPS as f64 + 10.0) * s.dt_s;
     let e = ctx.simulate(tables, &[s], 150).unwrap_err().to_string();
     assert!(e.contains("--backend cpu"), "{e}");
+}
+
+/// PARE at `after_s` (through an actuator of `rate` deg/s, or a step), every control to
+/// neutral once the rotation stops (`on = "stopped"`), `max_s` flown after the input.
+fn pare_then_neutral(s: &mut RunSpec, after_s: f64, rate: Option<f64>, max_s: f64) {
+    use spinx::sim::schedule::{NamedInput, ScheduleEntry, Trigger};
+    let none = ScheduleEntry {
+        trigger: Trigger::AfterS(after_s),
+        rudder: None,
+        aileron_left: None,
+        aileron_right: None,
+        elevator: None,
+        rate_deg_s: rate,
+        recovery: None,
+    };
+    s.schedule.entries = vec![
+        ScheduleEntry {
+            recovery: Some(NamedInput::Pare),
+            ..none.clone()
+        },
+        ScheduleEntry {
+            trigger: Trigger::Stopped,
+            rudder: Some(0.0),
+            aileron_left: Some(0.0),
+            aileron_right: Some(0.0),
+            elevator: Some(0.0),
+            ..none
+        },
+    ];
+    s.recovery.max_s = max_s;
+}
+
+/// The scalar path's recovery of `s` (its input and what follows).
+fn scalar_recovery(db: &spinx::model::database::Database, s: &RunSpec) -> RecoveryOutcome {
+    spinx::sim::ensemble::simulate_run(db, &s.aero_model(db).unwrap(), s, 0)
+        .unwrap()
+        .recovery
+        .expect("the input came")
+}
+
+/// Issue 27's three twins: the thesis runs under PARE at 20 s (a 150 deg/s actuator on two of
+/// them, a step on the others), every control neutral once the rotation stops, on the scalar
+/// path, the SIMD lanes and the GPU kernel in one test run, and b29r11 with its input once its
+/// mode is decided (`on = "settled"`) and after 20 turns (`after_turns`, found by a first pass
+/// on each backend). Scalar and lanes agree bit for bit (the lanes hand the
+/// input over to the scalar path). The GPU (f32) applied the same input at the same step, the
+/// same ramp step by step, and agrees on `recovered` and on the turns within 0.05, except on
+/// a run whose recovery is ill-conditioned: one where the f64 path itself, launched 1e-4 of
+/// alpha away or with a step 1% apart, moves the turns by 0.05 or more or flips `recovered`
+/// (measured: three of the thesis runs, whose held PARE rolls them into a fast spiral, and
+/// the after_turns run, whose PARE tumbles it across the blending's case boundaries).
+#[test]
+fn thesis_runs_under_pare_recover_alike_on_scalar_lanes_and_gpu() {
+    let Some((ctx, tables)) = gpu() else { return };
+    let db = common::gtm().unwrap();
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/thesis-runs.toml");
+    let mut specs = Scenario::load(&path).unwrap().runs;
+    for (i, s) in specs.iter_mut().enumerate() {
+        s.duration_s = 20.0;
+        s.window_s = 10.0;
+        // The rate-limited input rebuilds the CPU's folded model every step of its ramp: two.
+        let rate = (i < 2).then_some(150.0);
+        pare_then_neutral(s, 20.0, rate, 15.0);
+    }
+    let mut settled = common::b29r11(60.0);
+    pare_then_neutral(&mut settled, 0.0, None, 10.0);
+    settled.schedule.entries[0].trigger = spinx::sim::schedule::Trigger::Settled;
+    settled.settle.start_s = 4.0;
+    settled.name = "b29r11-settled".into();
+    let mut turns = common::b29r11(60.0);
+    pare_then_neutral(&mut turns, 0.0, None, 10.0);
+    turns.schedule.entries[0].trigger = spinx::sim::schedule::Trigger::AfterTurns(20.0);
+    turns.name = "b29r11-after-20-turns".into();
+    specs.extend([settled, turns]);
+    let scalar: Vec<RecoveryOutcome> = specs.iter().map(|s| scalar_recovery(db, s)).collect();
+    let lanes = simulate_ensemble(db, &specs, 0).unwrap();
+    let gpu_runs = ctx
+        .simulate(tables, &specs, gpu::DEFAULT_STEPS_PER_DISPATCH)
+        .unwrap();
+    let mut worst: f64 = 0.0;
+    let mut ill = Vec::new();
+    for ((s, c), (l, g)) in specs.iter().zip(&scalar).zip(lanes.iter().zip(&gpu_runs)) {
+        assert_eq!(Some(c), l.recovery.as_ref(), "{}: lanes", s.name);
+        let g = g
+            .recovery
+            .as_ref()
+            .unwrap_or_else(|| panic!("{}: no input on the GPU", s.name));
+        eprintln!(
+            "{}: input {:.2} / {:.2} s; cpu recovered {} in {:.3} turns ({}), gpu {} in {:.3} \
+             ({})",
+            s.name,
+            c.input_s,
+            g.input_s,
+            c.recovered,
+            c.turns,
+            c.after.name(),
+            g.recovered,
+            g.turns,
+            g.after.name(),
+        );
+        if s.name.ends_with("settled") {
+            // Where it settles may differ by a settle block between f32 and f64.
+            assert!((c.input_s - g.input_s).abs() <= 4.0, "{}", s.name);
+            assert!(c.recovered && g.recovered, "{}", s.name);
+            continue;
+        }
+        if s.name.ends_with("turns") {
+            // The turns come up at the same step, or one apart (f32 against f64 sums).
+            assert!((c.input_s - g.input_s).abs() <= 1.5 * s.dt_s, "{}", s.name);
+        } else {
+            assert_eq!(c.input_s, g.input_s, "{}", s.name);
+        }
+        assert_eq!(c.applied, g.applied, "{}", s.name);
+        // The input's ramp (at most 0.7 s at 150 deg/s) holds the same controls step by step.
+        let ramp = |o: &RecoveryOutcome| -> Vec<(f64, spinx::model::controls::Controls)> {
+            o.controls
+                .iter()
+                .filter(|(t, _)| *t < o.input_s + 0.7)
+                .cloned()
+                .collect()
+        };
+        assert_eq!(ramp(c), ramp(g), "{}", s.name);
+        let d = (c.turns - g.turns).abs();
+        if c.recovered == g.recovered && d < 0.05 {
+            worst = worst.max(d);
+            continue;
+        }
+        // Only an ill-conditioned recovery may differ: one that the f64 path itself moves by
+        // launching 1e-4 of alpha away, or by a step 1% longer or shorter (where a tumble
+        // crosses the blending's case boundaries, an RK4 stage on the other side of one moves
+        // the state by that step times the jump).
+        let spread = [(1e-4, 1.0), (-1e-4, 1.0), (0.0, 1.01), (0.0, 0.99)].map(|(eps, k)| {
+            let mut p = s.clone();
+            if let spinx::sim::initial::InitialCondition::Launch { alpha_deg, .. } = &mut p.initial
+            {
+                *alpha_deg *= 1.0 + eps;
+            }
+            p.dt_s *= k;
+            scalar_recovery(db, &p)
+        });
+        assert!(
+            spread
+                .iter()
+                .any(|p| p.recovered != c.recovered || (p.turns - c.turns).abs() >= 0.05),
+            "{}: the GPU differs ({} turns against {}) on a recovery the CPU repeats from \
+             launches 1e-4 apart and with steps 1% apart ({:?})",
+            s.name,
+            g.turns,
+            c.turns,
+            spread.map(|p| p.turns)
+        );
+        ill.push(format!(
+            "{} (cpu from launches 1e-4 apart, steps 1% apart: {:?} turns)",
+            s.name,
+            spread.map(|p| (p.turns * 1000.0).round() / 1000.0)
+        ));
+    }
+    eprintln!("largest |d turns| where well-conditioned: {worst:.4}; ill-conditioned: {ill:?}");
+    assert!(ill.len() < specs.len() / 2, "{ill:?}");
 }

@@ -30,6 +30,23 @@ pub struct StudyAgreement {
     pub max_d_rate_hat: f64,
     /// Why the study was not compared (it runs on the CPU path only), if it was not.
     pub cpu_only: Option<String>,
+    /// Of the runs with a control schedule: how many, those whose input came on both, those
+    /// of them that agree on `recovered`, and of those the largest |d turns| and how many are
+    /// within [`TURNS_AGREE`].
+    pub recovery: Option<RecoveryAgreement>,
+}
+
+/// Turns for recovery agree within this on the two backends (issue 27's twins).
+pub const TURNS_AGREE: f64 = 0.05;
+
+/// How the recoveries of a study's scheduled runs agree (see [`StudyAgreement::recovery`]).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct RecoveryAgreement {
+    pub runs: usize,
+    pub with_input: usize,
+    pub recovered_alike: usize,
+    pub turns_within: usize,
+    pub max_d_turns: f64,
 }
 
 /// `n` distinct indices below `len`, the same for the same seed (a partial Fisher-Yates
@@ -77,6 +94,7 @@ pub fn study_agreement(scenario: &Path, runs: usize, seed: u64) -> Result<StudyA
         max_d_alpha_deg: 0.0,
         max_d_rate_hat: 0.0,
         cpu_only: None,
+        recovery: None,
     };
     if let Err(e) =
         crate::explore::execution::select_for(crate::explore::execution::BackendChoice::Gpu, &specs)
@@ -94,12 +112,26 @@ pub fn study_agreement(scenario: &Path, runs: usize, seed: u64) -> Result<StudyA
     let gpu = Simulator::new(&backend, &db)
         .simulate_without_fallback(&specs, crate::gpu::DEFAULT_STEPS_PER_DISPATCH)?;
     out.tally(&cpu, &gpu);
+    let scheduled = specs.iter().filter(|s| !s.schedule.is_empty()).count();
+    if scheduled > 0 {
+        out.recovery.get_or_insert_with(Default::default).runs = scheduled;
+    }
     Ok(out)
 }
 
 impl StudyAgreement {
     fn tally(&mut self, cpu: &[RunResult], gpu: &[RunResult]) {
         for (c, g) in cpu.iter().zip(gpu) {
+            if let (Some(a), Some(b)) = (&c.recovery, &g.recovery) {
+                let r = self.recovery.get_or_insert_with(Default::default);
+                r.with_input += 1;
+                if a.recovered == b.recovered {
+                    r.recovered_alike += 1;
+                    let d = (a.turns - b.turns).abs();
+                    r.max_d_turns = r.max_d_turns.max(d);
+                    r.turns_within += usize::from(d < TURNS_AGREE);
+                }
+            }
             let (c, g) = (&c.characteristics, &g.characteristics);
             *self.confusion.entry((c.mode, g.mode)).or_default() += 1;
             if c.mode != g.mode || c.direction != g.direction {
@@ -133,15 +165,19 @@ impl StudyAgreement {
 
     /// The Markdown header of [`StudyAgreement::row`].
     pub const HEADER: &'static str = "| study | runs | labels alike | largest \\|d mean alpha\\| \
-         (deg) | largest \\|d mean Omega b/2V\\| | disagreements (cpu -> gpu) |\n|---|---:|---:|---:|---:|---|";
+         (deg) | largest \\|d mean Omega b/2V\\| | disagreements (cpu -> gpu) | recoveries: \
+         recovered alike, turns within 0.05 |\n|---|---:|---:|---:|---:|---|---|";
 
     /// One Markdown row.
     pub fn row(&self) -> String {
         if let Some(why) = &self.cpu_only {
-            return format!("| {} | - | - | - | - | not compared: {why} |", self.study);
+            return format!(
+                "| {} | - | - | - | - | not compared: {why} | - |",
+                self.study
+            );
         }
         format!(
-            "| {} | {} | {} ({:.1}%) | {:.3} | {:.5} | {} |",
+            "| {} | {} | {} ({:.1}%) | {:.3} | {:.5} | {} | {} |",
             self.study,
             self.runs,
             self.alike,
@@ -151,8 +187,25 @@ impl StudyAgreement {
             match self.disagreements() {
                 d if d.is_empty() => "none".to_owned(),
                 d => d,
-            }
+            },
+            self.recovery_cell()
         )
+    }
+
+    /// The recoveries' agreement in a few words ("-" for a study without schedules).
+    fn recovery_cell(&self) -> String {
+        match &self.recovery {
+            None => "-".to_owned(),
+            Some(r) => format!(
+                "{} of {} alike, {} within (largest {:.3}; {} of {} runs had their input on both)",
+                r.recovered_alike,
+                r.with_input,
+                r.turns_within,
+                r.max_d_turns,
+                r.with_input,
+                r.runs
+            ),
+        }
     }
 
     /// The report `spinx verify --study` prints: the row's figures and the confusion matrix.
@@ -168,6 +221,14 @@ impl StudyAgreement {
              mean alpha parts by at most {:.3} deg and mean Omega b/2V by {:.5}",
             self.study, self.alike, self.runs, self.max_d_alpha_deg, self.max_d_rate_hat
         );
+        if self.recovery.is_some() {
+            let _ = writeln!(
+                s,
+                "{}: recoveries: {} (turns within {TURNS_AGREE})",
+                self.study,
+                self.recovery_cell()
+            );
+        }
         let modes: Vec<Mode> = Mode::ALL
             .into_iter()
             .filter(|m| self.confusion.keys().any(|(c, g)| c == m || g == m))

@@ -134,11 +134,12 @@ pub fn select(choice: BackendChoice) -> Result<(Backend, String)> {
     }
 }
 
-/// Why a run takes the CPU path only, if it does: a control schedule (the kernel holds its
-/// controls; issue 27's GPU twin is not built). Settled runs, and `equilibrium` and `periodic`
-/// starts (solved on the CPU as the run is planned, their state uploaded), run on either.
-fn cpu_only(s: &RunSpec) -> Option<&'static str> {
-    (!s.schedule.is_empty()).then_some("[[controls.schedule]]")
+/// Why a run takes the CPU path only, if it does: a control schedule of more than
+/// `MAX_GPU_ENTRIES` entries. Settled runs, schedules (an `after_turns` input found by a first
+/// pass on the device), and `equilibrium` and `periodic` starts (solved on the CPU as the run
+/// is planned, their state uploaded), run on either.
+fn cpu_only(s: &RunSpec) -> Option<String> {
+    crate::gpu::pack::gpu_schedule_refusal(s).map(|why| format!("[[controls.schedule]] with {why}"))
 }
 
 /// Where a kind of study runs on `backend` choice `choice` with the adapter `hardware` (or no
@@ -169,13 +170,21 @@ pub fn where_studies_run(
         ),
         (
             "control schedules (recovery studies)",
-            "cpu (f64): the kernel holds its controls".to_owned(),
+            format!(
+                "{}{}",
+                on(gpu),
+                if gpu {
+                    "; more than 4 entries on the cpu (f64)"
+                } else {
+                    ""
+                }
+            ),
         ),
     ]
 }
 
-/// As [`select`], for these runs: runs with a control schedule take the CPU path only, so
-/// `auto` takes the CPU for them and `gpu` is refused.
+/// As [`select`], for these runs: runs with a schedule the kernel does not take run on the
+/// CPU path only, so `auto` takes the CPU for them and `gpu` is refused.
 pub fn select_for(choice: BackendChoice, specs: &[RunSpec]) -> Result<(Backend, String)> {
     let Some((spec, why)) = specs.iter().find_map(|s| cpu_only(s).map(|w| (s, w))) else {
         return select(choice);

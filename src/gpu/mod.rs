@@ -59,6 +59,7 @@ pub fn shader_source() -> String {
         include_str!("../../shaders/dynamics.wgsl"),
         include_str!("../../shaders/spin.wgsl"),
         include_str!("../../shaders/settle.wgsl"),
+        include_str!("../../shaders/recovery.wgsl"),
         include_str!("../../shaders/kernels.wgsl"),
     ]
     .join("\n")
@@ -268,6 +269,8 @@ pub struct GpuTables {
     guesses: wgpu::Buffer,
     descs: wgpu::Buffer,
     moment_ref_pct: f64,
+    /// What "full" is in a named recovery input: the control tables' ends.
+    full: crate::sim::schedule::FullDeflections,
 }
 
 impl GpuContext {
@@ -287,6 +290,7 @@ impl GpuContext {
             guesses: init("guesses", bytemuck::cast_slice(&p.guesses)),
             descs: init("descs", bytemuck::cast_slice(&p.descs)),
             moment_ref_pct: db.manifest.reference.moment_reference_pct_mac,
+            full: crate::sim::schedule::FullDeflections::of(db),
         })
     }
 
@@ -457,7 +461,7 @@ impl GpuContext {
         for batch in points.chunks(self.max_batch()) {
             let n = batch.len();
             let specs: Vec<RunSpec> = batch.iter().map(|(s, _)| s.clone()).collect();
-            let params = pack_params(&specs, tables.moment_ref_pct);
+            let params = pack_params(&specs, tables.moment_ref_pct, &tables.full);
             let mut xy = vec![0.0f32; XY_COUNT * n];
             // Each input and output by its own constant, so that moving one in the layout
             // moves it here too.

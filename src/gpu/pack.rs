@@ -10,6 +10,7 @@ use crate::model::database::{Database, TermTable};
 use crate::model::table::GridTable;
 use crate::sim::dynamics::State;
 use crate::sim::run::RunSpec;
+use crate::sim::schedule::{FullDeflections, Trigger, first_step_at};
 use crate::sim::settle::Stop;
 use crate::sim::spin::RawAccumulator;
 
@@ -129,12 +130,56 @@ pub const P_ERRATIC_RMS_ALPHA: usize = 53;
 pub const P_STEADY_RMS_ALPHA: usize = 54;
 pub const P_STEADY_RMS_BETA: usize = 55;
 pub const P_STEADY_RMS_RATE_RATIO: usize = 56;
-pub const P_COUNT: usize = 57;
+/// The first pass of a run whose input comes `after_turns`: the turns about the vertical at
+/// which the run ends (`END_TURNS`), as `scheduled::step_of_turns` counts them; -1 for any
+/// other run.
+pub const P_STOP_TURNS: usize = 57;
+/// A run with a control schedule (`F_SCHEDULED`) reads these too: the parameters of a call
+/// without one end here, and its buffer holds no more (the kernel never reads past them).
+pub const P_SCHEDULE: usize = 58;
+/// Entries of the schedule (1 to `MAX_GPU_ENTRIES`).
+pub const P_SCHED_N: usize = P_SCHEDULE;
+/// The recovery criterion (`RecoveryRules`, in steps where it is a time): steps flown after
+/// the input (`max_s`), |Omega_v| and |alpha| limits (deg/s, deg), steps held (`hold_s`), and
+/// the first sample after the input that the window of what follows counts (`After`).
+pub const P_REC_STEPS: usize = P_SCHEDULE + 1;
+pub const P_REC_RATE: usize = P_SCHEDULE + 2;
+pub const P_REC_ALPHA: usize = P_SCHEDULE + 3;
+pub const P_REC_HOLD: usize = P_SCHEDULE + 4;
+pub const P_REC_WINDOW: usize = P_SCHEDULE + 5;
+/// Entry e of the schedule: `P_ENTRY + e * E_COUNT + E_*`.
+pub const P_ENTRY: usize = P_SCHEDULE + 6;
+pub const P_COUNT: usize = P_ENTRY + MAX_GPU_ENTRIES * E_COUNT;
+
+/// The most schedule entries the kernel takes; a run with more takes the CPU path. Four:
+/// `shaders/recovery.wgsl` keeps the steps they took effect at in one `vec4`.
+pub const MAX_GPU_ENTRIES: usize = 4;
+
+// One schedule entry's parameters (`ScheduleEntry`), from its base `P_ENTRY + e * E_COUNT`:
+// its trigger (`TRIGGER_*`), its step (`after_s`, as `first_step_at` counts it), its rate
+// (deg/s; 0 for a step), the surfaces it moves (bits: 1 rudder, 2 left aileron, 4 right
+// aileron, 8 elevator), and its targets for a spin to the right and to the left (rudder, left
+// and right aileron, elevator; deg).
+pub const E_TRIGGER: usize = 0;
+pub const E_STEP: usize = 1;
+pub const E_RATE: usize = 2;
+pub const E_MOVES: usize = 3;
+pub const E_RIGHT: usize = 4;
+pub const E_LEFT: usize = 8;
+pub const E_COUNT: usize = 12;
+
+// When an entry takes effect (E_TRIGGER): `Trigger` but `AfterTurns`, whose step a first pass
+// finds (`P_STOP_TURNS`): the run is then flown as one timed at that step.
+pub const TRIGGER_AFTER_S: u32 = 0;
+pub const TRIGGER_SETTLED: u32 = 1;
+pub const TRIGGER_STOPPED: u32 = 2;
 
 pub const F_NEW_LOOKUP: u32 = 1;
 pub const F_CLAMP: u32 = 2;
 pub const F_OSC_THROUGH_ZERO: u32 = 4;
 pub const F_SYMMETRIC_ROTARY: u32 = 8;
+/// The run has a control schedule: it reads `P_SCHEDULE..` and keeps a `REC_*` block.
+pub const F_SCHEDULED: u32 = 16;
 
 // One window accumulator (`Acc` of spin.wgsl, `RawAccumulator` here): its components from
 // the accumulator's base index.
@@ -177,7 +222,43 @@ pub const S_BLOCK_ON: usize = S_RUN + 2;
 pub const S_BELOW_ON: usize = S_RUN + 3;
 /// Blocks the run has finished (the ring `blocks` holds the latest `max_blocks`).
 pub const S_BLOCKS_DONE: usize = S_RUN + 4;
-pub const S_COUNT: usize = S_RUN + 5;
+/// The first pass of an `after_turns` run: the integral of the vertical rate since the start
+/// (rad), and the rate at the latest step (rad/s).
+pub const S_TURN_INT: usize = S_RUN + 5;
+pub const S_TURN_LAST: usize = S_RUN + 6;
+/// A scheduled run's recovery bookkeeping (REC_COUNT components).
+pub const S_REC: usize = S_RUN + 7;
+pub const S_COUNT: usize = S_REC + REC_COUNT;
+
+// A scheduled run's recovery bookkeeping (`Rec` of recovery.wgsl), the same in a lane's
+// state (from S_REC) and in its result (from R_REC): the input's step (-1 before it), the
+// spin's sense (+1 right, -1 left), the next entry to apply, whether the airplane has rotated
+// since the latest entry; each surface's actuator (`schedule::Actuator`: its start step, from,
+// to, rate deg/s with 0 a step; rudder, left and right aileron, elevator); and the recovery
+// criterion's track (`recovery::RecoveryTrack`): samples, the latest signed Omega_v, its
+// integral (deg), the altitude at the input and now (ft), where the criterion began to hold
+// (sample -1 none, integral, altitude) and where it had held for hold_s (the same), samples
+// off the tables, the window of what follows (samples, sums of rate and alpha, largest
+// |alpha|); and the step each entry took effect at (-1 not).
+pub const REC_K_IN: usize = 0;
+pub const REC_SENSE: usize = 1;
+pub const REC_NEXT: usize = 2;
+pub const REC_ROTATED: usize = 3;
+pub const REC_ACT_K0: usize = 4;
+pub const REC_ACT_FROM: usize = 8;
+pub const REC_ACT_TO: usize = 12;
+pub const REC_ACT_RATE: usize = 16;
+pub const REC_N: usize = 20;
+pub const REC_LAST_RATE: usize = 21;
+pub const REC_INTEGRAL: usize = 22;
+pub const REC_Z_IN: usize = 23;
+pub const REC_Z: usize = 24;
+pub const REC_CAND: usize = 25;
+pub const REC_DONE: usize = 28;
+pub const REC_EXTRAP: usize = 31;
+pub const REC_WIN: usize = 32;
+pub const REC_APPLIED: usize = 36;
+pub const REC_COUNT: usize = REC_APPLIED + MAX_GPU_ENTRIES;
 
 // A run's initial state (`init[k * runs + run]`, k < INIT_COUNT): `State::to_array`.
 pub const INIT_COUNT: usize = 13;
@@ -188,7 +269,10 @@ pub const R_STATUS: usize = 0;
 pub const R_STEPS: usize = 1;
 pub const R_ACC: usize = 2;
 pub const R_STATE: usize = R_ACC + A_COUNT;
-pub const R_COUNT: usize = R_STATE + INIT_COUNT;
+/// A scheduled run's recovery bookkeeping at its end (REC_COUNT components): the results of a
+/// call without a scheduled run end here, and its buffer holds no more.
+pub const R_REC: usize = R_STATE + INIT_COUNT;
+pub const R_COUNT: usize = R_REC + REC_COUNT;
 
 // How a run ended (R_STATUS).
 pub const END_DURATION: u32 = 0;
@@ -196,6 +280,8 @@ pub const END_NON_FINITE: u32 = 1;
 pub const END_SPEED: u32 = 2;
 pub const END_RATE: u32 = 3;
 pub const END_SETTLED: u32 = 4;
+/// The first pass of an `after_turns` run reached its turns (`P_STOP_TURNS`).
+pub const END_TURNS: u32 = 5;
 
 // One finished settle block (`blocks[(slot * B_COUNT + k) * lanes + lane]`): its mean alpha
 // and mean Omega b/2V, its label (mode * 3 + direction, where direction is 0 none, 1 left,
@@ -274,11 +360,31 @@ pub const INDEX_CONSTANTS: &[(&str, usize)] = &[
     ("P_STEADY_RMS_ALPHA", P_STEADY_RMS_ALPHA),
     ("P_STEADY_RMS_BETA", P_STEADY_RMS_BETA),
     ("P_STEADY_RMS_RATE_RATIO", P_STEADY_RMS_RATE_RATIO),
+    ("P_STOP_TURNS", P_STOP_TURNS),
+    ("P_SCHED_N", P_SCHED_N),
+    ("P_REC_STEPS", P_REC_STEPS),
+    ("P_REC_RATE", P_REC_RATE),
+    ("P_REC_ALPHA", P_REC_ALPHA),
+    ("P_REC_HOLD", P_REC_HOLD),
+    ("P_REC_WINDOW", P_REC_WINDOW),
+    ("P_ENTRY", P_ENTRY),
     ("P_COUNT", P_COUNT),
+    ("MAX_GPU_ENTRIES", MAX_GPU_ENTRIES),
+    ("E_TRIGGER", E_TRIGGER),
+    ("E_STEP", E_STEP),
+    ("E_RATE", E_RATE),
+    ("E_MOVES", E_MOVES),
+    ("E_RIGHT", E_RIGHT),
+    ("E_LEFT", E_LEFT),
+    ("E_COUNT", E_COUNT),
+    ("TRIGGER_AFTER_S", TRIGGER_AFTER_S as usize),
+    ("TRIGGER_SETTLED", TRIGGER_SETTLED as usize),
+    ("TRIGGER_STOPPED", TRIGGER_STOPPED as usize),
     ("F_NEW_LOOKUP", F_NEW_LOOKUP as usize),
     ("F_CLAMP", F_CLAMP as usize),
     ("F_OSC_THROUGH_ZERO", F_OSC_THROUGH_ZERO as usize),
     ("F_SYMMETRIC_ROTARY", F_SYMMETRIC_ROTARY as usize),
+    ("F_SCHEDULED", F_SCHEDULED as usize),
     ("A_N", A_N),
     ("A_ALPHA", A_ALPHA),
     ("A_BETA", A_BETA),
@@ -306,12 +412,35 @@ pub const INDEX_CONSTANTS: &[(&str, usize)] = &[
     ("S_BLOCK_ON", S_BLOCK_ON),
     ("S_BELOW_ON", S_BELOW_ON),
     ("S_BLOCKS_DONE", S_BLOCKS_DONE),
+    ("S_TURN_INT", S_TURN_INT),
+    ("S_TURN_LAST", S_TURN_LAST),
+    ("S_REC", S_REC),
     ("S_COUNT", S_COUNT),
+    ("REC_K_IN", REC_K_IN),
+    ("REC_SENSE", REC_SENSE),
+    ("REC_NEXT", REC_NEXT),
+    ("REC_ROTATED", REC_ROTATED),
+    ("REC_ACT_K0", REC_ACT_K0),
+    ("REC_ACT_FROM", REC_ACT_FROM),
+    ("REC_ACT_TO", REC_ACT_TO),
+    ("REC_ACT_RATE", REC_ACT_RATE),
+    ("REC_N", REC_N),
+    ("REC_LAST_RATE", REC_LAST_RATE),
+    ("REC_INTEGRAL", REC_INTEGRAL),
+    ("REC_Z_IN", REC_Z_IN),
+    ("REC_Z", REC_Z),
+    ("REC_CAND", REC_CAND),
+    ("REC_DONE", REC_DONE),
+    ("REC_EXTRAP", REC_EXTRAP),
+    ("REC_WIN", REC_WIN),
+    ("REC_APPLIED", REC_APPLIED),
+    ("REC_COUNT", REC_COUNT),
     ("INIT_COUNT", INIT_COUNT),
     ("R_STATUS", R_STATUS),
     ("R_STEPS", R_STEPS),
     ("R_ACC", R_ACC),
     ("R_STATE", R_STATE),
+    ("R_REC", R_REC),
     ("R_COUNT", R_COUNT),
     ("B_MEAN_ALPHA", B_MEAN_ALPHA),
     ("B_MEAN_RATE", B_MEAN_RATE),
@@ -326,6 +455,7 @@ pub const INDEX_CONSTANTS: &[(&str, usize)] = &[
     ("END_SPEED", END_SPEED as usize),
     ("END_RATE", END_RATE as usize),
     ("END_SETTLED", END_SETTLED as usize),
+    ("END_TURNS", END_TURNS as usize),
     ("X_ALPHA", X_ALPHA),
     ("X_BETA", X_BETA),
     ("X_P", X_P),
@@ -458,12 +588,30 @@ pub fn method_index(m: crate::model::blending::Method) -> u32 {
         .expect("every method is in Method::ALL") as u32
 }
 
-/// Structure-of-arrays parameters of `specs`: `out[k * n + i]` is parameter k of run i.
-pub fn pack_params(specs: &[RunSpec], moment_ref_pct: f64) -> Vec<f32> {
+/// The parameters per run of a call of `specs`: `P_COUNT` where any has a control schedule,
+/// else `P_SCHEDULE` (the schedule's parameters are read only by a scheduled run).
+pub fn param_count(specs: &[RunSpec]) -> usize {
+    if specs.iter().any(|s| !s.schedule.is_empty()) {
+        P_COUNT
+    } else {
+        P_SCHEDULE
+    }
+}
+
+/// Structure-of-arrays parameters of `specs`: `out[k * n + i]` is parameter k of run i, for
+/// k below [`param_count`]. `full` is what a named recovery input's "full" is (the tables').
+/// A scheduled run is packed as its spin up to the input (`scheduled::spin_phase`: clipped at
+/// an `after_s` input, flown settled for `on = "settled"`), with its schedule after it; it
+/// must be one the kernel takes ([`gpu_schedule_refusal`] is `None`). A run whose input comes
+/// `after_turns` is packed as its first pass: the run without its schedule, ending where the
+/// turns come up (`END_TURNS`); `GpuContext::simulate` then flies it timed at that step.
+pub fn pack_params(specs: &[RunSpec], moment_ref_pct: f64, full: &FullDeflections) -> Vec<f32> {
     let n = specs.len();
-    let mut out = vec![0.0f32; P_COUNT * n];
-    for (i, s) in specs.iter().enumerate() {
+    let mut out = vec![0.0f32; param_count(specs) * n];
+    for (i, spec) in specs.iter().enumerate() {
         let mut set = |k: usize, v: f64| out[k * n + i] = v as f32;
+        let spin = crate::sim::scheduled::spin_phase(spec).map(|(spin, _)| spin);
+        let s = spin.as_ref().unwrap_or(spec);
         // The airframe the dynamics see (the effects' Ixz where it sets one).
         let a = &s.effective_airframe();
         set(P_RUDDER, s.controls.rudder);
@@ -476,7 +624,8 @@ pub fn pack_params(specs: &[RunSpec], moment_ref_pct: f64) -> Vec<f32> {
         let flags = flag(o.new_lookup, F_NEW_LOOKUP)
             | flag(o.clamp, F_CLAMP)
             | flag(o.osc_through_zero, F_OSC_THROUGH_ZERO)
-            | flag(o.symmetric_rotary, F_SYMMETRIC_ROTARY);
+            | flag(o.symmetric_rotary, F_SYMMETRIC_ROTARY)
+            | flag(spin.is_some(), F_SCHEDULED);
         set(P_FLAGS, flags as f64);
         set(P_MASS, a.mass.mass_slug());
         set(P_IXX, a.mass.ixx);
@@ -531,8 +680,70 @@ pub fn pack_params(specs: &[RunSpec], moment_ref_pct: f64) -> Vec<f32> {
         set(P_STEADY_RMS_ALPHA, th.steady_rms_alpha_deg);
         set(P_STEADY_RMS_BETA, th.steady_rms_beta_deg);
         set(P_STEADY_RMS_RATE_RATIO, th.steady_rms_spin_rate_ratio);
+        let turns = match spec.schedule.entries.first().map(|e| e.trigger) {
+            Some(Trigger::AfterTurns(n)) => n,
+            _ => -1.0,
+        };
+        set(P_STOP_TURNS, turns);
+        if spin.is_some() {
+            pack_schedule(&mut set, spec, full);
+        }
     }
     out
+}
+
+/// Why the kernel does not take `spec`'s schedule, if it does not: more entries than
+/// `MAX_GPU_ENTRIES`.
+pub fn gpu_schedule_refusal(spec: &RunSpec) -> Option<String> {
+    let entries = &spec.schedule.entries;
+    (entries.len() > MAX_GPU_ENTRIES).then(|| {
+        format!(
+            "a schedule of {} entries (the GPU kernel takes {MAX_GPU_ENTRIES})",
+            entries.len()
+        )
+    })
+}
+
+/// A scheduled run's schedule and recovery criterion (`P_SCHED_N..`).
+fn pack_schedule(set: &mut impl FnMut(usize, f64), spec: &RunSpec, full: &FullDeflections) {
+    let dt = spec.dt_s;
+    let step = |t: f64| first_step_at(t, dt) as f64;
+    let r = &spec.recovery;
+    set(P_SCHED_N, spec.schedule.entries.len() as f64);
+    set(P_REC_STEPS, step(r.max_s));
+    set(P_REC_RATE, r.rate_deg_s);
+    set(P_REC_ALPHA, r.alpha_deg);
+    set(P_REC_HOLD, step(r.hold_s));
+    set(
+        P_REC_WINDOW,
+        crate::sim::recovery::window_from_sample(r, dt) as f64,
+    );
+    for (e, entry) in spec.schedule.entries.iter().enumerate() {
+        let base = P_ENTRY + e * E_COUNT;
+        let (trigger, at) = match entry.trigger {
+            Trigger::AfterS(t) => (TRIGGER_AFTER_S, step(t)),
+            Trigger::Settled => (TRIGGER_SETTLED, 0.0),
+            Trigger::Stopped => (TRIGGER_STOPPED, 0.0),
+            Trigger::AfterTurns(_) => unreachable!("packed as its first pass"),
+        };
+        set(base + E_TRIGGER, trigger.into());
+        set(base + E_STEP, at);
+        set(base + E_RATE, entry.rate_deg_s.unwrap_or(0.0));
+        let moves = entry
+            .moves()
+            .iter()
+            .enumerate()
+            .fold(0u32, |m, (j, on)| m | (u32::from(*on) << j));
+        set(base + E_MOVES, moves.into());
+        // The targets of the surfaces it moves do not depend on the controls it changes.
+        for (off, right) in [(E_RIGHT, true), (E_LEFT, false)] {
+            let c = entry.target(spec.controls, right, full);
+            let c = [c.rudder, c.aileron_left, c.aileron_right, c.elevator];
+            for (j, v) in c.into_iter().enumerate() {
+                set(base + off + j, v);
+            }
+        }
+    }
 }
 
 /// The settle blocks each lane keeps for these runs: the largest `max_blocks` of the settled
@@ -540,11 +751,31 @@ pub fn pack_params(specs: &[RunSpec], moment_ref_pct: f64) -> Vec<f32> {
 pub fn block_capacity(specs: &[RunSpec]) -> u32 {
     specs
         .iter()
-        .filter(|s| s.stop == Stop::Settled)
+        .filter(|s| settles(s))
         .map(|s| s.settle.max_blocks)
         .max()
         .unwrap_or(1)
         .max(1)
+}
+
+/// Whether the kernel runs the settle rule on `spec`: `stop = "settled"`, or a scheduled run
+/// whose input comes once it settles (its spin phase is flown settled).
+pub fn settles(spec: &RunSpec) -> bool {
+    match crate::sim::scheduled::spin_phase(spec) {
+        Some((spin, _)) => spin.stop == Stop::Settled,
+        None => spec.stop == Stop::Settled,
+    }
+}
+
+/// The steps the kernel may take of `spec`: its own, or for a scheduled run its spin up to
+/// the input (at most its own) and `[recovery] max_s` after it.
+pub fn kernel_steps(spec: &RunSpec) -> usize {
+    if spec.schedule.is_empty() {
+        spec.steps()
+    } else {
+        spec.steps()
+            .saturating_add(first_step_at(spec.recovery.max_s, spec.dt_s))
+    }
 }
 
 /// First step whose sample enters the statistics (as in `sim::simulate`).

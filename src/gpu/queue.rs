@@ -5,7 +5,7 @@
 use super::pack::*;
 use super::{GpuContext, GpuError, GpuTables, MAX_STEPS_PER_DISPATCH, workgroup_size};
 use crate::sim::run::{RunResult, RunSpec};
-use crate::sim::settle::Stop;
+use crate::sim::schedule::Trigger;
 use crate::sim::spin::{SpinAccumulator, SpinCharacteristics};
 
 /// Lanes in flight at most by default: 65,536, what a data-centre GPU needs resident to be
@@ -108,14 +108,62 @@ impl GpuContext {
         lanes: usize,
         finished: &mut dyn FnMut(usize),
     ) -> Result<(Vec<RunResult>, StreamStats), GpuError> {
-        let mut out = Vec::with_capacity(specs.len());
         let mut stats = StreamStats::default();
         let spd = steps_per_dispatch.clamp(1, MAX_STEPS_PER_DISPATCH);
-        for call in specs.chunks(self.max_batch()) {
-            let (r, s) = self.simulate_call(tables, call, spd, lanes, finished)?;
-            out.extend(r);
-            stats.add(&s);
+        let mut run = |specs: &[RunSpec], finished: &mut dyn FnMut(usize)| {
+            let mut out = Vec::with_capacity(specs.len());
+            for call in specs.chunks(self.max_batch()) {
+                let (r, s) = self.simulate_call(tables, call, spd, lanes, finished)?;
+                out.extend(r);
+                stats.add(&s);
+            }
+            Ok::<_, GpuError>(out)
+        };
+        // Runs whose input comes after a number of turns: a first pass finds the step at which
+        // the turns come up (as `scheduled::simulate_scheduled` does on the CPU), and each is
+        // then flown as a run timed at that step. One that never turns so far (or diverges
+        // first) is its first pass: the whole run, with no input.
+        let by_turns: Vec<usize> = (0..specs.len())
+            .filter(|&i| {
+                specs[i]
+                    .schedule
+                    .entries
+                    .first()
+                    .is_some_and(|e| matches!(e.trigger, Trigger::AfterTurns(_)))
+            })
+            .collect();
+        if by_turns.is_empty() {
+            let out = run(specs, finished)?;
+            return Ok((out, stats));
         }
+        let probes: Vec<RunSpec> = by_turns.iter().map(|&i| specs[i].clone()).collect();
+        let first = run(&probes, &mut |_| {})?;
+        let mut timed = specs.to_vec();
+        let mut whole = Vec::new();
+        for ((&i, probe), r) in by_turns.iter().zip(&probes).zip(first) {
+            if r.divergence.is_none() && r.steps < probe.steps() {
+                timed[i].schedule.entries[0].trigger = Trigger::AfterS(r.steps as f64 * probe.dt_s);
+            } else {
+                whole.push((i, r));
+            }
+        }
+        let keep: Vec<bool> = (0..specs.len())
+            .map(|i| !whole.iter().any(|(j, _)| *j == i))
+            .collect();
+        let flown: Vec<RunSpec> = timed
+            .into_iter()
+            .zip(&keep)
+            .filter_map(|(s, k)| k.then_some(s))
+            .collect();
+        finished(whole.len());
+        let mut rest = run(&flown, finished)?.into_iter();
+        let mut whole = whole.into_iter().peekable();
+        let out = (0..specs.len())
+            .map(|i| match whole.peek() {
+                Some((j, _)) if *j == i => whole.next().expect("peeked").1,
+                _ => rest.next().expect("one result per run flown"),
+            })
+            .collect();
         Ok((out, stats))
     }
 
@@ -134,15 +182,25 @@ impl GpuContext {
             return Ok((Vec::new(), StreamStats::default()));
         }
         // The kernel counts steps and runs in f32 columns, exact below 2^24.
-        if let Some(s) = specs.iter().find(|s| s.steps() >= MAX_GPU_STEPS) {
+        if let Some(s) = specs.iter().find(|s| kernel_steps(s) >= MAX_GPU_STEPS) {
             return Err(GpuError(format!(
                 "{}: {} steps, more than the GPU kernel counts ({MAX_GPU_STEPS}): use \
                  --backend cpu",
                 s.name,
-                s.steps()
+                kernel_steps(s)
             )));
         }
-        let settled = specs.iter().any(|s| s.stop == Stop::Settled);
+        if let Some((s, why)) = specs
+            .iter()
+            .find_map(|s| gpu_schedule_refusal(s).map(|w| (s, w)))
+        {
+            return Err(GpuError(format!(
+                "{}: {why} runs on the CPU path only: use --backend cpu",
+                s.name
+            )));
+        }
+        let scheduled = specs.iter().any(|s| !s.schedule.is_empty());
+        let settled = specs.iter().any(settles);
         let block_cap = block_capacity(specs);
         // One lane's ring of settle blocks must fit a binding.
         if settled && block_cap as usize * B_COUNT * 4 > self.max_binding() {
@@ -154,12 +212,13 @@ impl GpuContext {
             )));
         }
         let lanes = lanes.clamp(1, self.max_lanes(block_cap)).min(n);
-        let params = pack_params(specs, tables.moment_ref_pct);
+        let params = pack_params(specs, tables.moment_ref_pct, &tables.full);
         let init = pack_initial_states(specs);
         let usage = wgpu::BufferUsages::empty();
         let params_buf = self.storage("params", bytemuck::cast_slice(&params), usage);
         let init_buf = self.storage("init", bytemuck::cast_slice(&init), usage);
-        let results_bytes = R_COUNT * n * 4;
+        // Only a scheduled run writes the recovery columns (R_REC..).
+        let results_bytes = if scheduled { R_COUNT } else { R_REC } * n * 4;
         let results_buf = self.zeroed("results", results_bytes, wgpu::BufferUsages::COPY_SRC);
         // Zeroed lanes hold no run (S_RUN = 0): each takes its first from the queue.
         let state_buf = self.zeroed("state", S_COUNT * lanes * 4, usage);
@@ -171,7 +230,7 @@ impl GpuContext {
         let blocks_buf = self.zeroed("blocks", blocks_bytes, usage);
         // Dispatches between two looks at the counters: at most CHUNK, and no more than the
         // longest run needs.
-        let longest = specs.iter().map(RunSpec::steps).max().unwrap_or(0);
+        let longest = specs.iter().map(kernel_steps).max().unwrap_or(0);
         let chunk = longest.div_ceil(spd as usize).clamp(1, CHUNK);
         let wg = workgroup_size() as usize;
         let groups = lanes.div_ceil(wg);
@@ -216,7 +275,8 @@ impl GpuContext {
         };
         // No run takes more dispatches than its steps (and one to begin) over the steps per
         // dispatch, even alone on one lane: past that the device has stopped making progress.
-        let bound = specs.iter().map(|s| s.steps() + 1).sum::<usize>() / spd as usize + chunk + 1;
+        let bound =
+            specs.iter().map(|s| kernel_steps(s) + 2).sum::<usize>() / spd as usize + chunk + 1;
         let mut reported = 0;
         loop {
             for bind in &binds {
@@ -267,23 +327,20 @@ impl GpuContext {
                 let steps = g(R_STEPS) as usize;
                 let final_state = state_of(&buf, n, i, R_STATE);
                 let status = g(R_STATUS) as u32;
+                if !spec.schedule.is_empty() && g(R_REC + REC_K_IN) >= 0.0 {
+                    return recovery_result(spec, &tables.full, &buf, n, i);
+                }
                 if matches!(status, END_NON_FINITE | END_SPEED | END_RATE) {
-                    let why = match status {
-                        END_NON_FINITE => "a state became non-finite".to_owned(),
-                        END_SPEED => {
-                            format!("airspeed exceeds {} ft/s", spec.thresholds.max_speed_fps)
-                        }
-                        _ => format!(
-                            "angular rate exceeds {} rad/s",
-                            spec.thresholds.max_rate_rad_s
-                        ),
-                    };
                     return RunResult {
                         characteristics: SpinCharacteristics::divergent(),
                         final_state,
                         steps,
                         history: Vec::new(),
-                        divergence: Some(format!("{why} at t = {:.2} s", steps as f64 * spec.dt_s)),
+                        divergence: Some(format!(
+                            "{} at t = {:.2} s",
+                            divergence_reason(spec, status),
+                            steps as f64 * spec.dt_s
+                        )),
                         recovery: None,
                     };
                 }
@@ -301,5 +358,78 @@ impl GpuContext {
             .collect();
         stats.useful_lane_steps = results.iter().map(|r| r.steps as u64).sum();
         Ok((results, stats))
+    }
+}
+
+/// Why a run ended divergent, from its status (`END_*`).
+fn divergence_reason(spec: &RunSpec, status: u32) -> String {
+    match status {
+        END_NON_FINITE => "a state became non-finite".to_owned(),
+        END_SPEED => format!("airspeed exceeds {} ft/s", spec.thresholds.max_speed_fps),
+        _ => format!(
+            "angular rate exceeds {} rad/s",
+            spec.thresholds.max_rate_rad_s
+        ),
+    }
+}
+
+/// The result of run i, scheduled and past its input: the spin's characteristics (the window
+/// before the input, or its settled stretch), then its recovery, finished from the kernel's
+/// track as the CPU finishes its own (`RecoveryTrack::finish`), with the controls replayed
+/// from the steps the entries took effect at.
+fn recovery_result(
+    spec: &RunSpec,
+    full: &crate::sim::schedule::FullDeflections,
+    buf: &[f32],
+    n: usize,
+    i: usize,
+) -> RunResult {
+    use crate::sim::recovery::{RawTrack, RecoveryTrack};
+    let g = |k: usize| column(buf, n, i, k);
+    let r = |k: usize| g(R_REC + k);
+    let steps = g(R_STEPS) as usize;
+    let status = g(R_STATUS) as u32;
+    let dt = spec.dt_s;
+    let k_in = r(REC_K_IN) as usize;
+    let right = r(REC_SENSE) > 0.0;
+    let mark = |base: usize| (r(base) >= 0.0).then(|| (r(base) as usize, r(base + 1), r(base + 2)));
+    let raw = RawTrack {
+        n: r(REC_N) as usize,
+        last_rate: r(REC_LAST_RATE),
+        integral_deg: r(REC_INTEGRAL),
+        z: r(REC_Z),
+        candidate: mark(REC_CAND),
+        recovered: mark(REC_DONE),
+        extrapolated: r(REC_EXTRAP) as usize,
+        win_n: r(REC_WIN) as usize,
+        win_rate: r(REC_WIN + 1),
+        win_alpha: r(REC_WIN + 2),
+        win_max_alpha: r(REC_WIN + 3),
+    };
+    let track =
+        RecoveryTrack::from_raw(spec.recovery, dt, right, k_in as f64 * dt, r(REC_Z_IN), raw);
+    let entries = spec.schedule.entries.len();
+    let applied: Vec<Option<usize>> = (0..entries)
+        .map(|e| (r(REC_APPLIED + e) >= 0.0).then(|| r(REC_APPLIED + e) as usize))
+        .collect();
+    let (input, held) = crate::sim::scheduled::controls_held(spec, full, right, &applied, steps);
+    let diverged = matches!(status, END_NON_FINITE | END_SPEED | END_RATE);
+    let first = &spec.schedule.entries[0];
+    let mut outcome = track.finish(first.describe(), input, diverged);
+    outcome.controls = held;
+    let raw_acc = raw_accumulator(buf, n, i, R_ACC);
+    RunResult {
+        characteristics: SpinAccumulator::from_raw(&raw_acc).finish(&spec.thresholds),
+        final_state: state_of(buf, n, i, R_STATE),
+        steps,
+        history: Vec::new(),
+        divergence: diverged.then(|| {
+            format!(
+                "{} at t = {:.2} s, after the recovery input",
+                divergence_reason(spec, status),
+                steps as f64 * dt
+            )
+        }),
+        recovery: Some(outcome),
     }
 }

@@ -160,6 +160,14 @@ pub struct RecoveryOutcome {
     pub controls: Vec<(f64, crate::model::controls::Controls)>,
 }
 
+/// The first sample after the input (sample 0 is at the input, sample j at j dt past it)
+/// that the window of what follows counts: the last [`AFTER_WINDOW_S`] (at most half) of
+/// `max_s`, a nanosecond's slack for the rounding of j dt.
+pub fn window_from_sample(rules: &RecoveryRules, dt_s: f64) -> usize {
+    let window = AFTER_WINDOW_S.min(rules.max_s / 2.0);
+    first_step_at(rules.max_s - window - 1e-9, dt_s)
+}
+
 /// The bookkeeping of the recovery criterion, one sample per step from the input on.
 #[derive(Debug, Clone)]
 pub struct RecoveryTrack {
@@ -170,29 +178,56 @@ pub struct RecoveryTrack {
     t_in: f64,
     z_in: f64,
     hold_steps: usize,
-    window_from_s: f64,
+    window_from: usize,
+    raw: RawTrack,
+}
+
+/// What a [`RecoveryTrack`] has counted, sample by sample: the kernel keeps the same figures
+/// per lane (`Rec` of shaders/recovery.wgsl) and hands them back to be finished here.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RawTrack {
     /// Samples taken (0: none yet; the first is at the input).
-    n: usize,
-    last_rate: f64,
+    pub n: usize,
+    /// The latest Omega_v, signed with the spin, deg/s.
+    pub last_rate: f64,
     /// Integral of the signed Omega_v, deg.
-    integral_deg: f64,
-    z: f64,
+    pub integral_deg: f64,
+    /// The CG's altitude at the latest sample, ft (down).
+    pub z: f64,
     /// Where the criterion began to hold: sample index, integral then, altitude then.
-    candidate: Option<(usize, f64, f64)>,
-    recovered: Option<(f64, f64, f64)>,
-    extrapolated: usize,
-    win_n: usize,
-    win_rate: f64,
-    win_alpha: f64,
-    /// The largest |alpha| in the window, deg.
-    win_max_alpha: f64,
+    pub candidate: Option<(usize, f64, f64)>,
+    /// Where it began to hold for `hold_s`: the same.
+    pub recovered: Option<(usize, f64, f64)>,
+    /// Samples after the first at which a lookup left its table.
+    pub extrapolated: usize,
+    /// The window of what follows: samples, sums of the signed rate and of alpha, the
+    /// largest |alpha| (deg).
+    pub win_n: usize,
+    pub win_rate: f64,
+    pub win_alpha: f64,
+    pub win_max_alpha: f64,
 }
 
 impl RecoveryTrack {
     /// From the input at `t_in` (s) at altitude `z_in` (ft, down), for a spin to the right
     /// (`right`) or left, with steps of `dt_s`.
     pub fn new(rules: RecoveryRules, dt_s: f64, right: bool, t_in: f64, z_in: f64) -> Self {
-        let window = AFTER_WINDOW_S.min(rules.max_s / 2.0);
+        let raw = RawTrack {
+            z: z_in,
+            ..RawTrack::default()
+        };
+        RecoveryTrack::from_raw(rules, dt_s, right, t_in, z_in, raw)
+    }
+
+    /// As [`RecoveryTrack::new`], having counted `raw` (the kernel's track, to finish).
+    pub fn from_raw(
+        rules: RecoveryRules,
+        dt_s: f64,
+        right: bool,
+        t_in: f64,
+        z_in: f64,
+        raw: RawTrack,
+    ) -> Self {
         RecoveryTrack {
             rules,
             dt_s,
@@ -200,56 +235,47 @@ impl RecoveryTrack {
             t_in,
             z_in,
             hold_steps: first_step_at(rules.hold_s, dt_s),
-            window_from_s: t_in + rules.max_s - window,
-            n: 0,
-            last_rate: 0.0,
-            integral_deg: 0.0,
-            z: z_in,
-            candidate: None,
-            recovered: None,
-            extrapolated: 0,
-            win_n: 0,
-            win_rate: 0.0,
-            win_alpha: 0.0,
-            win_max_alpha: 0.0,
+            window_from: window_from_sample(&rules, dt_s),
+            raw,
         }
     }
 
-    /// The sample at time `t`: Omega_v (deg/s, + right), alpha (deg), the CG's altitude z
-    /// (ft, down), and whether a lookup left its table (the steps after the
-    /// input count toward the share; the first sample is the input's own state).
-    pub fn push(&mut self, t: f64, omega_v_deg_s: f64, alpha_deg: f64, z_ft: f64, outside: bool) {
+    /// The next sample (sample j is at j dt past the input): Omega_v (deg/s, + right), alpha
+    /// (deg), the CG's altitude z (ft, down), and whether a lookup left its table (the steps
+    /// after the input count toward the share; the first sample is the input's own state).
+    pub fn push(&mut self, omega_v_deg_s: f64, alpha_deg: f64, z_ft: f64, outside: bool) {
+        let r = &mut self.raw;
         let rate = self.sense * omega_v_deg_s;
-        if self.n > 0 {
-            self.integral_deg += 0.5 * (self.last_rate + rate) * self.dt_s;
-            self.extrapolated += usize::from(outside);
+        if r.n > 0 {
+            r.integral_deg += 0.5 * (r.last_rate + rate) * self.dt_s;
+            r.extrapolated += usize::from(outside);
         }
-        let j = self.n;
-        self.n += 1;
-        self.last_rate = rate;
-        self.z = z_ft;
+        let j = r.n;
+        r.n += 1;
+        r.last_rate = rate;
+        r.z = z_ft;
         // |alpha|: an inverted stall without rotation is no recovery.
         let holds = rate.abs() < self.rules.rate_deg_s && alpha_deg.abs() < self.rules.alpha_deg;
         if holds {
-            let (j0, integral, z) = *self.candidate.get_or_insert((j, self.integral_deg, z_ft));
-            if self.recovered.is_none() && j - j0 >= self.hold_steps {
-                self.recovered = Some((self.t_in + j0 as f64 * self.dt_s, integral, z));
+            let c = *r.candidate.get_or_insert((j, r.integral_deg, z_ft));
+            if r.recovered.is_none() && j - c.0 >= self.hold_steps {
+                r.recovered = Some(c);
             }
         } else {
-            self.candidate = None;
+            r.candidate = None;
         }
-        if t >= self.window_from_s - 1e-9 {
-            self.win_max_alpha = self.win_max_alpha.max(alpha_deg.abs());
-            self.win_n += 1;
-            self.win_rate += rate;
-            self.win_alpha += alpha_deg;
+        if j >= self.window_from {
+            r.win_max_alpha = r.win_max_alpha.max(alpha_deg.abs());
+            r.win_n += 1;
+            r.win_rate += rate;
+            r.win_alpha += alpha_deg;
         }
     }
 
     /// Whether |Omega_v| at the latest sample is below `rate_deg_s`: the rotation has
     /// stopped (a spin-tunnel pilot neutralizes the controls then).
     pub fn rotation_stopped(&self) -> bool {
-        self.n > 0 && self.last_rate.abs() < self.rules.rate_deg_s
+        self.raw.n > 0 && self.raw.last_rate.abs() < self.rules.rate_deg_s
     }
 
     /// The outcome, with `after` judged from the window (or given: a divergent run).
@@ -259,29 +285,25 @@ impl RecoveryTrack {
         applied: crate::model::controls::Controls,
         diverged: bool,
     ) -> RecoveryOutcome {
-        let steps = self.n.saturating_sub(1).max(1);
-        let (recovered, turns, recovery_s, fall) = match self.recovered {
-            Some((t_r, integral, z)) => (
+        let r = &self.raw;
+        let steps = r.n.saturating_sub(1).max(1);
+        let (recovered, turns, recovery_s, fall) = match r.recovered {
+            Some((j0, integral, z)) => (
                 true,
                 integral.abs() / 360.0,
-                Some(t_r - self.t_in),
+                Some(j0 as f64 * self.dt_s),
                 z - self.z_in,
             ),
-            None => (
-                false,
-                self.integral_deg.abs() / 360.0,
-                None,
-                self.z - self.z_in,
-            ),
+            None => (false, r.integral_deg.abs() / 360.0, None, r.z - self.z_in),
         };
         let after = if diverged {
             After::Divergent
         } else {
-            let k = self.win_n.max(1) as f64;
-            let (rate, alpha) = (self.win_rate / k, self.win_alpha / k);
+            let k = r.win_n.max(1) as f64;
+            let (rate, alpha) = (r.win_rate / k, r.win_alpha / k);
             let rotating = rate.abs() >= self.rules.rate_deg_s;
             let stalled = alpha.abs() >= self.rules.alpha_deg;
-            if self.win_max_alpha > TUMBLING_ALPHA_DEG {
+            if r.win_max_alpha > TUMBLING_ALPHA_DEG {
                 After::Tumbling
             } else if rotating && alpha <= -self.rules.alpha_deg {
                 After::InvertedSpin
@@ -308,7 +330,7 @@ impl RecoveryTrack {
             recovery_s,
             altitude_lost_ft: fall,
             after,
-            extrapolated_share: self.extrapolated as f64 / steps as f64,
+            extrapolated_share: r.extrapolated as f64 / steps as f64,
             controls: Vec::new(),
         }
     }
@@ -422,13 +444,7 @@ mod tests {
         for j in 0..=n {
             let tau = j as f64 * dt;
             // A left spin: Omega_v negative; the fall at 50 ft/s.
-            t.push(
-                10.0 + tau,
-                -200.0 * (-tau / 2.0).exp(),
-                10.0,
-                50.0 * tau,
-                j > n / 2,
-            );
+            t.push(-200.0 * (-tau / 2.0).exp(), 10.0, 50.0 * tau, j > n / 2);
         }
         let o = t.finish("test".into(), Default::default(), false);
         let t_star = 2.0 * (200.0f64 / 30.0).ln();
@@ -453,8 +469,8 @@ mod tests {
             ..RecoveryRules::default()
         };
         let mut t = RecoveryTrack::new(rules, dt, true, 0.0, 0.0);
-        for j in 0..=500 {
-            t.push(j as f64 * dt, 5.0, -40.0, 0.0, false);
+        for _ in 0..=500 {
+            t.push(5.0, -40.0, 0.0, false);
         }
         let o = t.finish("test".into(), Default::default(), false);
         assert!(!o.recovered);
@@ -478,7 +494,7 @@ mod tests {
             } else {
                 100.0
             };
-            t.push(tau, rate, if rate < 30.0 { 5.0 } else { 40.0 }, 0.0, false);
+            t.push(rate, if rate < 30.0 { 5.0 } else { 40.0 }, 0.0, false);
         }
         let o = t.finish("test".into(), Default::default(), false);
         assert!(!o.recovered);

@@ -2,6 +2,7 @@
 //! `[recovery] max_s` more with the schedule's controls, measured by `sim::recovery`.
 
 use crate::error::Result;
+use crate::model::controls::Controls;
 use crate::model::database::Database;
 use crate::sim::dynamics::{AeroLoads, RigidBody, State, rk4_step};
 use crate::sim::recovery::RecoveryTrack;
@@ -124,18 +125,16 @@ pub fn after_spin(
     let body = RigidBody::from_airframe(&spec.effective_airframe());
     let mut current = model;
     let mut track = RecoveryTrack::new(spec.recovery, dt, right, t_in, s.pos[2]);
-    let sample =
-        |track: &mut RecoveryTrack, t: f64, s: &State, m: &crate::model::aero::AeroModel| {
-            let a = s.aero_state();
-            track.push(
-                t,
-                s.vertical_rate().to_degrees(),
-                a.flow.alpha_deg,
-                s.pos[2],
-                m.leaves_tables(&a),
-            );
-        };
-    sample(&mut track, t_in, &s, &current);
+    let sample = |track: &mut RecoveryTrack, s: &State, m: &crate::model::aero::AeroModel| {
+        let a = s.aero_state();
+        track.push(
+            s.vertical_rate().to_degrees(),
+            a.flow.alpha_deg,
+            s.pos[2],
+            m.leaves_tables(&a),
+        );
+    };
+    sample(&mut track, &s, &current);
     // Whether the airplane has rotated (|Omega_v| at or above the limit) since the latest
     // entry took effect: `on = "stopped"` waits for a rotation that stops, not for one that
     // was never there or dips for a sample at the input.
@@ -179,7 +178,7 @@ pub fn after_spin(
         if history_every > 0 && (k + 1).is_multiple_of(history_every) {
             result.history.push(HistoryRow::of(t, &s, b_ft));
         }
-        sample(&mut track, t, &s, &current);
+        sample(&mut track, &s, &current);
         rotated |= !track.rotation_stopped();
     }
     result.final_state = s;
@@ -216,4 +215,46 @@ fn step_of_turns(
         last = now;
     }
     None
+}
+
+/// What a scheduled run flown elsewhere (the GPU kernel) applied, replayed from the step
+/// each entry took effect at (`applied`, in the schedule's order, `None` where it never did;
+/// the first is the input's): the deflections the input commanded, and the controls the
+/// steps held from the run's start to its `steps`-th ([`RecoveryOutcome::controls`]), as
+/// [`after_spin`] records them step by step, for a spin to the right (`right`) or left.
+///
+/// [`RecoveryOutcome::controls`]: crate::sim::recovery::RecoveryOutcome::controls
+pub fn controls_held(
+    spec: &RunSpec,
+    full: &FullDeflections,
+    right: bool,
+    applied: &[Option<usize>],
+    steps: usize,
+) -> (Controls, Vec<(f64, Controls)>) {
+    let dt = spec.dt_s;
+    let mut path = ControlPath::new(spec.controls, dt);
+    let mut held = vec![(0.0, spec.controls)];
+    let entries = &spec.schedule.entries;
+    let Some((first, Some(k_in))) = entries.first().zip(applied.first().copied()) else {
+        return (spec.controls, held);
+    };
+    path.apply(first, k_in, right, full);
+    let input = path.targets();
+    let mut current = spec.controls;
+    for k in k_in..steps {
+        for (e, _) in entries
+            .iter()
+            .zip(applied)
+            .skip(1)
+            .filter(|(_, a)| **a == Some(k))
+        {
+            path.apply(e, k, right, full);
+        }
+        let c = path.at_step(k);
+        if c != current {
+            held.push((k as f64 * dt, c));
+            current = c;
+        }
+    }
+    (input, held)
 }

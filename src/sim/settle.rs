@@ -136,8 +136,8 @@ struct Block {
     label: Option<(crate::sim::spin::Mode, Option<crate::sim::spin::Direction>)>,
 }
 
-/// Watches a run's samples and says when its mode is decided (CPU path only: the GPU kernel
-/// integrates whole durations).
+/// Watches a run's samples and says when its mode is decided (the CPU path's rule; the GPU
+/// kernel runs its twin per lane, `shaders/settle.wgsl`).
 ///
 /// A spin's mean is that of a stretch of blocks (batch means, the classic estimate of a
 /// steady simulation output's uncertainty): its standard error is the spread of the block
