@@ -116,6 +116,22 @@ fn osc_term(t: Table, alpha: f32, full: f32, osc: f32, new_lookup: bool, clamp_o
     return lookup2(t, ca, locate(t.a1, osc, clamp_on));
 }
 
+// The nondimensional rates the tables are read at: the blending's steady Omega b/2V and its
+// oscillatory rest (p b/2V, q cbar/2V, r b/2V), and the full body rates so scaled.
+struct RateHats {
+    omega: f32,
+    osc: vec3<f32>,
+    full: vec3<f32>,
+    kcase: u32,
+}
+
+fn rate_hats(cfg: Config, alpha: f32, ca_: f32, sa_: f32, cb_: f32, sb_: f32, w: vec3<f32>, v: f32) -> RateHats {
+    let s = split_rates(cfg.method, w, alpha, ca_, sa_, cb_, sb_);
+    let vv = max(v, MIN_AIRSPEED_FPS);
+    let k = vec3<f32>(cfg.b, cfg.cbar, cfg.b) / (2.0 * vv);
+    return RateHats(s.omega * k.x, s.osc * k, w * k, s.kcase);
+}
+
 // The model at angles (deg) with direction cosines, body rates w (rad/s) and airspeed v.
 fn aero_eval(cfg: Config, alpha: f32, beta: f32, ca_: f32, sa_: f32, cb_: f32, sb_: f32, w: vec3<f32>, v: f32) -> AeroOut {
     let clamp_on = (cfg.flags & F_CLAMP) != 0u;
@@ -127,13 +143,10 @@ fn aero_eval(cfg: Config, alpha: f32, beta: f32, ca_: f32, sa_: f32, cb_: f32, s
     let cell_nb = locate(ts.a1, -beta, clamp_on);
     var c = static_and_controls(cfg, cell_a, cell_b, cell_nb);
 
-    let s = split_rates(cfg.method, w, alpha, ca_, sa_, cb_, sb_);
-    let vv = max(v, MIN_AIRSPEED_FPS);
-    let kb = cfg.b / (2.0 * vv);
-    let kc = cfg.cbar / (2.0 * vv);
-    let omega_hat = s.omega * kb;
-    let osc = vec3<f32>(s.osc.x * kb, s.osc.y * kc, s.osc.z * kb);
-    let full = vec3<f32>(w.x * kb, w.y * kc, w.z * kb);
+    let h = rate_hats(cfg, alpha, ca_, sa_, cb_, sb_, w, v);
+    let omega_hat = h.omega;
+    let osc = h.osc;
+    let full = h.full;
 
     let tp = descs[select(T_ROLL, T_ROLL_ZERO, zero)];
     let tq = descs[select(T_PITCH, T_PITCH_ZERO, zero)];
@@ -160,5 +173,5 @@ fn aero_eval(cfg: Config, alpha: f32, beta: f32, ca_: f32, sa_: f32, cb_: f32, s
     // Moments about the CG: M_cg = M_ref - dr x F, in coefficient form.
     let x = cross(cfg.cg, c.f);
     c.m = c.m - vec3<f32>(x.x / cfg.b, x.y / cfg.cbar, x.z / cfg.b);
-    return AeroOut(c, omega_hat, osc, s.kcase);
+    return AeroOut(c, omega_hat, osc, h.kcase);
 }

@@ -304,57 +304,57 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>,
     for (var k = 0u; k < disp.step_count; k = k + 1u) {
         var ended = true;
         var status = END_DURATION;
-        if (rc.k_in >= 0.0) {
-            // After the input (`scheduled::after_spin`): the entries due, the controls of the
-            // step, the step, its sample.
-            let end = u32(rc.k_in) + p.rec.steps;
-            if (step < end) {
-                rec_due(&rc, run, p.rec, step, p.dt);
-                p.cfg = with_controls(p.cfg, act_at(rc, f32(step) + 0.5, p.dt));
-                step = step + 1u;
-                s = rk4_step(p.cfg, p.body, s, p.dt);
-                status = divergence_of(s, p);
-                ended = status != END_DURATION;
-                if (!ended) {
-                    rec_sample(&rc, p.rec, p.cfg, s, p.dt);
-                    if (!rec_stopped(rc, p.rec)) {
-                        rc.rotated = 1.0;
-                    }
-                }
-                ended = ended || step >= end;
-            }
-        } else if (step < p.total && p.stop_turns >= 0.0
+        // After a scheduled run's input (`scheduled::after_spin`), the steps run to max_s past
+        // it, each with the entries due and the controls of the step, and are sampled by the
+        // recovery criterion; before it, the spin's statistics take them. One RK4 call site
+        // for both: the kernel's size, and so its compile time, is the model's.
+        let after_input = rc.k_in >= 0.0;
+        var end = p.total;
+        if (after_input) {
+            end = u32(rc.k_in) + p.rec.steps;
+        }
+        if (step < end && !after_input && p.stop_turns >= 0.0
             && abs(turn_int) * DEG / 360.0 >= p.stop_turns) {
             // The first pass of an after_turns run: its turns have come up before this step.
             status = END_TURNS;
-        } else if (step < p.total) {
+        } else if (step < end) {
+            if (after_input) {
+                rec_due(&rc, run, p.rec, step, p.dt);
+                p.cfg = with_controls(p.cfg, act_at(rc, f32(step) + 0.5, p.dt));
+            }
             step = step + 1u;
             s = rk4_step(p.cfg, p.body, s, p.dt);
             ended = false;
             status = divergence_of(s, p);
-            if (p.stop_turns >= 0.0) {
-                // The trapezoid rule over the steps, as `scheduled::step_of_turns` counts.
-                let vr = vertical_rate(s);
-                turn_int = turn_int + 0.5 * (turn_last + vr) * p.dt;
-                turn_last = vr;
-            }
             if (status != END_DURATION) {
                 ended = true;
-            } else if (step >= p.window_start || p.settle) {
-                let f = flow_of(s.vel);
-                let rate = length(s.w) * p.cfg.b / (2.0 * max(f.v, MIN_AIRSPEED_FPS));
-                let t = f32(step) * p.dt;
-                let vr = vertical_rate(s);
-                if (step >= p.window_start) {
-                    acc = acc_push(acc, t, f.alpha, f.beta, rate, f.v, vr);
+            } else if (after_input) {
+                rec_sample(&rc, p.rec, p.cfg, s, p.dt);
+                if (!rec_stopped(rc, p.rec)) {
+                    rc.rotated = 1.0;
                 }
-                if (p.settle && settle_push(&st, i, p.rules, p.th, t, f.alpha, f.beta, rate, f.v, vr)) {
-                    status = END_SETTLED;
-                    acc = st.decided;
-                    ended = true;
+            } else {
+                let vr = vertical_rate(s);
+                if (p.stop_turns >= 0.0) {
+                    // The trapezoid rule over the steps, as `scheduled::step_of_turns` counts.
+                    turn_int = turn_int + 0.5 * (turn_last + vr) * p.dt;
+                    turn_last = vr;
+                }
+                if (step >= p.window_start || p.settle) {
+                    let f = flow_of(s.vel);
+                    let rate = length(s.w) * p.cfg.b / (2.0 * max(f.v, MIN_AIRSPEED_FPS));
+                    let t = f32(step) * p.dt;
+                    if (step >= p.window_start) {
+                        acc = acc_push(acc, t, f.alpha, f.beta, rate, f.v, vr);
+                    }
+                    if (p.settle && settle_push(&st, i, p.rules, p.th, t, f.alpha, f.beta, rate, f.v, vr)) {
+                        status = END_SETTLED;
+                        acc = st.decided;
+                        ended = true;
+                    }
                 }
             }
-            ended = ended || step >= p.total;
+            ended = ended || step >= end;
         }
         // A scheduled run's input: at its step (the spin flown to it), or where it settles.
         // A spin that diverges, or never settles under on = "settled", has none.

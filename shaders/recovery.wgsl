@@ -143,9 +143,9 @@ fn out_of(x: f32, a: Axis) -> bool {
 // on the static grid, each forced-oscillation table's alpha and rates, the rotary table's
 // alpha, Omega b/2V and beta.
 fn leaves_tables(cfg: Config, s: St, f: Flow) -> bool {
-    let a = aero_eval(cfg, f.alpha, f.beta, f.ca, f.sa, f.cb, f.sb, s.w, f.v);
-    let vv = max(f.v, MIN_AIRSPEED_FPS);
-    let full = vec3<f32>(s.w.x * cfg.b, s.w.y * cfg.cbar, s.w.z * cfg.b) / (2.0 * vv);
+    // The rates the lookups take, without the lookups themselves.
+    let a = rate_hats(cfg, f.alpha, f.ca, f.sa, f.cb, f.sb, s.w, f.v);
+    let full = a.full;
     let new_lookup = (cfg.flags & F_NEW_LOOKUP) != 0u;
     let ts = descs[T_STATIC];
     let tp = descs[T_ROLL];
@@ -154,10 +154,10 @@ fn leaves_tables(cfg: Config, s: St, f: Flow) -> bool {
     let trot = descs[T_ROTARY];
     var out = out_of(f.alpha, ts.a0) || out_of(f.beta, ts.a1)
         || out_of(f.alpha, tp.a0) || out_of(f.alpha, tq.a0) || out_of(f.alpha, tr.a0)
-        || out_of(a.osc_hat.x, tp.a1) || out_of(a.osc_hat.y, tq.a1) || out_of(a.osc_hat.z, tr.a1)
-        || out_of(f.alpha, trot.a0) || out_of(a.omega_hat, trot.a1) || out_of(f.beta, trot.a2);
+        || out_of(a.osc.x, tp.a1) || out_of(a.osc.y, tq.a1) || out_of(a.osc.z, tr.a1)
+        || out_of(f.alpha, trot.a0) || out_of(a.omega, trot.a1) || out_of(f.beta, trot.a2);
     if (new_lookup) {
-        let rest = full - a.osc_hat;
+        let rest = full - a.osc;
         out = out || out_of(full.x, tp.a1) || out_of(full.y, tq.a1) || out_of(full.z, tr.a1)
             || out_of(rest.x, tp.a1) || out_of(rest.y, tq.a1) || out_of(rest.z, tr.a1);
     }
