@@ -104,10 +104,9 @@ fn static_and_controls(cfg: Config, ca: Cell, cb: Cell, cnb: Cell) -> C6 {
     return acc;
 }
 
-// One forced-oscillation term: at the oscillatory rate, or with the new lookup at the full
-// rate minus at its steady part (full - oscillatory).
-fn osc_term(t: Table, alpha: f32, full: f32, osc: f32, new_lookup: bool, clamp_on: bool) -> C6 {
-    let ca = locate(t.a0, alpha, clamp_on);
+// One forced-oscillation term at its alpha cell ca: at the oscillatory rate, or with the new
+// lookup at the full rate minus at its steady part (full - oscillatory).
+fn osc_term(t: Table, ca: Cell, full: f32, osc: f32, new_lookup: bool, clamp_on: bool) -> C6 {
     if (new_lookup) {
         let hi = lookup2(t, ca, locate(t.a1, full, clamp_on));
         let lo = lookup2(t, ca, locate(t.a1, full - osc, clamp_on));
@@ -138,8 +137,17 @@ fn aero_eval(cfg: Config, alpha: f32, beta: f32, ca_: f32, sa_: f32, cb_: f32, s
     let new_lookup = (cfg.flags & F_NEW_LOOKUP) != 0u;
     let zero = (cfg.flags & F_OSC_THROUGH_ZERO) != 0u;
     let ts = descs[T_STATIC];
-    let cell_a = locate(ts.a0, alpha, clamp_on);
-    let cell_b = locate(ts.a1, beta, clamp_on);
+    let tp = descs[select(T_ROLL, T_ROLL_ZERO, zero)];
+    let tq = descs[select(T_PITCH, T_PITCH_ZERO, zero)];
+    let tr = descs[select(T_YAW, T_YAW_ZERO, zero)];
+    let trot = descs[select(T_ROTARY, T_ROTARY_SYM, (cfg.flags & F_SYMMETRIC_ROTARY) != 0u)];
+    // Alpha located once for its five tables, beta once for the static and rotary tables.
+    let ua = descs[T_ALPHA_UNION].a0;
+    let uca = locate(ua, alpha, false).i;
+    let ub = descs[T_BETA_UNION].a0;
+    let ucb = locate(ub, beta, false).i;
+    let cell_a = member_cell(ua, uca, UA_COUNT, UA_STATIC, ts.a0, alpha, clamp_on);
+    let cell_b = member_cell(ub, ucb, UB_COUNT, UB_STATIC, ts.a1, beta, clamp_on);
     let cell_nb = locate(ts.a1, -beta, clamp_on);
     var c = static_and_controls(cfg, cell_a, cell_b, cell_nb);
 
@@ -148,19 +156,18 @@ fn aero_eval(cfg: Config, alpha: f32, beta: f32, ca_: f32, sa_: f32, cb_: f32, s
     let osc = h.osc;
     let full = h.full;
 
-    let tp = descs[select(T_ROLL, T_ROLL_ZERO, zero)];
-    let tq = descs[select(T_PITCH, T_PITCH_ZERO, zero)];
-    let tr = descs[select(T_YAW, T_YAW_ZERO, zero)];
-    c = c6_axpy(c, cfg.k_osc, osc_term(tp, alpha, full.x, osc.x, new_lookup, clamp_on));
-    c = c6_axpy(c, cfg.k_osc, osc_term(tq, alpha, full.y, osc.y, new_lookup, clamp_on));
-    c = c6_axpy(c, cfg.k_osc, osc_term(tr, alpha, full.z, osc.z, new_lookup, clamp_on));
+    let pa = member_cell(ua, uca, UA_COUNT, UA_ROLL, tp.a0, alpha, clamp_on);
+    let qa = member_cell(ua, uca, UA_COUNT, UA_PITCH, tq.a0, alpha, clamp_on);
+    let ra = member_cell(ua, uca, UA_COUNT, UA_YAW, tr.a0, alpha, clamp_on);
+    c = c6_axpy(c, cfg.k_osc, osc_term(tp, pa, full.x, osc.x, new_lookup, clamp_on));
+    c = c6_axpy(c, cfg.k_osc, osc_term(tq, qa, full.y, osc.y, new_lookup, clamp_on));
+    c = c6_axpy(c, cfg.k_osc, osc_term(tr, ra, full.z, osc.z, new_lookup, clamp_on));
 
-    let trot = descs[select(T_ROTARY, T_ROTARY_SYM, (cfg.flags & F_SYMMETRIC_ROTARY) != 0u)];
     c = c6_axpy(c, cfg.k_rotary, lookup3(
         trot,
-        locate(trot.a0, alpha, clamp_on),
+        member_cell(ua, uca, UA_COUNT, UA_ROTARY, trot.a0, alpha, clamp_on),
         locate(trot.a1, omega_hat, clamp_on),
-        locate(trot.a2, beta, clamp_on),
+        member_cell(ub, ucb, UB_COUNT, UB_ROTARY, trot.a2, beta, clamp_on),
     ));
 
     // Static asymmetry: offsets of CY, Cl, Cn, quadratic in x = (alpha - 45 deg) / 30 deg.

@@ -38,6 +38,20 @@ fn locate(a: Axis, x_in: f32, clamp_on: bool) -> Cell {
     return Cell(i, (x - x0) / (bp(a, i + 1u) - x0));
 }
 
+// Member j (of m) of the union axis u: its cell for x, with x in union cell uc (from one
+// `locate` on u). The member's cell is read from the map after u's guesses; its fraction is
+// the member's own, so the result is `locate(member, x, clamp_on)`'s (the twin of
+// `AxisUnion::locate`).
+fn member_cell(u: Axis, uc: u32, m: u32, j: u32, member: Axis, x_in: f32, clamp_on: bool) -> Cell {
+    var x = x_in;
+    if (clamp_on) {
+        x = clamp(x, member.lo, member.hi);
+    }
+    let i = guesses[u.guess_off + u.n_guess + uc * m + j];
+    let x0 = bp(member, i);
+    return Cell(i, (x - x0) / (bp(member, i + 1u) - x0));
+}
+
 fn node(t: Table, n: u32) -> C6 {
     let o = t.values_off + 6u * n;
     return C6(

@@ -119,6 +119,52 @@ fn the_shared_constants_come_only_from_the_rust_prelude() {
     assert_eq!(layout, 3 * 32 + 16, "Table descriptor layout");
 }
 
+/// The union axes' cell maps (`T_ALPHA_UNION`, `T_BETA_UNION`): for x anywhere in a union
+/// cell (its breakpoints, between them, beyond the ends), each member's cell read from the map
+/// is the one its own search finds (interior breakpoints at or below x), checked without a GPU.
+#[test]
+fn one_search_on_a_union_axis_gives_each_members_cell() {
+    use gpu::pack::{PackedTables, TABLES};
+    let Some(db) = common::gtm() else { return };
+    let p = PackedTables::new(db).unwrap();
+    let index = |name: &str| TABLES.iter().position(|t| *t == name).unwrap();
+    let axis_of = |t: &str, d: usize| p.descs[index(t)].axes[d];
+    let bps =
+        |a: gpu::pack::AxisDesc| p.values[a.bp_off as usize..(a.bp_off + a.n) as usize].to_vec();
+    let cell = |bp: &[f32], x: f32| bp[1..bp.len() - 1].partition_point(|&b| b <= x);
+    let unions = [
+        (
+            "T_ALPHA_UNION",
+            vec![
+                axis_of("T_STATIC", 0),
+                axis_of("T_ROLL", 0),
+                axis_of("T_PITCH", 0),
+                axis_of("T_YAW", 0),
+                axis_of("T_ROTARY", 0),
+            ],
+        ),
+        (
+            "T_BETA_UNION",
+            vec![axis_of("T_STATIC", 1), axis_of("T_ROTARY", 2)],
+        ),
+    ];
+    for (name, members) in unions {
+        let u = p.descs[index(name)].axes[0];
+        let ub = bps(u);
+        let m = members.len();
+        let mut xs: Vec<f32> = ub.clone();
+        xs.extend(ub.windows(2).map(|w| 0.5 * (w[0] + w[1])));
+        xs.extend([ub[0] - 7.0, ub[ub.len() - 1] + 7.0]);
+        for x in xs {
+            let uc = cell(&ub, x);
+            for (j, a) in members.iter().enumerate() {
+                let mapped = p.guesses[(u.guess_off + u.n_guess) as usize + uc * m + j] as usize;
+                assert_eq!(mapped, cell(&bps(*a), x), "{name} member {j} at {x}");
+            }
+        }
+    }
+}
+
 #[test]
 fn the_kernel_source_validates_without_a_gpu() {
     use wgpu::naga;

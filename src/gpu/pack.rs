@@ -7,7 +7,7 @@ use bytemuck::{Pod, Zeroable};
 
 use crate::model::aero::{force_through_zero, symmetrize_rotary};
 use crate::model::database::{Database, TermTable};
-use crate::model::table::GridTable;
+use crate::model::table::{Axis, GridTable};
 use crate::sim::dynamics::State;
 use crate::sim::run::RunSpec;
 use crate::sim::schedule::{FullDeflections, Trigger, first_step_at};
@@ -58,8 +58,11 @@ pub struct DispatchDesc {
 }
 
 /// The tables' descriptors in the order `PackedTables::new` packs them: the kernel's `T_*`
-/// index of each (written into the WGSL prelude).
-pub const TABLES: [&str; 12] = [
+/// index of each (written into the WGSL prelude). The last two are union axes, not tables:
+/// their `a0` is one variable's axis over the union of its tables' breakpoints, and after its
+/// guesses come, per union cell, each member table's cell on that variable (`UA_*`, `UB_*`), so
+/// that one search locates it in every member (the twin of `model::table::AxisUnion`).
+pub const TABLES: [&str; 14] = [
     "T_STATIC",
     "T_ELEVATOR",
     // The right aileron's table; the left is its mirror.
@@ -75,7 +78,23 @@ pub const TABLES: [&str; 12] = [
     "T_YAW_ZERO",
     // The rotary table made symmetric (--symmetric-rotary).
     "T_ROTARY_SYM",
+    // Alpha over the static, roll, pitch, yaw and rotary tables (members UA_*).
+    "T_ALPHA_UNION",
+    // Beta over the static and rotary tables (members UB_*).
+    "T_BETA_UNION",
 ];
+
+// The members of the union axes (their order in the cell map after the union's guesses). The
+// forced-through-zero and symmetric tables have their originals' axes (checked when packing).
+pub const UA_STATIC: usize = 0;
+pub const UA_ROLL: usize = 1;
+pub const UA_PITCH: usize = 2;
+pub const UA_YAW: usize = 3;
+pub const UA_ROTARY: usize = 4;
+pub const UA_COUNT: usize = 5;
+pub const UB_STATIC: usize = 0;
+pub const UB_ROTARY: usize = 1;
+pub const UB_COUNT: usize = 2;
 
 // Parameters (`params[P_* * n + i]` in the shaders).
 pub const P_RUDDER: usize = 0;
@@ -313,6 +332,15 @@ pub const XY_COUNT: usize = 17;
 
 /// Every index constant above as (WGSL name, value), written into the WGSL prelude.
 pub const INDEX_CONSTANTS: &[(&str, usize)] = &[
+    ("UA_STATIC", UA_STATIC),
+    ("UA_ROLL", UA_ROLL),
+    ("UA_PITCH", UA_PITCH),
+    ("UA_YAW", UA_YAW),
+    ("UA_ROTARY", UA_ROTARY),
+    ("UA_COUNT", UA_COUNT),
+    ("UB_STATIC", UB_STATIC),
+    ("UB_ROTARY", UB_ROTARY),
+    ("UB_COUNT", UB_COUNT),
     ("P_RUDDER", P_RUDDER),
     ("P_AILERON_LEFT", P_AILERON_LEFT),
     ("P_AILERON_RIGHT", P_AILERON_RIGHT),
@@ -525,7 +553,51 @@ impl PackedTables {
             let desc = p.push_table(&t.wide)?;
             p.descs.push(desc);
         }
+        // The variants must read the cells their originals' members are located in.
+        for (a, b) in [(4, 8), (5, 9), (6, 10), (7, 11)] {
+            if tables[a].wide.axes != tables[b].wide.axes {
+                return Err(format!(
+                    "table `{}` and its variant have different axes",
+                    tables[a].wide.name
+                ));
+            }
+        }
+        let alpha: Vec<&[f64]> = [0, 4, 5, 6, 7]
+            .iter()
+            .map(|&t| tables[t].wide.axes[0].breakpoints.as_slice())
+            .collect();
+        let beta: Vec<&[f64]> = vec![
+            &tables[0].wide.axes[1].breakpoints,
+            &tables[7].wide.axes[2].breakpoints,
+        ];
+        for (name, members) in [("alpha", alpha), ("beta", beta)] {
+            let desc = p.push_union(name, &members)?;
+            p.descs.push(desc);
+        }
         Ok(p)
+    }
+
+    /// One search axis over the union of `members`' breakpoints (in f32, as the tables hold
+    /// them), and after its guesses each member's cell per union cell: the count of the
+    /// member's interior breakpoints at or below the union cell's start, the cell the member's
+    /// own search finds anywhere in that union cell.
+    fn push_union(&mut self, name: &str, members: &[&[f64]]) -> Result<TableDesc, String> {
+        let f32s = |bp: &[f64]| bp.iter().map(|&b| b as f32).collect::<Vec<f32>>();
+        let mut all: Vec<f32> = members.iter().flat_map(|bp| f32s(bp)).collect();
+        all.sort_by(f32::total_cmp);
+        all.dedup();
+        let union =
+            Axis::new(name, all.iter().map(|&b| b as f64).collect()).map_err(|e| e.to_string())?;
+        let mut desc = TableDesc::zeroed();
+        desc.axes[0] = self.push_axis(&format!("{name} union"), &union)?;
+        let members: Vec<Vec<f32>> = members.iter().map(|bp| f32s(bp)).collect();
+        for &start in &all[..all.len() - 1] {
+            for bp in &members {
+                let cell = bp[1..bp.len() - 1].partition_point(|&b| b <= start);
+                self.guesses.push(cell as u32);
+            }
+        }
+        Ok(desc)
     }
 
     fn push_table(&mut self, t: &GridTable) -> Result<TableDesc, String> {
@@ -533,48 +605,54 @@ impl PackedTables {
             return Err(format!("table `{}` has more than three axes", t.name));
         }
         let mut desc = TableDesc::zeroed();
-        for (d, axis) in t.axes.iter().enumerate() {
-            let bp: Vec<f32> = axis.breakpoints.iter().map(|&b| b as f32).collect();
-            let min_gap = bp
-                .windows(2)
-                .map(|w| w[1] - w[0])
-                .fold(f32::INFINITY, f32::min);
-            if min_gap.is_nan() || min_gap <= 0.0 {
-                return Err(format!(
-                    "table `{}` axis `{}`: breakpoints collide in f32",
-                    t.name, axis.name
-                ));
-            }
-            let range = bp[bp.len() - 1] - bp[0];
-            let n_guess = (range / min_gap).ceil() as usize + 1;
-            if n_guess > MAX_GUESSES {
-                return Err(format!(
-                    "table `{}` axis `{}`: breakpoints too unevenly spaced for the GPU search",
-                    t.name, axis.name
-                ));
-            }
-            let guess_off = self.guesses.len();
-            for k in 0..n_guess {
-                let x = bp[0] + k as f32 * min_gap;
-                // Cells as the CPU search finds them: interior breakpoints <= x.
-                let cell = bp[1..bp.len() - 1].partition_point(|&b| b <= x);
-                self.guesses.push(cell as u32);
-            }
-            desc.axes[d] = AxisDesc {
-                bp_off: self.values.len() as u32,
-                n: bp.len() as u32,
-                guess_off: guess_off as u32,
-                n_guess: n_guess as u32,
-                x0: bp[0],
-                inv_h: 1.0 / min_gap,
-                lo: bp[0],
-                hi: bp[bp.len() - 1],
-            };
-            self.values.extend_from_slice(&bp);
+        for d in 0..t.axes.len() {
+            desc.axes[d] = self.push_axis(&t.name, &t.axes[d])?;
             desc.strides[d] = t.strides()[d] as u32;
         }
         desc.values_off = self.values.len() as u32;
         self.values.extend(t.values.iter().map(|&v| v as f32));
+        Ok(desc)
+    }
+
+    /// Axis `d` of `t`: its breakpoints (f32) and its uniform-bucket guesses.
+    fn push_axis(&mut self, table: &str, axis: &Axis) -> Result<AxisDesc, String> {
+        let bp: Vec<f32> = axis.breakpoints.iter().map(|&b| b as f32).collect();
+        let min_gap = bp
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .fold(f32::INFINITY, f32::min);
+        if min_gap.is_nan() || min_gap <= 0.0 {
+            return Err(format!(
+                "table `{table}` axis `{}`: breakpoints collide in f32",
+                axis.name
+            ));
+        }
+        let range = bp[bp.len() - 1] - bp[0];
+        let n_guess = (range / min_gap).ceil() as usize + 1;
+        if n_guess > MAX_GUESSES {
+            return Err(format!(
+                "table `{table}` axis `{}`: breakpoints too unevenly spaced for the GPU search",
+                axis.name
+            ));
+        }
+        let guess_off = self.guesses.len();
+        for k in 0..n_guess {
+            let x = bp[0] + k as f32 * min_gap;
+            // Cells as the CPU search finds them: interior breakpoints <= x.
+            let cell = bp[1..bp.len() - 1].partition_point(|&b| b <= x);
+            self.guesses.push(cell as u32);
+        }
+        let desc = AxisDesc {
+            bp_off: self.values.len() as u32,
+            n: bp.len() as u32,
+            guess_off: guess_off as u32,
+            n_guess: n_guess as u32,
+            x0: bp[0],
+            inv_h: 1.0 / min_gap,
+            lo: bp[0],
+            hi: bp[bp.len() - 1],
+        };
+        self.values.extend_from_slice(&bp);
         Ok(desc)
     }
 }
