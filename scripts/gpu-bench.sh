@@ -6,9 +6,10 @@
 #   3. `spinx verify --study`: f32 against f64 on samples of the shipped studies (the table of
 #      results/gpu-agreement.md, at device size);
 #   4. `bench --gpu` over 1k to 1M lanes (short trajectories, so the CPU column stays quick);
-#   5. the settled uncertainty Monte Carlo (10,000 runs) and the refined fine map, each on the
-#      GPU and on the CPU in the same run (`bench --sweep`: steps/s, occupancy, dispatches and
-#      bytes per 1000 runs, label agreement, the GPU/CPU ratio).
+#   5. the settled uncertainty Monte Carlo (10,000 runs), the refined fine map and the recovery
+#      modes (control schedules), each on the GPU and on the CPU in the same run (`bench
+#      --sweep`: steps/s, occupancy, dispatches and bytes per 1000 runs, label agreement, the
+#      GPU/CPU ratio).
 # Every step prints as it goes, so a run cut short still tells what it measured.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -24,7 +25,8 @@ step verify
 "$bin" verify --points 2000 --runs 256 --seconds 40
 step "verify --study (512 runs each)"
 "$bin" verify --runs 512 --study scenarios/thesis-runs.toml scenarios/mc-uncertainty-b32r2.toml \
-  scenarios/map-rudder-aileron-fine.toml scenarios/map-cg-aileron-b32r2.toml
+  scenarios/map-rudder-aileron-fine.toml scenarios/map-cg-aileron-b32r2.toml \
+  scenarios/recovery-modes.toml
 step "bench --gpu, 1k to 1M lanes"
 "$bin" bench --gpu --sizes 1024,16384,131072,1048576 --gpu-seconds 0.2
 step "settled uncertainty Monte Carlo, 10,000 runs, GPU and CPU"
@@ -33,4 +35,6 @@ step "the same, 16,384 lanes (runs refill lanes about 0.6 times each)"
 "$bin" bench --sweep scenarios/mc-uncertainty-b32r2.toml --gpu-lanes 16384
 step "refined fine map, GPU and CPU"
 "$bin" bench --sweep scenarios/map-rudder-aileron-fine.toml
+step "recovery modes (288 scheduled runs), GPU and CPU"
+"$bin" bench --sweep scenarios/recovery-modes.toml
 step done
