@@ -320,7 +320,7 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>,
         } else if (step < end) {
             if (after_input) {
                 rec_due(&rc, run, p.rec, step, p.dt);
-                p.cfg = with_controls(p.cfg, act_at(rc, f32(step) + 0.5, p.dt));
+                p.cfg = with_controls(p.cfg, act_at(rc, step, 0.5, p.dt));
             }
             step = step + 1u;
             s = rk4_step(p.cfg, p.body, s, p.dt);
@@ -356,10 +356,11 @@ fn integrate(@builtin(global_invocation_id) gid: vec3<u32>,
             }
             ended = ended || step >= end;
         }
-        // A scheduled run's input: at its step (the spin flown to it), or where it settles.
-        // A spin that diverges, or never settles under on = "settled", has none.
+        // A scheduled run's input: at its step (the spin flown to it), or where it settles
+        // before its last step. A spin that diverges, or does not settle before its duration
+        // ends under on = "settled", has none (as `scheduled::after_spin` counts).
         if (ended && p.scheduled && rc.k_in < 0.0
-            && ((status == END_SETTLED && p.input_trigger == TRIGGER_SETTLED)
+            && ((status == END_SETTLED && p.input_trigger == TRIGGER_SETTLED && step < p.total)
                 || (status == END_DURATION && p.input_trigger == TRIGGER_AFTER_S))) {
             rec_begin(&rc, run, p.rec, p.cfg, step, s, acc, p.dt);
             ended = false;

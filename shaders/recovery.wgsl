@@ -76,19 +76,22 @@ fn entry_param(run: u32, e: u32, f: u32) -> f32 {
     return param(P_ENTRY + e * E_COUNT + f, run);
 }
 
-// The surfaces' positions at time kf (in steps): `Actuator::at`, each moving from its origin at
-// its start toward its goal at its rate, a step where the rate is 0.
-fn act_at(r: Rec, kf: f32, dt: f32) -> vec4<f32> {
+// The surfaces' positions at step k plus `frac` of a step (0: its start, 0.5: its midpoint):
+// `Actuator::at`, each moving from its origin at its start toward its goal at its rate, a step
+// where the rate is 0. The steps since each start are counted exactly (integers in f32 below
+// 2^24) before the fraction is added, so a midpoint is a midpoint on any step of a run.
+fn act_at(r: Rec, k: u32, frac: f32, dt: f32) -> vec4<f32> {
+    let since = vec4<f32>(f32(k)) - r.k0 + vec4<f32>(frac);
     let d = r.goal - r.origin;
-    let ramp = min(r.rate * (dt * (vec4<f32>(kf) - r.k0)), abs(d));
+    let ramp = min(r.rate * (dt * since), abs(d));
     let moved = select(ramp, abs(d), r.rate == vec4<f32>(0.0));
-    return select(r.origin + sign(d) * moved, r.origin, vec4<f32>(kf) <= r.k0);
+    return select(r.origin + sign(d) * moved, r.origin, since <= vec4<f32>(0.0));
 }
 
 // Entry e takes effect at step k (`ControlPath::apply`): each surface it moves goes from where
 // it is toward the entry's target for the spin's sense at the entry's rate; the others go on.
 fn rec_apply(r: ptr<function, Rec>, run: u32, e: u32, k: u32, dt: f32) {
-    let now = act_at(*r, f32(k), dt);
+    let now = act_at(*r, k, 0.0, dt);
     let off = select(E_LEFT, E_RIGHT, (*r).sense > 0.0);
     let goal = vec4<f32>(entry_param(run, e, off), entry_param(run, e, off + 1u),
         entry_param(run, e, off + 2u), entry_param(run, e, off + 3u));

@@ -322,7 +322,7 @@ fn scalar_recovery(db: &spinx::model::database::Database, s: &RunSpec) -> Recove
 /// them, a step on the others), every control neutral once the rotation stops, on the scalar
 /// path, the SIMD lanes and the GPU kernel in one test run, and b29r11 with its input once its
 /// mode is decided (`on = "settled"`) and after 20 turns (`after_turns`, found by a first pass
-/// on each backend). Scalar and lanes agree bit for bit (the lanes hand the
+/// on each backend; and 5000 turns, which never come). Scalar and lanes agree bit for bit (the lanes hand the
 /// input over to the scalar path). The GPU (f32) applied the same input at the same step, the
 /// same ramp step by step, and agrees on `recovered` and on the turns within 0.05, except on
 /// a run whose recovery is ill-conditioned: one where the f64 path itself, launched 1e-4 of
@@ -351,8 +351,20 @@ fn thesis_runs_under_pare_recover_alike_on_scalar_lanes_and_gpu() {
     pare_then_neutral(&mut turns, 0.0, None, 10.0);
     turns.schedule.entries[0].trigger = spinx::sim::schedule::Trigger::AfterTurns(20.0);
     turns.name = "b29r11-after-20-turns".into();
-    specs.extend([settled, turns]);
-    let scalar: Vec<RecoveryOutcome> = specs.iter().map(|s| scalar_recovery(db, s)).collect();
+    // Never that many turns in 10 s: no input, on either backend.
+    let mut never = common::b29r11(10.0);
+    pare_then_neutral(&mut never, 0.0, None, 10.0);
+    never.schedule.entries[0].trigger = spinx::sim::schedule::Trigger::AfterTurns(5000.0);
+    never.name = "b29r11-never".into();
+    specs.extend([settled, turns, never]);
+    let scalar: Vec<Option<RecoveryOutcome>> = specs
+        .iter()
+        .map(|s| {
+            spinx::sim::ensemble::simulate_run(db, &s.aero_model(db).unwrap(), s, 0)
+                .unwrap()
+                .recovery
+        })
+        .collect();
     let lanes = simulate_ensemble(db, &specs, 0).unwrap();
     let gpu_runs = ctx
         .simulate(tables, &specs, gpu::DEFAULT_STEPS_PER_DISPATCH)
@@ -360,7 +372,22 @@ fn thesis_runs_under_pare_recover_alike_on_scalar_lanes_and_gpu() {
     let mut worst: f64 = 0.0;
     let mut ill = Vec::new();
     for ((s, c), (l, g)) in specs.iter().zip(&scalar).zip(lanes.iter().zip(&gpu_runs)) {
-        assert_eq!(Some(c), l.recovery.as_ref(), "{}: lanes", s.name);
+        assert_eq!(c, &l.recovery, "{}: lanes", s.name);
+        if s.name.ends_with("never") {
+            assert!(
+                c.is_none() && g.recovery.is_none(),
+                "{}: {:?}",
+                s.name,
+                g.recovery
+            );
+            assert_eq!(
+                l.characteristics.mode, g.characteristics.mode,
+                "{}: the spin without an input",
+                s.name
+            );
+            continue;
+        }
+        let c = c.as_ref().expect("the input came");
         let g = g
             .recovery
             .as_ref()

@@ -688,7 +688,7 @@ pub fn pack_params(specs: &[RunSpec], moment_ref_pct: f64, full: &FullDeflection
     let mut out = vec![0.0f32; param_count(specs) * n];
     for (i, spec) in specs.iter().enumerate() {
         let mut set = |k: usize, v: f64| out[k * n + i] = v as f32;
-        let spin = crate::sim::scheduled::spin_phase(spec).map(|(spin, _)| spin);
+        let spin = flown_scheduled(spec);
         let s = spin.as_ref().unwrap_or(spec);
         // The airframe the dynamics see (the effects' Ixz where it sets one).
         let a = &s.effective_airframe();
@@ -834,6 +834,12 @@ pub fn block_capacity(specs: &[RunSpec]) -> u32 {
         .max()
         .unwrap_or(1)
         .max(1)
+}
+
+/// The spin phase of a run the kernel flies with its schedule (`F_SCHEDULED`): `None` for a
+/// run without one, and for the first pass of an `after_turns` run, which is flown plain.
+pub fn flown_scheduled(spec: &RunSpec) -> Option<RunSpec> {
+    crate::sim::scheduled::spin_phase(spec).map(|(spin, _)| spin)
 }
 
 /// Whether the kernel runs the settle rule on `spec`: `stop = "settled"`, or a scheduled run

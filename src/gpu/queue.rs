@@ -190,6 +190,15 @@ impl GpuContext {
                 kernel_steps(s)
             )));
         }
+        // A spec built in code, not read from a scenario, is checked here, as the CPU path
+        // checks it.
+        if let Some((s, (field, why))) = specs
+            .iter()
+            .filter(|s| !s.schedule.is_empty())
+            .find_map(|s| s.check_inputs().err().map(|e| (s, e)))
+        {
+            return Err(GpuError(format!("{}: {field}: {why}", s.name)));
+        }
         if let Some((s, why)) = specs
             .iter()
             .find_map(|s| gpu_schedule_refusal(s).map(|w| (s, w)))
@@ -327,7 +336,9 @@ impl GpuContext {
                 let steps = g(R_STEPS) as usize;
                 let final_state = state_of(&buf, n, i, R_STATE);
                 let status = g(R_STATUS) as u32;
-                if !spec.schedule.is_empty() && g(R_REC + REC_K_IN) >= 0.0 {
+                // Only a run flown with its schedule has recovery columns (an after_turns run's
+                // first pass has none).
+                if flown_scheduled(spec).is_some() && g(R_REC + REC_K_IN) >= 0.0 {
                     return recovery_result(spec, &tables.full, &buf, n, i);
                 }
                 if matches!(status, END_NON_FINITE | END_SPEED | END_RATE) {
