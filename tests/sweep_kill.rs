@@ -60,19 +60,38 @@ fn a_sweep_killed_at_random_points_and_resumed_equals_one_run_straight_through()
         (seed >> 33) as f64 / (1u64 << 31) as f64
     };
     let partial = dir.path().join("partial");
+    let same_as_whole = |d: &std::path::Path| {
+        for f in ["results.csv", "summary.json", "sweep.json"] {
+            assert_eq!(
+                std::fs::read_to_string(d.join(f)).unwrap(),
+                std::fs::read_to_string(whole.join(f)).unwrap(),
+                "{f}"
+            );
+        }
+    };
+    // Five kills, each resumed. An attempt that ends before its kill time (a machine whose load
+    // fell since the whole run was timed) is checked as it stands and the chain starts again:
+    // the count of kills never rests on the machine's speed.
     let mut killed = 0;
-    for k in 0..5 {
-        let mut child = sweep(&sc, &partial, k > 0).spawn().unwrap();
+    for _ in 0..15 {
+        if killed == 5 {
+            break;
+        }
+        let mut child = sweep(&sc, &partial, partial.exists()).spawn().unwrap();
         std::thread::sleep(full.mul_f64(0.1 + 0.8 * draw()));
         if child.try_wait().unwrap().is_none() {
             killed += 1;
+            let _ = child.kill();
+            let _ = child.wait();
+        } else {
+            assert!(child.wait().unwrap().success());
+            same_as_whole(&partial);
+            std::fs::remove_dir_all(&partial).unwrap();
         }
-        let _ = child.kill();
-        let _ = child.wait();
     }
-    assert!(
-        killed >= 3,
-        "only {killed} of 5 runs were killed before they ended"
+    assert_eq!(
+        killed, 5,
+        "fewer than 5 of 15 attempts were killed before they ended"
     );
     // Until it finishes (a kill may have come after the end).
     let mut done = false;
@@ -84,13 +103,7 @@ fn a_sweep_killed_at_random_points_and_resumed_equals_one_run_straight_through()
         std::thread::sleep(Duration::from_millis(50));
     }
     assert!(done, "the resumed sweep did not finish");
-    for f in ["results.csv", "summary.json", "sweep.json"] {
-        assert_eq!(
-            std::fs::read_to_string(partial.join(f)).unwrap(),
-            std::fs::read_to_string(whole.join(f)).unwrap(),
-            "{f}"
-        );
-    }
+    same_as_whole(&partial);
     // No temporary file survives.
     for d in [partial.clone(), partial.join("batches")] {
         for e in std::fs::read_dir(&d).unwrap() {
