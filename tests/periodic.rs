@@ -759,3 +759,148 @@ fn boundaries_locate_the_fold_and_the_torus_and_explain_the_map_row() {
         "{e}"
     );
 }
+
+/// Branch switching at a smooth Hopf point (issue 26, item 3). b32r2's controls at CG 18%
+/// (rudder -30, elevator 0, the CG map's): its spiral dive near alpha 4.3 deg loses stability
+/// at a Hopf point near 0.34 deg of with-spin aileron, 0.3 deg of alpha from the nearest
+/// breakpoint. The orbits born there obey the Hopf normal form r' = r (c1 (lambda - lambda_H)
+/// + l1 r^2), the values by hand, not from spinx:
+/// - the period tends to 2 pi / w of the pair at the Hopf point, and the parameter and the
+///   period move as the square of the amplitude: the steps between the orbits of amplitude
+///   0.05, 0.1 and 0.2 deg grow fourfold (within 25%);
+/// - every other eigenvalue being stable, the orbits lie where the steady spin is stable and
+///   are unstable (subcritical), or where it is unstable and are stable (supercritical).
+#[test]
+fn orbits_born_at_a_hopf_point_obey_the_normal_form() {
+    use spinx::explore::axes::{AxisValue, apply};
+    use spinx::steady::continuation::{ContinuationSpec, continue_branch};
+    use spinx::steady::cycles::{CycleSpec, hopf_orbit};
+    use spinx::steady::hopf::hopf_seed;
+    use spinx::steady::search::{StartGrid, find_all};
+
+    let Some(db) = common::gtm() else { return };
+    let key = "controls.aileron_with_spin";
+    let mut spec = scenario_run("periodic-b32r2");
+    apply(&mut spec, "cg.x", &AxisValue::Num(18.0)).unwrap();
+    let family = |l: f64| plant_at(db, &spec, Some(key), l);
+    let dive = find_all(&family(0.2).unwrap(), &StartGrid::default())
+        .found
+        .into_iter()
+        .find(|f| (3.5..5.0).contains(&f.spin.alpha_deg) && f.stable())
+        .expect("a stable spiral dive near alpha 4 deg at 0.2 deg of aileron");
+    let cs = ContinuationSpec {
+        from: 0.2,
+        to: 0.6,
+        step: 0.02,
+        max_points: 200,
+    };
+    let branch = continue_branch(&family, dive.z, &cs);
+    let h = branch
+        .points
+        .iter()
+        .position(|p| p.special == Some("hopf"))
+        .expect("the spiral dive's Hopf point");
+    let hp = &branch.points[h];
+    let lambda_h = hp.lambda;
+    assert!((0.3..0.4).contains(&lambda_h), "Hopf point at {lambda_h}");
+    // The side on which the steady spin is stable.
+    let stable_below = branch.points[..h]
+        .iter()
+        .rev()
+        .find(|p| p.special.is_none())
+        .unwrap()
+        .found
+        .stable();
+    let seed = hopf_seed(&family(lambda_h).unwrap(), &hp.found.z, lambda_h).unwrap();
+    assert!(
+        seed.growth < 1.0,
+        "another eigenvalue is unstable: {}",
+        seed.growth
+    );
+    let t_h = std::f64::consts::TAU / seed.omega_rad_s;
+    let within = CycleSpec::over(0.0, 1.0, 0.05, 10);
+    let orbits: Vec<_> = [0.05, 0.1, 0.2]
+        .iter()
+        .map(|&a| hopf_orbit(&family, &seed, a, 8.0 / spec.dt_s, &within).unwrap())
+        .collect();
+    for (o, a) in orbits.iter().zip([0.05, 0.1, 0.2]) {
+        let range = o.orbit.alpha_max_deg - o.orbit.alpha_min_deg;
+        assert!(
+            (range / (2.0 * a) - 1.0).abs() < 0.1,
+            "amplitude {a}: range {range}"
+        );
+        // Subcritical: beside the stable steady spins, and unstable; supercritical: the other
+        // way round.
+        let beside_stable = (o.lambda < lambda_h) == stable_below;
+        assert_eq!(
+            o.orbit.stable, !beside_stable,
+            "amplitude {a} at {}: stable {}, the steady spin stable below {lambda_h}: \
+             {stable_below}",
+            o.lambda, o.orbit.stable
+        );
+    }
+    let ratio = |f: &dyn Fn(usize) -> f64| (f(2) - f(1)) / (f(1) - f(0));
+    let lambdas = ratio(&|i| orbits[i].lambda);
+    let periods = ratio(&|i| orbits[i].orbit.period_s);
+    println!(
+        "Hopf at {lambda_h:.5}, T_H {t_h:.4} s; orbits at {:?}, periods {:?}: ratios {lambdas:.3} \
+         and {periods:.3}",
+        orbits.iter().map(|o| o.lambda).collect::<Vec<_>>(),
+        orbits.iter().map(|o| o.orbit.period_s).collect::<Vec<_>>()
+    );
+    assert!(
+        (lambdas / 4.0 - 1.0).abs() < 0.25,
+        "parameter steps grow {lambdas}-fold"
+    );
+    assert!(
+        (periods / 4.0 - 1.0).abs() < 0.25,
+        "period steps grow {periods}-fold"
+    );
+    let t0 = orbits[0].orbit.period_s;
+    assert!(
+        (t0 / t_h - 1.0).abs() < 0.01,
+        "period {t0} against 2 pi / w = {t_h}"
+    );
+}
+
+/// The Hopf points single shooting cannot start a cycle branch from are refused, each with its
+/// reason. b32r2's controls (rudder -30 deg): at CG 16.5% the spiral dive's Hopf point near
+/// 3.74 deg of with-spin aileron sits on the static tables' alpha = 4 deg breakpoint (its pair
+/// leaps across the axis, with real parts of opposite sign on either side); at CG 15% the
+/// high-alpha spin's near 6.14 deg has a real eigenvalue of about 560 /s, which grows by e^200
+/// over a period.
+#[test]
+fn hopf_points_single_shooting_cannot_take_are_refused_with_the_reason() {
+    use spinx::explore::axes::{AxisValue, apply};
+    use spinx::steady::continuation::{ContinuationSpec, continue_branch};
+    use spinx::steady::hopf::hopf_seed;
+    use spinx::steady::search::{StartGrid, find_all};
+
+    let Some(db) = common::gtm() else { return };
+    let key = "controls.aileron_with_spin";
+    let cases = [
+        (16.5, 3.5, 4.0, 3.5..5.0, "table breakpoint"),
+        (15.0, 0.0, 6.3, 80.0..90.0, "multiple shooting"),
+    ];
+    for (cg, from, to, alphas, why) in cases {
+        let mut spec = scenario_run("periodic-b32r2");
+        apply(&mut spec, "cg.x", &AxisValue::Num(cg)).unwrap();
+        let family = |l: f64| plant_at(db, &spec, Some(key), l);
+        let cs = ContinuationSpec {
+            from,
+            to,
+            step: 0.25,
+            max_points: 200,
+        };
+        let hopf = find_all(&family(from).unwrap(), &StartGrid::default())
+            .found
+            .into_iter()
+            .filter(|f| alphas.contains(&f.spin.alpha_deg))
+            .flat_map(|f| continue_branch(&family, f.z, &cs).points)
+            .find(|p| p.special == Some("hopf"))
+            .unwrap_or_else(|| panic!("CG {cg}: a Hopf point between {from} and {to}"));
+        let err = hopf_seed(&family(hopf.lambda).unwrap(), &hopf.found.z, hopf.lambda)
+            .expect_err("refused");
+        assert!(err.contains(why), "CG {cg} at {}: {err}", hopf.lambda);
+    }
+}

@@ -43,7 +43,7 @@ pub struct EquilibriaArgs {
     #[arg(long, value_name = "DIR")]
     out: Option<PathBuf>,
     /// With --continue: do not continue the periodic orbits (oscillatory spins) the runs
-    /// reach at either end.
+    /// reach at either end, nor those born at the steady spins' Hopf points.
     #[arg(long, requires = "continue_key")]
     no_cycles: bool,
     /// With --continue: also start cycle branches from the periodic orbits the runs reach at

@@ -14,7 +14,9 @@ use crate::model::database::{self, Database};
 use crate::sim::run::RunSpec;
 use crate::sim::spin::{Mode, ModeThresholds};
 use crate::steady::continuation::{Branch, ContinuationSpec, continue_branch};
-use crate::steady::cycles::{CycleBranch, CycleSpec, continue_cycle};
+use crate::steady::cycles::{
+    CycleBranch, CycleSpec, HOPF_FIRST_AMPLITUDE_DEG, continue_cycle, continue_from_hopf,
+};
 use crate::steady::plant::Plant;
 use crate::steady::search::{Found, Search, StartGrid, find_all, same};
 
@@ -366,6 +368,67 @@ pub(crate) fn cycle_branches(
     Ok(out)
 }
 
+/// Branch switching: continues the periodic orbits born at the Hopf points of the steady-spin
+/// branches `steady` (see [`crate::steady::hopf`]), each heading away from its Hopf point.
+/// A Hopf point where none can start (at a table breakpoint, or too stiff for single
+/// shooting) is named in a warning with the reason.
+pub(crate) fn hopf_cycle_branches(
+    db: &Database,
+    spec: &RunSpec,
+    c: &ContinueRequest,
+    steady: &[Branch],
+    rules: &crate::steady::attractor::AttractorRules,
+    warnings: &mut Vec<String>,
+    style: ProgressStyle,
+) -> Vec<CycleBranch> {
+    let beat = Heartbeat::new(style, format!("{}: cycles from Hopf points", spec.name));
+    let family = |l: f64| {
+        beat.tick(&c.key, l);
+        plant_at(db, spec, Some(&c.key), l)
+    };
+    let steps = ((c.to - c.from).abs() / c.step).ceil() as usize;
+    let (lo, hi) = (c.from.min(c.to), c.from.max(c.to));
+    let steps_per_s = rules.substeps as f64 / spec.dt_s;
+    let mut out = Vec::new();
+    for (n, branch) in steady.iter().enumerate() {
+        for p in branch.points.iter().filter(|p| p.special == Some("hopf")) {
+            let at = format!(
+                "{}: the Hopf point of steady-spin branch {n} at {} = {:.4} (alpha {:.2} deg)",
+                spec.name, c.key, p.lambda, p.found.spin.alpha_deg
+            );
+            let seed = family(p.lambda)
+                .and_then(|plant| crate::steady::hopf::hopf_seed(&plant, &p.found.z, p.lambda));
+            let seed = match seed {
+                Ok(s) => s,
+                Err(why) => {
+                    warnings.push(format!("{at} starts no cycle branch: {why}"));
+                    continue;
+                }
+            };
+            let cs = CycleSpec {
+                from: p.lambda,
+                toward: p.lambda,
+                lo,
+                hi,
+                step: c.step,
+                max_points: 4 * steps + 40,
+            };
+            let b = continue_from_hopf(&family, &seed, HOPF_FIRST_AMPLITUDE_DEG, steps_per_s, &cs);
+            beat.line(&format!(
+                "{at}: cycle branch of {} points; {}",
+                b.points.len(),
+                b.end
+            ));
+            if b.points.is_empty() {
+                warnings.push(format!("{at} starts no cycle branch: {}", b.end));
+            } else {
+                out.push(b);
+            }
+        }
+    }
+    out
+}
+
 /// Reads the overlay: (key value, mean alpha, mean Omega b/2V, mode) of the runs of `case`
 /// (rows whose `case` is it or ends in `/case`; all rows when none is), spins only.
 pub fn read_overlay(
@@ -645,15 +708,25 @@ pub fn equilibria_in(req: &EquilibriaRequest, db: &Database) -> Result<Equilibri
             }
             branches_of = branches(db, spec, c, req.progress)?;
             if !req.no_cycles {
+                let rules = crate::steady::attractor::AttractorRules::default();
                 cycles_of = cycle_branches(
                     db,
                     spec,
                     c,
                     &req.cycles_at,
-                    &crate::steady::attractor::AttractorRules::default(),
+                    &rules,
                     &mut warnings,
                     req.progress,
                 )?;
+                cycles_of.extend(hopf_cycle_branches(
+                    db,
+                    spec,
+                    c,
+                    &branches_of,
+                    &rules,
+                    &mut warnings,
+                    req.progress,
+                ));
             }
         }
         cases.push(CaseEquilibria {

@@ -33,6 +33,9 @@ use crate::steady::reduced::{Chart, Reduced, down_axis_of};
 /// A branch whose period grows past this multiple of its first is heading for a homoclinic
 /// orbit (or the section has lost it): it ends there.
 pub const HOMOCLINIC_PERIOD_RATIO: f64 = 5.0;
+/// An orbit whose alpha range falls below this (deg) has shrunk onto a steady spin: the branch
+/// ends at a Hopf point.
+const SHRUNK_RANGE_DEG: f64 = 0.1;
 /// Newton's tolerance on the scaled residual.
 const TOL: f64 = 1e-9;
 /// Newton iterations per corrector.
@@ -56,6 +59,9 @@ pub struct CyclePoint {
 pub struct CycleBranch {
     pub points: Vec<CyclePoint>,
     pub end: String,
+    /// The parameter of the Hopf point of the steady spins the branch was born at (branch
+    /// switching, [`continue_from_hopf`]); None for a branch through a run's orbit.
+    pub hopf: Option<f64>,
 }
 
 impl CycleBranch {
@@ -377,10 +383,6 @@ struct Node {
 
 /// Follows the cycle branch through `orbit` (solved at `spec.from`) toward `spec.toward`.
 pub fn continue_cycle(plant_at: &PlantAt, orbit: &Orbit, spec: &CycleSpec) -> CycleBranch {
-    let fail = |why: &str| CycleBranch {
-        points: Vec::new(),
-        end: why.to_owned(),
-    };
     let len = (spec.hi - spec.lo).abs().max(1e-9);
     let fam = Family {
         plant_at,
@@ -398,8 +400,143 @@ pub fn continue_cycle(plant_at: &PlantAt, orbit: &Orbit, spec: &CycleSpec) -> Cy
     let mut seed = [0.0; 10];
     seed[9] = dir;
     let Some(first) = fam.node(y0, &seed) else {
-        return fail("the first orbit's tangent could not be found");
+        return CycleBranch {
+            points: Vec::new(),
+            end: "the first orbit's tangent could not be found".to_owned(),
+            hopf: None,
+        };
     };
+    trace(&fam, first, spec)
+}
+
+/// The alpha amplitude (deg) of the first orbit of a branch born at a Hopf point: small, so
+/// that the linear guess is close, and well above the shooting's resolution.
+pub const HOPF_FIRST_AMPLITUDE_DEG: f64 = 0.2;
+
+/// Follows the cycle branch born at the Hopf point of `seed` (see [`crate::steady::hopf`]):
+/// the first orbit has an alpha amplitude of `amplitude_deg` (halved up to three times where
+/// the corrector does not converge: a breakpoint nearby), found with the period and the
+/// parameter free; the branch then heads away from the Hopf point, growing, within
+/// `spec.lo..spec.hi` (`spec.from` and `spec.toward` are not used). Orbits are integrated in
+/// `steps_per_s` steps per second.
+pub fn continue_from_hopf(
+    plant_at: &PlantAt,
+    seed: &crate::steady::hopf::HopfSeed,
+    amplitude_deg: f64,
+    steps_per_s: f64,
+    spec: &CycleSpec,
+) -> CycleBranch {
+    let fam = hopf_family(plant_at, seed, steps_per_s, spec);
+    let mut why = String::new();
+    for halving in 0..4 {
+        let amp = amplitude_deg / f64::from(1 << halving);
+        match hopf_node(&fam, seed, amp) {
+            Ok(first) if first.lambda < spec.lo - 1e-12 || first.lambda > spec.hi + 1e-12 => {
+                why = format!(
+                    "the first orbit lies at {:.6}, outside the range",
+                    first.lambda
+                );
+                break;
+            }
+            Ok(first) => {
+                let mut spec = *spec;
+                spec.from = first.lambda;
+                return CycleBranch {
+                    hopf: Some(seed.lambda),
+                    ..trace(&fam, first, &spec)
+                };
+            }
+            Err(e) => why = e,
+        }
+    }
+    CycleBranch {
+        points: Vec::new(),
+        end: why,
+        hopf: Some(seed.lambda),
+    }
+}
+
+/// The first orbit of the branch born at the Hopf point of `seed`, of alpha amplitude
+/// `amplitude_deg` (see [`continue_from_hopf`]), as a point of its branch.
+pub fn hopf_orbit(
+    plant_at: &PlantAt,
+    seed: &crate::steady::hopf::HopfSeed,
+    amplitude_deg: f64,
+    steps_per_s: f64,
+    spec: &CycleSpec,
+) -> Result<CyclePoint, String> {
+    let fam = hopf_family(plant_at, seed, steps_per_s, spec);
+    let n = hopf_node(&fam, seed, amplitude_deg)?;
+    Ok(CyclePoint {
+        lambda: n.lambda,
+        orbit: n.orbit,
+        special: None,
+    })
+}
+
+fn hopf_family<'a>(
+    plant_at: &'a PlantAt<'a>,
+    seed: &crate::steady::hopf::HopfSeed,
+    steps_per_s: f64,
+    spec: &CycleSpec,
+) -> Family<'a> {
+    let period = std::f64::consts::TAU / seed.omega_rad_s;
+    Family {
+        plant_at,
+        chart: seed.chart,
+        section_alpha_deg: seed.alpha_deg,
+        speed: seed.state.speed().max(1.0),
+        rate: crate::sim::dynamics::norm3(seed.state.omega).max(0.1),
+        steps: ((period * steps_per_s).ceil() as usize).max(1),
+        t0: period,
+        len: (spec.hi - spec.lo).abs().max(1e-9),
+        returns: 1,
+    }
+}
+
+/// The orbit of alpha amplitude `amplitude_deg` beside the Hopf point, with its tangent
+/// pointing away from it.
+fn hopf_node(
+    fam: &Family,
+    seed: &crate::steady::hopf::HopfSeed,
+    amplitude_deg: f64,
+) -> Result<Node, String> {
+    let y_h = fam.scale(&seed.x, fam.t0, seed.lambda);
+    let eps = amplitude_deg.to_radians();
+    let sc = fam.sc();
+    let mut t = [0.0; 10];
+    for i in 0..8 {
+        t[i] = eps * seed.direction[i] / sc[i];
+    }
+    let ds = t.iter().map(|v| v * v).sum::<f64>().sqrt();
+    for v in &mut t {
+        *v /= ds;
+    }
+    // The corrector holds the projection on the eigenvector's direction at ds: the trivial
+    // solutions (the steady spins, for any T) have none.
+    let pred: Y = std::array::from_fn(|i| y_h[i] + ds * t[i]);
+    let arc = |y: &Y| (0..10).map(|i| t[i] * (y[i] - y_h[i])).sum::<f64>() - ds;
+    let (y1, _) = fam.newton(pred, &arc, &t).ok_or_else(|| {
+        format!("no orbit of alpha amplitude {amplitude_deg} deg converged beside the Hopf point")
+    })?;
+    // Oriented away from the Hopf point: the amplitude grows.
+    let away: Y = std::array::from_fn(|i| y1[i] - y_h[i]);
+    let first = fam
+        .node(y1, &away)
+        .ok_or("the first orbit's tangent could not be found")?;
+    let range = first.orbit.alpha_max_deg - first.orbit.alpha_min_deg;
+    if range.is_nan() || range <= amplitude_deg {
+        return Err(format!(
+            "the corrector fell back onto the steady spin (alpha range {range:.3} deg for an \
+             amplitude of {amplitude_deg} deg)"
+        ));
+    }
+    Ok(first)
+}
+
+/// Continues from the node `first` (at `spec.from`) along its tangent.
+fn trace(fam: &Family, first: Node, spec: &CycleSpec) -> CycleBranch {
+    let len = fam.len;
     let ds_max = spec.step.abs() / len;
     let ds_min = ds_max / 64.0;
     let mut ds = ds_max;
@@ -432,6 +569,12 @@ pub fn continue_cycle(plant_at: &PlantAt, orbit: &Orbit, spec: &CycleSpec) -> Cy
                 fam.section_alpha_deg, cur.lambda
             );
         }
+        if o.alpha_max_deg - o.alpha_min_deg < SHRUNK_RANGE_DEG {
+            break format!(
+                "the orbit shrank onto a steady spin after {:.6} (a Hopf point)",
+                cur.lambda
+            );
+        }
         if o.period_s > HOMOCLINIC_PERIOD_RATIO * fam.t0 {
             points.push(CyclePoint {
                 lambda: next.lambda,
@@ -443,7 +586,7 @@ pub fn continue_cycle(plant_at: &PlantAt, orbit: &Orbit, spec: &CycleSpec) -> Cy
                 o.period_s, next.lambda
             );
         }
-        specials(&fam, &cur, &next, ds, &mut points);
+        specials(fam, &cur, &next, ds, &mut points);
         // Past the first orbit again: the branch is a closed curve (an isola), traced once.
         // Compared as orbits, not as points: a period-k orbit may come back through another of
         // its k section points.
@@ -477,7 +620,11 @@ pub fn continue_cycle(plant_at: &PlantAt, orbit: &Orbit, spec: &CycleSpec) -> Cy
             ds = (ds * 1.5).min(ds_max);
         }
     };
-    CycleBranch { points, end }
+    CycleBranch {
+        points,
+        end,
+        hopf: None,
+    }
 }
 
 /// Whether the step from orbit `a` at `la` to `b` at `lb` passes the orbit of `first`: the

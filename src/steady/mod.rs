@@ -11,12 +11,15 @@
 //!   -> periodic (an oscillatory spin as a periodic orbit: shooting, Floquet multipliers)
 //!   -> attractor (what a run settles into: steady, periodic after k returns, torus, chaos)
 //!   -> cycles (a branch of periodic orbits over a parameter; folds, period doublings, tori)
+//! hopf (branch switching: the small orbits a Hopf point of the steady spins gives birth to)
+//!   -> cycles (their branch, from the first of them)
 //! ```
 
 pub mod attractor;
 pub mod continuation;
 pub mod cycles;
 pub mod equilibrium;
+pub mod hopf;
 pub mod periodic;
 pub mod plant;
 pub mod reduced;

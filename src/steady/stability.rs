@@ -65,6 +65,12 @@ impl Stability {
 
 /// The 8 x 8 Jacobian of the reduced equations at the steady spin `z` (central differences).
 pub fn jacobian(plant: &Plant, z: &Unknowns) -> SMatrix<f64, 8, 8> {
+    jacobian_sided(plant, z, 0.0)
+}
+
+/// As [`jacobian`], by central differences where `side` is 0 and by one-sided ones toward
+/// +h (`side` 1) or -h (`side` -1): at a table breakpoint the two sides differ.
+pub fn jacobian_sided(plant: &Plant, z: &Unknowns, side: f64) -> SMatrix<f64, 8, 8> {
     let s = state(z, plant.b_ft());
     let chart = Chart::at(down_axis(z));
     let x0 = [
@@ -84,14 +90,20 @@ pub fn jacobian(plant: &Plant, z: &Unknowns) -> SMatrix<f64, 8, 8> {
     ];
     let mut j = SMatrix::<f64, 8, 8>::zeros();
     for c in 0..8 {
+        // The difference spans (x + hi h, x - lo h).
+        let (hi, lo) = match side {
+            s if s > 0.0 => (1.0, 0.0),
+            s if s < 0.0 => (0.0, 1.0),
+            _ => (1.0, 1.0),
+        };
         let mut xp = x0;
         let mut xm = x0;
-        xp[c] += h[c];
-        xm[c] -= h[c];
+        xp[c] += hi * h[c];
+        xm[c] -= lo * h[c];
         let fp = chart.derivative(plant, &xp);
         let fm = chart.derivative(plant, &xm);
         for i in 0..8 {
-            j[(i, c)] = (fp[i] - fm[i]) / (2.0 * h[c]);
+            j[(i, c)] = (fp[i] - fm[i]) / ((hi + lo) * h[c]);
         }
     }
     j

@@ -131,8 +131,11 @@ fn cycle_text(b: &CycleBranch) -> String {
         .iter()
         .map(|p| p.lambda)
         .fold(f64::NEG_INFINITY, f64::max);
+    let born = b.hopf.map_or(String::new(), |h| {
+        format!(", born at the Hopf point of the steady spins at {h:.3} deg")
+    });
     format!(
-        "period {k} (in section returns), traced over {}; stable {}; {}; {}",
+        "period {k} (in section returns){born}, traced over {}; stable {}; {}; {}",
         range_text(lo, hi),
         if st.is_empty() {
             "nowhere".to_owned()
@@ -275,7 +278,8 @@ pub fn periodic_product(
              `bifurcation.png` (both, over the means of `results/aileron-sensitivity`'s runs, \
              coloured by mode). From `scenarios/periodic-b32r2.toml` (b32r2 launched at alpha \
              60 deg); cycle branches start from the orbits its runs reach at 0 and 20 deg and \
-             at {PERIOD_4_AT} deg.\n"
+             at {PERIOD_4_AT} deg, and from the Hopf points of the steady spins (branch \
+             switching) where single shooting can follow the orbits born there.\n"
         );
         let _ = writeln!(md, "Steady spins that are stable somewhere in the range:\n");
         for b in &b32.branches {
