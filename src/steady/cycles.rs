@@ -12,7 +12,8 @@
 //!
 //! Special points, from the Floquet multipliers other than the trivial one:
 //! - a **fold** of cycles: the tangent's lambda component changes sign (a real multiplier
-//!   passes +1 there);
+//!   passes +1 there); where the orbit touches a table breakpoint the branch may turn at a
+//!   corner, and the fold is then the last point before the turn;
 //! - a **period doubling**: a real multiplier passes -1;
 //! - a **torus** (Neimark-Sacker) bifurcation: a complex pair crosses the unit circle;
 //! - **homoclinic**: the period grows without bound (past [`HOMOCLINIC_PERIOD_RATIO`] times the
@@ -662,11 +663,17 @@ fn specials(fam: &Family, cur: &Node, next: &Node, ds: f64, points: &mut Vec<Cyc
             let v = test(&n);
             v.is_finite().then_some((n, v))
         };
-        let n = locate(&g, g0, ds, g1, LOCATE_ITERATIONS).unwrap_or_else(|| next.clone());
-        // A root that is none (the pair became real on the way, beside a fold) is not a
-        // crossing.
+        let mut n = locate(&g, g0, ds, g1, LOCATE_ITERATIONS).unwrap_or_else(|| next.clone());
         if test(&n).abs() > 1e-2 {
-            return;
+            if kind != "fold" {
+                // A root that is none (the pair became real on the way, beside a fold) is no
+                // crossing.
+                return;
+            }
+            // A fold at a corner: the orbit touches a table breakpoint and the tangent's
+            // parameter component jumps through zero; the fold is the last point before the
+            // turn, as for the steady spins.
+            n = cur.clone();
         }
         points.push(CyclePoint {
             lambda: n.lambda,
