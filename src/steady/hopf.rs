@@ -1,6 +1,6 @@
 //! Branch switching at a Hopf point of the steady spins: the direction in which the small
 //! periodic orbits born there leave it, the first step of their cycle branch
-//! ([`crate::steady::cycles::continue_from_hopf`]).
+//! (`continue_from_hopf` of the cycle module).
 //!
 //! At a Hopf point the linearization J of the reduced state ([`crate::steady::stability`]) has a
 //! pair mu +- i w with mu = 0. Its eigenvector q = a + i b, J q = (mu + i w) q, spans the plane
