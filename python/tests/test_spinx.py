@@ -228,8 +228,11 @@ def test_periodic_gives_the_oscillatory_spins_orbit(tmp_path):
     with pytest.raises(TypeError, match="substeps"):
         spinx.periodic(SCENARIOS / "b29r11.toml", substeps="4")
     # The orbit continued over the rudder (30 -> 28 deg +TEL): a cycle branch from each end.
-    branches, cycles = spinx.continuation(SCENARIOS / "b29r11.toml", "controls.rudder",
-                                          30.0, 28.0, 1.0, cycles=True)
+    # The steady spins' Hopf point at 28.45 deg lies on a table breakpoint: it starts no
+    # branch, and a warning says why.
+    with pytest.warns(spinx.SpinxWarning, match="Hopf point .* lies on a table breakpoint"):
+        branches, cycles = spinx.continuation(SCENARIOS / "b29r11.toml", "controls.rudder",
+                                              30.0, 28.0, 1.0, cycles=True)
     assert "controls.rudder" in branches.columns
     assert {"branch", "controls.rudder", "period_s", "stable", "special"} <= set(cycles.columns)
     assert len(cycles) >= 2 and cycles["returns"].eq(1).all()
