@@ -12,7 +12,9 @@
 //! for good. The selection stops when nothing passes or at `max_effects`. The named effects are
 //! then fitted again under noise weights, and their standard errors are Newey-West (HAC) over
 //! the stacked records, each regressor's from its own score series
-//! (`regress::hac_standard_errors`).
+//! (`regress::hac_standard_errors`); each interval is that error times the fixed-b critical
+//! value of its bandwidth (Kiefer and Vogelsang 2005), or Student's t on the effective count
+//! where larger.
 
 // Index loops over the six axes of parallel arrays read clearest as they are.
 #![allow(clippy::needless_range_loop)]
@@ -33,8 +35,8 @@ use super::campaign_fit::{
 use super::catalog::{Effect, Scope};
 use super::criterion::Criterion;
 use super::regress::{
-    correction, effective_count_runs, hac_standard_errors, partial_f, residual_after,
-    residual_over_noise, weighted_after,
+    HacErrors, MIN_BANDWIDTH_RATIO, correction, effective_count_runs, hac_standard_errors,
+    partial_f, residual_after, residual_over_noise, weighted_after,
 };
 use super::stack::{Fitting, Part, axis_weights, prepare};
 use super::verdict::Verdict;
@@ -95,7 +97,9 @@ pub struct Estimate {
     pub value: f64,
     /// Newey-West standard error over the stacked records.
     pub se: f64,
-    /// value -/+ Student's t (the effective degrees of freedom) times `se`.
+    /// value -/+ a critical value times `se`: the larger of Student's t on the effective
+    /// degrees of freedom and the fixed-b value of the Newey-West error
+    /// (`regress::HacErrors::critical_975`).
     pub ci95: [f64; 2],
 }
 
@@ -396,8 +400,9 @@ pub fn discover_campaign(
                 .map(|&e| &blocks[Effect::ALL.iter().position(|x| *x == e).unwrap()])
                 .collect();
             let j = joint(&fitting.res, &w, &named);
-            let se = vec![0.0; j.theta.len()];
-            let est = estimates_of(&named, &j.theta, &se, 0.0, names);
+            // Only the values are used here: no errors, no intervals.
+            let zeros = vec![0.0; j.theta.len()];
+            let est = estimates_of(&named, &j.theta, &zeros, &zeros, names);
             let abouts: Vec<Effects> = runs
                 .iter()
                 .enumerate()
@@ -495,11 +500,23 @@ pub fn discover_campaign(
     }
     let (wf, res, delta, bl, j) = fin.expect("at least one refit");
     let left = residual_after(&res, &j.cols, &j.theta);
-    let (se, hac_max_lag) = if j.cols.is_empty() {
-        (Vec::new(), 0)
+    let hac = if j.cols.is_empty() {
+        HacErrors {
+            se: Vec::new(),
+            max_lag: 0,
+            critical_975: Vec::new(),
+        }
     } else {
-        hac_standard_errors(&j.cols, &left, &wf, &fitting.offsets, fitting.kn)
+        hac_standard_errors(
+            &j.cols,
+            &left,
+            &wf,
+            &fitting.offsets,
+            fitting.kn,
+            MIN_BANDWIDTH_RATIO,
+        )
     };
+    let (se, hac_max_lag) = (hac.se, hac.max_lag);
     let se = with_steady_tunnel_error(&fitting, &wf, &delta, &bl, &j, se);
     let neff = effective_count_runs(
         &weighted_after(&res, &j.cols, &j.theta, &wf),
@@ -511,7 +528,11 @@ pub fn discover_campaign(
         StudentsT::new(0.0, 1.0, df).map_or(1.96, |d| d.inverse_cdf(0.975))
     };
     let bl_refs: Vec<&Block> = bl.iter().collect();
-    let estimates = estimates_of(&bl_refs, &j.theta, &se, t975, names);
+    // Each parameter's critical value: the larger of Student's t on the campaign's effective
+    // count and the fixed-b value of its own Newey-West error. Both widen 1.96 for a finite
+    // record; the fixed-b value is the one that sees a per-record parameter's single record.
+    let critical: Vec<f64> = hac.critical_975.iter().map(|c| c.max(t975)).collect();
+    let estimates = estimates_of(&bl_refs, &j.theta, &se, &critical, names);
 
     // Each record's gap before and after, and its overlay.
     let corr = correction(&j.cols, &j.theta, res.len());
@@ -566,12 +587,13 @@ pub fn discover_campaign(
 }
 
 /// The blocks' parameters fitted as `theta` (standard errors `se`), as reported, with
-/// intervals of `t975` standard errors; those whose column is zero throughout left out.
+/// intervals of `critical` (each parameter's) standard errors; those whose column is zero
+/// throughout left out.
 fn estimates_of(
     blocks: &[&Block],
     theta: &[f64],
     se: &[f64],
-    t975: f64,
+    critical: &[f64],
     names: &[String],
 ) -> Vec<Estimate> {
     let mut out = Vec::new();
@@ -592,7 +614,7 @@ fn estimates_of(
                 parameter: name.clone(),
                 value,
                 se: se[at],
-                ci95: [value - t975 * se[at], value + t975 * se[at]],
+                ci95: [value - critical[at] * se[at], value + critical[at] * se[at]],
             });
             at += 1;
         }

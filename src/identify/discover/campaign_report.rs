@@ -184,10 +184,14 @@ fn markdown(
         let _ = writeln!(
             s,
             "Standard errors are Newey-West (HAC) over the stacked records, each parameter's \
-             from its own regressor's score series (Bartlett lags by Andrews' plug-in, at most \
-             {} samples at 10 Hz here, never across two records), from the refit under noise \
-             weights, with each record's steady tunnel-speed error (which no residual shows) \
-             added in quadrature.\n",
+             from its own regressor's score series (Bartlett lags by Andrews' plug-in, raised \
+             to a fifth of each record's samples, at most {} samples at 10 Hz here, never \
+             across two records), from the refit under noise weights, with each record's \
+             steady tunnel-speed error (which no residual shows) added in quadrature. The 95% \
+             intervals are the errors times the fixed-b critical value of their bandwidth \
+             (Kiefer and Vogelsang 2005: about 2.6 for a record's own parameter, less for a \
+             shared one; a Newey-West error of a short record is low and noisy, and 1.96 of \
+             it covers too little), or Student's t on the effective count where larger.\n",
             c.hac_max_lag
         );
     }
