@@ -284,6 +284,37 @@ fn draw_campaign(seed: u64) -> Option<Drawn> {
 }
 
 #[test]
+fn a_tether_dropped_as_unclean_before_the_ixz_is_named_comes_back_once_it_is() {
+    // Drawn campaign 96 (three launches; Ixz 0.00256, rudder 0.585, a tether on each): the
+    // tether enters first, then the rudder; beside the rudder alone the tether's Cm holds the
+    // unmeasured Ixz's pitching moment, so it is unclean and dropped; the Ixz enters next.
+    // Dropped for good, the tether was missing and the campaign unexplained (and DIR with a
+    // rotary scale won the baseline); reopened once the Ixz is in, it comes back.
+    if common::gtm().is_none() {
+        return;
+    }
+    let d = draw_campaign(96).expect("campaign 96 stays in the tunnel");
+    assert_eq!(d.label, "ixz+rudder+tethers");
+    let c = run_campaign(&d.made, Method::Hykal);
+    let mut found = c.effect_names();
+    found.sort();
+    assert_eq!(
+        found,
+        ["ixz", "rudder_effectiveness", "tether"],
+        "{:?}",
+        c.steps
+    );
+    let tether: Vec<&str> = c
+        .steps
+        .iter()
+        .filter(|s| s.effect == Effect::Tether)
+        .map(|s| s.action)
+        .collect();
+    assert_eq!(tether, ["add", "drop", "add"], "{:?}", c.steps);
+    assert_eq!(c.verdict.name(), "named");
+}
+
+#[test]
 #[ignore]
 fn campaign_draws() {
     // SPINX_SEEDS campaigns (default 24, four of each kind), discovered as `spinx discover`

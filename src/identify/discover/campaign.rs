@@ -8,8 +8,10 @@
 //! whose columns, added to those already named, pass the partial F test, remove the stated
 //! share of the baseline's residual, and are clean (a tether's CX and Cm agree on what the
 //! others leave), with the lowest predicted squared error, is added; then every named effect
-//! must still pass its own F test beside the others, and one that no longer does is dropped
-//! for good. The selection stops when nothing passes or at `max_effects`. The named effects are
+//! must still pass its own F test beside the others and stay clean, and one that does not is
+//! dropped: for good if it failed its F test; if it was unclean, until the next effect is
+//! named (once: what made it unclean may be that effect's, as an Ixz's pitching moment in a
+//! tether's Cm). The selection stops when nothing passes or at `max_effects`. The named effects are
 //! then fitted again under noise weights, and their standard errors are Newey-West (HAC) over
 //! the stacked records, each regressor's from its own score series
 //! (`regress::hac_standard_errors`); each interval is that error times the fixed-b critical
@@ -244,6 +246,11 @@ pub fn discover_campaign(
     // Forward selection with a backward check.
     let mut chosen: Vec<Effect> = Vec::new();
     let mut dropped: Vec<Effect> = Vec::new();
+    // Effects dropped as unclean (not for their F test) wait here for the next effect to be
+    // named, and are open again once it is (once each): a tether dropped because its Cm took
+    // up an Ixz's pitching moment that no named effect held yet is clean once the Ixz is in.
+    let mut unclean: Vec<Effect> = Vec::new();
+    let mut reopened: Vec<Effect> = Vec::new();
     let mut steps = Vec::new();
     let mut rss_cur = rss0;
     while chosen.len() < opts.max_effects {
@@ -337,6 +344,10 @@ pub fn discover_campaign(
         let Some((_, moves)) = pick else {
             break;
         };
+        for e in unclean.drain(..) {
+            dropped.retain(|d| *d != e);
+            reopened.push(e);
+        }
         for (e, [f, fc, share]) in moves {
             chosen.push(e);
             steps.push(Step {
@@ -361,7 +372,8 @@ pub fn discover_campaign(
                 .min_by(|a, b| (a.1.0 / a.1.1).total_cmp(&(b.1.0 / b.1.1)))
                 .expect("two or more named");
             let (mut i, (mut f, mut fc, mut share)) = worst;
-            if f > fc {
+            let passes = f > fc;
+            if passes {
                 // Each survivor must also stay clean on what the others leave (a tether that
                 // entered beside an Ixz that was dropped since).
                 let Some(u) = (0..now.len()).find(|&k| {
@@ -379,6 +391,9 @@ pub fn discover_campaign(
             }
             let gone = chosen.remove(i);
             dropped.push(gone);
+            if passes && !reopened.contains(&gone) {
+                unclean.push(gone);
+            }
             steps.push(Step {
                 action: "drop",
                 effect: gone,

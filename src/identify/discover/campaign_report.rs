@@ -297,8 +297,10 @@ fn markdown(
          those named, removes enough of the baseline's residual (the first 5%, each later one 1%) \
          and is clean (a tether's \
          CX and Cm agree) with the lowest predicted squared error is added; then each named \
-         effect must still pass its own test beside the others, and one that does not is \
-         dropped for good.\n"
+         effect must still pass its own test beside the others and stay clean: one that fails \
+         its test is dropped for good, one that is no longer clean until the next effect is \
+         named (once; an Ixz's pitching moment can make a tether's Cm disagree until the Ixz \
+         is in).\n"
     );
     let _ = writeln!(s, "## The corrected model (`effects.toml`)\n");
     let _ = writeln!(s, "```toml\n{}```", toml_text);
