@@ -14,7 +14,7 @@
 //! tether's Cm). The selection stops when nothing passes or at `max_effects`. The named effects are
 //! then fitted again under noise weights, and their standard errors are Newey-West (HAC) over
 //! the stacked records, each regressor's from its own score series
-//! (`regress::hac_standard_errors`); each interval is that error times the fixed-b critical
+//! (`hac::hac_standard_errors`); each interval is that error times the fixed-b critical
 //! value of its bandwidth (Kiefer and Vogelsang 2005), or Student's t on the effective count
 //! where larger.
 
@@ -36,9 +36,10 @@ use super::campaign_fit::{
 };
 use super::catalog::{Effect, Scope};
 use super::criterion::Criterion;
+use super::hac::{HacErrors, MIN_BANDWIDTH_RATIO, hac_standard_errors};
 use super::regress::{
-    HacErrors, MIN_BANDWIDTH_RATIO, correction, effective_count_runs, hac_standard_errors,
-    partial_f, residual_after, residual_over_noise, weighted_after,
+    correction, effective_count_runs, partial_f, residual_after, residual_over_noise,
+    weighted_after,
 };
 use super::stack::{Fitting, Part, axis_weights, prepare};
 use super::verdict::Verdict;
@@ -101,7 +102,7 @@ pub struct Estimate {
     pub se: f64,
     /// value -/+ a critical value times `se`: the larger of Student's t on the effective
     /// degrees of freedom and the fixed-b value of the Newey-West error
-    /// (`regress::HacErrors::critical_975`).
+    /// (`hac::HacErrors::critical_975`).
     pub ci95: [f64; 2],
 }
 

@@ -31,13 +31,14 @@
 //!
 //! Several records at once are a campaign (`campaign`): the same parts stacked, each effect
 //! shared or per record, forward selection of up to four with a backward check, Newey-West
-//! errors, and one `campaign.md`, `report.json` and `effects.toml` for all (`campaign_report`).
+//! errors read with fixed-b critical values (`hac`), and one `campaign.md`, `report.json` and `effects.toml` for all (`campaign_report`).
 
 pub mod campaign;
 mod campaign_fit;
 mod campaign_report;
 pub mod catalog;
 mod criterion;
+pub mod hac;
 pub mod regress;
 pub mod report;
 mod second;
