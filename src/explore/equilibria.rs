@@ -32,6 +32,18 @@ pub struct ContinueRequest {
     pub step: f64,
 }
 
+impl ContinueRequest {
+    /// Steps of `step` from `from` to `to`, rounded up: the unit of each branch's point budget.
+    fn steps(&self) -> usize {
+        ((self.to - self.from).abs() / self.step).ceil() as usize
+    }
+
+    /// The range as (low, high), where every branch must stay.
+    fn bounds(&self) -> (f64, f64) {
+        (self.from.min(self.to), self.from.max(self.to))
+    }
+}
+
 /// What `spinx equilibria` was asked.
 #[derive(Debug, Clone, Default)]
 pub struct EquilibriaRequest {
@@ -240,7 +252,7 @@ pub(crate) fn branches(
         beat.tick(&c.key, l);
         plant_at(db, spec, Some(&c.key), l)
     };
-    let steps = ((c.to - c.from).abs() / c.step).ceil() as usize;
+    let steps = c.steps();
     let mut out: Vec<Branch> = Vec::new();
     for (from, to) in [(c.from, c.to), (c.to, c.from)] {
         let plant = family(from).map_err(Error::Invalid)?;
@@ -293,8 +305,8 @@ pub(crate) fn cycle_branches(
         beat.tick(&c.key, l);
         plant_at(db, spec, Some(&c.key), l)
     };
-    let steps = ((c.to - c.from).abs() / c.step).ceil() as usize;
-    let (lo, hi) = (c.from.min(c.to), c.from.max(c.to));
+    let steps = c.steps();
+    let (lo, hi) = c.bounds();
     let mut starts: Vec<(f64, Vec<f64>)> = vec![(c.from, vec![c.to]), (c.to, vec![c.from])];
     starts.extend(at.iter().map(|&v| (v, vec![c.to, c.from])));
     let mut out: Vec<CycleBranch> = Vec::new();
@@ -386,8 +398,8 @@ pub(crate) fn hopf_cycle_branches(
         beat.tick(&c.key, l);
         plant_at(db, spec, Some(&c.key), l)
     };
-    let steps = ((c.to - c.from).abs() / c.step).ceil() as usize;
-    let (lo, hi) = (c.from.min(c.to), c.from.max(c.to));
+    let steps = c.steps();
+    let (lo, hi) = c.bounds();
     let steps_per_s = rules.substeps as f64 / spec.dt_s;
     let mut out = Vec::new();
     for (n, branch) in steady.iter().enumerate() {

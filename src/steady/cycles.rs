@@ -26,6 +26,7 @@
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
+use crate::sim::dynamics::State;
 use crate::steady::continuation::{PlantAt, locate};
 use crate::steady::periodic::{Flow, Orbit, PlantFlow, Shot, describe, floquet, modulus};
 use crate::steady::plant::Plant;
@@ -181,6 +182,35 @@ struct Family<'a> {
 }
 
 type Y = [f64; 10];
+
+impl<'a> Family<'a> {
+    /// The family of orbits through `state` on the section at `section_alpha_deg` in
+    /// `chart`, of about `t0` seconds in `steps` steps and `returns` section returns, scaled by
+    /// `state`'s airspeed and rate, by `t0` and by `spec`'s range.
+    #[allow(clippy::too_many_arguments)]
+    fn around(
+        plant_at: &'a PlantAt<'a>,
+        chart: Chart,
+        section_alpha_deg: f64,
+        state: &State,
+        steps: usize,
+        t0: f64,
+        returns: usize,
+        spec: &CycleSpec,
+    ) -> Family<'a> {
+        Family {
+            plant_at,
+            chart,
+            section_alpha_deg,
+            speed: state.speed().max(1.0),
+            rate: crate::sim::dynamics::norm3(state.omega).max(0.1),
+            steps: steps.max(1),
+            t0,
+            len: (spec.hi - spec.lo).abs().max(1e-9),
+            returns,
+        }
+    }
+}
 
 impl Family<'_> {
     fn sc(&self) -> [f64; 8] {
@@ -384,18 +414,16 @@ struct Node {
 
 /// Follows the cycle branch through `orbit` (solved at `spec.from`) toward `spec.toward`.
 pub fn continue_cycle(plant_at: &PlantAt, orbit: &Orbit, spec: &CycleSpec) -> CycleBranch {
-    let len = (spec.hi - spec.lo).abs().max(1e-9);
-    let fam = Family {
+    let fam = Family::around(
         plant_at,
-        chart: Chart::at(down_axis_of(&orbit.start)),
-        section_alpha_deg: orbit.section_alpha_deg,
-        speed: orbit.start.speed().max(1.0),
-        rate: crate::sim::dynamics::norm3(orbit.start.omega).max(0.1),
-        steps: ((orbit.period_s / orbit.step_s).round() as usize).max(1),
-        t0: orbit.period_s,
-        len,
-        returns: orbit.returns,
-    };
+        Chart::at(down_axis_of(&orbit.start)),
+        orbit.section_alpha_deg,
+        &orbit.start,
+        (orbit.period_s / orbit.step_s).round() as usize,
+        orbit.period_s,
+        orbit.returns,
+        spec,
+    );
     let y0 = fam.scale(&fam.chart.reduce(&orbit.start), orbit.period_s, spec.from);
     let dir = if spec.toward >= spec.from { 1.0 } else { -1.0 };
     let mut seed = [0.0; 10];
@@ -482,17 +510,16 @@ fn hopf_family<'a>(
     spec: &CycleSpec,
 ) -> Family<'a> {
     let period = std::f64::consts::TAU / seed.omega_rad_s;
-    Family {
+    Family::around(
         plant_at,
-        chart: seed.chart,
-        section_alpha_deg: seed.alpha_deg,
-        speed: seed.state.speed().max(1.0),
-        rate: crate::sim::dynamics::norm3(seed.state.omega).max(0.1),
-        steps: ((period * steps_per_s).ceil() as usize).max(1),
-        t0: period,
-        len: (spec.hi - spec.lo).abs().max(1e-9),
-        returns: 1,
-    }
+        seed.chart,
+        seed.alpha_deg,
+        &seed.state,
+        (period * steps_per_s).ceil() as usize,
+        period,
+        1,
+        spec,
+    )
 }
 
 /// The orbit of alpha amplitude `amplitude_deg` beside the Hopf point, with its tangent

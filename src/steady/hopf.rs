@@ -31,7 +31,7 @@ use crate::sim::dynamics::{State, norm3};
 use crate::steady::equilibrium::{Unknowns, down_axis, state};
 use crate::steady::plant::Plant;
 use crate::steady::reduced::{Chart, Reduced};
-use crate::steady::stability::{eigen_stability, jacobian_sided};
+use crate::steady::stability::{Difference, eigen_stability, jacobian_sided};
 
 /// The largest growth over one period, exp(re T), of any eigenvalue but the Hopf pair that
 /// single shooting is trusted with (a relative rounding of 1e-16 grows to 1e-8).
@@ -70,7 +70,7 @@ pub struct HopfSeed {
 /// The seed of the cycle branch born at the Hopf point `z` of `plant` (parameter `lambda`), or
 /// why none can be started there.
 pub fn hopf_seed(plant: &Plant, z: &Unknowns, lambda: f64) -> Result<HopfSeed, String> {
-    let central = jacobian_sided(plant, z, 0.0);
+    let central = jacobian_sided(plant, z, Difference::Central);
     let eig = eigen_stability(&central).ok_or("its eigenvalues could not be found")?;
     let (mu, w) = eig
         .eigenvalues
@@ -90,8 +90,8 @@ pub fn hopf_seed(plant: &Plant, z: &Unknowns, lambda: f64) -> Result<HopfSeed, S
         })
     };
     let (fwd, bwd) = (
-        pair_re(&jacobian_sided(plant, z, 1.0)),
-        pair_re(&jacobian_sided(plant, z, -1.0)),
+        pair_re(&jacobian_sided(plant, z, Difference::Forward)),
+        pair_re(&jacobian_sided(plant, z, Difference::Backward)),
     );
     match (fwd, bwd) {
         (Some(f), Some(b)) if (f - b).abs() <= BREAKPOINT_JUMP * w => {}

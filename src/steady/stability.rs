@@ -65,12 +65,23 @@ impl Stability {
 
 /// The 8 x 8 Jacobian of the reduced equations at the steady spin `z` (central differences).
 pub fn jacobian(plant: &Plant, z: &Unknowns) -> SMatrix<f64, 8, 8> {
-    jacobian_sided(plant, z, 0.0)
+    jacobian_sided(plant, z, Difference::Central)
 }
 
-/// As [`jacobian`], by central differences where `side` is 0 and by one-sided ones toward
-/// +h (`side` 1) or -h (`side` -1): at a table breakpoint the two sides differ.
-pub fn jacobian_sided(plant: &Plant, z: &Unknowns, side: f64) -> SMatrix<f64, 8, 8> {
+/// How [`jacobian_sided`] differences: at a table breakpoint the two one-sided linearizations
+/// differ.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Difference {
+    /// (f(x + h) - f(x - h)) / 2h.
+    Central,
+    /// (f(x + h) - f(x)) / h.
+    Forward,
+    /// (f(x) - f(x - h)) / h.
+    Backward,
+}
+
+/// As [`jacobian`], by the differences `d`.
+pub fn jacobian_sided(plant: &Plant, z: &Unknowns, d: Difference) -> SMatrix<f64, 8, 8> {
     let s = state(z, plant.b_ft());
     let chart = Chart::at(down_axis(z));
     let x0 = [
@@ -88,14 +99,14 @@ pub fn jacobian_sided(plant: &Plant, z: &Unknowns, side: f64) -> SMatrix<f64, 8,
         1e-6,
         1e-6,
     ];
+    // The difference spans (x + hi h, x - lo h).
+    let (hi, lo) = match d {
+        Difference::Central => (1.0, 1.0),
+        Difference::Forward => (1.0, 0.0),
+        Difference::Backward => (0.0, 1.0),
+    };
     let mut j = SMatrix::<f64, 8, 8>::zeros();
     for c in 0..8 {
-        // The difference spans (x + hi h, x - lo h).
-        let (hi, lo) = match side {
-            s if s > 0.0 => (1.0, 0.0),
-            s if s < 0.0 => (0.0, 1.0),
-            _ => (1.0, 1.0),
-        };
         let mut xp = x0;
         let mut xm = x0;
         xp[c] += hi * h[c];
