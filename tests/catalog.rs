@@ -23,7 +23,7 @@ fn pack(specs: &[RunSpec], moment_ref_pct: f64) -> Vec<f32> {
         aileron: 30.0,
         elevator_down: 20.0,
     };
-    spinx::gpu::pack::pack_params(specs, moment_ref_pct, &full)
+    spinx::gpu::pack_runs::pack_params(specs, moment_ref_pct, &full)
 }
 
 fn spec() -> RunSpec {

@@ -108,11 +108,11 @@ fn the_shared_constants_come_only_from_the_rust_prelude() {
         });
     let p_count = shared.iter().find(|(n, _)| n == "P_COUNT").unwrap().1;
     assert_eq!(
-        gpu::pack::pack_params(std::slice::from_ref(&s), 25.0, &full).len(),
+        gpu::pack_runs::pack_params(std::slice::from_ref(&s), 25.0, &full).len(),
         gpu::pack::P_SCHEDULE
     );
     assert_eq!(
-        Value::Index(gpu::pack::pack_params(&[s, scheduled], 25.0, &full).len() as u32 / 2),
+        Value::Index(gpu::pack_runs::pack_params(&[s, scheduled], 25.0, &full).len() as u32 / 2),
         p_count
     );
     let layout = std::mem::size_of::<gpu::pack::TableDesc>();

@@ -139,7 +139,8 @@ pub fn select(choice: BackendChoice) -> Result<(Backend, String)> {
 /// pass on the device), and `equilibrium` and `periodic` starts (solved on the CPU as the run
 /// is planned, their state uploaded), run on either.
 fn cpu_only(s: &RunSpec) -> Option<String> {
-    crate::gpu::pack::gpu_schedule_refusal(s).map(|why| format!("[[controls.schedule]] with {why}"))
+    crate::gpu::pack_runs::gpu_schedule_refusal(s)
+        .map(|why| format!("[[controls.schedule]] with {why}"))
 }
 
 /// Where a kind of study runs on `backend` choice `choice` with the adapter `hardware` (or no

@@ -7,6 +7,7 @@
 //! with the state kept on the device, and only the statistics come back.
 
 pub mod pack;
+pub mod pack_runs;
 pub mod prelude;
 pub mod queue;
 pub mod verify;
@@ -21,6 +22,7 @@ use wgpu::util::DeviceExt;
 use crate::model::database::Database;
 use crate::sim::run::RunSpec;
 use pack::*;
+use pack_runs::*;
 
 /// Invocations per workgroup by default (the `WORKGROUP_SIZE` of the kernels); override with
 /// `$SPINX_WORKGROUP_SIZE` (a power of two, 1 to 1024) to measure others.

@@ -4,7 +4,8 @@
 
 use std::fmt::Write as _;
 
-use super::pack::{INDEX_CONSTANTS, TABLES, method_index};
+use super::pack::{INDEX_CONSTANTS, TABLES};
+use super::pack_runs::method_index;
 use crate::model::aero::MIN_AIRSPEED_FPS;
 use crate::model::airframe::G_FTPS2;
 use crate::model::blending::{DIVISION_GUARD, EXRR_MIN_ALPHA_DEG, Method};

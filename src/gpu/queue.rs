@@ -3,6 +3,7 @@
 //! [`CHUNK`] dispatches; what it cost comes back as [`StreamStats`].
 
 use super::pack::*;
+use super::pack_runs::*;
 use super::{GpuContext, GpuError, GpuTables, MAX_STEPS_PER_DISPATCH, workgroup_size};
 use crate::sim::run::{RunResult, RunSpec};
 use crate::sim::schedule::Trigger;
