@@ -25,7 +25,10 @@ fn record(spec: &RunSpec, noise: &SynthOptions) -> Option<(Run, Vec<Reduced>, te
 }
 
 /// Typical measurement noise, seeded; none at all under `SPINX_NOISE_FREE` (to tell a bias
-/// of the method from one the noise makes).
+/// of the method from one the noise makes). To tell which noise makes a bias:
+/// `SPINX_NOISE_ONLY=angle,position` keeps only the sources named (position, angle, pitot),
+/// and `SPINX_PITOT_FPS` sets the pitot's (-1 flips the sign of every pitot error: a bias
+/// that flips with it is first order in that record's errors, not a bias of the method).
 fn noise(seed: u64) -> SynthOptions {
     if std::env::var("SPINX_NOISE_FREE").is_ok() {
         return SynthOptions {
@@ -33,10 +36,19 @@ fn noise(seed: u64) -> SynthOptions {
             ..SynthOptions::default()
         };
     }
+    let only = std::env::var("SPINX_NOISE_ONLY").unwrap_or_default();
+    let on = |k: &str| only.is_empty() || only.split(',').any(|o| o == k);
     SynthOptions {
-        position_noise_ft: 0.005,
-        angle_noise_deg: 0.3,
-        pitot_noise_fps: 1.0,
+        position_noise_ft: if on("position") { 0.005 } else { 0.0 },
+        angle_noise_deg: if on("angle") { 0.3 } else { 0.0 },
+        pitot_noise_fps: if on("pitot") {
+            std::env::var("SPINX_PITOT_FPS")
+                .ok()
+                .and_then(|s| s.parse().ok())
+                .unwrap_or(1.0)
+        } else {
+            0.0
+        },
         seed,
         ..SynthOptions::default()
     }
@@ -318,7 +330,9 @@ fn a_tether_dropped_as_unclean_before_the_ixz_is_named_comes_back_once_it_is() {
 #[ignore]
 fn campaign_draws() {
     // SPINX_SEEDS campaigns (default 24, four of each kind), discovered as `spinx discover`
-    // does on several records (the baseline chosen with the discovery).
+    // does on several records (the baseline chosen with the discovery). SPINX_IXZ_CUTOFF
+    // overrides `Criterion::ixz_state_cutoff_hz` (the trade between Ixz's noise bias and the
+    // low-pass's own, in results/discover-campaign.md).
     let Some(db) = common::gtm() else { return };
     let seeds: u64 = std::env::var("SPINX_SEEDS")
         .ok()
@@ -334,7 +348,14 @@ fn campaign_draws() {
         .ok()
         .and_then(|s| s.parse().ok())
         .unwrap_or(0);
+    // SPINX_KINDS=0,5 keeps only those kinds (seed % 6), to study one effect's draws.
+    let kinds: Option<Vec<u64>> = std::env::var("SPINX_KINDS")
+        .ok()
+        .map(|s| s.split(',').filter_map(|k| k.trim().parse().ok()).collect());
     for seed in first..first + seeds {
+        if kinds.as_ref().is_some_and(|k| !k.contains(&(seed % 6))) {
+            continue;
+        }
         let Some(d) = draw_campaign(seed) else {
             rows.entry(
                 [
@@ -357,7 +378,13 @@ fn campaign_draws() {
             &pairs,
             &names,
             &ReduceOptions::default(),
-            &Criterion::default(),
+            &Criterion {
+                ixz_state_cutoff_hz: std::env::var("SPINX_IXZ_CUTOFF")
+                    .ok()
+                    .and_then(|s| s.parse().ok())
+                    .unwrap_or(Criterion::default().ixz_state_cutoff_hz),
+                ..Criterion::default()
+            },
             &CampaignOptions::default(),
         )
         .unwrap();
