@@ -32,11 +32,13 @@ use crate::model::database::Database;
 use crate::model::effects::Effects;
 
 use super::campaign_fit::{
-    Block, alternative, beside, block, clean, joint, left_by_others, with_steady_tunnel_error,
+    Block, alternative, beside, block, clean, joint, joint_iv, left_by_others, measured_ixz_block,
+    with_steady_tunnel_error,
 };
 use super::catalog::{Effect, Scope};
 use super::criterion::Criterion;
-use super::hac::{HacErrors, MIN_BANDWIDTH_RATIO, hac_standard_errors};
+use super::hac::{HacErrors, MIN_BANDWIDTH_RATIO, hac_standard_errors_iv};
+use super::regress::Columns;
 use super::regress::{
     correction, effective_count_runs, partial_f, residual_after, residual_over_noise,
     weighted_after,
@@ -499,22 +501,37 @@ pub fn discover_campaign(
     };
 
     // The named effects fitted again with each axis weighted by the noise it carries
-    // (`Fitting::refit_noise_weighted` for the scoped blocks), then their HAC errors.
+    // (`Fitting::refit_noise_weighted` for the scoped blocks), then their HAC errors. A named
+    // Ixz is estimated by instrumental variables: its regressor the measured term it leaves
+    // in the reduced moments (`Part::ixz_measured`, so the fit carries no low-pass's loss of
+    // the spin's own content), its instrument the column from the smoothed state (whose noise
+    // the residual does not share, so the fit is not biased by the measured rates' noise).
     let mut wn = axis_weights(&residual_after(&fitting.res, &all.cols, &all.theta));
     let mut fin = None;
     for _ in 0..crit.noise_weight_refits.max(1) {
         let (res, delta) = fitting.residuals(&wn);
-        let bl: Vec<Block> = chosen
+        let zb: Vec<Block> = chosen
             .iter()
             .map(|&e| block(&fitting, &wn, e, opts.scope(e)))
             .collect();
-        let refs: Vec<&Block> = bl.iter().collect();
-        let j = joint(&res, &wn, &refs);
+        let bl: Vec<Block> = chosen
+            .iter()
+            .map(|&e| {
+                if e == Effect::Ixz {
+                    measured_ixz_block(&fitting, &wn, opts.scope(e))
+                } else {
+                    block(&fitting, &wn, e, opts.scope(e))
+                }
+            })
+            .collect();
+        let (zrefs, refs): (Vec<&Block>, Vec<&Block>) = (zb.iter().collect(), bl.iter().collect());
+        let j = joint_iv(&res, &wn, &zrefs, &refs);
         let next = axis_weights(&residual_after(&res, &j.cols, &j.theta));
-        fin = Some((wn, res, delta, bl, j));
+        let z: Columns = zb.iter().flat_map(|b| b.cols.iter().cloned()).collect();
+        fin = Some((wn, res, delta, bl, z, j));
         wn = next;
     }
-    let (wf, res, delta, bl, j) = fin.expect("at least one refit");
+    let (wf, res, delta, bl, z, j) = fin.expect("at least one refit");
     let left = residual_after(&res, &j.cols, &j.theta);
     let hac = if j.cols.is_empty() {
         HacErrors {
@@ -523,7 +540,8 @@ pub fn discover_campaign(
             critical_975: Vec::new(),
         }
     } else {
-        hac_standard_errors(
+        hac_standard_errors_iv(
+            &z,
             &j.cols,
             &left,
             &wf,

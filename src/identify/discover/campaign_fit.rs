@@ -58,6 +58,32 @@ pub(super) fn block(fitting: &Fitting, w: &[f64; 6], effect: Effect, scope: Scop
     let (over_all, coefs): (Columns, Vec<Vec<Vec<f64>>>) = (0..names.len())
         .map(|j| fitting.column_with_coefs(w, ci, j))
         .unzip();
+    scoped(fitting, effect, scope, names, over_all, coefs)
+}
+
+/// Ixz's block with its column of the measured rates and accelerations
+/// (`Part::ixz_measured`): the regressor of its instrumental-variable estimate, whose
+/// instrument is the block `block` makes.
+pub(super) fn measured_ixz_block(fitting: &Fitting, w: &[f64; 6], scope: Scope) -> Block {
+    let ci = Effect::ALL
+        .iter()
+        .position(|x| *x == Effect::Ixz)
+        .expect("Ixz is in the catalog");
+    let names = &fitting.parts[0].candidates[ci].0;
+    let (col, coefs) = fitting.ixz_measured_with_coefs(w);
+    scoped(fitting, Effect::Ixz, scope, names, vec![col], vec![coefs])
+}
+
+/// A block of the stacked columns `over_all` (with their nuisance coefficients `coefs`), one
+/// set for the campaign or, per record, each record's own copy.
+fn scoped(
+    fitting: &Fitting,
+    effect: Effect,
+    scope: Scope,
+    names: &[String],
+    over_all: Columns,
+    coefs: Vec<Vec<Vec<f64>>>,
+) -> Block {
     match scope {
         Scope::Shared => Block {
             effect,
@@ -99,6 +125,61 @@ pub(super) fn block(fitting: &Fitting, w: &[f64; 6], effect: Effect, scope: Scop
                 dcoef,
             }
         }
+    }
+}
+
+/// The joint fit of `regressors` by instrumental variables, `instruments` block for block
+/// (the same blocks but where a regressor's noise is shared with the residual's):
+/// theta = (Z' W X)^-1 Z' W y. Where every instrument is its regressor this is `joint`.
+pub(super) fn joint_iv(
+    res: &[[f64; 6]],
+    w: &[f64; 6],
+    instruments: &[&Block],
+    regressors: &[&Block],
+) -> Joint {
+    use nalgebra::{DMatrix, DVector};
+    let z: Columns = instruments
+        .iter()
+        .flat_map(|b| b.cols.iter().cloned())
+        .collect();
+    let x: Columns = regressors
+        .iter()
+        .flat_map(|b| b.cols.iter().cloned())
+        .collect();
+    assert_eq!(z.len(), x.len(), "one instrument for each regressor");
+    let p = x.len();
+    if p == 0 {
+        return joint(res, w, &[]);
+    }
+    let mut a = DMatrix::<f64>::zeros(p, p);
+    let mut b = DVector::<f64>::zeros(p);
+    for i in 0..res.len() {
+        for k in 0..6 {
+            for j in 0..p {
+                let zw = w[k] * z[j][i][k];
+                b[j] += zw * res[i][k];
+                for l in 0..p {
+                    a[(j, l)] += zw * x[l][i][k];
+                }
+            }
+        }
+    }
+    // A column zero throughout (a per-record factor that does not act on a record) has no
+    // estimate: the pseudo-inverse leaves it at 0, as `fit` does.
+    let theta: Vec<f64> = a
+        .clone()
+        .lu()
+        .solve(&b)
+        .or_else(|| a.pseudo_inverse(1e-12).ok().map(|inv| inv * &b))
+        .map_or(vec![0.0; p], |t| t.iter().copied().collect());
+    let rss = weighted_after(res, &x, &theta, w)
+        .iter()
+        .map(|v| v.iter().map(|e| e * e).sum::<f64>())
+        .sum();
+    Joint {
+        cols: x,
+        theta,
+        rss,
     }
 }
 
@@ -357,4 +438,66 @@ pub(super) fn alternative(
         }
     }
     best.map(|b| b.1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn one_column(cols: Columns) -> Block {
+        Block {
+            effect: Effect::Ixz,
+            scope: Scope::Shared,
+            names: vec![(None, "x".into())],
+            dcoef: vec![Vec::new()],
+            cols,
+        }
+    }
+
+    #[test]
+    fn instruments_remove_the_bias_of_noise_the_regressor_shares_with_the_residual() {
+        // y = theta x_m + e with x_m = s + u and e = -0.5 u + v: the regressor's noise u is in
+        // the residual too (as the measured rates are in the reduced moments). Least squares
+        // leans toward theta - 0.5 var(u) / (var(s) + var(u)) = 2 - 0.5 / 5 = 1.9; with the
+        // clean signal s plus its own noise as the instrument the estimate is 2 within its
+        // sampling error (about 0.002 here).
+        let n = 20_000;
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut gauss = move || {
+            let mut u = || {
+                seed ^= seed << 13;
+                seed ^= seed >> 7;
+                seed ^= seed << 17;
+                (seed >> 11) as f64 / (1u64 << 53) as f64
+            };
+            let (a, b) = (1.0 - u(), u());
+            (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+        };
+        let (mut xm, mut z, mut y) = (Vec::new(), Vec::new(), Vec::new());
+        for _ in 0..n {
+            let (s, u, v, q) = (2.0 * gauss(), gauss(), 0.1 * gauss(), 0.5 * gauss());
+            let mut row = [0.0; 6];
+            row[5] = s + u;
+            xm.push(row);
+            row[5] = s + q;
+            z.push(row);
+            let mut r = [0.0; 6];
+            r[5] = 2.0 * (s + u) - 0.5 * u + v;
+            y.push(r);
+        }
+        let w = [1.0; 6];
+        let (x, zb) = (one_column(vec![xm]), one_column(vec![z]));
+        let ols = joint(&y, &w, &[&x]);
+        let iv = joint_iv(&y, &w, &[&zb], &[&x]);
+        assert!((ols.theta[0] - 1.9).abs() < 0.01, "{}", ols.theta[0]);
+        assert!((iv.theta[0] - 2.0).abs() < 0.01, "{}", iv.theta[0]);
+        // Its own instrument, the fit is least squares.
+        // Nothing named: nothing fitted, the residual whole.
+        let none = joint_iv(&y, &w, &[], &[]);
+        assert!(none.theta.is_empty());
+        assert!((none.rss - joint(&y, &w, &[]).rss).abs() < 1e-9 * none.rss);
+        let same = joint_iv(&y, &w, &[&x], &[&x]);
+        assert!((same.theta[0] - ols.theta[0]).abs() < 1e-9);
+        assert!((same.rss - ols.rss).abs() < 1e-6 * ols.rss);
+    }
 }

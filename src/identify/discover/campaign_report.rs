@@ -191,8 +191,16 @@ fn markdown(
              intervals are the errors times the fixed-b critical value of their bandwidth \
              (Kiefer and Vogelsang 2005: about 2.6 for a record's own parameter, less for a \
              shared one; a Newey-West error of a short record is low and noisy, and 1.96 of \
-             it covers too little), or Student's t on the effective count where larger.\n",
-            c.hac_max_lag
+             it covers too little), or Student's t on the effective count where larger.{}\n",
+            c.hac_max_lag,
+            if c.effect_names().contains(&"ixz") {
+                " Ixz is fitted by instrumental variables: its regressor the term it leaves in \
+                 the reduced moments, from the measured rates and accelerations; its \
+                 instrument the same term from the state through a low-pass (2 Hz by default: \
+                 `Criterion::ixz_state_cutoff_hz`), whose noise the reduced moments do not share."
+            } else {
+                ""
+            }
         );
     }
     if !c.ambiguous.is_empty() {

@@ -61,7 +61,11 @@ pub struct Criterion {
     /// measured coefficients carry the same rate noise (the reduction's q r, p r terms): a
     /// regressor with that noise in it is correlated with the residual's, and the fit is
     /// biased (on the seeded campaign Ixz came out 4-18% low with noise and within 1%
-    /// without); the spin's own oscillation lies well below 2 Hz.
+    /// without); the spin's own oscillation lies well below 2 Hz. In a campaign's final fit
+    /// these columns are Ixz's instrument and the measured term its regressor
+    /// (`campaign_fit::joint_iv`), so the low-pass's loss of the spin's faster content no
+    /// longer biases the value (noise-free campaigns: Ixz +0.5% -> +0.07%); a lower cutoff
+    /// makes a weak instrument (1 Hz: Ixz 7.5% low with noise, 0.5 Hz: 44%).
     pub ixz_state_cutoff_hz: f64,
 }
 

@@ -27,6 +27,21 @@ pub fn hac_standard_errors(
     others: usize,
     min_bandwidth_ratio: f64,
 ) -> HacErrors {
+    hac_standard_errors_iv(cols, cols, e, w, offsets, others, min_bandwidth_ratio)
+}
+
+/// [`hac_standard_errors`] of an instrumental-variable fit (`campaign_fit::joint_iv`): the
+/// scores g_t = sum_k w_k z_t,k e_t,k are the instruments' and the sandwich is
+/// (Z'WX)^-1 S (X'WZ)^-1; with the instruments the regressors, the least-squares errors.
+pub fn hac_standard_errors_iv(
+    instruments: &[Vec<[f64; 6]>],
+    cols: &[Vec<[f64; 6]>],
+    e: &[[f64; 6]],
+    w: &[f64; 6],
+    offsets: &[usize],
+    others: usize,
+    min_bandwidth_ratio: f64,
+) -> HacErrors {
     use nalgebra::DMatrix;
     let p = cols.len();
     let n = e.len();
@@ -35,9 +50,9 @@ pub fn hac_standard_errors(
     for i in 0..n {
         for k in 0..6 {
             for j in 0..p {
-                g[i][j] += w[k] * cols[j][i][k] * e[i][k];
+                g[i][j] += w[k] * instruments[j][i][k] * e[i][k];
                 for l in 0..p {
-                    a[(j, l)] += w[k] * cols[j][i][k] * cols[l][i][k];
+                    a[(j, l)] += w[k] * instruments[j][i][k] * cols[l][i][k];
                 }
             }
         }
@@ -102,7 +117,7 @@ pub fn hac_standard_errors(
         .clone()
         .try_inverse()
         .unwrap_or_else(|| a.pseudo_inverse(1e-12).unwrap_or(DMatrix::zeros(p, p)));
-    let cov = &inv * s * &inv;
+    let cov = &inv * s * inv.transpose();
     // Degrees of freedom as in the small-sample form of the estimator: n / (n - p - others),
     // `others` the nuisance parameters (the pitot errors) projected off before the fit.
     let nobs = (6 * n) as f64;

@@ -34,6 +34,11 @@ pub(super) struct Part {
     /// errors are not estimated).
     pub steady_tunnel: Vec<[f64; 6]>,
     pub candidates: Vec<(Vec<String>, Columns)>,
+    /// Ixz's column made of the measured rates and angular accelerations at the samples used
+    /// (`ixz_measured`): the very term an unmeasured Ixz leaves in the reduced moments, noise
+    /// and all. The regressor of Ixz's instrumental-variable estimate, its column in
+    /// `candidates` the instrument.
+    pub ixz_measured: Vec<[f64; 6]>,
     /// Every sample of the record (for the filter) and which of them are used, so that a
     /// candidate's columns can be made again about another model (`relinearize`).
     all: Vec<Sample>,
@@ -156,6 +161,17 @@ pub(super) fn prepare(
             .collect();
         candidates.push((names, cols));
     }
+    let ixz_measured = keep
+        .iter()
+        .map(|&i| {
+            ixz_measured(
+                &rows[i],
+                all[i].qs,
+                info.geometry.b_ft,
+                info.geometry.cbar_ft,
+            )
+        })
+        .collect();
     Ok(Part {
         samples,
         raw,
@@ -163,11 +179,34 @@ pub(super) fn prepare(
         nuisance,
         steady_tunnel,
         candidates,
+        ixz_measured,
         all,
         keep,
         rate_hz: rate,
         cutoff_hz,
     })
+}
+
+/// What 1 slug ft^2 of Ixz missing from the reduction puts into one reduced sample's
+/// coefficients, from its own measured rates and angular accelerations (the same form as
+/// `Effect::Ixz`'s regressor, whose accelerations are the model's at the smoothed state):
+/// moments reduced with Ixz too small exceed the true ones by Ixz (rdot + p q, r^2 - p^2,
+/// pdot - q r).
+fn ixz_measured(r: &Reduced, qs: f64, b_ft: f64, c_ft: f64) -> [f64; 6] {
+    let (p, q, rr) = (
+        r.p_deg_s.to_radians(),
+        r.q_deg_s.to_radians(),
+        r.r_deg_s.to_radians(),
+    );
+    let (pd, rd) = (r.pdot_deg_s2.to_radians(), r.rdot_deg_s2.to_radians());
+    [
+        0.0,
+        0.0,
+        0.0,
+        (rd + p * q) / (qs * b_ft),
+        (rr * rr - p * p) / (qs * c_ft),
+        (pd - q * rr) / (qs * b_ft),
+    ]
 }
 
 /// A fit of one effect, or of two together (the first's columns first).
@@ -279,6 +318,12 @@ impl Fitting {
         j: usize,
     ) -> (Vec<[f64; 6]>, Vec<Vec<f64>>) {
         project_stacked(&self.parts, w, &|p: &Part| &p.candidates[ci].1[j])
+    }
+
+    /// Ixz's measured column (`Part::ixz_measured`) stacked over the runs, each run's
+    /// nuisance projected off under `w`, with each run's nuisance coefficients of it.
+    pub fn ixz_measured_with_coefs(&self, w: &[f64; 6]) -> (Vec<[f64; 6]>, Vec<Vec<f64>>) {
+        project_stacked(&self.parts, w, &|p: &Part| &p.ixz_measured)
     }
 
     /// Samples over all runs.
