@@ -38,9 +38,8 @@ use super::campaign_fit::{
 use super::catalog::{Effect, Scope};
 use super::criterion::Criterion;
 use super::hac::{HacErrors, MIN_BANDWIDTH_RATIO, hac_standard_errors_iv};
-use super::regress::Columns;
 use super::regress::{
-    correction, effective_count_runs, partial_f, residual_after, residual_over_noise,
+    Columns, correction, effective_count_runs, partial_f, residual_after, residual_over_noise,
     weighted_after,
 };
 use super::stack::{Fitting, Part, axis_weights, prepare};
