@@ -14,9 +14,9 @@
 //! tether's Cm). The selection stops when nothing passes or at `max_effects`. The named effects are
 //! then fitted again under noise weights, and their standard errors are Newey-West (HAC) over
 //! the stacked records, each regressor's from its own score series
-//! (`hac::hac_standard_errors`); each interval is that error times the fixed-b critical
-//! value of its bandwidth (Kiefer and Vogelsang 2005), or Student's t on the effective count
-//! where larger.
+//! (`hac::hac_standard_errors`; Ixz is fitted by instrumental variables); each interval is
+//! that error times the fixed-b critical value of its bandwidth (Kiefer and Vogelsang 2005),
+//! or Student's t on the effective count where larger.
 
 // Index loops over the six axes of parallel arrays read clearest as they are.
 #![allow(clippy::needless_range_loop)]
@@ -37,7 +37,7 @@ use super::campaign_fit::{
 };
 use super::catalog::{Effect, Scope};
 use super::criterion::Criterion;
-use super::hac::{HacErrors, MIN_BANDWIDTH_RATIO, hac_standard_errors_iv};
+use super::hac::{HacErrors, MIN_BANDWIDTH_RATIO, hac_standard_errors};
 use super::regress::{
     Columns, correction, effective_count_runs, partial_f, residual_after, residual_over_noise,
     weighted_after,
@@ -243,7 +243,7 @@ pub fn discover_campaign(
         .iter()
         .map(|&e| block(&fitting, &w, e, opts.scope(e)))
         .collect();
-    let of = |e: Effect| &blocks[Effect::ALL.iter().position(|x| *x == e).unwrap()];
+    let of = |e: Effect| &blocks[e.index()];
 
     // Forward selection with a backward check.
     let mut chosen: Vec<Effect> = Vec::new();
@@ -412,10 +412,7 @@ pub fn discover_campaign(
     let blocks = if chosen.contains(&Effect::Ixz) {
         let mut blocks = blocks;
         for _ in 0..2 {
-            let named: Vec<&Block> = chosen
-                .iter()
-                .map(|&e| &blocks[Effect::ALL.iter().position(|x| *x == e).unwrap()])
-                .collect();
+            let named: Vec<&Block> = chosen.iter().map(|&e| &blocks[e.index()]).collect();
             let j = joint(&fitting.res, &w, &named);
             // Only the values are used here: no errors, no intervals.
             let zeros = vec![0.0; j.theta.len()];
@@ -439,7 +436,7 @@ pub fn discover_campaign(
     } else {
         blocks
     };
-    let of = |e: Effect| &blocks[Effect::ALL.iter().position(|x| *x == e).unwrap()];
+    let of = |e: Effect| &blocks[e.index()];
 
     // How each named effect stands beside the others, and whether another would do as well.
     let named_blocks: Vec<&Block> = chosen.iter().map(|&e| of(e)).collect();
@@ -526,11 +523,11 @@ pub fn discover_campaign(
         let (zrefs, refs): (Vec<&Block>, Vec<&Block>) = (zb.iter().collect(), bl.iter().collect());
         let j = joint_iv(&res, &wn, &zrefs, &refs);
         let next = axis_weights(&residual_after(&res, &j.cols, &j.theta));
-        let z: Columns = zb.iter().flat_map(|b| b.cols.iter().cloned()).collect();
-        fin = Some((wn, res, delta, bl, z, j));
+        fin = Some((wn, res, delta, bl, zb, j));
         wn = next;
     }
-    let (wf, res, delta, bl, z, j) = fin.expect("at least one refit");
+    let (wf, res, delta, bl, zb, j) = fin.expect("at least one refit");
+    let z: Columns = zb.into_iter().flat_map(|b| b.cols).collect();
     let left = residual_after(&res, &j.cols, &j.theta);
     let hac = if j.cols.is_empty() {
         HacErrors {
@@ -539,7 +536,7 @@ pub fn discover_campaign(
             critical_975: Vec::new(),
         }
     } else {
-        hac_standard_errors_iv(
+        hac_standard_errors(
             &z,
             &j.cols,
             &left,

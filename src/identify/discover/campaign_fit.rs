@@ -50,10 +50,7 @@ pub(super) struct Block {
 }
 
 pub(super) fn block(fitting: &Fitting, w: &[f64; 6], effect: Effect, scope: Scope) -> Block {
-    let ci = Effect::ALL
-        .iter()
-        .position(|x| *x == effect)
-        .expect("a catalog effect");
+    let ci = effect.index();
     let names = &fitting.parts[0].candidates[ci].0;
     let (over_all, coefs): (Columns, Vec<Vec<Vec<f64>>>) = (0..names.len())
         .map(|j| fitting.column_with_coefs(w, ci, j))
@@ -65,10 +62,7 @@ pub(super) fn block(fitting: &Fitting, w: &[f64; 6], effect: Effect, scope: Scop
 /// (`Part::ixz_measured`): the regressor of its instrumental-variable estimate, whose
 /// instrument is the block `block` makes.
 pub(super) fn measured_ixz_block(fitting: &Fitting, w: &[f64; 6], scope: Scope) -> Block {
-    let ci = Effect::ALL
-        .iter()
-        .position(|x| *x == Effect::Ixz)
-        .expect("Ixz is in the catalog");
+    let ci = Effect::Ixz.index();
     let names = &fitting.parts[0].candidates[ci].0;
     let (col, coefs) = fitting.ixz_measured_with_coefs(w);
     scoped(fitting, Effect::Ixz, scope, names, vec![col], vec![coefs])

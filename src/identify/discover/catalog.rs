@@ -91,6 +91,14 @@ impl Effect {
         Effect::RotaryScale,
     ];
 
+    /// Its place in [`Effect::ALL`] (the order of each run's candidate columns).
+    pub fn index(self) -> usize {
+        Effect::ALL
+            .iter()
+            .position(|x| *x == self)
+            .expect("every effect is in the catalog")
+    }
+
     /// The name in reports, `report.json` and the overlay (`effects.NAME`).
     pub fn name(self) -> &'static str {
         match self {
@@ -259,14 +267,7 @@ impl Effect {
                             let det = mp.ixx * mp.izz - mp.ixz * mp.ixz;
                             let pd = (mp.izz * gl + mp.ixz * gn) / det;
                             let rd = (mp.ixz * gl + mp.ixx * gn) / det;
-                            [
-                                0.0,
-                                0.0,
-                                0.0,
-                                (rd + p * q) / (s.qs * b),
-                                (r * r - p * p) / (s.qs * c),
-                                (pd - q * r) / (s.qs * b),
-                            ]
+                            ixz_term([p, q, r], [pd, rd], s.qs, b, c)
                         })
                         .collect(),
                 ]
@@ -445,4 +446,22 @@ impl FromStr for Found {
             s.parse().map(Found::Effect)
         }
     }
+}
+
+/// What 1 slug ft^2 of Ixz missing from the reduction puts into a sample's six
+/// coefficients, from its body rates `[p, q, r]` (rad/s) and roll and yaw accelerations
+/// `[pdot, rdot]` (rad/s^2): moments reduced with Ixz too small exceed the true ones by
+/// Ixz (rdot + p q, r^2 - p^2, pdot - q r). `qs` is qbar S (lb), `b` and `c` the span and
+/// chord (ft). Ixz's regressor takes the model's accelerations at the smoothed state, the
+/// measured term of a campaign's instrumental-variable fit the measured ones.
+pub(super) fn ixz_term(pqr: [f64; 3], pd_rd: [f64; 2], qs: f64, b: f64, c: f64) -> [f64; 6] {
+    let ([p, q, r], [pd, rd]) = (pqr, pd_rd);
+    [
+        0.0,
+        0.0,
+        0.0,
+        (rd + p * q) / (qs * b),
+        (r * r - p * p) / (qs * c),
+        (pd - q * r) / (qs * b),
+    ]
 }

@@ -18,22 +18,10 @@
 /// 1.1447 (alpha n)^(1/3), raised to `min_bandwidth_ratio` of the record (lag + 1 >= that
 /// share of its samples; [`MIN_BANDWIDTH_RATIO`] for intervals), at most half the record.
 /// `others`: nuisance parameters projected off before the fit, counted in the small-sample
-/// factor.
+/// factor. `instruments`: of an instrumental-variable fit (`campaign_fit::joint_iv`), whose
+/// scores g_t are the instruments' and whose sandwich is (Z'WX)^-1 S (X'WZ)^-1; a
+/// least-squares fit passes its regressors (`cols`) again.
 pub fn hac_standard_errors(
-    cols: &[Vec<[f64; 6]>],
-    e: &[[f64; 6]],
-    w: &[f64; 6],
-    offsets: &[usize],
-    others: usize,
-    min_bandwidth_ratio: f64,
-) -> HacErrors {
-    hac_standard_errors_iv(cols, cols, e, w, offsets, others, min_bandwidth_ratio)
-}
-
-/// [`hac_standard_errors`] of an instrumental-variable fit (`campaign_fit::joint_iv`): the
-/// scores g_t = sum_k w_k z_t,k e_t,k are the instruments' and the sandwich is
-/// (Z'WX)^-1 S (X'WZ)^-1; with the instruments the regressors, the least-squares errors.
-pub fn hac_standard_errors_iv(
     instruments: &[Vec<[f64; 6]>],
     cols: &[Vec<[f64; 6]>],
     e: &[[f64; 6]],
@@ -260,8 +248,8 @@ mod tests {
             }
             let (theta, _) = fit(&own, &y, &w, &[0]);
             let e = residual_after(&y, &own, &theta);
-            let andrews = hac_standard_errors(&own, &e, &w, &offsets, 0, 0.0);
-            let hac = hac_standard_errors(&own, &e, &w, &offsets, 0, MIN_BANDWIDTH_RATIO);
+            let andrews = hac_standard_errors(&own, &own, &e, &w, &offsets, 0, 0.0);
+            let hac = hac_standard_errors(&own, &own, &e, &w, &offsets, 0, MIN_BANDWIDTH_RATIO);
             for j in 0..2 {
                 old += (theta[j].abs() <= 1.96 * andrews.se[j]) as usize;
                 own_in += (theta[j].abs() <= hac.critical_975[j] * hac.se[j]) as usize;
@@ -269,7 +257,8 @@ mod tests {
             }
             let (ts, _) = fit(&shared, &y, &w, &[0]);
             let es = residual_after(&y, &shared, &ts);
-            let hs = hac_standard_errors(&shared, &es, &w, &offsets, 0, MIN_BANDWIDTH_RATIO);
+            let hs =
+                hac_standard_errors(&shared, &shared, &es, &w, &offsets, 0, MIN_BANDWIDTH_RATIO);
             shared_in += (ts[0].abs() <= hs.critical_975[0] * hs.se[0]) as usize;
             excess_shared += hs.critical_975[0] - 1.96;
         }
@@ -311,7 +300,7 @@ mod tests {
                 .collect();
             let (theta, _) = fit(&col, &y, &w, &[0]);
             let e = residual_after(&y, &col, &theta);
-            hac += hac_standard_errors(&col, &e, &w, &[0, n], 0, 0.0).se[0] / draws as f64;
+            hac += hac_standard_errors(&col, &col, &e, &w, &[0, n], 0, 0.0).se[0] / draws as f64;
             thetas.push(theta[0]);
         }
         let mean = thetas.iter().sum::<f64>() / draws as f64;

@@ -13,7 +13,7 @@ use crate::identify::measure::{ReduceOptions, Reduced, Run};
 use crate::model::aero::{AeroModel, AeroOptions};
 use crate::model::database::Database;
 
-use super::catalog::Effect;
+use super::catalog::{Effect, ixz_term};
 use super::criterion::{Candidate, Criterion};
 use super::regress::{
     Columns, Sample, correction, fit, lowpass6, model_coeffs, partial_f, project_off,
@@ -59,10 +59,7 @@ impl Part {
         crit: &Criterion,
         about: &crate::model::effects::Effects,
     ) -> Result<()> {
-        let ci = Effect::ALL
-            .iter()
-            .position(|x| *x == effect)
-            .expect("a catalog effect");
+        let ci = effect.index();
         let smooth;
         let at = if effect == Effect::Ixz {
             smooth = smoothed_states(&self.all, self.rate_hz, crit.ixz_state_cutoff_hz);
@@ -187,26 +184,16 @@ pub(super) fn prepare(
     })
 }
 
-/// What 1 slug ft^2 of Ixz missing from the reduction puts into one reduced sample's
-/// coefficients, from its own measured rates and angular accelerations (the same form as
-/// `Effect::Ixz`'s regressor, whose accelerations are the model's at the smoothed state):
-/// moments reduced with Ixz too small exceed the true ones by Ixz (rdot + p q, r^2 - p^2,
-/// pdot - q r).
+/// What 1 slug ft^2 of Ixz missing from the reduction puts into one reduced sample, from
+/// its own measured rates and angular accelerations (`catalog::ixz_term`).
 fn ixz_measured(r: &Reduced, qs: f64, b_ft: f64, c_ft: f64) -> [f64; 6] {
-    let (p, q, rr) = (
-        r.p_deg_s.to_radians(),
-        r.q_deg_s.to_radians(),
-        r.r_deg_s.to_radians(),
-    );
-    let (pd, rd) = (r.pdot_deg_s2.to_radians(), r.rdot_deg_s2.to_radians());
-    [
-        0.0,
-        0.0,
-        0.0,
-        (rd + p * q) / (qs * b_ft),
-        (rr * rr - p * p) / (qs * c_ft),
-        (pd - q * rr) / (qs * b_ft),
-    ]
+    ixz_term(
+        [r.p_deg_s, r.q_deg_s, r.r_deg_s].map(f64::to_radians),
+        [r.pdot_deg_s2, r.rdot_deg_s2].map(f64::to_radians),
+        qs,
+        b_ft,
+        c_ft,
+    )
 }
 
 /// A fit of one effect, or of two together (the first's columns first).
@@ -474,10 +461,7 @@ impl Fitting {
             let (cols, dcoef): (Columns, Vec<Vec<Vec<f64>>>) = named
                 .iter()
                 .flat_map(|e| {
-                    let ci = Effect::ALL
-                        .iter()
-                        .position(|x| x == e)
-                        .expect("a catalog effect");
+                    let ci = e.index();
                     (0..parts[0].candidates[ci].1.len()).map(move |j| (ci, j))
                 })
                 .map(|(ci, j)| project_stacked(parts, &w, &|p: &Part| &p.candidates[ci].1[j]))
