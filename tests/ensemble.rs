@@ -228,6 +228,64 @@ fn lane_runs_equal_the_scalar_runs_after_one_second() {
     }
 }
 
+#[test]
+fn a_batch_of_flights_ends_where_the_scalar_path_ends_and_stops_a_divergent_one() {
+    use spinx::sim::dynamics::{AeroLoads, RigidBody};
+    use spinx::sim::ensemble::batch::{Flight, fly};
+    let Some(db) = common::gtm() else { return };
+    let mut rng = StdRng::seed_from_u64(2612);
+    // Seven configurations of one option set (one block of four lanes and a short one, one
+    // of eight), each its own controls, effects, start and step; the third flight's rate
+    // limit is below its start's, so it ends at its first step.
+    let options = AeroOptions::default();
+    let specs: Vec<RunSpec> = std::iter::repeat_with(|| random_run(&mut rng, options, 1.0))
+        .filter(|s| s.initial.state().is_some())
+        .take(7)
+        .collect();
+    let models: Vec<AeroModel> = specs
+        .iter()
+        .map(|s| s.aero_model(db).expect("model"))
+        .collect();
+    let loads: Vec<AeroLoads> = specs
+        .iter()
+        .zip(&models)
+        .map(|(s, m)| {
+            let mut l = AeroLoads::new(m, &s.airframe, s.rho_slug_ft3);
+            l.tether = s.effects.tether;
+            l
+        })
+        .collect();
+    let bodies: Vec<RigidBody> = specs
+        .iter()
+        .map(|s| RigidBody::from_airframe(&s.effective_airframe()))
+        .collect();
+    let mut tight = specs[2].thresholds;
+    tight.max_rate_rad_s = 1e-3;
+    let flights: Vec<Flight> = (0..7)
+        .map(|i| Flight {
+            body: &bodies[i],
+            loads: &loads[i],
+            thresholds: if i == 2 { &tight } else { &specs[i].thresholds },
+            s0: specs[i].initial.state().expect("a solved start"),
+            dt_s: specs[i].dt_s * (1.0 + 0.05 * i as f64),
+        })
+        .collect();
+    let want: Vec<_> = flights.iter().map(|f| f.fly_scalar(150)).collect();
+    assert!(want[2].is_none(), "the tight limit ends the third flight");
+    assert_eq!(want.iter().filter(|w| w.is_some()).count(), 6);
+    for kernel in [Kernel::Scalar, Kernel::Avx2x4, Kernel::Avx512x8] {
+        let got = fly(kernel, &flights, 150);
+        for (i, (g, w)) in got.iter().zip(&want).enumerate() {
+            assert_eq!(
+                g.map(|s| s.to_array()),
+                w.map(|s| s.to_array()),
+                "{} flight {i}",
+                kernel.label()
+            );
+        }
+    }
+}
+
 /// For `perf`: 256 one-minute runs on the AVX2 kernel, one thread.
 #[test]
 #[ignore]

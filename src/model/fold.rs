@@ -154,14 +154,17 @@ pub(crate) fn fold_static_controls(d: &StaticControlSum, bounds: Bounds) -> Opti
         let c = w.axes[2].locate(x, bounds);
         let s = w.strides();
         let signs = mirror.map_or([1.0; 6], |m| m.signs).map(|sg| sg * scale);
+        let (s0, s1, s2) = (s[0], s[1], s[2]);
         for i in 0..na {
             for j in 0..nb {
                 let jj = if mirror.is_some() { nb - 1 - j } else { j };
-                let lo = (i * s[0] + jj * s[1] + c.index * s[2]) * 6;
-                let hi = lo + s[2] * 6;
+                let lo = (i * s0 + jj * s1 + c.index * s2) * 6;
+                let hi = lo + s2 * 6;
+                // Six-wide slices: the bounds are checked once per node, not per output.
+                let (a, b) = (&w.values[lo..lo + 6], &w.values[hi..hi + 6]);
+                let out = &mut values[(i * nb + j) * 6..(i * nb + j) * 6 + 6];
                 for k in 0..6 {
-                    let (a, b) = (w.values[lo + k], w.values[hi + k]);
-                    values[(i * nb + j) * 6 + k] += signs[k] * ((1.0 - c.frac) * a + c.frac * b);
+                    out[k] += signs[k] * ((1.0 - c.frac) * a[k] + c.frac * b[k]);
                 }
             }
         }

@@ -24,7 +24,6 @@
 //! modulus of the complex pair nearest the circle, minus 1).
 
 use nalgebra::{DMatrix, DVector};
-use rayon::prelude::*;
 
 use crate::sim::dynamics::State;
 use crate::steady::continuation::{PlantAt, locate};
@@ -212,6 +211,9 @@ impl<'a> Family<'a> {
     }
 }
 
+/// The 9 equations at a point, their 9 x 10 Jacobian and the monodromy matrix there.
+type Linear = (DVector<f64>, DMatrix<f64>, DMatrix<f64>);
+
 impl Family<'_> {
     fn sc(&self) -> [f64; 8] {
         let (v, w) = (self.speed, self.rate);
@@ -250,7 +252,7 @@ impl Family<'_> {
 
     /// The 9 equations at Y, the monodromy matrix and the 9 x 10 Jacobian (forward
     /// differences; the 11 trajectories run in parallel).
-    fn linearize(&self, y: &Y) -> Option<(DVector<f64>, DMatrix<f64>, DMatrix<f64>)> {
+    fn linearize(&self, y: &Y) -> Option<Linear> {
         let (x, t, lambda) = self.unscale(y);
         let sc = self.sc();
         let plant = (self.plant_at)(lambda).ok()?;
@@ -263,19 +265,19 @@ impl Family<'_> {
         let plant_h = (self.plant_at)(lambda + h[9]).ok()?;
         let flow_h = self.flow_of(&plant_h);
         let steps = self.steps;
-        let ends: Vec<Option<Vec<f64>>> = (0..=10)
-            .into_par_iter()
+        let jobs: Vec<(&PlantFlow, Reduced, f64)> = (0..=10)
             .map(|j| match j {
                 0..8 => {
                     let mut xp = x;
                     xp[j] += h[j];
-                    flow.flow(&xp, t, steps)
+                    (&flow, xp, t)
                 }
-                8 => flow.flow(&x, t + h[8], steps),
-                9 => flow_h.flow(&x, t, steps),
-                _ => flow.flow(&x, t, steps),
+                8 => (&flow, x, t + h[8]),
+                9 => (&flow_h, x, t),
+                _ => (&flow, x, t),
             })
             .collect();
+        let ends = crate::steady::periodic::flows(&jobs, steps);
         let end = ends[10].as_ref()?;
         let mut f = DVector::zeros(9);
         for i in 0..8 {
@@ -307,19 +309,21 @@ impl Family<'_> {
         (f.iter().chain(jac.iter()).all(|v| v.is_finite())).then_some((f, jac, mono))
     }
 
-    /// Newton on F(Y) = 0 with a tenth equation `g(Y) = 0` whose gradient is `dg`, from `y`.
-    fn newton(&self, mut y: Y, g: &dyn Fn(&Y) -> f64, dg: &Y) -> Option<(Y, usize)> {
+    /// Newton on F(Y) = 0 with a tenth equation `g(Y) = 0` whose gradient is `dg`, from `y`:
+    /// the solution, the iterations, and the linearization there ([`Family::node`] takes it).
+    fn newton(&self, mut y: Y, g: &dyn Fn(&Y) -> f64, dg: &Y) -> Option<(Y, usize, Linear)> {
         for it in 0..=MAX_ITERATIONS {
-            let (f, jac, _) = self.linearize(&y)?;
+            let lin = self.linearize(&y)?;
+            let (f, jac, _) = &lin;
             let gv = g(&y);
             if f.norm() < TOL && gv.abs() < TOL {
-                return Some((y, it));
+                return Some((y, it, lin));
             }
             if it == MAX_ITERATIONS {
                 return None;
             }
             let mut a = DMatrix::zeros(10, 10);
-            a.view_mut((0, 0), (9, 10)).copy_from(&jac);
+            a.view_mut((0, 0), (9, 10)).copy_from(jac);
             for c in 0..10 {
                 a[(9, c)] = dg[c];
             }
@@ -338,9 +342,13 @@ impl Family<'_> {
         None
     }
 
-    /// The unit tangent at y oriented by `prev`, and the orbit there.
-    fn node(&self, y: Y, prev: &Y) -> Option<Node> {
-        let (f, jac, mono) = self.linearize(&y)?;
+    /// The unit tangent at y oriented by `prev`, and the orbit there; `lin` is the
+    /// linearization at y where the corrector has it.
+    fn node(&self, y: Y, prev: &Y, lin: Option<Linear>) -> Option<Node> {
+        let (f, jac, mono) = match lin {
+            Some(lin) => lin,
+            None => self.linearize(&y)?,
+        };
         let mut a = DMatrix::zeros(10, 10);
         a.view_mut((0, 0), (9, 10)).copy_from(&jac);
         for c in 0..10 {
@@ -388,8 +396,8 @@ impl Family<'_> {
     fn correct(&self, from: &Node, ds: f64) -> Option<(Node, usize)> {
         let pred: Y = std::array::from_fn(|i| from.y[i] + ds * from.t[i]);
         let arc = |y: &Y| (0..10).map(|i| from.t[i] * (y[i] - from.y[i])).sum::<f64>() - ds;
-        let (y, it) = self.newton(pred, &arc, &from.t)?;
-        Some((self.node(y, &from.t)?, it))
+        let (y, it, lin) = self.newton(pred, &arc, &from.t)?;
+        Some((self.node(y, &from.t, Some(lin))?, it))
     }
 
     /// The orbit at the parameter value `lambda`, from the point `near`.
@@ -399,8 +407,8 @@ impl Family<'_> {
         dg[9] = 1.0;
         let mut y = near.y;
         y[9] = l;
-        let (y, _) = self.newton(y, &|y: &Y| y[9] - l, &dg)?;
-        self.node(y, &near.t)
+        let (y, _, lin) = self.newton(y, &|y: &Y| y[9] - l, &dg)?;
+        self.node(y, &near.t, Some(lin))
     }
 }
 
@@ -428,7 +436,7 @@ pub fn continue_cycle(plant_at: &PlantAt, orbit: &Orbit, spec: &CycleSpec) -> Cy
     let dir = if spec.toward >= spec.from { 1.0 } else { -1.0 };
     let mut seed = [0.0; 10];
     seed[9] = dir;
-    let Some(first) = fam.node(y0, &seed) else {
+    let Some(first) = fam.node(y0, &seed, None) else {
         return CycleBranch {
             points: Vec::new(),
             end: "the first orbit's tangent could not be found".to_owned(),
@@ -544,13 +552,13 @@ fn hopf_node(
     // solutions (the steady spins, for any T) have none.
     let pred: Y = std::array::from_fn(|i| y_h[i] + ds * t[i]);
     let arc = |y: &Y| (0..10).map(|i| t[i] * (y[i] - y_h[i])).sum::<f64>() - ds;
-    let (y1, _) = fam.newton(pred, &arc, &t).ok_or_else(|| {
+    let (y1, _, lin) = fam.newton(pred, &arc, &t).ok_or_else(|| {
         format!("no orbit of alpha amplitude {amplitude_deg} deg converged beside the Hopf point")
     })?;
     // Oriented away from the Hopf point: the amplitude grows.
     let away: Y = std::array::from_fn(|i| y1[i] - y_h[i]);
     let first = fam
-        .node(y1, &away)
+        .node(y1, &away, Some(lin))
         .ok_or("the first orbit's tangent could not be found")?;
     let range = first.orbit.alpha_max_deg - first.orbit.alpha_min_deg;
     if range.is_nan() || range <= amplitude_deg {

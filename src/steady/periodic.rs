@@ -26,7 +26,9 @@ use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::sim::dynamics::{State, rk4_step};
+use crate::sim::dynamics::{AeroLoads, State, rk4_step};
+use crate::sim::ensemble::batch::{Flight, fly};
+use crate::sim::ensemble::kernel;
 use crate::sim::run::divergence;
 use crate::sim::spin::{Direction, Sample, spin_rate_hat};
 use crate::steady::plant::Plant;
@@ -39,6 +41,15 @@ pub trait Flow: Sync {
     /// The state reached from `y` after time `t` in `steps` equal steps; None where the
     /// trajectory diverged.
     fn flow(&self, y: &[f64], t: f64, steps: usize) -> Option<Vec<f64>>;
+    /// [`Flow::flow`] from each of `starts` (a state and a time), in `steps` steps each: the
+    /// perturbed trajectories of a Jacobian, independent, so on rayon's threads (a flow may
+    /// fly them together in lanes).
+    fn flows(&self, starts: &[(Vec<f64>, f64)], steps: usize) -> Vec<Option<Vec<f64>>> {
+        starts
+            .par_iter()
+            .map(|(y, t)| self.flow(y, *t, steps))
+            .collect()
+    }
     /// The section function, zero on the Poincaré section, in units of order one.
     fn section(&self, y: &[f64]) -> f64;
     /// A typical size of each coordinate: residuals and finite-difference steps are scaled by
@@ -147,22 +158,26 @@ fn jacobian(
 ) -> Option<(DMatrix<f64>, DMatrix<f64>)> {
     let n = sc.len();
     let s0 = flow.section(y);
-    // The n + 1 perturbed trajectories are independent: one per thread.
-    let columns: Vec<Option<(Vec<f64>, f64)>> = (0..=n)
-        .into_par_iter()
+    // The n perturbed states, then the period.
+    let steps_h: Vec<f64> = (0..=n)
+        .map(|j| rules.fd_relative * if j < n { sc[j] } else { t })
+        .collect();
+    let starts: Vec<(Vec<f64>, f64)> = (0..=n)
         .map(|j| {
+            let mut yp = y.to_vec();
             if j < n {
-                let h = rules.fd_relative * sc[j];
-                let mut yp = y.to_vec();
-                yp[j] += h;
-                let e = flow.flow(&yp, t, steps)?;
-                Some((e, h))
+                yp[j] += steps_h[j];
+                (yp, t)
             } else {
-                let h = rules.fd_relative * t;
-                let e = flow.flow(y, t + h, steps)?;
-                Some((e, h))
+                (yp, t + steps_h[j])
             }
         })
+        .collect();
+    let columns: Vec<Option<(Vec<f64>, f64)>> = flow
+        .flows(&starts, steps)
+        .into_iter()
+        .zip(&steps_h)
+        .map(|(e, &h)| Some((e?, h)))
         .collect();
     let mut jac = DMatrix::zeros(n + 1, n + 1);
     let mut mono = DMatrix::zeros(n, n);
@@ -331,6 +346,29 @@ impl PlantFlow<'_> {
     }
 }
 
+/// [`Flow::flow`] of each (flow, reduced start, time), in `steps` steps each, flown together
+/// in the CPU kernel's lanes (`sim::ensemble::batch`: the scalar path's bits). The flows may
+/// differ in their plants (a Jacobian's column in a parameter).
+pub fn flows(jobs: &[(&PlantFlow, Reduced, f64)], steps: usize) -> Vec<Option<Vec<f64>>> {
+    let loads: Vec<AeroLoads> = jobs.iter().map(|(f, _, _)| f.plant.loads()).collect();
+    let flights: Vec<Flight> = jobs
+        .iter()
+        .zip(&loads)
+        .map(|((f, x, t), loads)| Flight {
+            body: &f.plant.body,
+            loads,
+            thresholds: &f.plant.thresholds,
+            s0: f.chart.state(x),
+            dt_s: t / steps as f64,
+        })
+        .collect();
+    fly(kernel(), &flights, steps)
+        .into_iter()
+        .zip(jobs)
+        .map(|(end, (f, _, _))| Some(f.chart.reduce(&end?).to_vec()))
+        .collect()
+}
+
 impl Flow for PlantFlow<'_> {
     fn dim(&self) -> usize {
         8
@@ -340,6 +378,17 @@ impl Flow for PlantFlow<'_> {
         let x: Reduced = y.try_into().ok()?;
         let end = self.integrate(self.chart.state(&x), t, steps, |_, _| {})?;
         Some(self.chart.reduce(&end).to_vec())
+    }
+
+    fn flows(&self, starts: &[(Vec<f64>, f64)], steps: usize) -> Vec<Option<Vec<f64>>> {
+        let jobs: Option<Vec<(&PlantFlow, Reduced, f64)>> = starts
+            .iter()
+            .map(|(y, t)| Some((self, y.as_slice().try_into().ok()?, *t)))
+            .collect();
+        match jobs {
+            Some(jobs) => flows(&jobs, steps),
+            None => vec![None; starts.len()],
+        }
     }
 
     fn section(&self, y: &[f64]) -> f64 {

@@ -73,7 +73,7 @@ impl<const L: usize> Block<L> {
         Block {
             lanes,
             state: LaneState::splat(s0),
-            body: LaneBody::splat(&template.spec),
+            body: LaneBody::splat(&template.model, &template.spec),
             sampling: false,
             observed: None,
             hints: CellHints::new(),
@@ -83,7 +83,7 @@ impl<const L: usize> Block<L> {
     /// Puts `job` (started at `s0`) into lane `l`: the run, or its spin phase (the feed gives
     /// the lanes only runs [`lane_run`] takes).
     fn load(&mut self, l: usize, job: Job, s0: &State) {
-        self.body.set(l, &job.spec);
+        self.body.set(l, &job.model, &job.spec);
         self.state.set(l, s0);
         let (track, scheduled) = match lane_run(&job.spec) {
             Some((run, scheduled)) => (RunTrack::new(&run, s0, 0), scheduled),
@@ -104,32 +104,49 @@ impl<const L: usize> Block<L> {
         m
     }
 
-    /// One RK4 step of every lane, with the scalar build of the derivative (a CPU without
-    /// the kernel's instructions).
-    fn step_body(&mut self) {
-        let models = LaneModels::new(self.models(), &self.hints);
-        let body = self.body;
-        self.state = rk4_lanes(&body, &self.state, |s| derivative_lanes(&body, &models, s));
-        self.observed = Some(observe(&body, &self.state, self.sampling));
-    }
-
     /// One RK4 step of every lane with `kernel`'s instructions.
     pub fn step(&mut self, kernel: Kernel) {
-        #[cfg(target_arch = "x86_64")]
-        {
-            let (avx2, avx512) = cpu_features();
-            if kernel == Kernel::Avx2x4 && avx2 {
-                // SAFETY: the CPU has AVX2 and FMA (checked just above).
-                return unsafe { step_avx2(self) };
-            }
-            if kernel == Kernel::Avx512x8 && avx512 {
-                // SAFETY: the CPU has AVX-512F (checked just above).
-                return unsafe { step_avx512(self) };
-            }
-        }
-        let _ = kernel;
-        self.step_body();
+        let (state, observed) = step_lanes(
+            kernel,
+            self.models(),
+            &self.hints,
+            &self.body,
+            &self.state,
+            self.sampling,
+        );
+        self.state = state;
+        self.observed = Some(observed);
     }
+}
+
+/// One RK4 step of the lanes `s`, each with its model and body, with `kernel`'s instructions
+/// (the scalar build of the derivative on a CPU without them), and what the step observed
+/// (its sample when `sampling`).
+pub(super) fn step_lanes<const L: usize>(
+    kernel: Kernel,
+    models: [&AeroModel; L],
+    hints: &CellHints<L>,
+    body: &LaneBody<L>,
+    s: &LaneState<L>,
+    sampling: bool,
+) -> (LaneState<L>, Observed<L>) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        let (avx2, avx512) = cpu_features();
+        if kernel == Kernel::Avx2x4 && avx2 {
+            // SAFETY: the CPU has AVX2 and FMA (checked just above).
+            return unsafe { step_avx2(models, hints, body, s, sampling) };
+        }
+        if kernel == Kernel::Avx512x8 && avx512 {
+            // SAFETY: the CPU has AVX-512F (checked just above).
+            return unsafe { step_avx512(models, hints, body, s, sampling) };
+        }
+    }
+    let _ = kernel;
+    let models = LaneModels::new(models, hints);
+    let n = rk4_lanes(body, s, |s| derivative_lanes(body, &models, s));
+    let o = observe(body, &n, sampling);
+    (n, o)
 }
 
 // The per-instruction-set copies of the hot loops. Each is a `#[target_feature]` function
@@ -137,11 +154,17 @@ impl<const L: usize> Block<L> {
 // LLVM does not inline is compiled for the baseline CPU, without the vector instructions.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn step_avx2<const L: usize>(b: &mut Block<L>) {
-    let models = LaneModels::new(b.models(), &b.hints);
-    let body = b.body;
-    b.state = rk4_lanes(&body, &b.state, |s| derivative_avx2(&body, &models, s));
-    b.observed = Some(observe(&body, &b.state, b.sampling));
+fn step_avx2<const L: usize>(
+    models: [&AeroModel; L],
+    hints: &CellHints<L>,
+    body: &LaneBody<L>,
+    s: &LaneState<L>,
+    sampling: bool,
+) -> (LaneState<L>, Observed<L>) {
+    let models = LaneModels::new(models, hints);
+    let n = rk4_lanes(body, s, |s| derivative_avx2(body, &models, s));
+    let o = observe(body, &n, sampling);
+    (n, o)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -157,11 +180,17 @@ fn derivative_avx2<const L: usize>(
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx2,fma")]
-fn step_avx512<const L: usize>(b: &mut Block<L>) {
-    let models = LaneModels::new(b.models(), &b.hints);
-    let body = b.body;
-    b.state = rk4_lanes(&body, &b.state, |s| derivative_avx512(&body, &models, s));
-    b.observed = Some(observe(&body, &b.state, b.sampling));
+fn step_avx512<const L: usize>(
+    models: [&AeroModel; L],
+    hints: &CellHints<L>,
+    body: &LaneBody<L>,
+    s: &LaneState<L>,
+    sampling: bool,
+) -> (LaneState<L>, Observed<L>) {
+    let models = LaneModels::new(models, hints);
+    let n = rk4_lanes(body, s, |s| derivative_avx512(body, &models, s));
+    let o = observe(body, &n, sampling);
+    (n, o)
 }
 
 #[cfg(target_arch = "x86_64")]

@@ -20,12 +20,14 @@
 //!
 //! Files: `step.rs` (the lanes' state, derivative, RK4 and what a step observes), `block.rs`
 //! (L runs in flight, the per-instruction-set steps, a worker and its supply of runs),
+//! `batch.rs` (a fixed batch of trajectories in lanes: a shooting Jacobian's),
 //! `profile.rs` (where the time goes, for `spinx bench`); here the kernel's choice
 //! (`--simd`) and the ensemble entry points.
 
 // The lane loops index several arrays by the lane number, as vectorized code reads.
 #![allow(clippy::needless_range_loop)]
 
+pub mod batch;
 mod block;
 mod profile;
 mod step;

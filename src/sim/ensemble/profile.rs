@@ -79,7 +79,7 @@ fn profile_lanes<const L: usize>(
     use std::hint::black_box;
     use std::time::Instant;
     let lane_of: [&AeroModel; L] = std::array::from_fn(|l| &models[l % models.len()]);
-    let body = LaneBody::<L>::splat(spec);
+    let body = LaneBody::<L>::splat(lane_of[0], spec);
     let mut blocks: Vec<LaneState<L>> = Vec::new();
     for c in states.chunks_exact(L) {
         let mut s = LaneState::splat(&c[0]);

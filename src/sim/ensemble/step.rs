@@ -5,11 +5,13 @@
 // The lane loops index several arrays by the lane number, as vectorized code reads.
 #![allow(clippy::needless_range_loop)]
 
+use crate::model::aero::AeroModel;
 use crate::model::aero_lanes::{AeroLanes, LaneModels};
 use crate::model::airframe::G_FTPS2;
 use crate::model::lanes::{Lanes, Mask, array};
-use crate::sim::dynamics::{RigidBody, State};
+use crate::sim::dynamics::{AeroLoads, RigidBody, State};
 use crate::sim::run::RunSpec;
+use crate::sim::spin::ModeThresholds;
 
 /// The 13 states of L runs, one array of lanes per component.
 #[derive(Debug, Clone, Copy)]
@@ -92,8 +94,17 @@ pub struct LaneBody<const L: usize> {
 }
 
 impl<const L: usize> LaneBody<L> {
-    pub(super) fn splat(spec: &RunSpec) -> Self {
-        let mut b = LaneBody {
+    /// Every lane a copy of the run `spec` with `model`.
+    pub(super) fn splat(model: &AeroModel, spec: &RunSpec) -> Self {
+        let mut b = Self::zeroed();
+        for l in 0..L {
+            b.set(l, model, spec);
+        }
+        b
+    }
+
+    pub(super) fn zeroed() -> Self {
+        LaneBody {
             inv_mass: Lanes::ZERO,
             inertia: [[Lanes::ZERO; 3]; 3],
             inv_inertia: [[Lanes::ZERO; 3]; 3],
@@ -106,16 +117,28 @@ impl<const L: usize> LaneBody<L> {
             dt_s: Lanes::ZERO,
             max_speed_fps: Lanes::ZERO,
             max_rate_rad_s: Lanes::ZERO,
-        };
-        for l in 0..L {
-            b.set(l, spec);
         }
-        b
     }
 
-    /// Lane `l` takes the run `spec` (as `simulate_from` builds its body and loads).
-    pub(super) fn set(&mut self, l: usize, spec: &RunSpec) {
+    /// Lane `l` takes the run `spec` with `model` (as `simulate_from` builds its body and
+    /// loads).
+    pub(super) fn set(&mut self, l: usize, model: &AeroModel, spec: &RunSpec) {
+        let mut loads = AeroLoads::new(model, &spec.airframe, spec.rho_slug_ft3);
+        loads.tether = spec.effects.tether;
         let body = RigidBody::from_airframe(&spec.effective_airframe());
+        self.set_flight(l, &body, &loads, spec.dt_s, &spec.thresholds);
+    }
+
+    /// Lane `l` flies `body` under `loads` (their model aside: [`LaneModels`] holds it) in
+    /// steps of `dt_s`, divergent past `th`'s limits.
+    pub(super) fn set_flight(
+        &mut self,
+        l: usize,
+        body: &RigidBody,
+        loads: &AeroLoads,
+        dt_s: f64,
+        th: &ModeThresholds,
+    ) {
         self.inv_mass.0[l] = 1.0 / body.mass;
         for i in 0..3 {
             for j in 0..3 {
@@ -123,22 +146,18 @@ impl<const L: usize> LaneBody<L> {
                 self.inv_inertia[i][j].0[l] = body.inv_inertia[i][j];
             }
         }
-        let g = &spec.airframe.geometry;
-        self.rho_s.0[l] = spec.rho_slug_ft3 * g.s_ft2;
-        self.b_ft.0[l] = g.b_ft;
-        self.cbar_ft.0[l] = g.cbar_ft;
-        let (tf, tm) = spec
-            .effects
-            .tether
-            .map_or(([0.0; 3], [0.0; 3]), |t| t.loads());
-        self.tethered.set(l, spec.effects.tether.is_some());
+        self.rho_s.0[l] = loads.rho_s;
+        self.b_ft.0[l] = loads.b_ft;
+        self.cbar_ft.0[l] = loads.cbar_ft;
+        let (tf, tm) = loads.tether.map_or(([0.0; 3], [0.0; 3]), |t| t.loads());
+        self.tethered.set(l, loads.tether.is_some());
         for k in 0..3 {
             self.tether_force[k].0[l] = tf[k];
             self.tether_moment[k].0[l] = tm[k];
         }
-        self.dt_s.0[l] = spec.dt_s;
-        self.max_speed_fps.0[l] = spec.thresholds.max_speed_fps;
-        self.max_rate_rad_s.0[l] = spec.thresholds.max_rate_rad_s;
+        self.dt_s.0[l] = dt_s;
+        self.max_speed_fps.0[l] = th.max_speed_fps;
+        self.max_rate_rad_s.0[l] = th.max_rate_rad_s;
     }
 }
 
