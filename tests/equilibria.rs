@@ -176,7 +176,7 @@ fn the_steep_branch_folds_below_the_simulated_transition() {
     let Some(db) = common::gtm() else { return };
     let base = scenario_run("b32r2");
     let key = "controls.aileron_with_spin";
-    let family = |l: f64| plant_at(db, &base, Some(key), l);
+    let family = |l: f64| plant_at(db, &base, Some(key), l).map(std::sync::Arc::new);
     let p20 = family(20.0).unwrap();
     let found = find_all(&p20, &StartGrid::default()).found;
     let steep = stable(&found)[0];
@@ -417,7 +417,7 @@ fn timings() {
         1e3 * t[0]
     );
     let key = "controls.aileron_with_spin";
-    let family = |l: f64| plant_at(db, &base, Some(key), l);
+    let family = |l: f64| plant_at(db, &base, Some(key), l).map(std::sync::Arc::new);
     let found = find_all(&family(20.0).unwrap(), &StartGrid::default()).found;
     // The unstable focus near 41 deg: a branch without folds, 0.2 deg steps over 20 deg.
     let focus = found
@@ -458,7 +458,7 @@ fn a_fold_at_a_table_breakpoint_is_marked() {
     let Some(db) = common::gtm() else { return };
     let key = "controls.aileron_with_spin";
     let spec = scenario_run("b32r2");
-    let family = |l: f64| plant_at(db, &spec, Some(key), l);
+    let family = |l: f64| plant_at(db, &spec, Some(key), l).map(std::sync::Arc::new);
     let p0 = family(0.0).unwrap();
     let found = find_all(&p0, &StartGrid::default()).found;
     let low = found
@@ -544,5 +544,34 @@ fn the_low_alpha_stable_equilibrium_is_a_spiral_dive_and_so_is_a_run_started_on_
     assert!(
         (c.mean_alpha_deg.unwrap() - low.spin.alpha_deg).abs() < 0.2,
         "{c:?}"
+    );
+}
+
+#[test]
+fn the_plant_memo_builds_each_recent_value_once_and_forgets_the_oldest() {
+    use spinx::steady::plant::PlantMemo;
+    let Some(db) = common::gtm() else { return };
+    let spec = scenario_run("b32r2");
+    let builds = std::sync::atomic::AtomicUsize::new(0);
+    let memo = PlantMemo::new(|l: f64| {
+        builds.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        plant_at(db, &spec, Some("controls.aileron_with_spin"), l)
+    });
+    let count = || builds.load(std::sync::atomic::Ordering::Relaxed);
+    let a = memo.get(12.0).unwrap();
+    assert!(std::sync::Arc::ptr_eq(&a, &memo.get(12.0).unwrap()));
+    assert_eq!(count(), 1);
+    // The plant kept is the one a fresh build gives.
+    let fresh = plant_at(db, &spec, Some("controls.aileron_with_spin"), 12.0).unwrap();
+    assert_eq!(a.model.controls, fresh.model.controls);
+    for (i, l) in (0..PlantMemo::<fn(f64) -> Result<Plant, String>>::KEEP).enumerate() {
+        memo.get(13.0 + l as f64).unwrap();
+        assert_eq!(count(), 2 + i);
+    }
+    // 12 was the oldest of KEEP + 1: built again.
+    memo.get(12.0).unwrap();
+    assert_eq!(
+        count(),
+        2 + PlantMemo::<fn(f64) -> Result<Plant, String>>::KEEP
     );
 }

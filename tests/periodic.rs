@@ -324,7 +324,7 @@ fn the_cycle_branch_locates_a_torus_bifurcation_that_simulations_confirm() {
         .orbit
         .expect("b32r2 at 13.5 deg has a periodic oscillatory spin");
     assert_eq!(orbit.returns, 1);
-    let family = |l: f64| plant_at(db, &spec, Some(key), l);
+    let family = |l: f64| plant_at(db, &spec, Some(key), l).map(std::sync::Arc::new);
     let branch = spinx::steady::cycles::continue_cycle(
         &family,
         &orbit,
@@ -396,7 +396,7 @@ fn speed_of_orbits_and_cycle_continuation() {
     spinx::explore::axes::apply(&mut start, key, &spinx::explore::axes::AxisValue::Num(0.0))
         .unwrap();
     let orbit = analyse_run(db, &start, &rules).unwrap().orbit.unwrap();
-    let family = |l: f64| plant_at(db, &b32, Some(key), l);
+    let family = |l: f64| plant_at(db, &b32, Some(key), l).map(std::sync::Arc::new);
     let t2 = std::time::Instant::now();
     let branch = spinx::steady::cycles::continue_cycle(
         &family,
@@ -539,7 +539,7 @@ fn bifurcation_location_against_the_step() {
     let mut start = spec.clone();
     spinx::explore::axes::apply(&mut start, key, &spinx::explore::axes::AxisValue::Num(13.5))
         .unwrap();
-    let family = |l: f64| plant_at(db, &spec, Some(key), l);
+    let family = |l: f64| plant_at(db, &spec, Some(key), l).map(std::sync::Arc::new);
     let mut found = Vec::new();
     for substeps in [2, 4, 8, 16, 32] {
         let t0 = std::time::Instant::now();
@@ -782,7 +782,7 @@ fn orbits_born_at_a_hopf_point_obey_the_normal_form() {
     let key = "controls.aileron_with_spin";
     let mut spec = scenario_run("periodic-b32r2");
     apply(&mut spec, "cg.x", &AxisValue::Num(18.0)).unwrap();
-    let family = |l: f64| plant_at(db, &spec, Some(key), l);
+    let family = |l: f64| plant_at(db, &spec, Some(key), l).map(std::sync::Arc::new);
     let dive = find_all(&family(0.2).unwrap(), &StartGrid::default())
         .found
         .into_iter()
@@ -885,7 +885,7 @@ fn hopf_points_single_shooting_cannot_take_are_refused_with_the_reason() {
     for (cg, from, to, alphas, why) in cases {
         let mut spec = scenario_run("periodic-b32r2");
         apply(&mut spec, "cg.x", &AxisValue::Num(cg)).unwrap();
-        let family = |l: f64| plant_at(db, &spec, Some(key), l);
+        let family = |l: f64| plant_at(db, &spec, Some(key), l).map(std::sync::Arc::new);
         let cs = ContinuationSpec {
             from,
             to,

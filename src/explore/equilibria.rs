@@ -17,7 +17,7 @@ use crate::steady::continuation::{Branch, ContinuationSpec, continue_branch};
 use crate::steady::cycles::{
     CycleBranch, CycleSpec, HOPF_FIRST_AMPLITUDE_DEG, continue_cycle, continue_from_hopf,
 };
-use crate::steady::plant::Plant;
+use crate::steady::plant::{Plant, PlantMemo};
 use crate::steady::search::{Found, Search, StartGrid, find_all, same};
 
 /// The most points a continuation may be asked for (range over step).
@@ -248,10 +248,11 @@ pub(crate) fn branches(
 ) -> Result<Vec<Branch>> {
     let run_name = spec.name.clone();
     let beat = Heartbeat::new(style, format!("{run_name}: steady-spin branches"));
-    let family = |l: f64| {
+    let memo = PlantMemo::new(|l: f64| {
         beat.tick(&c.key, l);
         plant_at(db, spec, Some(&c.key), l)
-    };
+    });
+    let family = |l: f64| memo.get(l);
     let steps = c.steps();
     let mut out: Vec<Branch> = Vec::new();
     for (from, to) in [(c.from, c.to), (c.to, c.from)] {
@@ -301,10 +302,11 @@ pub(crate) fn cycle_branches(
     style: ProgressStyle,
 ) -> Result<Vec<CycleBranch>> {
     let beat = Heartbeat::new(style, format!("{}: cycle branches", spec.name));
-    let family = |l: f64| {
+    let memo = PlantMemo::new(|l: f64| {
         beat.tick(&c.key, l);
         plant_at(db, spec, Some(&c.key), l)
-    };
+    });
+    let family = |l: f64| memo.get(l);
     let steps = c.steps();
     let (lo, hi) = c.bounds();
     let mut starts: Vec<(f64, Vec<f64>)> = vec![(c.from, vec![c.to]), (c.to, vec![c.from])];
@@ -394,10 +396,11 @@ pub(crate) fn hopf_cycle_branches(
     style: ProgressStyle,
 ) -> Vec<CycleBranch> {
     let beat = Heartbeat::new(style, format!("{}: cycles from Hopf points", spec.name));
-    let family = |l: f64| {
+    let memo = PlantMemo::new(|l: f64| {
         beat.tick(&c.key, l);
         plant_at(db, spec, Some(&c.key), l)
-    };
+    });
+    let family = |l: f64| memo.get(l);
     let steps = c.steps();
     let (lo, hi) = c.bounds();
     let steps_per_s = rules.substeps as f64 / spec.dt_s;

@@ -19,6 +19,8 @@
 //! (Illinois) on its test function: the tangent's lambda component, or the largest real part
 //! of a complex pair.
 
+use std::sync::Arc;
+
 use nalgebra::{DMatrix, DVector};
 use serde::Serialize;
 
@@ -92,8 +94,9 @@ impl Branch {
     }
 }
 
-/// The family of plants over the parameter.
-pub type PlantAt<'a> = dyn Fn(f64) -> Result<Plant, String> + 'a;
+/// The family of plants over the parameter (shared: a [`crate::steady::plant::PlantMemo`]
+/// keeps the last few built).
+pub type PlantAt<'a> = dyn Fn(f64) -> Result<Arc<Plant>, String> + 'a;
 
 struct Scaling {
     v0: f64,

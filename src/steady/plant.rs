@@ -2,6 +2,9 @@
 //! the loads' geometry of a [`RunSpec`]. Its derivative is [`crate::sim::dynamics::derivative`],
 //! the one `run` integrates, so an equilibrium here is a fixed point of the runs.
 
+use std::collections::VecDeque;
+use std::sync::{Arc, Mutex};
+
 use crate::model::aero::AeroModel;
 use crate::model::effects::Tether;
 use crate::sim::dynamics::{AeroLoads, RigidBody, State, derivative};
@@ -57,5 +60,43 @@ impl Plant {
     /// Weight, lb.
     pub fn weight_lb(&self) -> f64 {
         self.airframe.mass.weight_lb
+    }
+}
+
+/// A family of plants over one parameter, each built on demand and kept for the last
+/// [`PlantMemo::KEEP`] values asked. A continuation asks for one value several times (a
+/// residual, then the Jacobian at the same point, then the point's stability and orbit), and
+/// a plant's build folds the control tables: about a hundred derivatives' worth of work. The
+/// same value always builds the same plant, so the memo changes no number.
+pub struct PlantMemo<F> {
+    build: F,
+    recent: Mutex<VecDeque<(u64, Arc<Plant>)>>,
+}
+
+impl<F: Fn(f64) -> Result<Plant, String>> PlantMemo<F> {
+    /// Plants kept (a residual's and the forward-difference one of its Jacobian, with room).
+    pub const KEEP: usize = 4;
+
+    pub fn new(build: F) -> Self {
+        PlantMemo {
+            build,
+            recent: Mutex::new(VecDeque::new()),
+        }
+    }
+
+    /// The plant at `lambda`: kept, or built now.
+    pub fn get(&self, lambda: f64) -> Result<Arc<Plant>, String> {
+        let key = lambda.to_bits();
+        let kept = |r: &VecDeque<(u64, Arc<Plant>)>| {
+            r.iter().find(|(k, _)| *k == key).map(|(_, p)| p.clone())
+        };
+        if let Some(p) = kept(&self.recent.lock().expect("no panic holds the memo")) {
+            return Ok(p);
+        }
+        let p = Arc::new((self.build)(lambda)?);
+        let mut r = self.recent.lock().expect("no panic holds the memo");
+        r.push_front((key, p.clone()));
+        r.truncate(Self::KEEP);
+        Ok(p)
     }
 }
