@@ -39,13 +39,8 @@ pub const HOMOCLINIC_PERIOD_RATIO: f64 = 5.0;
 const SHRUNK_RANGE_DEG: f64 = 0.1;
 /// Newton's tolerance on the scaled residual.
 const TOL: f64 = 1e-9;
-/// Corrector steps (chord or Newton) per point.
-const MAX_STEPS: usize = 20;
-/// A chord step must cut the residual (scaled norm) to this fraction of the last, else the
-/// Jacobian is refreshed at the current point.
-const CHORD_RATE: f64 = 0.5;
-/// A corrector that converged in at most this many steps lets the next step grow.
-const EASY_STEPS: usize = 5;
+/// Newton iterations per corrector.
+const MAX_ITERATIONS: usize = 10;
 /// Evaluations to locate a special point.
 const LOCATE_ITERATIONS: usize = 8;
 /// A multiplier with an imaginary part below this is real.
@@ -314,72 +309,21 @@ impl Family<'_> {
         (f.iter().chain(jac.iter()).all(|v| v.is_finite())).then_some((f, jac, mono))
     }
 
-    /// The 9 equations at Y alone, from the nominal trajectory (the bits of
-    /// [`Family::linearize`]'s): what a chord step needs.
-    fn residual(&self, y: &Y) -> Option<DVector<f64>> {
-        let (x, t, lambda) = self.unscale(y);
-        let sc = self.sc();
-        let plant = (self.plant_at)(lambda).ok()?;
-        let flow = self.flow_of(&plant);
-        let end = flow.flow(&x, t, self.steps)?;
-        let mut f = DVector::zeros(9);
-        for i in 0..8 {
-            f[i] = (end[i] - x[i]) / sc[i];
-        }
-        f[8] = flow.section(&x);
-        f.iter().all(|v| v.is_finite()).then_some(f)
-    }
-
     /// Newton on F(Y) = 0 with a tenth equation `g(Y) = 0` whose gradient is `dg`, from `y`:
-    /// the solution, the steps taken, and the linearization there ([`Family::node`] takes
-    /// it).
-    ///
-    /// A chord method: the steps' matrix is the Jacobian `chord` (the last point's, where the
-    /// corrector has one) for as long as each step cuts the residual by [`CHORD_RATE`], and is
-    /// refreshed at the current point when one does not. A chord step flies one trajectory
-    /// where a Newton step flies eleven; near the last point the chord's linear convergence
-    /// costs a few more steps than Newton's quadratic one.
-    fn newton(
-        &self,
-        mut y: Y,
-        g: &dyn Fn(&Y) -> f64,
-        dg: &Y,
-        chord: Option<&DMatrix<f64>>,
-    ) -> Option<(Y, usize, Linear)> {
-        let mut jac: Option<DMatrix<f64>> = chord.cloned();
-        // The linearization at the current y, where one was made there.
-        let mut here: Option<Linear> = None;
-        let mut last = f64::INFINITY;
-        for it in 0..=MAX_STEPS {
-            let f = match &jac {
-                Some(_) => self.residual(&y)?,
-                None => {
-                    let lin = self.linearize(&y)?;
-                    let f = lin.0.clone();
-                    jac = Some(lin.1.clone());
-                    here = Some(lin);
-                    f
-                }
-            };
+    /// the solution, the iterations, and the linearization there ([`Family::node`] takes it).
+    fn newton(&self, mut y: Y, g: &dyn Fn(&Y) -> f64, dg: &Y) -> Option<(Y, usize, Linear)> {
+        for it in 0..=MAX_ITERATIONS {
+            let lin = self.linearize(&y)?;
+            let (f, jac, _) = &lin;
             let gv = g(&y);
             if f.norm() < TOL && gv.abs() < TOL {
-                let lin = match here {
-                    Some(lin) => lin,
-                    None => self.linearize(&y)?,
-                };
                 return Some((y, it, lin));
             }
-            if it == MAX_STEPS {
+            if it == MAX_ITERATIONS {
                 return None;
             }
-            let norm = f.norm() + gv.abs();
-            if here.is_none() && norm > CHORD_RATE * last {
-                jac = Some(self.linearize(&y)?.1);
-            }
-            last = norm;
             let mut a = DMatrix::zeros(10, 10);
-            a.view_mut((0, 0), (9, 10))
-                .copy_from(jac.as_ref().expect("a Jacobian is set above"));
+            a.view_mut((0, 0), (9, 10)).copy_from(jac);
             for c in 0..10 {
                 a[(9, c)] = dg[c];
             }
@@ -394,7 +338,6 @@ impl Family<'_> {
             for i in 0..10 {
                 y[i] += dz[i];
             }
-            here = None;
         }
         None
     }
@@ -446,7 +389,6 @@ impl Family<'_> {
             t,
             lambda,
             orbit,
-            jac,
         })
     }
 
@@ -454,7 +396,7 @@ impl Family<'_> {
     fn correct(&self, from: &Node, ds: f64) -> Option<(Node, usize)> {
         let pred: Y = std::array::from_fn(|i| from.y[i] + ds * from.t[i]);
         let arc = |y: &Y| (0..10).map(|i| from.t[i] * (y[i] - from.y[i])).sum::<f64>() - ds;
-        let (y, it, lin) = self.newton(pred, &arc, &from.t, Some(&from.jac))?;
+        let (y, it, lin) = self.newton(pred, &arc, &from.t)?;
         Some((self.node(y, &from.t, Some(lin))?, it))
     }
 
@@ -465,7 +407,7 @@ impl Family<'_> {
         dg[9] = 1.0;
         let mut y = near.y;
         y[9] = l;
-        let (y, _, lin) = self.newton(y, &|y: &Y| y[9] - l, &dg, Some(&near.jac))?;
+        let (y, _, lin) = self.newton(y, &|y: &Y| y[9] - l, &dg)?;
         self.node(y, &near.t, Some(lin))
     }
 }
@@ -476,8 +418,6 @@ struct Node {
     t: Y,
     lambda: f64,
     orbit: Orbit,
-    /// The 9 x 10 Jacobian here: the chord of the next corrector.
-    jac: DMatrix<f64>,
 }
 
 /// Follows the cycle branch through `orbit` (solved at `spec.from`) toward `spec.toward`.
@@ -612,7 +552,7 @@ fn hopf_node(
     // solutions (the steady spins, for any T) have none.
     let pred: Y = std::array::from_fn(|i| y_h[i] + ds * t[i]);
     let arc = |y: &Y| (0..10).map(|i| t[i] * (y[i] - y_h[i])).sum::<f64>() - ds;
-    let (y1, _, lin) = fam.newton(pred, &arc, &t, None).ok_or_else(|| {
+    let (y1, _, lin) = fam.newton(pred, &arc, &t).ok_or_else(|| {
         format!("no orbit of alpha amplitude {amplitude_deg} deg converged beside the Hopf point")
     })?;
     // Oriented away from the Hopf point: the amplitude grows.
@@ -712,7 +652,7 @@ fn trace(fam: &Family, first: Node, spec: &CycleSpec) -> CycleBranch {
             special: None,
         });
         cur = next;
-        if iters <= EASY_STEPS {
+        if iters <= 3 {
             ds = (ds * 1.5).min(ds_max);
         }
     };
