@@ -904,3 +904,39 @@ fn hopf_points_single_shooting_cannot_take_are_refused_with_the_reason() {
         assert!(err.contains(why), "CG {cg} at {}: {err}", hopf.lambda);
     }
 }
+
+/// The rudder map's small orbits at CG 25%, rudder 10 deg (orbits at 4 substeps, as
+/// `spinx boundaries` solves them): from 20 deg of with-spin aileron the orbit (alpha range
+/// about 1 deg) lies beside the steady spin it shrinks onto. Its branch is an isola that turns
+/// at folds near 19.7 deg. A corrector that walks onto the steady spin ends it "shrunk onto a
+/// steady spin" after three points instead: a chord method (each step on the last point's
+/// Jacobian) did, and `spinx boundaries` then lost these folds.
+#[test]
+fn a_small_orbits_branch_is_followed_round_its_folds() {
+    let Some(db) = common::gtm() else { return };
+    let key = "controls.aileron_with_spin";
+    let mut spec = scenario_run("map-rudder-aileron-fine");
+    for (k, v) in [("controls.rudder", 10.0), ("cg.x", 25.0), (key, 20.0)] {
+        spinx::explore::axes::apply(&mut spec, k, &spinx::explore::axes::AxisValue::Num(v))
+            .unwrap();
+    }
+    let a = analyse_run(db, &spec, &rules_of(Some(4)).unwrap()).unwrap();
+    let orbit = a
+        .orbit
+        .or(a.period_1)
+        .expect("the launch reaches an orbit at 20 deg");
+    let family = |l: f64| plant_at(db, &spec, Some(key), l).map(std::sync::Arc::new);
+    let branch = spinx::steady::cycles::continue_cycle(
+        &family,
+        &orbit,
+        &spinx::steady::cycles::CycleSpec::over(20.0, 0.0, 0.5, 200),
+    );
+    let summary = branch.summary(" deg");
+    assert!(branch.end.starts_with("the branch closed"), "{summary}");
+    assert!(
+        branch
+            .specials()
+            .any(|p| p.special == Some("fold") && (19.6..19.8).contains(&p.lambda)),
+        "{summary}"
+    );
+}
