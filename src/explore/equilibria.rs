@@ -238,6 +238,20 @@ pub fn plant_at(
     Ok(Plant::new(m, &s))
 }
 
+/// The plants of `spec` over `key`, kept for the last few values (`PlantMemo`), each build
+/// ticking `beat`.
+fn family_of<'a>(
+    db: &'a Database,
+    spec: &'a RunSpec,
+    key: &'a str,
+    beat: &'a Heartbeat,
+) -> PlantMemo<impl Fn(f64) -> std::result::Result<Plant, String> + 'a> {
+    PlantMemo::new(move |l: f64| {
+        beat.tick(key, l);
+        plant_at(db, spec, Some(key), l)
+    })
+}
+
 /// Continues every steady spin found at both ends of the range, each branch once: a start
 /// that lies on a branch already traced is skipped.
 pub(crate) fn branches(
@@ -248,10 +262,7 @@ pub(crate) fn branches(
 ) -> Result<Vec<Branch>> {
     let run_name = spec.name.clone();
     let beat = Heartbeat::new(style, format!("{run_name}: steady-spin branches"));
-    let memo = PlantMemo::new(|l: f64| {
-        beat.tick(&c.key, l);
-        plant_at(db, spec, Some(&c.key), l)
-    });
+    let memo = family_of(db, spec, &c.key, &beat);
     let family = |l: f64| memo.get(l);
     let steps = c.steps();
     let mut out: Vec<Branch> = Vec::new();
@@ -302,10 +313,7 @@ pub(crate) fn cycle_branches(
     style: ProgressStyle,
 ) -> Result<Vec<CycleBranch>> {
     let beat = Heartbeat::new(style, format!("{}: cycle branches", spec.name));
-    let memo = PlantMemo::new(|l: f64| {
-        beat.tick(&c.key, l);
-        plant_at(db, spec, Some(&c.key), l)
-    });
+    let memo = family_of(db, spec, &c.key, &beat);
     let family = |l: f64| memo.get(l);
     let steps = c.steps();
     let (lo, hi) = c.bounds();
@@ -396,10 +404,7 @@ pub(crate) fn hopf_cycle_branches(
     style: ProgressStyle,
 ) -> Vec<CycleBranch> {
     let beat = Heartbeat::new(style, format!("{}: cycles from Hopf points", spec.name));
-    let memo = PlantMemo::new(|l: f64| {
-        beat.tick(&c.key, l);
-        plant_at(db, spec, Some(&c.key), l)
-    });
+    let memo = family_of(db, spec, &c.key, &beat);
     let family = |l: f64| memo.get(l);
     let steps = c.steps();
     let (lo, hi) = c.bounds();

@@ -251,7 +251,7 @@ impl Family<'_> {
     }
 
     /// The 9 equations at Y, the monodromy matrix and the 9 x 10 Jacobian (forward
-    /// differences; the 11 trajectories run in parallel).
+    /// differences; the 11 trajectories fly together: [`crate::steady::periodic::flows`]).
     fn linearize(&self, y: &Y) -> Option<Linear> {
         let (x, t, lambda) = self.unscale(y);
         let sc = self.sc();

@@ -26,10 +26,9 @@ use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::sim::dynamics::{AeroLoads, State, rk4_step};
+use crate::sim::dynamics::{AeroLoads, State};
 use crate::sim::ensemble::batch::{Flight, fly};
 use crate::sim::ensemble::kernel;
-use crate::sim::run::divergence;
 use crate::sim::spin::{Direction, Sample, spin_rate_hat};
 use crate::steady::plant::Plant;
 use crate::steady::reduced::{Chart, Reduced, down_axis_of};
@@ -330,19 +329,27 @@ impl PlantFlow<'_> {
         s: State,
         t: f64,
         steps: usize,
-        mut each: impl FnMut(usize, &State),
+        each: impl FnMut(usize, &State),
     ) -> Option<State> {
         let loads = self.plant.loads();
-        let h = t / steps as f64;
-        let mut s = s;
-        for i in 1..=steps {
-            s = rk4_step(&self.plant.body, &loads, &s, h);
-            if divergence(&s, &self.plant.thresholds).is_some() {
-                return None;
-            }
-            each(i, &s);
+        self.flight(&loads, s, t, steps).fly_each(steps, each)
+    }
+
+    /// The flight from `s0` over `t` in `steps` steps under `loads` (this plant's).
+    fn flight<'l>(
+        &'l self,
+        loads: &'l AeroLoads<'l>,
+        s0: State,
+        t: f64,
+        steps: usize,
+    ) -> Flight<'l> {
+        Flight {
+            body: &self.plant.body,
+            loads,
+            thresholds: &self.plant.thresholds,
+            s0,
+            dt_s: t / steps as f64,
         }
-        Some(s)
     }
 }
 
@@ -354,13 +361,7 @@ pub fn flows(jobs: &[(&PlantFlow, Reduced, f64)], steps: usize) -> Vec<Option<Ve
     let flights: Vec<Flight> = jobs
         .iter()
         .zip(&loads)
-        .map(|((f, x, t), loads)| Flight {
-            body: &f.plant.body,
-            loads,
-            thresholds: &f.plant.thresholds,
-            s0: f.chart.state(x),
-            dt_s: t / steps as f64,
-        })
+        .map(|((f, x, t), loads)| f.flight(loads, f.chart.state(x), *t, steps))
         .collect();
     fly(kernel(), &flights, steps)
         .into_iter()

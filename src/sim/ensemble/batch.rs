@@ -27,16 +27,23 @@ pub struct Flight<'a> {
 }
 
 impl Flight<'_> {
-    /// The scalar path: `steps` RK4 steps, None once a state is divergent.
-    pub fn fly_scalar(&self, steps: usize) -> Option<State> {
+    /// The scalar path: `steps` RK4 steps, calling `each` after every step with its index
+    /// (1..=steps) and state; None once a state is divergent.
+    pub fn fly_each(&self, steps: usize, mut each: impl FnMut(usize, &State)) -> Option<State> {
         let mut s = self.s0;
-        for _ in 0..steps {
+        for i in 1..=steps {
             s = rk4_step(self.body, self.loads, &s, self.dt_s);
             if divergence(&s, self.thresholds).is_some() {
                 return None;
             }
+            each(i, &s);
         }
         Some(s)
+    }
+
+    /// [`Flight::fly_each`] without a look at each step.
+    pub fn fly_scalar(&self, steps: usize) -> Option<State> {
+        self.fly_each(steps, |_, _| {})
     }
 }
 
